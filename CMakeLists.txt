@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.20)
+project(slipbench VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(SLIPBENCH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+add_compile_options(-Wall -Wextra)
+if(SLIPBENCH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(SUNDIALS REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_library(slipbench_core
+  src/model/plant.cpp
+  src/model/path.cpp
+  src/model/controller.cpp
+  src/study/scenario.cpp
+)
+target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
+  TBB::tbb ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
+  SUNDIALS::ida_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared
+  SUNDIALS::sunlinsoldense_shared)
+target_include_directories(slipbench_core PUBLIC ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(slipbench_core PUBLIC SLIPBENCH_VERSION="${PROJECT_VERSION}")
+
+enable_testing()
+set(SLIPBENCH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/tests/data)
+function(slipbench_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE slipbench_core GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE SLIPBENCH_TEST_DATA="${SLIPBENCH_TEST_DATA}"
+    SLIPBENCH_BINARY="$<TARGET_FILE_DIR:${name}>/slipbench")
+  add_test(NAME ${name} COMMAND ${name})
+endfunction()
+
+slipbench_test(plant_test tests/model/plant_test.cpp)
+slipbench_test(path_test tests/model/path_test.cpp)
+slipbench_test(controller_test tests/model/controller_test.cpp)

@@ -1,0 +1,138 @@
+// The kinematic controller in curvilinear coordinates (MODEL.md section 5,
+// Lemma 1) and the computed-torque dynamic controller (MODEL.md section 6).
+//
+// `kinematic_law<T>` is the closed-form law of section 5 over any scalar T:
+// with T = Dual it also yields the exact rate of the command along the
+// motion, which `Controller::evaluate` uses for d/dt v_c in (31)–(32).
+// Thread-safety: Controller is immutable after construction; evaluate() is
+// const and reentrant.
+#pragma once
+
+#include <cmath>
+#include <limits>
+
+#include "slipbench/model/dual.hpp"
+#include "slipbench/model/path.hpp"
+#include "slipbench/model/plant.hpp"
+
+namespace slipbench {
+
+/// Design parameters of the kinematic and dynamic controllers (MODEL.md
+/// sections 5 and 6; paper values as defaults).
+struct ControllerParams {
+  double v_star = 0.0234;  ///< desired speed v* [m/s], > 0
+  double k2 = 1.0;         ///< lateral gain [1/m]
+  double k3 = 1.0;         ///< heading gain [1/m]
+  double delta1 = 0.01;    ///< robustness smoothing δ1
+  double R = 1e5;          ///< |κ| < 1/R, |d| < R (Assumption 4) [m]
+  double xi = 1e-3;        ///< bound ξ on the lateral slip |σ1| (Assumption 1) [m/s]
+  double kv = 1.0;         ///< velocity-error feedback k_v [1/s]; the paper: 0
+  double vn_max = std::numeric_limits<double>::quiet_NaN();  ///< |vn_c| limit; NaN: 5·v*
+  double omega_max = 2.0;                                    ///< |ω_c| limit [rad/s]
+  bool rho_uses_slip = true;  ///< d/dt v_c along the actual q̇ (true) or along S v (false)
+
+  double vn_limit() const { return std::isnan(vn_max) ? 5.0 * v_star : vn_max; }
+};
+
+/// The terms of the kinematic law at one point (before saturation).
+template <class T>
+struct KinematicTerms {
+  T e2, e3;                   ///< transformed errors (e1 = s)
+  T dh_ds, dh_dd, dh_dalpha;  ///< ∇h over (s, d, α)
+  T Lg1h, Lg2h, Lg3h;         ///< Lie derivatives of h = e3 along g1, g2, g3
+  T eta2;                     ///< η2
+  T vn_c, omega_c;            ///< unsaturated commands (16), (20), (21)
+};
+
+/// MODEL.md section 5 at (d, α, κ, κ'). Pure function; no saturation.
+template <class T>
+KinematicTerms<T> kinematic_law(const ControllerParams& p, const T& d, const T& alpha,
+                                const T& kappa, const T& dkappa) {
+  using std::cos;
+  using std::sin;
+  using std::tan;
+  using std::tanh;
+  KinematicTerms<T> k;
+  const double a = kPi / (2.0 * p.R);
+  const double vs = p.v_star;
+  const T c = 1.0 - kappa * d;
+  const T t = tan(alpha);
+  const T sa = sin(alpha), ca = cos(alpha);
+  const T e2 = tan(a * d) / a;
+  const T e2p = 1.0 + (a * e2) * (a * e2);
+  const T e2pp = 2.0 * a * a * e2 * e2p;
+  const T z = p.xi * e2 * e2p / p.delta1;
+  const T thz = tanh(z);
+  const T phi1 = p.xi * e2p * thz;
+  const T e3 = e2p * c * t + p.k2 * e2 + phi1 / vs;
+  // ∂φ1/∂d = ξ e2'' tanh z + ξ e2' sech² z ∂z/∂d,  ∂z/∂d = ξ(e2'² + e2 e2'')/δ1.
+  const T dz_dd = p.xi * (e2p * e2p + e2 * e2pp) / p.delta1;
+  const T dphi1_dd = p.xi * e2pp * thz + p.xi * e2p * (1.0 - thz * thz) * dz_dd;
+  const T one_t2 = 1.0 + t * t;
+  k.dh_ds = e2p * t * (-(dkappa * d));
+  k.dh_dd = e2pp * c * t - e2p * t * kappa + p.k2 * e2p + dphi1_dd / vs;
+  k.dh_dalpha = e2p * c * one_t2;
+  k.Lg1h = k.dh_ds + k.dh_dd * (c * t) - k.dh_dalpha * kappa;
+  k.Lg2h = k.dh_dalpha;
+  k.Lg3h = k.dh_ds * sa / c - k.dh_dd * ca - k.dh_dalpha * kappa * sa / c;
+  const T phi2 = k.Lg3h;
+  k.eta2 = -p.xi * phi2 * tanh(e3 * p.xi * phi2 / p.delta1) - p.k3 * e3 * vs - e2 * vs;
+  k.vn_c = vs * c / ca;
+  k.omega_c = (k.eta2 - vs * k.Lg1h) / k.Lg2h;
+  k.e2 = e2;
+  k.e3 = e3;
+  return k;
+}
+
+/// Saturates x to [−lim, lim]; a saturated Dual has zero tangent
+/// (MODEL.md section 5: d/dt v_c = 0 while saturated). ±∞ saturates; NaN is
+/// returned unchanged (the caller classifies it as singular_command).
+template <class T>
+T saturate(const T& x, double lim, bool& saturated) {
+  const double v = value(x);
+  saturated = false;
+  if (std::isnan(v)) return x;
+  if (v > lim) {
+    saturated = true;
+    return T(lim);
+  }
+  if (v < -lim) {
+    saturated = true;
+    return T(-lim);
+  }
+  return x;
+}
+
+/// Everything the controller computes at one state, for the plant and for
+/// the run metrics.
+struct ControlOutput {
+  double s = 0, d = 0, alpha = 0, kappa = 0;  ///< projection on the active branch
+  double e2 = 0, e3 = 0, V = 0;               ///< errors and Lyapunov function ½(e2²+e3²)
+  double vn_c = 0, omega_c = 0;               ///< saturated commands v_c
+  double dvn_c = 0, domega_c = 0;             ///< d/dt v_c along the motion
+  double u1 = 0, u2 = 0;                      ///< wheel torques [N·m]
+  bool sat_v = false, sat_omega = false;      ///< command saturated
+  bool singular = false;                      ///< a command is NaN
+};
+
+/// The computed-torque law (30)–(32) on top of the kinematic law.
+class Controller {
+ public:
+  Controller(const ControllerParams& params, const Plant& plant, const Path& path)
+      : p_(params), plant_(&plant), path_(&path) {}
+
+  const ControllerParams& params() const { return p_; }
+
+  /// Evaluates the controller at state y on a fixed projection branch.
+  /// `s_hint` is the last accepted s (MODEL.md section 4). The command rate
+  /// is taken along the actual q̇ (slip included) if rho_uses_slip, else along
+  /// S(θ) v.
+  ControlOutput evaluate(const State& y, int branch, double s_hint) const;
+
+ private:
+  ControllerParams p_;
+  const Plant* plant_;
+  const Path* path_;
+};
+
+}  // namespace slipbench

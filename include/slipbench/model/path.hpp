@@ -1,0 +1,260 @@
+// Reference paths and the curvilinear coordinates (s, d, α) of MODEL.md
+// section 4.
+//
+// A Path is a closed (or, for `line`, infinite) planar curve parameterized by
+// arc length s and traversed towards increasing s. It is stored as a sequence
+// of pieces (segments, circular arcs, cubic spline pieces); a sharp rhombus
+// vertex is an arc of radius 0 (MODEL.md section 4: its outer wedge projects
+// onto the vertex, d = −|p − V|, γ ⟂ p − V, κ = 0 for the controller).
+//
+// Two operations matter to the simulator:
+//  * `project`: the projection rules of MODEL.md section 4 (warm start from
+//    the last accepted s, window |s − s_prev| ≤ W, nearest wins, ties keep
+//    the previous branch, global fallback). It returns the *branch* (piece and
+//    lap) the point belongs to.
+//  * `foot`: the foot point on one fixed branch, with that piece extended
+//    smoothly beyond its ends. It is a template over the scalar so that the
+//    controller can differentiate through it (dual numbers, MODEL.md section 6):
+//    the closed loop evaluates its right-hand side on a frozen branch and the
+//    integrator restarts where `project` changes branch (MODEL.md section 6a).
+//
+// s is unwrapped: on closed paths it keeps increasing from lap to lap, and a
+// branch id is `lap · piece_count + piece`. Paths are immutable values;
+// every method is const and thread-safe.
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "slipbench/model/dual.hpp"
+
+namespace slipbench {
+
+inline constexpr double kPi = 3.14159265358979323846;
+
+/// Maps an angle to [−π, π).
+inline double wrap_angle(double a) {
+  a = std::fmod(a + kPi, 2.0 * kPi);
+  if (a < 0) a += 2.0 * kPi;
+  return a - kPi;
+}
+
+/// The foot of a point on one branch: curvilinear coordinates and the local
+/// geometry there. `gamma` is the tangent angle (not wrapped), `kappa` and
+/// `dkappa` = κ, κ' as the controller must use them.
+template <class T>
+struct Foot {
+  T s, d, gamma, kappa, dkappa;
+  bool interior = true;  ///< the foot lies inside the piece (not on its extension)
+};
+
+/// Result of the projection rules.
+struct Projection {
+  int branch = 0;  ///< lap · piece_count + piece
+  double s = 0, d = 0, gamma = 0, kappa = 0, dkappa = 0;
+  bool fallback = false;  ///< nothing in the window: global search was used
+};
+
+/// One piece of a path. Arcs turn left (counter-clockwise); radius 0 is a
+/// sharp vertex.
+struct Piece {
+  enum class Kind { kSegment, kArc, kCubic };
+  Kind kind = Kind::kSegment;
+  double s0 = 0;   ///< arc length at the start of the piece (first lap)
+  double len = 0;  ///< arc length of the piece (∞ for the line; 0 for a vertex)
+  // Segment: start point and tangent angle.
+  double px = 0, py = 0, gamma = 0;
+  // Arc: centre, radius, polar angle of the start point, swept angle (∞ for
+  // a full circle, which then has no ends).
+  double cx = 0, cy = 0, radius = 0, phi0 = 0, sweep = 0;
+  // Cubic: P(t) = a0 + a1 t + a2 t² + a3 t³ for t ∈ [0, h] (chord-length
+  // parameter, MODEL.md section 4).
+  double ax[4] = {0, 0, 0, 0}, ay[4] = {0, 0, 0, 0}, h = 0;
+};
+
+/// Position, tangent angle and curvature at an arc length.
+struct PathPoint {
+  double x, y, gamma, kappa;
+};
+
+class Path {
+ public:
+  /// The x1 axis, κ = 0 (for tests).
+  static Path line();
+  /// Circle of radius Rc about the origin, P(0) = (Rc, 0), counter-clockwise.
+  static Path circle(double Rc);
+  /// Rhombus with diagonals diag1 (x) and diag2 (y), corner fillets of radius
+  /// `fillet` ≥ 0, counter-clockwise, s = 0 at the middle of the straight
+  /// part of side V0→V1. Throws std::invalid_argument if the fillet does not
+  /// fit.
+  static Path rhombus(double diag1, double diag2, double fillet);
+  /// Closed C² cubic spline through the waypoints (periodic interpolant
+  /// against cumulative chord length), s = 0 at the first waypoint. Throws
+  /// std::invalid_argument for fewer than 3 points or coincident neighbours.
+  static Path spline(const std::vector<std::pair<double, double>>& waypoints);
+
+  std::string kind() const { return kind_; }
+  bool closed() const { return closed_; }
+  /// Length of one lap (∞ for the line).
+  double length() const { return length_; }
+  const std::vector<Piece>& pieces() const { return pieces_; }
+  int piece_count() const { return static_cast<int>(pieces_.size()); }
+  /// Arc length of the first corner (vertex V1 or the middle of its fillet),
+  /// NaN for paths without corners.
+  double first_corner_s() const { return first_corner_s_; }
+
+  /// Position, γ and κ at arc length s (any lap).
+  PathPoint at(double s) const;
+
+  /// Projection rules of MODEL.md section 4.
+  Projection project(double x, double y, double s_prev, int branch_prev, double window) const;
+
+  /// Foot on a fixed branch (piece extended beyond its ends). `s_hint` is the
+  /// last accepted s: it resolves the 2π ambiguity of arcs and starts the
+  /// spline Newton iteration. Exact (to rounding) for segments and arcs,
+  /// Newton-converged for spline pieces; for T = Dual the tangent parts are
+  /// the exact derivatives of the implicit foot point.
+  template <class T>
+  Foot<T> foot(int branch, const T& x, const T& y, double s_hint) const;
+
+  /// Largest |κ| on ≥ n sample points (for random-spline acceptance).
+  double max_abs_kappa(int n = 10000) const;
+  /// True if the curve (sampled at n points) crosses itself.
+  bool self_intersects(int n = 2000) const;
+
+  /// Arc length of a spline piece from t = 0 to t (t may be outside [0, h]).
+  static double cubic_arclength(const Piece& pc, double t);
+
+ private:
+  int piece_of(int branch) const;
+  int lap_of(int branch) const;
+  double lap_offset(int branch) const;
+  template <class T>
+  Foot<T> piece_foot(const Piece& pc, const T& x, const T& y, double s_hint) const;
+  double cubic_newton(const Piece& pc, double x, double y, double t0) const;
+
+  std::string kind_;
+  bool closed_ = true;
+  double length_ = 0;
+  double first_corner_s_ = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Piece> pieces_;
+};
+
+// ---------------------------------------------------------------------------
+// Template implementation.
+
+namespace detail {
+template <class T>
+inline void cubic_eval(const Piece& pc, const T& t, T& x, T& y, T& dx, T& dy, T& ddx, T& ddy,
+                       T& dddx, T& dddy) {
+  x = pc.ax[0] + t * (pc.ax[1] + t * (pc.ax[2] + t * pc.ax[3]));
+  y = pc.ay[0] + t * (pc.ay[1] + t * (pc.ay[2] + t * pc.ay[3]));
+  dx = pc.ax[1] + t * (2.0 * pc.ax[2] + t * (3.0 * pc.ax[3]));
+  dy = pc.ay[1] + t * (2.0 * pc.ay[2] + t * (3.0 * pc.ay[3]));
+  ddx = 2.0 * pc.ax[2] + t * (6.0 * pc.ax[3]);
+  ddy = 2.0 * pc.ay[2] + t * (6.0 * pc.ay[3]);
+  dddx = T(6.0 * pc.ax[3]);
+  dddy = T(6.0 * pc.ay[3]);
+}
+}  // namespace detail
+
+template <class T>
+Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint) const {
+  using std::atan2;
+  using std::hypot;
+  using std::sqrt;
+  Foot<T> f;
+  switch (pc.kind) {
+    case Piece::Kind::kSegment: {
+      const double c = std::cos(pc.gamma), sn = std::sin(pc.gamma);
+      const T rx = x - pc.px, ry = y - pc.py;
+      const T along = rx * c + ry * sn;
+      f.s = pc.s0 + along;
+      f.d = ry * c - rx * sn;
+      f.gamma = T(pc.gamma);
+      f.kappa = T(0.0);
+      f.dkappa = T(0.0);
+      const double a = value(along);
+      f.interior = a >= 0.0 && a <= pc.len;
+      return f;
+    }
+    case Piece::Kind::kArc: {
+      const T rx = x - pc.cx, ry = y - pc.cy;
+      const T phi = atan2(ry, rx);
+      // Unwrap the polar angle relative to the start angle: full circles
+      // follow the hint (s is unwrapped), partial arcs centre on their middle.
+      double centre;
+      if (std::isinf(pc.sweep)) {
+        centre = (s_hint - pc.s0) / pc.radius;
+      } else {
+        centre = 0.5 * pc.sweep;
+      }
+      double delta = value(phi) - pc.phi0;
+      const double k = std::floor((delta - centre + kPi) / (2.0 * kPi));
+      const double shift = -pc.phi0 - 2.0 * kPi * k;
+      const T dphi = phi + shift;  // phi − phi0 − 2πk
+      f.s = pc.s0 + pc.radius * dphi;
+      f.d = pc.radius - hypot(rx, ry);
+      f.gamma = phi + (0.5 * kPi - 2.0 * kPi * k);  // tangent of a CCW arc, unwrapped
+      f.kappa = T(pc.radius > 0 ? 1.0 / pc.radius : 0.0);
+      f.dkappa = T(0.0);
+      const double dv = value(dphi);
+      f.interior = std::isinf(pc.sweep) || (dv >= 0.0 && dv <= pc.sweep);
+      return f;
+    }
+    case Piece::Kind::kCubic: {
+      double t0;
+      if (s_hint >= pc.s0 && s_hint <= pc.s0 + pc.len)
+        t0 = pc.h * (s_hint - pc.s0) / pc.len;
+      else
+        t0 = (s_hint < pc.s0) ? 0.0 : pc.h;
+      const double ts = cubic_newton(pc, value(x), value(y), t0);
+      // One Newton step in T at the converged root: its value part is the
+      // root itself, its tangent part the implicit-function derivative.
+      T t(ts);
+      if constexpr (!std::is_same_v<T, double>) {
+        double px, py, dx, dy, ddx, ddy, d3x, d3y;
+        detail::cubic_eval<double>(pc, ts, px, py, dx, dy, ddx, ddy, d3x, d3y);
+        const double gprime = dx * dx + dy * dy + (px - value(x)) * ddx + (py - value(y)) * ddy;
+        const T g = (px - x) * dx + (py - y) * dy;
+        t = T(ts) - g / gprime;
+      }
+      T px, py, dx, dy, ddx, ddy, d3x, d3y;
+      detail::cubic_eval<T>(pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
+      const T sp2 = dx * dx + dy * dy;
+      const T sp = sqrt(sp2);
+      const T cr = dx * ddy - dy * ddx;
+      const T sp3 = sp2 * sp;
+      f.gamma = atan2(dy, dx);
+      f.d = ((y - py) * dx - (x - px) * dy) / sp;
+      f.kappa = cr / sp3;
+      // κ' = dκ/ds = (dκ/dt)/|P'|.
+      const T dcr = dx * d3y - dy * d3x;
+      const T dot = dx * ddx + dy * ddy;
+      f.dkappa = (dcr / sp3 - 3.0 * cr * dot / (sp3 * sp2)) / sp;
+      // s(t): value by quadrature, derivative |P'(t)|·ṫ.
+      const double sv = pc.s0 + cubic_arclength(pc, ts);
+      if constexpr (std::is_same_v<T, double>) {
+        f.s = sv;
+      } else {
+        f.s = T(sv, value(sp) * tangent(t));
+      }
+      f.interior = ts >= 0.0 && ts <= pc.h;
+      return f;
+    }
+  }
+  return f;
+}
+
+template <class T>
+Foot<T> Path::foot(int branch, const T& x, const T& y, double s_hint) const {
+  const double off = lap_offset(branch);
+  Foot<T> f = piece_foot(pieces_[piece_of(branch)], x, y, s_hint - off);
+  f.s = f.s + off;
+  return f;
+}
+
+}  // namespace slipbench

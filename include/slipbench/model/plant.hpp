@@ -1,0 +1,89 @@
+// The singularly perturbed slip plant of MODEL.md section 3, in (q, v, μ)
+// coordinates, written once as E(ε) ẏ = f(y, u) for every ε ≥ 0.
+//
+// State layout y ∈ R^10:  q = (x1, x2, θ, φ1, φ2) at 0..4,  v = (vn, ω) at
+// 5..6,  μ = (μ1, μ2, μ3) at 7..9.  E = diag(I₇, ε I₃): the first seven rows
+// of f are the time derivatives of q and v, the last three are ε μ̇.  At
+// ε = 0 those three rows are the algebraic condition (22)–(23) that fixes the
+// quasi-steady slip μ̄ (an index-1 DAE); nothing else changes, so the rigid
+// model goes through the same code.
+//
+// Thread-safety: a Plant is an immutable value; every method is const and
+// reentrant.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "slipbench/model/robot.hpp"
+
+namespace slipbench {
+
+/// Contact parameters (MODEL.md section 3). The model depends on the
+/// stiffnesses D = D0/ε, G = G0/ε only; ε = 0 is the rigid model.
+struct ContactParams {
+  double eps = 0.0;     ///< ε, inverse contact stiffness scale [1/N]
+  double D0 = 1.0;      ///< lateral stiffness times ε [-]
+  double G0 = 1.0;      ///< longitudinal stiffness times ε [-]
+  double delta = 1e-3;  ///< δ in F = −Kσ/(δ+V_w) [m/s]
+};
+
+using State = Eigen::Matrix<double, 10, 1>;
+using Vec2 = Eigen::Vector2d;
+using Vec3 = Eigen::Vector3d;
+
+/// Index names into State.
+enum StateIndex : int { kX1 = 0, kX2, kTheta, kPhi1, kPhi2, kVn, kOmega, kMu1, kMu2, kMu3 };
+
+class Plant {
+ public:
+  Plant(const RobotParams& robot, const ContactParams& contact);
+
+  const RobotParams& robot() const { return robot_; }
+  const ContactParams& contact() const { return contact_; }
+  double eps() const { return contact_.eps; }
+
+  /// Actual generalized velocity q̇ = S(θ) v + ε A(θ) μ (2).
+  Vec5 qdot(const State& y) const;
+
+  /// Wheel-centre speed V_w = sqrt(ẋ1² + ẋ2² + θ̇²) from the actual q̇ (10).
+  double wheel_speed(const State& y) const;
+
+  /// Contact force F = −K0 AᵀA μ / (δ + V_w) [N] (order one in ε).
+  Vec3 contact_force(const State& y) const;
+
+  /// Slip velocities σ = Aᵀ q̇ = ε AᵀA μ [m/s]: σ1 lateral, σ2, σ3 wheels.
+  Vec3 slip_velocity(const State& y) const;
+
+  /// The right-hand side f of E ẏ = f(y, u) (MODEL.md section 3).
+  void rhs(const State& y, const Vec2& u, State& f) const;
+
+  /// The quasi-steady slip μ̄(q, v, u): the root of the last three rows of f
+  /// with V_w taken from the nominal q̇ = S v (the rigid model's constraint
+  /// force expressed as slip). Exact at ε = 0, where it makes y consistent.
+  Vec3 quasi_steady_slip(const State& y, const Vec2& u) const;
+
+  /// Diagonal of E(ε): seven ones and three ε.
+  State mass_diagonal() const;
+
+  /// Kinetic energy ½ q̇ᵀ M q̇ [J].
+  double kinetic_energy(const State& y) const;
+
+  /// ‖(SᵀB)⁻¹‖-style helpers for the computed-torque law (MODEL.md section 6):
+  /// SᵀMS (2×2, constant) and (SᵀB)⁻¹ (2×2, constant).
+  const Eigen::Matrix2d& StMS() const { return StMS_; }
+  const Eigen::Matrix2d& StB_inv() const { return StB_inv_; }
+  const Eigen::Matrix<double, 5, 1>& M_diag() const { return Mdiag_; }
+
+ private:
+  RobotParams robot_;
+  ContactParams contact_;
+  // θ-independent products, precomputed once (they are constant for this
+  // robot: see MODEL.md section 2).
+  Eigen::Matrix<double, 5, 1> Mdiag_, Minv_;
+  Eigen::Matrix2d StS_inv_;
+  Eigen::Matrix3d AtA_, AtA_inv_;
+  Eigen::Matrix3d K0_;
+  Eigen::Matrix2d StMS_, StB_inv_;
+};
+
+}  // namespace slipbench

@@ -1,0 +1,57 @@
+// Robot geometry and inertia, and the constraint matrices S(θ), A(θ) of
+// MODEL.md sections 1 and 2.
+#pragma once
+
+#include <Eigen/Core>
+
+namespace slipbench {
+
+/// The differential-drive robot of MODEL.md section 1 (paper values as
+/// defaults). Units: kg, kg·m², m.
+struct RobotParams {
+  double m = 1000.0;  ///< mass [kg]
+  double Ic = 500.0;  ///< body yaw inertia about the axle midpoint [kg·m²]
+  double Iw = 1.6;    ///< wheel spin inertia [kg·m²]
+  double b = 1.0;     ///< half track [m]
+  double r = 0.35;    ///< wheel radius [m]
+  double L = 1.0;     ///< distance of the output point ahead of the axle [m]
+};
+
+using Mat52 = Eigen::Matrix<double, 5, 2>;
+using Mat53 = Eigen::Matrix<double, 5, 3>;
+using Vec5 = Eigen::Matrix<double, 5, 1>;
+
+/// S(θ): columns are the admissible motions (MODEL.md section 2).
+inline Mat52 matrix_S(double theta, const RobotParams& p) {
+  const double s = std::sin(theta), c = std::cos(theta);
+  Mat52 S;
+  S << -s, 0.0, c, 0.0, 0.0, 1.0, -1.0 / p.r, -p.b / p.r, 1.0 / p.r, -p.b / p.r;
+  return S;
+}
+
+/// ∂S/∂θ.
+inline Mat52 matrix_dS(double theta) {
+  const double s = std::sin(theta), c = std::cos(theta);
+  Mat52 dS = Mat52::Zero();
+  dS(0, 0) = -c;
+  dS(1, 0) = -s;
+  return dS;
+}
+
+/// A(θ): columns are the constrained directions (MODEL.md section 2).
+inline Mat53 matrix_A(double theta, const RobotParams& p) {
+  const double s = std::sin(theta), c = std::cos(theta);
+  Mat53 A;
+  A << c, -s, s, s, c, -c, 0.0, p.b, p.b, 0.0, p.r, 0.0, 0.0, 0.0, p.r;
+  return A;
+}
+
+/// ∂A/∂θ.
+inline Mat53 matrix_dA(double theta) {
+  const double s = std::sin(theta), c = std::cos(theta);
+  Mat53 dA = Mat53::Zero();
+  dA << -s, -c, c, c, -s, s, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+  return dA;
+}
+
+}  // namespace slipbench

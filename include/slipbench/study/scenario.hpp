@@ -1,0 +1,112 @@
+// One run's parameters, every one fixed (the output of sampling a study, the
+// input of a simulation), and the table of study keys of INTERFACE.md that
+// sets them.
+//
+// Each key has a name `section.key`, a type, a default (as text, exactly as a
+// user would write it) and a validity check. `apply_key` parses one textual
+// value and stores it, throwing InputError with a one-line message naming the
+// key, the value given and what is allowed.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "slipbench/model/controller.hpp"
+#include "slipbench/model/path.hpp"
+#include "slipbench/model/plant.hpp"
+#include "slipbench/model/robot.hpp"
+
+namespace slipbench {
+
+/// Bad input (a study file, a --set, a value): exit status 2.
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+/// An I/O failure (unwritable output, unreadable file): exit status 3.
+class IoError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct PathSpec {
+  std::string kind = "rhombus";                     ///< rhombus, circle, spline, line
+  double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
+  double radius = 3.0;                              ///< circle [m]
+  std::string waypoints;                            ///< "x y; x y; ..." (spline); empty: random
+  int spline_points = 8;
+  double spline_radius = 3.0, spline_jitter = 0.2, kappa_max = 2.0;
+};
+
+struct InitialSpec {
+  double d0 = 0.0;      ///< initial lateral offset [m]
+  double alpha0 = 0.0;  ///< initial heading error [rad]
+};
+
+struct SimSpec {
+  double t_end = 60.0;                    ///< [s]
+  double laps = 0.0;                      ///< > 0: t_end = laps·length/v_star
+  std::string integrator = "rosenbrock";  ///< rosenbrock, sundials
+  double rtol = 1e-6, atol = 1e-9;
+  double output_dt = 0.1;  ///< trajectory and metric grid [s]
+  long max_steps = 2000000;
+  double ult_fraction = 0.5;
+  double d_limit = 5.0;            ///< [m]
+  double corner_window = 1.0;      ///< [m]
+  double projection_window = 1.0;  ///< [m]
+};
+
+/// All parameters of one closed-loop run (INTERFACE.md's study keys).
+struct Scenario {
+  std::string name = "study";
+  RobotParams robot;
+  ContactParams contact;
+  ControllerParams controller;
+  PathSpec path;
+  InitialSpec initial;
+  SimSpec sim;
+  bool physical_stiffness = false;  ///< contact.D/G were given (Assumption 2 normalization)
+  double D = 0, G = 0;              ///< physical stiffnesses when given [N]
+  std::uint64_t stream_seed = 0;    ///< seed of this run's own random stream (random spline)
+};
+
+enum class KeyType { kReal, kInt, kBool, kWord };
+
+/// A study key of INTERFACE.md.
+struct KeyInfo {
+  std::string name;  ///< section.key
+  KeyType type;
+  std::string def;      ///< default, as text ("" for unset keys)
+  std::string allowed;  ///< human-readable description of valid values
+};
+
+/// Every key a study file may set, in INTERFACE.md's order (study.* keys
+/// included; they are not part of a Scenario).
+const std::vector<KeyInfo>& study_keys();
+/// The KeyInfo of a name, or nullptr.
+const KeyInfo* find_key(const std::string& name);
+
+/// Parses `text` as the value of `key` and stores it in `sc`. Throws
+/// InputError("key = 'text': allowed ...") on a malformed or out-of-range
+/// value; `where` prefixes the message (a file name and line).
+void apply_key(Scenario& sc, const std::string& key, const std::string& text,
+               const std::string& where = "");
+
+/// Cross-key checks after all keys are applied (D/G vs eps/D0/G0, fillet
+/// fits, laps on a line, …) and derived values (t_end from laps is applied
+/// by the simulation, which knows the path length). Throws InputError.
+void finalize_scenario(Scenario& sc, const std::string& where = "");
+
+/// The value of `key` in `sc`, as a number (words: NaN) or as text; used to
+/// fill the per-run fields of the results table.
+double scenario_number(const Scenario& sc, const std::string& key);
+std::string scenario_text(const Scenario& sc, const std::string& key);
+
+/// Parses "x y; x y; ..." into waypoints. Throws InputError.
+std::vector<std::pair<double, double>> parse_waypoints(const std::string& text,
+                                                       const std::string& where);
+
+}  // namespace slipbench

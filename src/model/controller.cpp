@@ -1,0 +1,52 @@
+#include "slipbench/model/controller.hpp"
+
+namespace slipbench {
+
+ControlOutput Controller::evaluate(const State& y, int branch, double s_hint) const {
+  ControlOutput out;
+  const RobotParams& rb = plant_->robot();
+  const double th = y[kTheta];
+  const Eigen::Vector2d v = y.segment<2>(kVn);
+  // The direction along which d/dt v_c is taken (32).
+  const Mat52 S = matrix_S(th, rb);
+  Vec5 qd = S * v;
+  if (p_.rho_uses_slip && plant_->eps() != 0.0)
+    qd += plant_->eps() * (matrix_A(th, rb) * y.segment<3>(kMu1));
+
+  const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]);
+  const Foot<Dual> f = path_->foot<Dual>(branch, x1, x2, s_hint);
+  // α = wrap(ψ − γ), ψ = θ + π/2; wrapping shifts by a constant, so the
+  // tangent part is untouched.
+  const Dual raw = theta + 0.5 * kPi - f.gamma;
+  const Dual alpha = raw + (wrap_angle(raw.v) - raw.v);
+  const KinematicTerms<Dual> k = kinematic_law<Dual>(p_, f.d, alpha, f.kappa, f.dkappa);
+
+  const Dual vn_c = saturate(k.vn_c, p_.vn_limit(), out.sat_v);
+  const Dual om_c = saturate(k.omega_c, p_.omega_max, out.sat_omega);
+  out.singular = std::isnan(vn_c.v) || std::isnan(om_c.v);
+
+  out.s = f.s.v;
+  out.d = f.d.v;
+  out.alpha = alpha.v;
+  out.kappa = f.kappa.v;
+  out.e2 = k.e2.v;
+  out.e3 = k.e3.v;
+  out.V = 0.5 * (out.e2 * out.e2 + out.e3 * out.e3);
+  out.vn_c = vn_c.v;
+  out.omega_c = om_c.v;
+  out.dvn_c = vn_c.d;
+  out.domega_c = om_c.d;
+
+  // ρ = d/dt v_c − k_v (v − v_c) (31); u = (SᵀB)⁻¹[SᵀMS ρ + SᵀMṠv] (30) with
+  // Ṡ evaluated at θ̇ = ω.
+  const Eigen::Vector2d vc(out.vn_c, out.omega_c);
+  const Eigen::Vector2d rho = Eigen::Vector2d(out.dvn_c, out.domega_c) - p_.kv * (v - vc);
+  const Vec5 Sdot_v = v[1] * (matrix_dS(th) * v);
+  const Eigen::Vector2d StMSdv = S.transpose() * plant_->M_diag().cwiseProduct(Sdot_v);
+  const Eigen::Vector2d u = plant_->StB_inv() * (plant_->StMS() * rho + StMSdv);
+  out.u1 = u[0];
+  out.u2 = u[1];
+  return out;
+}
+
+}  // namespace slipbench

@@ -1,0 +1,333 @@
+#include "slipbench/study/scenario.hpp"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <functional>
+#include <sstream>
+
+namespace slipbench {
+
+namespace {
+
+enum class Check { kAny, kPositive, kNonNegative, kUnitInterval, kAtLeast1, kAtLeast3 };
+
+struct KeyDef {
+  KeyInfo info;
+  Check check;
+  std::vector<std::string> words;  // allowed words for kWord keys (empty: any identifier)
+  std::function<void(Scenario&, double)> set_num;
+  std::function<double(const Scenario&)> get_num;
+  std::function<void(Scenario&, const std::string&)> set_text;
+  std::function<std::string(const Scenario&)> get_text;
+};
+
+std::string allowed_text(Check c, KeyType t) {
+  const char* kind = t == KeyType::kInt ? "an integer" : "a finite number";
+  switch (c) {
+    case Check::kAny:
+      return std::string(kind);
+    case Check::kPositive:
+      return std::string(kind) + " > 0";
+    case Check::kNonNegative:
+      return std::string(kind) + " >= 0";
+    case Check::kUnitInterval:
+      return std::string(kind) + " in [0, 1)";
+    case Check::kAtLeast1:
+      return std::string(kind) + " >= 1";
+    case Check::kAtLeast3:
+      return std::string(kind) + " >= 3";
+  }
+  return kind;
+}
+
+#define NUM(key, def, check, field)                                                      \
+  KeyDef {                                                                               \
+    {key, KeyType::kReal, def, allowed_text(check, KeyType::kReal)}, check, {},          \
+        [](Scenario& s, double v) { s.field = v; },                                      \
+        [](const Scenario& s) { return static_cast<double>(s.field); }, nullptr, nullptr \
+  }
+#define INT(key, def, check, field)                                                      \
+  KeyDef {                                                                               \
+    {key, KeyType::kInt, def, allowed_text(check, KeyType::kInt)}, check, {},            \
+        [](Scenario& s, double v) { s.field = static_cast<decltype(s.field)>(v); },      \
+        [](const Scenario& s) { return static_cast<double>(s.field); }, nullptr, nullptr \
+  }
+#define WORD(key, def, field, ...)                                                            \
+  KeyDef {                                                                                    \
+    {key, KeyType::kWord, def, "one of: " #__VA_ARGS__}, Check::kAny, {__VA_ARGS__}, nullptr, \
+        nullptr, [](Scenario& s, const std::string& v) { s.field = v; },                      \
+        [](const Scenario& s) { return s.field; }                                             \
+  }
+
+const std::vector<KeyDef>& defs() {
+  static const std::vector<KeyDef> d = [] {
+    std::vector<KeyDef> v;
+    // study.* keys are read by the study layer; they are listed here so that
+    // one table validates every key of a file.
+    v.push_back({{"study.runs", KeyType::kInt, "1000", "an integer >= 1"},
+                 Check::kAtLeast1,
+                 {},
+                 [](Scenario&, double) {},
+                 [](const Scenario&) { return NAN; },
+                 nullptr,
+                 nullptr});
+    v.push_back({{"study.seed", KeyType::kInt, "1", "an integer >= 0"},
+                 Check::kNonNegative,
+                 {},
+                 [](Scenario&, double) {},
+                 [](const Scenario&) { return NAN; },
+                 nullptr,
+                 nullptr});
+    v.push_back({{"study.sampler", KeyType::kWord, "random", "one of: random, sobol, lhs, grid"},
+                 Check::kAny,
+                 {"random", "sobol", "lhs", "grid"},
+                 nullptr,
+                 nullptr,
+                 [](Scenario&, const std::string&) {},
+                 [](const Scenario&) { return ""; }});
+    v.push_back({{"study.trajectories", KeyType::kInt, "0", "an integer >= 0"},
+                 Check::kNonNegative,
+                 {},
+                 [](Scenario&, double) {},
+                 [](const Scenario&) { return NAN; },
+                 nullptr,
+                 nullptr});
+    v.push_back({{"study.name", KeyType::kWord, "study", "a name of letters, digits, _ - ."},
+                 Check::kAny,
+                 {},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) { s.name = t; },
+                 [](const Scenario& s) { return s.name; }});
+    v.push_back(NUM("robot.m", "1000", Check::kPositive, robot.m));
+    v.push_back(NUM("robot.Ic", "500", Check::kPositive, robot.Ic));
+    v.push_back(NUM("robot.Iw", "1.6", Check::kPositive, robot.Iw));
+    v.push_back(NUM("robot.b", "1", Check::kPositive, robot.b));
+    v.push_back(NUM("robot.r", "0.35", Check::kPositive, robot.r));
+    v.push_back(NUM("robot.L", "1", Check::kNonNegative, robot.L));
+    v.push_back(NUM("contact.eps", "0", Check::kNonNegative, contact.eps));
+    v.push_back(NUM("contact.D0", "1", Check::kPositive, contact.D0));
+    v.push_back(NUM("contact.G0", "1", Check::kPositive, contact.G0));
+    v.push_back(NUM("contact.D", "", Check::kPositive, D));
+    v.push_back(NUM("contact.G", "", Check::kPositive, G));
+    v.push_back(NUM("contact.delta", "1e-3", Check::kPositive, contact.delta));
+    v.push_back(NUM("controller.v_star", "0.0234", Check::kPositive, controller.v_star));
+    v.push_back(NUM("controller.k2", "1", Check::kPositive, controller.k2));
+    v.push_back(NUM("controller.k3", "1", Check::kPositive, controller.k3));
+    v.push_back(NUM("controller.delta1", "0.01", Check::kPositive, controller.delta1));
+    v.push_back(NUM("controller.R", "1e5", Check::kPositive, controller.R));
+    v.push_back(NUM("controller.xi", "1e-3", Check::kNonNegative, controller.xi));
+    v.push_back(NUM("controller.kv", "1", Check::kNonNegative, controller.kv));
+    v.push_back(NUM("controller.vn_max", "", Check::kPositive, controller.vn_max));
+    v.push_back(NUM("controller.omega_max", "2", Check::kPositive, controller.omega_max));
+    v.push_back({{"controller.rho_uses_slip", KeyType::kBool, "true", "true or false"},
+                 Check::kAny,
+                 {},
+                 [](Scenario& s, double x) { s.controller.rho_uses_slip = x != 0; },
+                 [](const Scenario& s) { return s.controller.rho_uses_slip ? 1.0 : 0.0; },
+                 nullptr,
+                 nullptr});
+    v.push_back(WORD("path.kind", "rhombus", path.kind, "rhombus", "circle", "spline", "line"));
+    v.push_back(NUM("path.diag1", "6.28", Check::kPositive, path.diag1));
+    v.push_back(NUM("path.diag2", "6.28", Check::kPositive, path.diag2));
+    v.push_back(NUM("path.fillet", "0", Check::kNonNegative, path.fillet));
+    v.push_back(NUM("path.radius", "3", Check::kPositive, path.radius));
+    v.push_back({{"path.waypoints", KeyType::kWord, "", "\"x y; x y; ...\" (at least 3 points)"},
+                 Check::kAny,
+                 {},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) { s.path.waypoints = t; },
+                 [](const Scenario& s) { return s.path.waypoints; }});
+    v.push_back(INT("path.spline_points", "8", Check::kAtLeast3, path.spline_points));
+    v.push_back(NUM("path.spline_radius", "3", Check::kPositive, path.spline_radius));
+    v.push_back(NUM("path.spline_jitter", "0.2", Check::kUnitInterval, path.spline_jitter));
+    v.push_back(NUM("path.kappa_max", "2", Check::kPositive, path.kappa_max));
+    v.push_back(NUM("initial.d0", "0", Check::kAny, initial.d0));
+    v.push_back(NUM("initial.alpha0", "0", Check::kAny, initial.alpha0));
+    v.push_back(NUM("sim.t_end", "60", Check::kPositive, sim.t_end));
+    v.push_back(NUM("sim.laps", "0", Check::kNonNegative, sim.laps));
+    v.push_back(WORD("sim.integrator", "rosenbrock", sim.integrator, "rosenbrock", "sundials"));
+    v.push_back(NUM("sim.rtol", "1e-6", Check::kPositive, sim.rtol));
+    v.push_back(NUM("sim.atol", "1e-9", Check::kPositive, sim.atol));
+    v.push_back(NUM("sim.output_dt", "0.1", Check::kPositive, sim.output_dt));
+    v.push_back(INT("sim.max_steps", "2000000", Check::kAtLeast1, sim.max_steps));
+    v.push_back(NUM("sim.ult_fraction", "0.5", Check::kUnitInterval, sim.ult_fraction));
+    v.push_back(NUM("sim.d_limit", "5", Check::kPositive, sim.d_limit));
+    v.push_back(NUM("sim.corner_window", "1", Check::kPositive, sim.corner_window));
+    v.push_back(NUM("sim.projection_window", "1", Check::kPositive, sim.projection_window));
+    return v;
+  }();
+  return d;
+}
+
+const KeyDef* find_def(const std::string& name) {
+  for (const auto& d : defs())
+    if (d.info.name == name) return &d;
+  return nullptr;
+}
+
+std::string prefix(const std::string& where) {
+  return where.empty() ? "" : where + ": ";
+}
+
+[[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& text,
+                      const std::string& allowed) {
+  throw InputError(prefix(where) + "key '" + key + "' = '" + text + "': expected " + allowed);
+}
+
+bool parse_number(const std::string& text, double& out) {
+  if (text.empty()) return false;
+  errno = 0;
+  char* end = nullptr;
+  out = std::strtod(text.c_str(), &end);
+  if (end == text.c_str() || errno == ERANGE) return false;
+  while (*end == ' ' || *end == '\t') ++end;
+  return *end == '\0' && std::isfinite(out);
+}
+
+}  // namespace
+
+const std::vector<KeyInfo>& study_keys() {
+  static const std::vector<KeyInfo> k = [] {
+    std::vector<KeyInfo> v;
+    for (const auto& d : defs()) v.push_back(d.info);
+    return v;
+  }();
+  return k;
+}
+
+const KeyInfo* find_key(const std::string& name) {
+  const KeyDef* d = find_def(name);
+  return d ? &d->info : nullptr;
+}
+
+void apply_key(Scenario& sc, const std::string& key, const std::string& text,
+               const std::string& where) {
+  const KeyDef* d = find_def(key);
+  if (!d) throw InputError(prefix(where) + "unknown key '" + key + "'");
+  const KeyInfo& k = d->info;
+  if (k.type == KeyType::kWord) {
+    if (!d->words.empty()) {
+      bool ok = false;
+      for (const auto& w : d->words) ok = ok || w == text;
+      if (!ok) bad(where, key, text, k.allowed);
+    } else if (key == "study.name") {
+      bool ok = !text.empty() && text.size() <= 200;
+      for (char c : text)
+        ok =
+            ok && (std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.');
+      if (!ok) bad(where, key, text, k.allowed);
+    } else if (key == "path.waypoints") {
+      parse_waypoints(text, where);
+    }
+    d->set_text(sc, text);
+    return;
+  }
+  double v = 0;
+  if (k.type == KeyType::kBool) {
+    if (text == "true" || text == "1" || text == "yes" || text == "on")
+      v = 1;
+    else if (text == "false" || text == "0" || text == "no" || text == "off")
+      v = 0;
+    else
+      bad(where, key, text, k.allowed);
+    d->set_num(sc, v);
+    return;
+  }
+  if (!parse_number(text, v)) bad(where, key, text, k.allowed);
+  if (k.type == KeyType::kInt && (v != std::floor(v) || std::abs(v) > 9.0e15))
+    bad(where, key, text, k.allowed);
+  bool ok = true;
+  switch (d->check) {
+    case Check::kAny:
+      break;
+    case Check::kPositive:
+      ok = v > 0;
+      break;
+    case Check::kNonNegative:
+      ok = v >= 0;
+      break;
+    case Check::kUnitInterval:
+      ok = v >= 0 && v < 1;
+      break;
+    case Check::kAtLeast1:
+      ok = v >= 1;
+      break;
+    case Check::kAtLeast3:
+      ok = v >= 3;
+      break;
+  }
+  if (!ok) bad(where, key, text, k.allowed);
+  if (key == "contact.D" || key == "contact.G") sc.physical_stiffness = true;
+  d->set_num(sc, v);
+}
+
+void finalize_scenario(Scenario& sc, const std::string& where) {
+  if (sc.physical_stiffness) {
+    if (!(sc.D > 0) || !(sc.G > 0))
+      throw InputError(prefix(where) +
+                       "keys 'contact.D' and 'contact.G' must be given together (physical "
+                       "stiffness, N)");
+    // Assumption 2: ε = min(1/D, 1/G), D0 = εD, G0 = εG.
+    sc.contact.eps = std::min(1.0 / sc.D, 1.0 / sc.G);
+    sc.contact.D0 = sc.contact.eps * sc.D;
+    sc.contact.G0 = sc.contact.eps * sc.G;
+  }
+  if (sc.path.kind == "line" && sc.sim.laps > 0)
+    throw InputError(prefix(where) + "key 'sim.laps' = '" + std::to_string(sc.sim.laps) +
+                     "': laps are not defined for path.kind = line");
+  if (sc.path.kind == "spline" && !sc.path.waypoints.empty())
+    parse_waypoints(sc.path.waypoints, where);
+  if (sc.path.kind == "rhombus") {
+    try {
+      (void)Path::rhombus(sc.path.diag1, sc.path.diag2, sc.path.fillet);
+    } catch (const std::invalid_argument&) {
+      std::ostringstream os;
+      os << sc.path.fillet;
+      throw InputError(prefix(where) + "key 'path.fillet' = '" + os.str() +
+                       "': too large for the rhombus sides (tangent points must fit on each side)");
+    }
+  }
+}
+
+double scenario_number(const Scenario& sc, const std::string& key) {
+  const KeyDef* d = find_def(key);
+  if (!d || !d->get_num) return NAN;
+  if (key == "controller.vn_max") return sc.controller.vn_limit();
+  if ((key == "contact.D" || key == "contact.G") && !sc.physical_stiffness)
+    return key == "contact.D" ? (sc.contact.eps > 0 ? sc.contact.D0 / sc.contact.eps : INFINITY)
+                              : (sc.contact.eps > 0 ? sc.contact.G0 / sc.contact.eps : INFINITY);
+  return d->get_num(sc);
+}
+
+std::string scenario_text(const Scenario& sc, const std::string& key) {
+  const KeyDef* d = find_def(key);
+  if (!d) return "";
+  if (d->get_text) return d->get_text(sc);
+  std::ostringstream os;
+  os.precision(17);
+  os << scenario_number(sc, key);
+  return os.str();
+}
+
+std::vector<std::pair<double, double>> parse_waypoints(const std::string& text,
+                                                       const std::string& where) {
+  std::vector<std::pair<double, double>> pts;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ';')) {
+    std::istringstream is(item);
+    double x, y;
+    std::string extra;
+    if (item.find_first_not_of(" \t") == std::string::npos) continue;
+    if (!(is >> x >> y) || (is >> extra) || !std::isfinite(x) || !std::isfinite(y))
+      bad(where, "path.waypoints", text, "\"x y; x y; ...\" (at least 3 points)");
+    pts.emplace_back(x, y);
+  }
+  if (pts.size() < 3) bad(where, "path.waypoints", text, "\"x y; x y; ...\" (at least 3 points)");
+  return pts;
+}
+
+}  // namespace slipbench
