@@ -1,0 +1,270 @@
+// An adaptive, L-stable, stiffly accurate Rosenbrock integrator for
+// E ẏ = f(y) with a constant diagonal mass matrix E (singular E allowed:
+// index-1 DAEs).
+//
+// Method: the 6-stage, order-4 RODAS family of Hairer & Wanner ("Solving
+// ODEs II", 2nd ed., section VI.4, code RODAS) with an embedded order-3
+// solution and a continuous (dense) output; coefficient tables RODAS4
+// (Hairer & Wanner) and RODAS4P (Steinebach 1995, no order reduction on the
+// Prothero–Robinson problem and index-1 DAEs), in the transformed form
+//   (E/(hγ) − J) u_i = f(y + Σ_j a_ij u_j) + E Σ_j (c_ij/h) u_j,
+//   y₁ = y₀ + Σ_j m_j u_j,  err = u₆,
+// with J the exact (or finite-difference) Jacobian at y₀. Both methods are
+// L-stable and stiffly accurate, so the fast slip of the plant (eigenvalues
+// ∝ −1/ε) is damped in one step whatever ε ≥ 0, and the cost does not grow
+// as ε → 0.
+//
+// The stepper knows nothing of the system (Boost.Odeint's design): it is a
+// template over a System with
+//   static constexpr int N;
+//   void rhs(const Vec& y, Vec& f);                         // f(y)
+//   void jacobian(const Vec& y, const Vec& f, Mat& J);      // ∂f/∂y at y
+//   const Vec& mass() const;                                // diagonal of E
+// The system is autonomous. All storage is fixed-size Eigen: no heap
+// allocation inside a step (tests/sim/alloc_test.cpp counts them).
+//
+// One call of `step` tries steps from (t, y) until one is accepted or the
+// step size underflows, and leaves the accepted step's dense output; the
+// caller decides how far to commit (it may truncate the step at an event).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace slipbench {
+
+/// Coefficients of a 6-stage RODAS-type method (transformed form).
+struct RodasTableau {
+  const char* name;
+  double gamma;
+  double a[6][5];  ///< a_ij for stages 2..6 (row i uses j < i); row 5 (stage 6) = m for u₁..u₅
+  double c[6][5];  ///< c_ij
+  double h[2][5];  ///< dense output: rd1 = Σ h[0][j] u_j, rd2 = Σ h[1][j] u_j
+};
+
+/// RODAS4 (Hairer & Wanner, rodas.f).
+inline const RodasTableau& rodas4_tableau() {
+  static const RodasTableau t = {
+      "rodas4",
+      0.25,
+      {{0, 0, 0, 0, 0},
+       {1.544000000000000, 0, 0, 0, 0},
+       {0.9466785280815826, 0.2557011698983284, 0, 0, 0},
+       {3.314825187068521, 2.896124015972201, 0.9986419139977817, 0, 0},
+       {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 0},
+       {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0}},
+      {{0, 0, 0, 0, 0},
+       {-5.668800000000000, 0, 0, 0, 0},
+       {-2.430093356833875, -0.2063599157091915, 0, 0, 0},
+       {-0.1073529058151375, -9.594562251023355, -20.47028614809616, 0, 0},
+       {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160, 0},
+       {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136,
+        -6.058818238834054}},
+      {{10.12623508344586, -7.487995877610167, -34.80091861555747, -7.992771707568823,
+        1.025137723295662},
+       {-0.6762803392801253, 6.087714651680015, 16.43084320892478, 24.76722511418386,
+        -6.594389125716872}}};
+  return t;
+}
+
+/// RODAS4P (Steinebach 1995).
+inline const RodasTableau& rodas4p_tableau() {
+  static const RodasTableau t = {
+      "rodas4p",
+      0.25,
+      {{0, 0, 0, 0, 0},
+       {3.0, 0, 0, 0, 0},
+       {1.831036793486759, 0.4955183967433795, 0, 0, 0},
+       {2.304376582692669, -0.05249275245743001, -1.176798761832782, 0, 0},
+       {-7.170454962423024, -4.741636671481785, -16.31002631330971, -1.062004044111401, 0},
+       {-7.170454962423024, -4.741636671481785, -16.31002631330971, -1.062004044111401, 1.0}},
+      {{0, 0, 0, 0, 0},
+       {-12.0, 0, 0, 0, 0},
+       {-8.791795173947035, -2.207865586973518, 0, 0, 0},
+       {10.81793056857153, 6.780270611428266, 19.53485944642410, 0, 0},
+       {34.19095006749676, 15.49671153725963, 54.74760875964130, 14.16005392148534, 0},
+       {34.62605830930532, 15.30084976114473, 56.99955578662667, 18.40807009793095,
+        -5.714285714285717}},
+      {{25.09876703708589, 11.62013104361867, 28.49148307714626, -5.664021568594133, 0},
+       {1.638054557396973, -0.7373619806678748, 8.477918219238990, 15.99253148779520,
+        -1.882352941176471}}};
+  return t;
+}
+
+/// Outcome of one `step` call.
+enum class StepStatus {
+  kAccepted,       ///< a step was accepted
+  kStepTooSmall,   ///< the step size fell below h_min (repeated rejections)
+  kNonFinite,      ///< the solution stayed non-finite down to h_min
+  kStepLimit,      ///< max_steps attempts (accepted + rejected) used up
+};
+
+/// Work counters.
+struct IntegratorStats {
+  long steps = 0;           ///< accepted steps
+  long rejected = 0;        ///< rejected steps
+  long rhs_evals = 0;       ///< f evaluations by the stages (the system counts its own too)
+  long jac_evals = 0;       ///< Jacobian evaluations
+  long decompositions = 0;  ///< LU decompositions
+};
+
+template <int N>
+class Rosenbrock {
+ public:
+  using Vec = Eigen::Matrix<double, N, 1>;
+  using Mat = Eigen::Matrix<double, N, N>;
+
+  struct Options {
+    double rtol = 1e-6;
+    double atol = 1e-9;
+    double h_max = std::numeric_limits<double>::infinity();
+    double h_min = 1e-14;  ///< absolute floor on the step size [s]
+    long max_steps = 2000000;
+    const RodasTableau* tableau = &rodas4p_tableau();
+  };
+
+  explicit Rosenbrock(const Options& o) : opt_(o), tab_(*o.tableau) {}
+
+  const Options& options() const { return opt_; }
+  const IntegratorStats& stats() const { return stats_; }
+
+  /// A starting step size for (y, f(y)) (Hairer & Wanner's heuristic, with
+  /// algebraic rows — zero mass — left out).
+  template <class Sys>
+  double initial_step(Sys& sys, const Vec& y, double span) {
+    Vec f;
+    sys.rhs(y, f);
+    ++stats_.rhs_evals;
+    double d0 = 0, d1 = 0;
+    int n = 0;
+    for (int i = 0; i < N; ++i) {
+      if (sys.mass()[i] == 0) continue;
+      const double sc = opt_.atol + opt_.rtol * std::abs(y[i]);
+      d0 += (y[i] / sc) * (y[i] / sc);
+      d1 += (f[i] / sc) * (f[i] / sc);
+      ++n;
+    }
+    d0 = std::sqrt(d0 / std::max(n, 1));
+    d1 = std::sqrt(d1 / std::max(n, 1));
+    double h = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    if (!std::isfinite(h)) h = 1e-6;
+    return std::clamp(h, opt_.h_min, std::min(opt_.h_max, span));
+  }
+
+  /// Tries steps from (t, y), first with size h, never past t_limit, until
+  /// one is accepted. On kAccepted: t1(), y1(), dense() describe the step and
+  /// h_next() proposes the next size.
+  template <class Sys>
+  StepStatus step(Sys& sys, double t, const Vec& y, double h) {
+    return step_to(sys, t, y, h, std::numeric_limits<double>::infinity());
+  }
+
+  template <class Sys>
+  StepStatus step_to(Sys& sys, double t, const Vec& y, double h, double t_limit) {
+    const RodasTableau& tb = tab_;
+    sys.rhs(y, f0_);
+    ++stats_.rhs_evals;
+    sys.jacobian(y, f0_, J_);
+    ++stats_.jac_evals;
+    const Vec& E = sys.mass();
+    bool last_rejected = false;
+    h = std::min(h, opt_.h_max);
+    for (;;) {
+      if (stats_.steps + stats_.rejected >= opt_.max_steps) return StepStatus::kStepLimit;
+      bool clipped = false;
+      if (t + h >= t_limit) {
+        h = t_limit - t;
+        clipped = true;
+      }
+      if (h < opt_.h_min) return StepStatus::kStepTooSmall;
+      W_ = -J_;
+      W_.diagonal() += E / (h * tb.gamma);
+      lu_.compute(W_);
+      ++stats_.decompositions;
+
+      // Stage 1.
+      u_[0] = lu_.solve(f0_);
+      // Stages 2..6.
+      for (int i = 1; i < 6; ++i) {
+        ytmp_ = y;
+        ctmp_.setZero();
+        for (int j = 0; j < i; ++j) {
+          ytmp_ += tb.a[i][j] * u_[j];
+          ctmp_ += (tb.c[i][j] / h) * u_[j];
+        }
+        sys.rhs(ytmp_, ftmp_);
+        ++stats_.rhs_evals;
+        ftmp_ += E.cwiseProduct(ctmp_);
+        u_[i] = lu_.solve(ftmp_);
+      }
+      // Stage-6 argument (= embedded solution) + u₆ is the solution.
+      y1_ = ytmp_ + u_[5];
+      double err = 0;
+      bool finite = y1_.allFinite();
+      if (finite) {
+        for (int i = 0; i < N; ++i) {
+          const double sc = opt_.atol + opt_.rtol * std::max(std::abs(y[i]), std::abs(y1_[i]));
+          err += (u_[5][i] / sc) * (u_[5][i] / sc);
+        }
+        err = std::sqrt(err / N);
+        finite = std::isfinite(err);
+      }
+      if (!finite) {
+        ++stats_.rejected;
+        h *= 0.25;
+        if (h < opt_.h_min) return StepStatus::kNonFinite;
+        last_rejected = true;
+        continue;
+      }
+      // Step-size factor (Hairer & Wanner, IV.8): h_new = h·clamp(0.9 err^(−1/4)).
+      double fac = 0.9 * std::pow(std::max(err, 1e-10), -0.25);
+      fac = std::clamp(fac, 0.2, 6.0);
+      if (err <= 1.0) {
+        ++stats_.steps;
+        t0_ = t;
+        h_ = h;
+        t1_ = clipped ? t_limit : t + h;
+        y0_ = y;
+        for (int k = 0; k < 2; ++k) {
+          rd_[k].setZero();
+          for (int j = 0; j < 5; ++j) rd_[k] += tb.h[k][j] * u_[j];
+        }
+        if (last_rejected) fac = std::min(fac, 1.0);
+        h_next_ = std::min(h * fac, opt_.h_max);
+        return StepStatus::kAccepted;
+      }
+      ++stats_.rejected;
+      last_rejected = true;
+      h *= std::min(fac, 0.9);
+    }
+  }
+
+  double t0() const { return t0_; }
+  double t1() const { return t1_; }
+  const Vec& y1() const { return y1_; }
+  double h_next() const { return h_next_; }
+
+  /// Dense output on [t0, t1] of the last accepted step:
+  /// y(t0 + θh) = (1−θ) y₀ + θ (y₁ + (1−θ)(rd1 + θ rd2)).
+  void dense(double t, Vec& out) const {
+    const double th = (t - t0_) / h_;
+    out = (1.0 - th) * y0_ + th * (y1_ + (1.0 - th) * (rd_[0] + th * rd_[1]));
+  }
+
+ private:
+  Options opt_;
+  const RodasTableau& tab_;
+  IntegratorStats stats_;
+  // Work arrays, members so that a step allocates nothing.
+  Vec f0_, ytmp_, ftmp_, ctmp_, y0_, y1_;
+  Vec u_[6];
+  Vec rd_[2];
+  Mat J_, W_;
+  Eigen::PartialPivLU<Mat> lu_{N};
+  double t0_ = 0, t1_ = 0, h_ = 1, h_next_ = 0;
+};
+
+}  // namespace slipbench
