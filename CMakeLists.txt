@@ -29,6 +29,12 @@ add_library(slipbench_core
   src/model/path.cpp
   src/model/controller.cpp
   src/study/scenario.cpp
+  src/study/study_file.cpp
+  src/sim/closed_loop.cpp
+  src/sim/stepper.cpp
+  src/sim/ida_stepper.cpp
+  src/sim/simulation.cpp
+  src/io/trajectory_file.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
@@ -52,3 +58,12 @@ slipbench_test(plant_test tests/model/plant_test.cpp)
 slipbench_test(path_test tests/model/path_test.cpp)
 slipbench_test(controller_test tests/model/controller_test.cpp)
 slipbench_test(rosenbrock_test tests/sim/rosenbrock_test.cpp)
+slipbench_test(ida_test tests/sim/ida_test.cpp)
+
+add_executable(slipbench src/cli/main.cpp)
+target_link_libraries(slipbench PRIVATE slipbench_core)
+slipbench_test(simulation_test tests/sim/simulation_test.cpp)
+slipbench_test(theory_test tests/sim/theory_test.cpp)
+slipbench_test(cli_test tests/cli/cli_test.cpp)
+add_dependencies(cli_test slipbench)
+slipbench_test(lemma1_test tests/sim/lemma1_test.cpp)

@@ -178,7 +178,11 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
       f.kappa = T(0.0);
       f.dkappa = T(0.0);
       const double a = value(along);
-      f.interior = a >= 0.0 && a <= pc.len;
+      // Ends are shared by two pieces: a relative tolerance keeps a point that
+      // sits on a joint (up to rounding) interior to both, so the projection's
+      // tie rule, not rounding noise, decides its branch.
+      const double tol = 1e-12 * (1.0 + std::abs(pc.s0));
+      f.interior = a >= -tol && a <= pc.len + tol;
       return f;
     }
     case Piece::Kind::kArc: {
@@ -202,7 +206,7 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
       f.kappa = T(pc.radius > 0 ? 1.0 / pc.radius : 0.0);
       f.dkappa = T(0.0);
       const double dv = value(dphi);
-      f.interior = std::isinf(pc.sweep) || (dv >= 0.0 && dv <= pc.sweep);
+      f.interior = std::isinf(pc.sweep) || (dv >= -1e-12 && dv <= pc.sweep + 1e-12);
       return f;
     }
     case Piece::Kind::kCubic: {
@@ -242,7 +246,7 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
       } else {
         f.s = T(sv, value(sp) * tangent(t));
       }
-      f.interior = ts >= 0.0 && ts <= pc.h;
+      f.interior = ts >= -1e-12 * pc.h && ts <= pc.h * (1.0 + 1e-12);
       return f;
     }
   }

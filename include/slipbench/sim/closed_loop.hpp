@@ -1,0 +1,72 @@
+// The closed loop: plant (MODEL.md 3) driven by the computed-torque
+// controller (MODEL.md 6) on a *frozen* projection branch, as the system an
+// integrator sees: E ẏ = f(y), y ∈ R^10.
+//
+// The closed-loop right-hand side is only piecewise smooth (MODEL.md 6a): it
+// jumps where the projection changes branch. The branch is therefore a mode
+// held fixed during a step (all stages use the same, smoothly extended
+// piece); the simulation driver detects a change of branch after each
+// accepted step, locates it on the dense output and restarts there.
+//
+// Not thread-safe (it counts evaluations and records flags); use one per run.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "slipbench/model/controller.hpp"
+#include "slipbench/model/path.hpp"
+#include "slipbench/model/plant.hpp"
+
+namespace slipbench {
+
+class ClosedLoop {
+ public:
+  static constexpr int N = 10;
+  using Vec = State;
+  using Mat = Eigen::Matrix<double, 10, 10>;
+
+  ClosedLoop(const Plant& plant, const Controller& controller, const Path& path);
+
+  /// Freezes the projection branch and the warm-start arc length.
+  void set_branch(int branch, double s_hint) {
+    branch_ = branch;
+    s_hint_ = s_hint;
+  }
+  int branch() const { return branch_; }
+  double s_hint() const { return s_hint_; }
+
+  /// f(y) of E ẏ = f(y) with u = controller(y) on the frozen branch.
+  void rhs(const State& y, State& f);
+  /// ∂f/∂y by forward differences (10 extra evaluations).
+  void jacobian(const State& y, const State& f, Mat& J);
+  /// Diagonal of E(ε).
+  const State& mass() const { return mass_; }
+
+  /// The controller's view of y on the frozen branch (for metrics).
+  ControlOutput control(const State& y) const;
+  /// At ε = 0: y with μ replaced by the quasi-steady slip μ̄ (a consistent
+  /// initial value of the DAE); otherwise y unchanged.
+  State consistent(const State& y) const;
+
+  const Plant& plant() const { return *plant_; }
+  const Path& path() const { return *path_; }
+
+  long rhs_evals() const { return rhs_evals_; }
+  /// True if some evaluation since the last clear produced a NaN command.
+  bool singular_seen() const { return singular_; }
+  void clear_singular() { singular_ = false; }
+
+ private:
+  const Plant* plant_;
+  const Controller* controller_;
+  const Path* path_;
+  State mass_;
+  State fd_scale_;  // typical magnitudes for the finite-difference increments
+  int branch_ = 0;
+  double s_hint_ = 0;
+  long rhs_evals_ = 0;
+  bool singular_ = false;
+  State ytmp_, ftmp_;
+};
+
+}  // namespace slipbench

@@ -1,0 +1,89 @@
+// One closed-loop run: scenario → run record (+ optional trajectory).
+//
+// Algorithm (MODEL.md 4–6a, INTERFACE.md "/runs fields"):
+//   build the path (random splines from the run's own stream);
+//   start at P(0) + d0 N(0), ψ0 = γ(0) + alpha0, v(0) = v_c(q(0)),
+//     μ(0) = 0 (ε > 0) or μ̄ (ε = 0);
+//   repeat: one accepted integrator step on the frozen projection branch;
+//     if the projection at the step's end is on another branch, locate the
+//     first switch on the dense output by bisection, cut the step there,
+//     switch branch and restart the integrator (no step straddles a
+//     discontinuity); sample the output grid t_k = k·output_dt inside the
+//     committed part from dense output; check the outcome conditions;
+//   until t_end or an outcome other than ok.
+// Metrics are computed on the output grid only, so they do not depend on the
+// integrator's step sequence.
+//
+// Thread-safety: simulate() is reentrant; each call owns all its state.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "slipbench/model/path.hpp"
+#include "slipbench/study/scenario.hpp"
+
+namespace slipbench {
+
+/// Outcomes of a run (INTERFACE.md).
+enum class Outcome {
+  kOk,
+  kLeftTube,
+  kDiverged,
+  kNonFinite,
+  kIntegratorFailure,
+  kStepLimit,
+  kSingularCommand,
+  kInvalidScenario,
+};
+const char* outcome_name(Outcome o);
+/// All outcome names in enum order.
+const std::vector<std::string>& outcome_names();
+
+/// The metrics of one run (INTERFACE.md "/runs fields"). NaN where undefined.
+struct RunRecord {
+  Outcome outcome = Outcome::kOk;
+  std::string message;  ///< detail of a failure (not stored in /runs)
+  double r_star = NAN;  ///< Lemma 1 radius sqrt(2ρδ1/(min(k2,k3) v*))
+  double d_star = NAN;  ///< (2R/π) atan(π r*/(2R)): |d| bound inside the ball
+  double e_ult = NAN, bound_ratio = NAN, envelope_ratio = NAN;
+  double d_max = NAN, d_ult = NAN, alpha_ult = NAN, speed_err_ult = NAN;
+  double corner_dev = NAN;
+  double slip_lat_max = NAN, slip_max = NAN;
+  bool assumption1_held = false;
+  double sat_fraction = NAN, u_max = NAN;
+  double t_end = NAN;  ///< the horizon actually used (from sim.laps if set)
+  double path_length = NAN;
+  double t_reached = 0;
+  long steps = 0, rejected_steps = 0, rhs_evals = 0, jac_evals = 0;
+  long branch_switches = 0;  ///< restarts at projection-branch changes
+  double cpu_seconds = 0;
+};
+
+/// Columns of the trajectory (INTERFACE.md "Trajectory file").
+inline constexpr std::array<const char*, 23> kTrajectoryColumns = {
+    "t", "x1",    "x2", "theta", "phi1", "phi2", "vn",      "omega", "mu1", "mu2", "mu3", "s",
+    "d", "alpha", "e2", "e3",    "V",    "vn_c", "omega_c", "u1",    "u2",  "y1",  "y2"};
+
+/// Trajectory on the output grid, one row per grid point.
+struct Trajectory {
+  std::vector<std::array<double, 23>> rows;
+};
+
+/// Lemma 1's ρ = W₀(1/e) (Boost.Math), the root of ρ = e^−(ρ+1).
+double lemma1_rho();
+
+/// Builds the scenario's path. Random splines are drawn from the run's own
+/// stream (Scenario::stream_seed); returns std::nullopt with `why` set when
+/// no valid spline exists after 1000 draws (outcome invalid_scenario).
+std::optional<Path> build_path(const Scenario& sc, std::string& why);
+
+/// Runs one closed-loop simulation. Never throws for numerical trouble: every
+/// failure becomes the record's outcome. `traj` (optional) receives the
+/// output-grid trajectory.
+RunRecord simulate(const Scenario& sc, Trajectory* traj = nullptr);
+
+}  // namespace slipbench

@@ -1,0 +1,52 @@
+// Study files: INI text (sections = key prefixes) read with
+// Boost.Program_options, `--set section.key=value` overrides, and the
+// reduction to one fixed Scenario for `simulate`.
+//
+// Every entry keeps the line it came from, so that errors name
+// "FILE:LINE: key 'k' = 'v': expected ...". Values stay text here: a value
+// may be a fixed number, a word, or a distribution ("uniform(a, b)", ...);
+// see distribution.hpp for the latter.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "slipbench/study/scenario.hpp"
+
+namespace slipbench {
+
+struct StudyEntry {
+  std::string key;    ///< section.key
+  std::string value;  ///< as written (trimmed, quotes removed)
+  std::string where;  ///< "file:line" or "--set"
+};
+
+struct StudyFile {
+  std::string source;  ///< file name, or "<default>" / "<text>"
+  std::vector<StudyEntry> entries;
+
+  /// The entry for key, or nullptr.
+  const StudyEntry* find(const std::string& key) const;
+  /// Sets (or adds) key = value, recording where it came from.
+  void set(const std::string& key, const std::string& value, const std::string& where);
+  /// Canonical INI text of the entries (sorted by section, in key-table
+  /// order): the study text "as run", from which the study can be re-read.
+  std::string canonical_text() const;
+};
+
+/// Parses INI text. Throws InputError for a malformed line, an unknown
+/// section or key, or a duplicate key.
+StudyFile parse_study_text(const std::string& text, const std::string& source);
+/// Reads and parses a file. Throws IoError if it cannot be read.
+StudyFile read_study_file(const std::string& path);
+/// Applies one "--set section.key=value". Throws InputError.
+void apply_override(StudyFile& f, const std::string& assignment);
+
+/// True if `value` has the form name(...) of a distribution.
+bool looks_like_distribution(const std::string& value);
+
+/// The single fixed scenario of a study (for `simulate`): every value must
+/// be fixed. Throws InputError naming the key if one is a distribution.
+Scenario fixed_scenario(const StudyFile& f);
+
+}  // namespace slipbench

@@ -1,0 +1,113 @@
+#include "slipbench/io/trajectory_file.hpp"
+
+#include <H5Cpp.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+namespace slipbench {
+
+RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
+  RunFields f;
+  f.numbers.emplace_back("index", static_cast<double>(index));
+  for (const KeyInfo& k : study_keys()) {
+    if (k.name.rfind("study.", 0) == 0) continue;
+    if (k.type == KeyType::kWord)
+      f.texts.emplace_back(k.name, scenario_text(sc, k.name));
+    else
+      f.numbers.emplace_back(k.name, scenario_number(sc, k.name));
+  }
+  f.texts.emplace_back("outcome", outcome_name(r.outcome));
+  const std::pair<const char*, double> m[] = {
+      {"r_star", r.r_star},
+      {"d_star", r.d_star},
+      {"e_ult", r.e_ult},
+      {"bound_ratio", r.bound_ratio},
+      {"envelope_ratio", r.envelope_ratio},
+      {"d_max", r.d_max},
+      {"d_ult", r.d_ult},
+      {"alpha_ult", r.alpha_ult},
+      {"speed_err_ult", r.speed_err_ult},
+      {"corner_dev", r.corner_dev},
+      {"slip_lat_max", r.slip_lat_max},
+      {"slip_max", r.slip_max},
+      {"assumption1_held", r.assumption1_held ? 1.0 : 0.0},
+      {"sat_fraction", r.sat_fraction},
+      {"u_max", r.u_max},
+      {"t_end_used", r.t_end},
+      {"path_length", r.path_length},
+      {"t_reached", r.t_reached},
+      {"steps", static_cast<double>(r.steps)},
+      {"rejected_steps", static_cast<double>(r.rejected_steps)},
+      {"rhs_evals", static_cast<double>(r.rhs_evals)},
+      {"jac_evals", static_cast<double>(r.jac_evals)},
+      {"branch_switches", static_cast<double>(r.branch_switches)},
+      {"cpu_seconds", r.cpu_seconds},
+  };
+  for (const auto& [k, v] : m) f.numbers.emplace_back(k, v);
+  return f;
+}
+
+void check_writable(const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path p(path);
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec))
+    throw IoError(path + ": cannot write: directory '" + dir.string() + "' does not exist");
+  if (fs::is_directory(p, ec)) throw IoError(path + ": cannot write: is a directory");
+  if (access(dir.c_str(), W_OK) != 0)
+    throw IoError(path + ": cannot write: directory '" + dir.string() + "' is not writable");
+}
+
+void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
+                           const std::string& study_text) {
+  check_writable(path);
+  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+  H5::Exception::dontPrint();
+  try {
+    H5::H5File file(tmp, H5F_ACC_TRUNC);
+    const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
+    const H5::DataSpace scalar(H5S_SCALAR);
+    auto put_str = [&](H5::H5Object& obj, const std::string& name, const std::string& v) {
+      H5::Attribute a = obj.createAttribute(name, str, scalar);
+      a.write(str, v);
+    };
+    put_str(file, "format", "slipbench-trajectory");
+    {
+      H5::Attribute a = file.createAttribute("format_version", H5::PredType::NATIVE_INT, scalar);
+      const int v = 1;
+      a.write(H5::PredType::NATIVE_INT, &v);
+    }
+    put_str(file, "slipbench_version", SLIPBENCH_VERSION);
+    {
+      H5::DataSet s = file.createDataSet("study", str, scalar);
+      s.write(study_text, str);
+    }
+    H5::Group g = file.createGroup("trajectory");
+    const hsize_t n = traj.rows.size();
+    std::vector<double> col(n);
+    for (size_t c = 0; c < kTrajectoryColumns.size(); ++c) {
+      for (hsize_t i = 0; i < n; ++i) col[i] = traj.rows[i][c];
+      const H5::DataSpace sp(1, &n);
+      H5::DataSet ds = g.createDataSet(kTrajectoryColumns[c], H5::PredType::NATIVE_DOUBLE, sp);
+      if (n) ds.write(col.data(), H5::PredType::NATIVE_DOUBLE);
+    }
+    for (const auto& [k, v] : fields.numbers) {
+      H5::Attribute a = g.createAttribute(k, H5::PredType::NATIVE_DOUBLE, scalar);
+      a.write(H5::PredType::NATIVE_DOUBLE, &v);
+    }
+    for (const auto& [k, v] : fields.texts) put_str(g, k, v);
+    file.close();
+  } catch (const H5::Exception& e) {
+    std::remove(tmp.c_str());
+    throw IoError(path + ": HDF5 write failed: " + e.getDetailMsg());
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw IoError(path + ": cannot rename temporary file into place");
+  }
+}
+
+}  // namespace slipbench

@@ -1,0 +1,46 @@
+#include "slipbench/sim/closed_loop.hpp"
+
+#include <cmath>
+
+namespace slipbench {
+
+ClosedLoop::ClosedLoop(const Plant& plant, const Controller& controller, const Path& path)
+    : plant_(&plant), controller_(&controller), path_(&path), mass_(plant.mass_diagonal()) {
+  // Poses are O(1 m, 1 rad), speeds O(0.01–0.1), slips μ O(1e-3).
+  fd_scale_ << 1, 1, 1, 1, 1, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3;
+}
+
+void ClosedLoop::rhs(const State& y, State& f) {
+  ++rhs_evals_;
+  const ControlOutput c = controller_->evaluate(y, branch_, s_hint_);
+  if (c.singular) singular_ = true;
+  plant_->rhs(y, Vec2(c.u1, c.u2), f);
+}
+
+void ClosedLoop::jacobian(const State& y, const State& f, Mat& J) {
+  constexpr double kSqrtEps = 1.4901161193847656e-08;
+  ytmp_ = y;
+  for (int j = 0; j < N; ++j) {
+    const double h = kSqrtEps * std::max(std::abs(y[j]), fd_scale_[j]);
+    ytmp_[j] = y[j] + h;
+    const double hj = ytmp_[j] - y[j];  // the increment actually representable
+    rhs(ytmp_, ftmp_);
+    J.col(j) = (ftmp_ - f) / hj;
+    ytmp_[j] = y[j];
+  }
+}
+
+ControlOutput ClosedLoop::control(const State& y) const {
+  return controller_->evaluate(y, branch_, s_hint_);
+}
+
+State ClosedLoop::consistent(const State& y) const {
+  if (plant_->eps() != 0.0) return y;
+  // At ε = 0 the command does not depend on μ (q̇ = S v), so μ̄ is explicit.
+  const ControlOutput c = control(y);
+  State z = y;
+  z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
+  return z;
+}
+
+}  // namespace slipbench

@@ -1,0 +1,336 @@
+#include "slipbench/sim/simulation.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <boost/math/special_functions/lambert_w.hpp>
+#include <cmath>
+
+#include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/stepper.hpp"
+#include "slipbench/study/rng.hpp"
+
+namespace slipbench {
+
+const std::vector<std::string>& outcome_names() {
+  static const std::vector<std::string> n = {
+      "ok",         "left_tube",        "diverged",        "nonfinite", "integrator_failure",
+      "step_limit", "singular_command", "invalid_scenario"};
+  return n;
+}
+const char* outcome_name(Outcome o) {
+  return outcome_names()[static_cast<int>(o)].c_str();
+}
+
+double lemma1_rho() {
+  static const double rho = boost::math::lambert_w0(1.0 / std::exp(1.0));
+  return rho;
+}
+
+std::optional<Path> build_path(const Scenario& sc, std::string& why) {
+  const PathSpec& p = sc.path;
+  try {
+    if (p.kind == "line") return Path::line();
+    if (p.kind == "circle") return Path::circle(p.radius);
+    if (p.kind == "rhombus") return Path::rhombus(p.diag1, p.diag2, p.fillet);
+    if (p.kind == "spline") {
+      if (!p.waypoints.empty()) return Path::spline(parse_waypoints(p.waypoints, ""));
+      // Random spline (MODEL.md 4): waypoints at angles 2πk/n with jittered
+      // radii from the run's own stream, redrawn until |κ| ≤ kappa_max and
+      // the curve is simple.
+      Stream rng(sc.stream_seed);
+      for (int attempt = 0; attempt < 1000; ++attempt) {
+        std::vector<std::pair<double, double>> wp(p.spline_points);
+        for (int k = 0; k < p.spline_points; ++k) {
+          const double ang = 2.0 * kPi * k / p.spline_points;
+          const double rad = p.spline_radius * (1.0 + p.spline_jitter * rng.uniform(-1.0, 1.0));
+          wp[k] = {rad * std::cos(ang), rad * std::sin(ang)};
+        }
+        Path path = Path::spline(wp);
+        if (path.max_abs_kappa(10000) <= p.kappa_max && !path.self_intersects()) return path;
+      }
+      why = "no random spline with max |kappa| <= path.kappa_max in 1000 draws";
+      return std::nullopt;
+    }
+    why = "unknown path.kind '" + p.kind + "'";
+  } catch (const std::exception& e) {
+    why = e.what();
+  }
+  return std::nullopt;
+}
+
+namespace {
+
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/// Running metrics over the output grid.
+class Metrics {
+ public:
+  Metrics(const Scenario& sc, const Plant& plant, const Path& path, double t_end)
+      : sc_(sc),
+        plant_(plant),
+        t_end_(t_end),
+        t_ult_(sc.sim.ult_fraction * t_end),
+        s_corner_(path.first_corner_s()) {
+    const ControllerParams& c = sc.controller;
+    c0_ = std::min(c.k2, c.k3) * c.v_star;
+    rho_delta_ = lemma1_rho() * c.delta1;
+  }
+
+  void add(double t, const State& y, const ControlOutput& c, Trajectory* traj) {
+    const double e = std::hypot(c.e2, c.e3);
+    if (n_ == 0) V0_ = c.V;
+    ++n_;
+    d_max_ = std::max(d_max_, std::abs(c.d));
+    if (t > 0) {
+      // Lemma 1 envelope from t = 0: V0 e^(−2c0 t) + (ρδ1/c0)(1 − e^(−2c0 t)).
+      const double ex = std::exp(-2.0 * c0_ * t);
+      const double env = V0_ * ex + (rho_delta_ / c0_) * (1.0 - ex);
+      env_ratio_ = std::max(env_ratio_, c.V / env);
+    }
+    if (t >= t_ult_ - 1e-9 * std::max(1.0, t_end_)) {
+      ++n_ult_;
+      e_ult_ = std::max(e_ult_, e);
+      d_ult_ = std::max(d_ult_, std::abs(c.d));
+      alpha_ult_ = std::max(alpha_ult_, std::abs(c.alpha));
+      speed_ult_ = std::max(speed_ult_, std::abs(y[kVn] - sc_.controller.v_star));
+    }
+    if (!std::isnan(s_corner_) && std::abs(c.s - s_corner_) <= sc_.sim.corner_window)
+      corner_ = std::max(corner_, std::abs(c.d));
+    if (plant_.eps() > 0) {
+      const Vec3 sigma = plant_.slip_velocity(y);
+      slip_lat_ = std::max(slip_lat_, std::abs(sigma[0]));
+      slip_ = std::max(slip_, sigma.norm());
+    }
+    if (c.sat_v || c.sat_omega) ++n_sat_;
+    u_max_ = std::max({u_max_, std::abs(c.u1), std::abs(c.u2)});
+    if (traj) {
+      const double th = y[kTheta];
+      const double L = sc_.robot.L;
+      traj->rows.push_back({t,
+                            y[0],
+                            y[1],
+                            y[2],
+                            y[3],
+                            y[4],
+                            y[5],
+                            y[6],
+                            y[7],
+                            y[8],
+                            y[9],
+                            c.s,
+                            c.d,
+                            c.alpha,
+                            c.e2,
+                            c.e3,
+                            c.V,
+                            c.vn_c,
+                            c.omega_c,
+                            c.u1,
+                            c.u2,
+                            y[0] - L * std::sin(th),
+                            y[1] + L * std::cos(th)});
+    }
+  }
+
+  void finish(RunRecord& r) const {
+    const ControllerParams& c = sc_.controller;
+    r.r_star = std::sqrt(2.0 * rho_delta_ / c0_);
+    r.d_star = (2.0 * c.R / kPi) * std::atan(kPi * r.r_star / (2.0 * c.R));
+    r.e_ult = n_ult_ ? e_ult_ : NAN;
+    r.bound_ratio = r.e_ult / r.r_star;
+    r.envelope_ratio = n_ > 1 ? env_ratio_ : NAN;
+    r.d_max = n_ ? d_max_ : NAN;
+    r.d_ult = n_ult_ ? d_ult_ : NAN;
+    r.alpha_ult = n_ult_ ? alpha_ult_ : NAN;
+    r.speed_err_ult = n_ult_ ? speed_ult_ : NAN;
+    r.corner_dev = (!std::isnan(s_corner_) && corner_ >= 0) ? corner_ : NAN;
+    r.slip_lat_max = slip_lat_;
+    r.slip_max = slip_;
+    r.assumption1_held = slip_lat_ <= c.xi;
+    r.sat_fraction = n_ ? static_cast<double>(n_sat_) / n_ : NAN;
+    r.u_max = n_ ? u_max_ : NAN;
+  }
+
+ private:
+  const Scenario& sc_;
+  const Plant& plant_;
+  double t_end_, t_ult_, s_corner_;
+  double c0_ = 0, rho_delta_ = 0, V0_ = 0;
+  long n_ = 0, n_ult_ = 0, n_sat_ = 0;
+  double d_max_ = 0, env_ratio_ = 0, e_ult_ = 0, d_ult_ = 0, alpha_ult_ = 0, speed_ult_ = 0;
+  double corner_ = -1, slip_lat_ = 0, slip_ = 0, u_max_ = 0;
+};
+
+}  // namespace
+
+RunRecord simulate(const Scenario& sc, Trajectory* traj) {
+  const double cpu0 = thread_cpu_seconds();
+  RunRecord rec;
+  std::string why;
+  const std::optional<Path> maybe_path = build_path(sc, why);
+  const ControllerParams& cp = sc.controller;
+  rec.r_star = std::sqrt(2.0 * lemma1_rho() * cp.delta1 / (std::min(cp.k2, cp.k3) * cp.v_star));
+  if (!maybe_path) {
+    rec.outcome = Outcome::kInvalidScenario;
+    rec.message = why;
+    rec.cpu_seconds = thread_cpu_seconds() - cpu0;
+    return rec;
+  }
+  const Path& path = *maybe_path;
+  const Plant plant(sc.robot, sc.contact);
+  const Controller controller(cp, plant, path);
+  ClosedLoop sys(plant, controller, path);
+
+  double t_end = sc.sim.t_end;
+  if (sc.sim.laps > 0 && path.closed()) t_end = sc.sim.laps * path.length() / cp.v_star;
+  rec.t_end = t_end;
+  rec.path_length = path.length();
+  const double W = sc.sim.projection_window;
+
+  // Initial state (MODEL.md 4, "Start").
+  const PathPoint p0 = path.at(0.0);
+  State y = State::Zero();
+  y[kX1] = p0.x - sc.initial.d0 * std::sin(p0.gamma);
+  y[kX2] = p0.y + sc.initial.d0 * std::cos(p0.gamma);
+  y[kTheta] = p0.gamma + sc.initial.alpha0 - 0.5 * kPi;
+  Projection pr = path.project(y[kX1], y[kX2], 0.0, 0, W);
+  sys.set_branch(pr.branch, pr.s);
+  {
+    const ControlOutput c = sys.control(y);
+    y[kVn] = c.vn_c;
+    y[kOmega] = c.omega_c;
+    if (c.singular) {
+      rec.outcome = Outcome::kSingularCommand;
+      rec.message = "NaN command at the initial state";
+    }
+  }
+  y = sys.consistent(y);
+
+  Metrics metrics(sc, plant, path, t_end);
+  const double dt = sc.sim.output_dt;
+  const long k_last = static_cast<long>(std::floor(t_end / dt + 1e-9));
+  long k_next = 0;
+  auto sample_until = [&](double t_hi, const Stepper* st, const State& y_end, bool inclusive) {
+    // Grid points t_k ≤ t_hi (or < t_hi), interpolated on the current step.
+    while (k_next <= k_last) {
+      const double tk = std::min(k_next * dt, t_end);
+      if (tk > t_hi || (!inclusive && tk == t_hi)) break;
+      State yk;
+      if (st)
+        st->dense(tk, yk);
+      else
+        yk = y_end;
+      if (tk == t_hi) yk = y_end;
+      const ControlOutput c = sys.control(yk);
+      metrics.add(tk, yk, c, traj);
+      ++k_next;
+    }
+  };
+  if (rec.outcome != Outcome::kOk) {
+    sample_until(0.0, nullptr, y, true);
+    metrics.finish(rec);
+    rec.cpu_seconds = thread_cpu_seconds() - cpu0;
+    return rec;
+  }
+  sample_until(0.0, nullptr, y, true);
+
+  StepperOptions so;
+  so.rtol = sc.sim.rtol;
+  so.atol = sc.sim.atol;
+  so.max_steps = sc.sim.max_steps;
+  // A step should not cross more than a fraction of a projection window,
+  // so that a branch switch is never stepped over and back.
+  so.h_max = std::max(0.25 * W / cp.v_star, dt);
+  std::unique_ptr<Stepper> stepper = make_stepper(sc.sim.integrator, sys, so);
+  stepper->restart(0.0, y);
+
+  double t = 0.0;
+  const double vn_lim = cp.vn_limit(), om_lim = cp.omega_max;
+  while (t < t_end) {
+    sys.clear_singular();
+    const StepStatus st = stepper->step(t_end);
+    if (st != StepStatus::kAccepted) {
+      if (sys.singular_seen())
+        rec.outcome = Outcome::kSingularCommand;
+      else if (st == StepStatus::kStepLimit)
+        rec.outcome = Outcome::kStepLimit;
+      else
+        rec.outcome = Outcome::kIntegratorFailure;
+      rec.message = st == StepStatus::kStepLimit   ? "sim.max_steps reached"
+                    : st == StepStatus::kNonFinite ? "non-finite solution at minimal step"
+                                                   : "step size underflow";
+      break;
+    }
+    double t1 = stepper->t1();
+    State y1 = stepper->y1();
+    if (!y1.allFinite()) {
+      rec.outcome = Outcome::kNonFinite;
+      break;
+    }
+    Projection p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
+    bool switched = false;
+    if (p1.branch != sys.branch()) {
+      // Locate the first switch on the dense output (bisection on the
+      // projection's branch, warm-started at the last accepted s).
+      double lo = t, hi = t1;
+      State ym;
+      for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, hi); ++it) {
+        const double mid = 0.5 * (lo + hi);
+        stepper->dense(mid, ym);
+        const Projection pm = path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W);
+        if (pm.branch != sys.branch())
+          hi = mid;
+        else
+          lo = mid;
+      }
+      if (hi < t1) {
+        t1 = hi;
+        stepper->dense(t1, y1);
+      }
+      p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
+      switched = p1.branch != sys.branch();
+    }
+    sample_until(t1, stepper.get(), y1, !switched);
+    t = t1;
+    // Outcome checks at the accepted point (INTERFACE.md).
+    const double d = p1.d;
+    if (std::abs(d) >= cp.R || std::abs(d) >= sc.sim.d_limit) {
+      rec.outcome = Outcome::kLeftTube;
+      break;
+    }
+    if (std::abs(y1[kVn]) > 10.0 * vn_lim || std::abs(y1[kOmega]) > 10.0 * om_lim) {
+      rec.outcome = Outcome::kDiverged;
+      break;
+    }
+    if (switched) {
+      ++rec.branch_switches;
+      sys.set_branch(p1.branch, p1.s);
+      y1 = sys.consistent(y1);
+      // The grid point at the switch time (if any) belongs to the new branch.
+      sample_until(t1, nullptr, y1, true);
+      stepper->restart(t1, y1);
+    } else {
+      sys.set_branch(p1.branch, p1.s);
+    }
+    if (sys.control(y1).singular) {
+      rec.outcome = Outcome::kSingularCommand;
+      break;
+    }
+  }
+  rec.t_reached = t;
+  metrics.finish(rec);
+  const IntegratorStats is = stepper->stats();
+  rec.steps = is.steps;
+  rec.rejected_steps = is.rejected;
+  rec.jac_evals = is.jac_evals;
+  rec.rhs_evals = sc.sim.integrator == "rosenbrock" ? sys.rhs_evals() : is.rhs_evals;
+  rec.cpu_seconds = thread_cpu_seconds() - cpu0;
+  return rec;
+}
+
+}  // namespace slipbench

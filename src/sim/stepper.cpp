@@ -1,0 +1,64 @@
+#include "slipbench/sim/stepper.hpp"
+
+#include "slipbench/study/scenario.hpp"
+
+namespace slipbench {
+
+namespace {
+
+/// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp).
+class RosenbrockStepper final : public Stepper {
+ public:
+  RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o)
+      : sys_(sys), rb_(options(o)), h_max_(o.h_max) {}
+
+  void restart(double t, const State& y) override {
+    t_ = t;
+    y_ = y;
+    // A restart follows a jump of the right-hand side: begin again from the
+    // heuristic step rather than the pre-jump size.
+    h_ = rb_.initial_step(sys_, y_, h_max_);
+  }
+
+  StepStatus step(double t_limit) override {
+    const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
+    if (st == StepStatus::kAccepted) {
+      t_ = rb_.t1();
+      y_ = rb_.y1();
+      h_ = rb_.h_next();
+    }
+    return st;
+  }
+
+  double t1() const override { return t_; }
+  const State& y1() const override { return y_; }
+  void dense(double t, State& out) const override { rb_.dense(t, out); }
+  IntegratorStats stats() const override { return rb_.stats(); }
+  std::string name() const override { return "rosenbrock"; }
+
+ private:
+  static Rosenbrock<10>::Options options(const StepperOptions& o) {
+    Rosenbrock<10>::Options r;
+    r.rtol = o.rtol;
+    r.atol = o.atol;
+    r.h_max = o.h_max;
+    r.max_steps = o.max_steps;
+    return r;
+  }
+  ClosedLoop& sys_;
+  Rosenbrock<10> rb_;
+  double h_max_;
+  double t_ = 0, h_ = 0;
+  State y_;
+};
+
+}  // namespace
+
+std::unique_ptr<Stepper> make_stepper(const std::string& kind, ClosedLoop& sys,
+                                      const StepperOptions& opt) {
+  if (kind == "rosenbrock") return std::make_unique<RosenbrockStepper>(sys, opt);
+  if (kind == "sundials") return make_ida_stepper(sys, opt);
+  throw InputError("key 'sim.integrator' = '" + kind + "': expected one of: rosenbrock, sundials");
+}
+
+}  // namespace slipbench

@@ -1,0 +1,159 @@
+#include "slipbench/study/study_file.hpp"
+
+#include <algorithm>
+#include <boost/program_options/options_description.hpp>
+#include <boost/program_options/parsers.hpp>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+namespace slipbench {
+
+namespace po = boost::program_options;
+
+namespace {
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+std::string unquote(const std::string& s) {
+  if (s.size() >= 2 &&
+      ((s.front() == '"' && s.back() == '"') || (s.front() == '\'' && s.back() == '\'')))
+    return s.substr(1, s.size() - 2);
+  return s;
+}
+const char* kSections[] = {"study", "robot", "contact", "controller", "path", "initial", "sim"};
+}  // namespace
+
+const StudyEntry* StudyFile::find(const std::string& key) const {
+  for (const auto& e : entries)
+    if (e.key == key) return &e;
+  return nullptr;
+}
+
+void StudyFile::set(const std::string& key, const std::string& value, const std::string& where) {
+  for (auto& e : entries)
+    if (e.key == key) {
+      e.value = value;
+      e.where = where;
+      return;
+    }
+  entries.push_back({key, value, where});
+}
+
+std::string StudyFile::canonical_text() const {
+  std::ostringstream os;
+  for (const char* sec : kSections) {
+    bool header = false;
+    for (const KeyInfo& k : study_keys()) {
+      if (k.name.rfind(std::string(sec) + ".", 0) != 0) continue;
+      const StudyEntry* e = find(k.name);
+      if (!e) continue;
+      if (!header) {
+        os << (os.tellp() > 0 ? "\n" : "") << "[" << sec << "]\n";
+        header = true;
+      }
+      os << k.name.substr(std::string(sec).size() + 1) << " = " << e->value << "\n";
+    }
+  }
+  return os.str();
+}
+
+StudyFile parse_study_text(const std::string& text, const std::string& source) {
+  StudyFile f;
+  f.source = source;
+  // Line numbers for messages: Program_options reports none, so note the
+  // line of each "section.key" as the text is scanned once.
+  std::map<std::string, int> line_of;
+  {
+    std::istringstream is(text);
+    std::string line, section;
+    int n = 0;
+    while (std::getline(is, line)) {
+      ++n;
+      const std::string t = trim(line);
+      if (t.empty() || t[0] == '#' || t[0] == ';') continue;
+      if (t[0] == '[') {
+        if (t.back() != ']')
+          throw InputError(source + ":" + std::to_string(n) + ": malformed section header '" + t +
+                           "'");
+        section = trim(t.substr(1, t.size() - 2));
+        if (std::find(std::begin(kSections), std::end(kSections), section) == std::end(kSections))
+          throw InputError(source + ":" + std::to_string(n) + ": unknown section [" + section +
+                           "]; allowed: study, robot, contact, controller, path, initial, sim");
+        continue;
+      }
+      const auto eq = t.find('=');
+      if (eq == std::string::npos)
+        throw InputError(source + ":" + std::to_string(n) + ": expected 'key = value', got '" + t +
+                         "'");
+      if (section.empty())
+        throw InputError(source + ":" + std::to_string(n) + ": key '" + trim(t.substr(0, eq)) +
+                         "' outside any [section]");
+      const std::string key = section + "." + trim(t.substr(0, eq));
+      if (line_of.count(key))
+        throw InputError(source + ":" + std::to_string(n) + ": duplicate key '" + key +
+                         "' (first set on line " + std::to_string(line_of[key]) + ")");
+      line_of[key] = n;
+    }
+  }
+  std::istringstream is(text);
+  po::options_description none;
+  po::parsed_options parsed(&none);
+  try {
+    parsed = po::parse_config_file(is, none, /*allow_unregistered=*/true);
+  } catch (const po::error& e) {
+    throw InputError(source + ": " + e.what());
+  }
+  for (const auto& o : parsed.options) {
+    const std::string where =
+        source + ":" + std::to_string(line_of.count(o.string_key) ? line_of[o.string_key] : 0);
+    if (!find_key(o.string_key)) throw InputError(where + ": unknown key '" + o.string_key + "'");
+    const std::string v = o.value.empty() ? "" : unquote(trim(o.value.front()));
+    if (v.empty()) throw InputError(where + ": key '" + o.string_key + "' has no value");
+    f.entries.push_back({o.string_key, v, where});
+  }
+  return f;
+}
+
+StudyFile read_study_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path + ": cannot read study file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_study_text(ss.str(), path);
+}
+
+void apply_override(StudyFile& f, const std::string& a) {
+  const auto eq = a.find('=');
+  if (eq == std::string::npos) throw InputError("--set '" + a + "': expected section.key=value");
+  const std::string key = trim(a.substr(0, eq));
+  const std::string value = unquote(trim(a.substr(eq + 1)));
+  if (!find_key(key)) throw InputError("--set: unknown key '" + key + "'");
+  if (value.empty()) throw InputError("--set: key '" + key + "' has no value");
+  f.set(key, value, "--set");
+}
+
+bool looks_like_distribution(const std::string& v) {
+  const auto p = v.find('(');
+  if (p == std::string::npos || p == 0) return false;
+  for (size_t i = 0; i < p; ++i)
+    if (!std::isalpha(static_cast<unsigned char>(v[i]))) return false;
+  return true;
+}
+
+Scenario fixed_scenario(const StudyFile& f) {
+  Scenario sc;
+  for (const auto& e : f.entries) {
+    if (looks_like_distribution(e.value))
+      throw InputError(e.where + ": key '" + e.key + "' = '" + e.value +
+                       "': simulate needs a fixed value (distributions are for `run`)");
+    apply_key(sc, e.key, e.value, e.where);
+  }
+  finalize_scenario(sc, f.source);
+  return sc;
+}
+
+}  // namespace slipbench

@@ -1,0 +1,214 @@
+// Whole-chain tests of the closed-loop simulation: conformance with the
+// independent implementation's runs, the structural findings of MODEL.md
+// sections 5–6, the two integrators against each other, Tikhonov's O(ε),
+// and energy dissipation of the plant.
+#include "slipbench/sim/simulation.hpp"
+
+#include <H5Cpp.h>
+#include <gtest/gtest.h>
+
+#include <map>
+
+#include "../test_util.hpp"
+#include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/rosenbrock.hpp"
+
+using namespace slipbench;
+
+namespace {
+
+std::map<std::string, std::vector<double>> read_reference(const std::string& file) {
+  H5::H5File f(test::data_path(file), H5F_ACC_RDONLY);
+  std::map<std::string, std::vector<double>> out;
+  for (const char* c : kTrajectoryColumns) {
+    H5::DataSet ds = f.openDataSet(std::string("trajectory/") + c);
+    hsize_t n = 0;
+    ds.getSpace().getSimpleExtentDims(&n);
+    std::vector<double> v(n);
+    ds.read(v.data(), H5::PredType::NATIVE_DOUBLE);
+    out[c] = v;
+  }
+  return out;
+}
+
+int col(const char* name) {
+  for (size_t i = 0; i < kTrajectoryColumns.size(); ++i)
+    if (std::string(kTrajectoryColumns[i]) == name) return static_cast<int>(i);
+  return -1;
+}
+
+Scenario base_scenario(const std::string& kind) {
+  Scenario sc;
+  apply_key(sc, "path.kind", kind);
+  apply_key(sc, "path.radius", "2.5");
+  apply_key(sc, "path.fillet", "0.5");
+  apply_key(sc, "path.waypoints", "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6");
+  apply_key(sc, "controller.v_star", "0.05");
+  apply_key(sc, "controller.R", kind == "rhombus" ? "0.45" : "0.5");
+  apply_key(sc, "controller.xi", "0.002");
+  apply_key(sc, "initial.d0", "-0.1");
+  apply_key(sc, "initial.alpha0", "0.1");
+  finalize_scenario(sc);
+  return sc;
+}
+
+}  // namespace
+
+// Conformance: the three runs of trajectories.json (README: agreement in pose
+// to well under 1e-4 m at a tight tolerance).
+TEST(Simulation, ReproducesReferenceTrajectories) {
+  const auto root = test::load_json("trajectories.json");
+  for (const auto& kv : root) {
+    Scenario sc = test::scenario_from_keys(kv.second.get_child("keys"));
+    sc.sim.output_dt = kv.second.get<double>("output_dt");
+    sc.sim.rtol = 1e-9;
+    sc.sim.atol = 1e-11;
+    Trajectory tr;
+    const RunRecord r = simulate(sc, &tr);
+    const auto ref = read_reference(kv.first + ".h5");
+    ASSERT_EQ(tr.rows.size(), ref.at("t").size()) << kv.first;
+    double pose = 0;
+    for (size_t i = 0; i < tr.rows.size(); ++i) {
+      EXPECT_DOUBLE_EQ(tr.rows[i][0], ref.at("t")[i]);
+      pose = std::max({pose, std::abs(tr.rows[i][col("x1")] - ref.at("x1")[i]),
+                       std::abs(tr.rows[i][col("x2")] - ref.at("x2")[i])});
+    }
+    EXPECT_LT(pose, 1e-4) << kv.first;
+    const auto& s = kv.second.get_child("summary");
+    EXPECT_EQ(outcome_name(r.outcome), s.get<std::string>("outcome")) << kv.first;
+    EXPECT_NEAR(r.r_star, s.get<double>("r_star"), 1e-12);
+    // The rigid runs agree to ~1e-9; the soft spline to ~1e-4 relative (the
+    // reference leaks half of the t = 0 jump of ω_c into ω: see the note in
+    // docs/MODEL_NOTES.md).
+    const double rel = sc.contact.eps == 0 ? 1e-6 : 2e-3;
+    for (const char* key : {"e_ult", "bound_ratio", "envelope_ratio", "d_max"}) {
+      const double got = key == std::string("e_ult")            ? r.e_ult
+                         : key == std::string("bound_ratio")    ? r.bound_ratio
+                         : key == std::string("envelope_ratio") ? r.envelope_ratio
+                                                                : r.d_max;
+      EXPECT_NEAR(got, s.get<double>(key), rel * std::abs(s.get<double>(key)))
+          << kv.first << " " << key;
+    }
+    EXPECT_NEAR(r.slip_lat_max, s.get<double>("slip_lat_max"),
+                2e-3 * s.get<double>("slip_lat_max") + 1e-15);
+  }
+}
+
+// MODEL.md 6: rigid plant, k_v = 0, v(0) = v_c(q(0)) on a circle (v_c
+// continuous): the closed loop is the kinematic loop, so v = v_c exactly and
+// Lemma 1's envelope holds.
+TEST(Simulation, RigidCircleWithoutFeedbackIsTheKinematicLoop) {
+  for (double d0 : {-0.2, 0.3}) {
+    Scenario sc = base_scenario("circle");
+    sc.controller.kv = 0;
+    sc.contact.eps = 0;
+    sc.initial.d0 = d0;
+    sc.sim.t_end = 150;
+    sc.sim.rtol = 1e-10;
+    sc.sim.atol = 1e-12;
+    Trajectory tr;
+    const RunRecord r = simulate(sc, &tr);
+    ASSERT_EQ(r.outcome, Outcome::kOk);
+    double dv = 0, dw = 0;
+    for (const auto& row : tr.rows) {
+      dv = std::max(dv, std::abs(row[col("vn")] - row[col("vn_c")]));
+      dw = std::max(dw, std::abs(row[col("omega")] - row[col("omega_c")]));
+    }
+    EXPECT_LT(dv, 1e-9);
+    EXPECT_LT(dw, 1e-9);
+    EXPECT_LE(r.envelope_ratio, 1.0 + 1e-6);
+    EXPECT_LT(r.bound_ratio, 1.0);
+  }
+}
+
+// MODEL.md 6 finding: on a filleted rhombus k_v = 0 leaves a permanent
+// velocity error after the first tangent point (κ jumps, so v_c jumps and
+// nothing corrects v − v_c); k_v = 1 removes it.
+TEST(Simulation, VelocityFeedbackRemovesTheTangentPointError) {
+  Scenario sc = base_scenario("rhombus");
+  sc.contact.eps = 0;
+  sc.controller.v_star = 0.04;
+  sc.initial.d0 = 0.05;
+  sc.initial.alpha0 = 0;
+  sc.sim.t_end = 200;
+  sc.sim.rtol = 1e-10;
+  sc.sim.atol = 1e-12;
+  const Path path = Path::rhombus(6.28, 6.28, 0.5);
+  const double s_tangent = path.pieces()[1].s0;  // start of the first fillet
+  double err_kv0 = 0, err_kv1_end = 0;
+  Outcome out_kv0 = Outcome::kOk, out_kv1 = Outcome::kOk;
+  for (double kv : {0.0, 1.0}) {
+    sc.controller.kv = kv;
+    Trajectory tr;
+    const RunRecord r = simulate(sc, &tr);
+    double before = 0, after_min = 1e9;
+    for (const auto& row : tr.rows) {
+      const double e = std::abs(row[col("omega")] - row[col("omega_c")]);
+      if (row[col("s")] < s_tangent - 0.05) before = std::max(before, e);
+      if (row[col("s")] > s_tangent + 0.2) after_min = std::min(after_min, e);
+    }
+    if (kv == 0) {
+      EXPECT_LT(before, 1e-9);  // exact tracking of v_c before the first jump
+      err_kv0 = after_min;      // never returns to zero afterwards
+      out_kv0 = r.outcome;
+    } else {
+      err_kv1_end = std::abs(tr.rows.back()[col("omega")] - tr.rows.back()[col("omega_c")]);
+      out_kv1 = r.outcome;
+    }
+  }
+  EXPECT_GT(err_kv0, 1e-3);
+  EXPECT_NE(out_kv0, Outcome::kOk);
+  EXPECT_EQ(out_kv1, Outcome::kOk);
+  EXPECT_LT(err_kv1_end, 1e-4);
+}
+
+// The two integrators agree (pose to 1e-6 m at the sampled times).
+TEST(Simulation, RosenbrockAndIdaAgree) {
+  for (const char* kind : {"circle", "rhombus", "spline"}) {
+    for (double eps : {0.0, 1e-6, 1e-3}) {
+      Scenario sc = base_scenario(kind);
+      sc.contact.eps = eps;
+      sc.sim.t_end = 80;
+      sc.sim.output_dt = 0.5;
+      sc.sim.rtol = 1e-10;
+      sc.sim.atol = 1e-12;
+      Trajectory a, b;
+      sc.sim.integrator = "rosenbrock";
+      const RunRecord ra = simulate(sc, &a);
+      sc.sim.integrator = "sundials";
+      const RunRecord rb = simulate(sc, &b);
+      ASSERT_EQ(ra.outcome, Outcome::kOk) << kind << " " << eps;
+      ASSERT_EQ(rb.outcome, Outcome::kOk) << kind << " " << eps;
+      ASSERT_EQ(a.rows.size(), b.rows.size());
+      double pose = 0;
+      for (size_t i = 0; i < a.rows.size(); ++i)
+        pose = std::max(
+            {pose, std::abs(a.rows[i][1] - b.rows[i][1]), std::abs(a.rows[i][2] - b.rows[i][2])});
+      EXPECT_LT(pose, 1e-6) << kind << " eps=" << eps;
+      EXPECT_EQ(ra.branch_switches, rb.branch_switches) << kind << " eps=" << eps;
+    }
+  }
+}
+
+// The sharp rhombus at ε = 4e-11 (where a stiff solver without event handling
+// breaks down at the corner): neither integrator fails. The run itself may
+// leave the tube: at the vertex α jumps to −π/2 and the commands saturate
+// (MODEL.md 7); that is the model's outcome, not a numerical failure.
+TEST(Simulation, SharpRhombusAtTinyEpsDoesNotBreakEitherIntegrator) {
+  for (const char* integ : {"rosenbrock", "sundials"}) {
+    for (double kv : {0.0, 1.0}) {
+      Scenario sc;
+      apply_key(sc, "path.kind", "rhombus");
+      apply_key(sc, "contact.eps", "4e-11");
+      apply_key(sc, "controller.v_star", "0.0936");
+      apply_key(sc, "controller.kv", kv == 0 ? "0" : "1");
+      apply_key(sc, "sim.laps", "1");
+      apply_key(sc, "sim.integrator", integ);
+      finalize_scenario(sc);
+      const RunRecord r = simulate(sc);
+      EXPECT_TRUE(r.outcome == Outcome::kOk || r.outcome == Outcome::kLeftTube)
+          << integ << " kv=" << kv << ": " << outcome_name(r.outcome) << " " << r.message;
+      EXPECT_GE(r.branch_switches, 1) << integ;  // the corner was reached and passed
+    }
+  }
+}
