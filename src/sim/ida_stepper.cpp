@@ -201,6 +201,12 @@ class IdaStepper final : public Stepper {
     // One IDASolve takes one step (IDA_ONE_STEP); the step limit is ours,
     // counted over restarts, so IDA's per-call limit must never bite.
     check(IDASetMaxNumSteps(mem_, std::numeric_limits<long>::max()), "IDASetMaxNumSteps");
+    // Newton to 0.033 of the local error tolerance instead of IDA's 0.33: the
+    // slip μ (stiff at small ε, algebraic at ε = 0) is ~50× as sensitive to
+    // v as v itself, and the looser Newton error locked IDA at order 1 with a
+    // rejection every step (circle, ε = 1e-6 or 0, rtol 1e-10: 1.8e5 steps
+    // instead of 1.1e3, μ wrong in the 5th digit).
+    check(IDASetNonlinConvCoef(mem_, 0.033), "IDASetNonlinConvCoef");
   }
 
   static int residual(sunrealtype, N_Vector yy, N_Vector yp, N_Vector rr, void* user_data) {

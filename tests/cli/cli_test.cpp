@@ -105,7 +105,9 @@ TEST(Cli, BadInputExitsTwoWithOneLineNamingKeyAndValue) {
     EXPECT_EQ(r.status, 2) << c.study << c.set << " -> " << r.err;
     EXPECT_EQ(lines(r.err), 1) << r.err;
     EXPECT_NE(r.err.find(c.key), std::string::npos) << r.err;
-    if (!c.value.empty()) EXPECT_NE(r.err.find("'" + c.value + "'"), std::string::npos) << r.err;
+    if (!c.value.empty()) {
+      EXPECT_NE(r.err.find("'" + c.value + "'"), std::string::npos) << r.err;
+    }
     if (!c.set.empty()) continue;
     EXPECT_NE(r.err.find(f), std::string::npos) << "names the file: " << r.err;
   }
