@@ -17,10 +17,11 @@
 //    outside is clamped into it).
 //  * Failures: kStepLimit once opt.max_steps accepted steps (summed over
 //    restarts) are used up (Rosenbrock counts rejected attempts too; IDA
-//    retries inside one IDASolve, out of our reach); kNonFinite if the solution or the residual
-//    stayed non-finite; every other IDA failure (error-test or convergence failures, too much
-//    accuracy, an illegal t_limit ≤ t1) is kStepTooSmall. IDA's messages are suppressed: the status
-//    is the report.
+//    retries inside one IDASolve, out of our reach); kNonFinite if the
+//    solution or the residual stayed non-finite; every other IDA failure
+//    (error-test or convergence failures, too much accuracy, an illegal
+//    t_limit ≤ t1) is kStepTooSmall. IDA's messages are suppressed: the
+//    status is the report.
 //  * stats() sums IDA's counters over restarts: rejected = error-test
 //    failures + nonlinear-solver step failures, rhs_evals = residual
 //    evaluations outside the Jacobian (plus one per restart for ẏ),
@@ -201,11 +202,11 @@ class IdaStepper final : public Stepper {
     // One IDASolve takes one step (IDA_ONE_STEP); the step limit is ours,
     // counted over restarts, so IDA's per-call limit must never bite.
     check(IDASetMaxNumSteps(mem_, std::numeric_limits<long>::max()), "IDASetMaxNumSteps");
-    // Newton to 0.033 of the local error tolerance instead of IDA's 0.33: the
-    // slip μ (stiff at small ε, algebraic at ε = 0) is ~50× as sensitive to
-    // v as v itself, and the looser Newton error locked IDA at order 1 with a
-    // rejection every step (circle, ε = 1e-6 or 0, rtol 1e-10: 1.8e5 steps
-    // instead of 1.1e3, μ wrong in the 5th digit).
+    // Newton to 0.033 of the local error tolerance instead of IDA's 0.33:
+    // with the looser default, Newton error in the stiff (ε small) or
+    // algebraic (ε = 0) slip μ polluted the error estimate and locked IDA at
+    // order 1 with one rejection per step (circle, 80 s, rtol 1e-10, ε = 1e-6
+    // or 0: 1.8e5 steps instead of 1.1e3, μ off in the 4th digit).
     check(IDASetNonlinConvCoef(mem_, 0.033), "IDASetNonlinConvCoef");
   }
 

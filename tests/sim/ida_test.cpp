@@ -1,7 +1,8 @@
 // IDA stepper tests: the SUNDIALS integrator against the Rosenbrock one on
 // the closed loop (a circle, no events) at ε = 1e-3 and at ε = 0 (the
 // index-1 DAE), its dense output against a tighter reference, the step
-// limit, restarts, and clean failure on a non-finite state.
+// limit, restarts, clean failure on a non-finite state, and a regression for
+// an order-1 lock-in of IDA at stiff slip.
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -28,11 +29,11 @@ struct CircleLoop {
   Controller controller;
   ClosedLoop sys;
 
-  explicit CircleLoop(double eps)
+  explicit CircleLoop(double eps, const ControllerParams& p = params())
       : contact(contact_with(eps)),
         plant(robot, contact),
         path(Path::circle(2.5)),
-        cp(params()),
+        cp(p),
         controller(cp, plant, path),
         sys(plant, controller, path) {
     sys.set_branch(0, 0.0);  // a full circle is one branch: no events
@@ -256,4 +257,29 @@ TEST(IdaStepper, StepLimitAtOrBehindT1IsTooSmall) {
   EXPECT_EQ(ida->step(2.0), StepStatus::kAccepted);
   EXPECT_GT(ida->t1(), 1.0);
   EXPECT_LE(ida->t1(), 2.0);
+}
+
+// A regression: with IDA's default Newton tolerance the nearly algebraic slip
+// at ε = 1e-6 (and the algebraic one at ε = 0) locked IDA at order 1 with a
+// rejected step per accepted one after t ≈ 60 s (1.8e5 steps for 80 s).
+TEST(IdaStepper, NoOrderOneLockAtStiffSlip) {
+  ControllerParams p = CircleLoop::params();
+  p.v_star = 0.05;
+  p.R = 0.5;
+  p.xi = 0.002;
+  for (double eps : {1e-6, 0.0}) {
+    CircleLoop cl(eps, p);
+    const State y0 = cl.start(-0.1, 0.1);
+    auto ida = make_stepper("sundials", cl.sys, tight(1e-10, 1e-12));
+    ida->restart(0.0, y0);
+    run_to(*ida, 80.0);
+    auto rb = make_stepper("rosenbrock", cl.sys, tight(1e-10, 1e-12));
+    rb->restart(0.0, y0);
+    run_to(*rb, 80.0);
+    EXPECT_LT(ida->stats().steps, 5000) << "eps = " << eps;
+    EXPECT_LT(ida->stats().rejected, 500) << "eps = " << eps;
+    EXPECT_LT(pose_error(ida->y1(), rb->y1()), 1e-6) << "eps = " << eps;
+    const Vec3 dmu = ida->y1().segment<3>(kMu1) - rb->y1().segment<3>(kMu1);
+    EXPECT_LT(dmu.cwiseAbs().maxCoeff(), 1e-8) << "eps = " << eps;
+  }
 }
