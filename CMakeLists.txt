@@ -24,17 +24,28 @@ find_package(SUNDIALS REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/studies/default.ini SLIPBENCH_DEFAULT_STUDY)
+configure_file(src/study/default_study.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_study.cpp @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS studies/default.ini)
+
 add_library(slipbench_core
+  ${CMAKE_CURRENT_BINARY_DIR}/default_study.cpp
   src/model/plant.cpp
   src/model/path.cpp
   src/model/controller.cpp
   src/study/scenario.cpp
   src/study/study_file.cpp
+  src/study/sampling.cpp
   src/sim/closed_loop.cpp
   src/sim/stepper.cpp
   src/sim/ida_stepper.cpp
   src/sim/simulation.cpp
   src/io/trajectory_file.cpp
+  src/io/row_schema.cpp
+  src/io/results_file.cpp
+  src/io/journal.cpp
+  src/report/report.cpp
+  src/run/runner.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
@@ -68,3 +79,7 @@ slipbench_test(cli_test tests/cli/cli_test.cpp)
 add_dependencies(cli_test slipbench)
 slipbench_test(lemma1_test tests/sim/lemma1_test.cpp)
 slipbench_test(alloc_test tests/sim/alloc_test.cpp)
+slipbench_test(sampling_test tests/study/sampling_test.cpp)
+slipbench_test(runner_test tests/run/runner_test.cpp)
+add_dependencies(runner_test slipbench)
+slipbench_test(report_test tests/report/report_test.cpp)

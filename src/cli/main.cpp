@@ -2,15 +2,22 @@
 //
 // Exit status (INTERFACE.md): 0 success; 1 the study ran but some runs
 // failed (recorded, never dropped); 2 bad usage or input; 3 I/O failure.
+#include <signal.h>
+#include <unistd.h>
+
 #include <boost/program_options.hpp>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "slipbench/io/trajectory_file.hpp"
+#include "slipbench/report/report.hpp"
+#include "slipbench/run/runner.hpp"
 #include "slipbench/sim/simulation.hpp"
+#include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"
 
 namespace po = boost::program_options;
@@ -24,8 +31,12 @@ const char* kUsage =
     "commands:\n"
     "  simulate [STUDY.ini] [--set section.key=value ...] --out TRAJ.h5\n"
     "      one closed-loop run with every parameter fixed; writes its trajectory\n"
-    "  run, replay, report, merge\n"
-    "      Monte Carlo studies (not in this version yet: see README, 'Status')\n"
+    "  run [STUDY.ini] [--runs N] [--seed S] [--threads T] [--out FILE.h5] [--shard I/N]\n"
+    "      [--resume] [--force] [--set section.key=value ...] [--quiet]\n"
+    "      a Monte Carlo study (no file: the embedded default study); prints its report\n"
+    "  replay RESULTS.h5 --run K --out TRAJ.h5     re-run run K bit for bit\n"
+    "  report RESULTS.h5 [--by key,key,...] [--json]\n"
+    "  merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]\n"
     "\n"
     "  slipbench --help | <command> --help | --version\n";
 
@@ -103,6 +114,180 @@ int cmd_simulate(const std::vector<std::string>& args) {
   return rec.outcome == Outcome::kOk ? 0 : 1;
 }
 
+void on_signal(int) {
+  // First signal: stop scheduling runs and write what is done; a second
+  // one falls back to the default action.
+  stop_requested() = true;
+  signal(SIGINT, SIG_DFL);
+  signal(SIGTERM, SIG_DFL);
+}
+
+bool parse_shard(const std::string& s, int& i, int& n) {
+  const auto slash = s.find('/');
+  if (slash == std::string::npos) return false;
+  try {
+    size_t a = 0, b = 0;
+    i = std::stoi(s.substr(0, slash), &a);
+    n = std::stoi(s.substr(slash + 1), &b);
+    if (a != slash || b != s.size() - slash - 1) return false;
+  } catch (...) {
+    return false;
+  }
+  return n >= 1 && i >= 0 && i < n;
+}
+
+int cmd_run(const std::vector<std::string>& args) {
+  po::options_description opts("run options");
+  std::vector<std::string> sets;
+  std::string out, study, shard;
+  long runs = 0;
+  long long seed = -1;
+  int threads = 0;
+  opts.add_options()("help,h", "show this help")(
+      "runs", po::value<long>(&runs), "override study.runs")("seed", po::value<long long>(&seed),
+                                                             "override study.seed")(
+      "threads", po::value<int>(&threads), "worker threads (default: all cores)")(
+      "out,o", po::value<std::string>(&out), "results file (default: <study.name>.h5)")(
+      "shard", po::value<std::string>(&shard), "run only runs with index % N == I (I/N)")(
+      "resume", "continue an interrupted run into --out")("force", "overwrite an existing --out")(
+      "set", po::value<std::vector<std::string>>(&sets)->composing(),
+      "override a study key: section.key=value (repeatable)")(
+      "quiet,q", "no progress line (the report is still printed)");
+  po::options_description hidden;
+  hidden.add_options()("study", po::value<std::string>(&study));
+  po::options_description all;
+  all.add(opts).add(hidden);
+  po::positional_options_description pos;
+  pos.add("study", 1);
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
+  po::notify(vm);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench run [STUDY.ini] [options]\n\n" << opts;
+    return 0;
+  }
+  StudyFile f = study.empty() ? parse_study_text(default_study_text(), "<default study>")
+                              : read_study_file(study);
+  if (vm.count("runs")) {
+    if (runs < 1) throw InputError("--runs " + std::to_string(runs) + ": expected an integer >= 1");
+    f.set("study.runs", std::to_string(runs), "--runs");
+  }
+  if (vm.count("seed")) {
+    if (seed < 0) throw InputError("--seed " + std::to_string(seed) + ": expected an integer >= 0");
+    f.set("study.seed", std::to_string(seed), "--seed");
+  }
+  for (const auto& s : sets) apply_override(f, s);
+  const Study st = make_study(f);
+  RunOptions o;
+  o.out = out.empty() ? st.name + ".h5" : out;
+  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
+  o.threads = threads;
+  if (!shard.empty() && !parse_shard(shard, o.shard_i, o.shard_n))
+    throw InputError("--shard '" + shard + "': expected I/N with 0 <= I < N");
+  o.resume = vm.count("resume") > 0;
+  o.force = vm.count("force") > 0;
+  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
+  const RunSummary sum = run_study(st, o);
+  std::cout << "slipbench run: " << f.source << " -> " << o.out << ": " << sum.written << " of "
+            << sum.planned << " runs (" << sum.computed << " now, " << sum.already
+            << " from before), " << sum.failed << " not ok, " << fmt(sum.wall_seconds, "%.1f")
+            << " s wall\n";
+  if (sum.interrupted) {
+    std::cout << "interrupted: continue with  slipbench run ... --out " << o.out << " --resume\n";
+    return 130;
+  }
+  const ResultsReader r(o.out);
+  write_report(std::cout, r, ReportOptions{});
+  return sum.failed ? 1 : 0;
+}
+
+int cmd_report(const std::vector<std::string>& args) {
+  po::options_description opts("report options");
+  std::string file, by;
+  opts.add_options()("help,h", "show this help")(
+      "by", po::value<std::string>(&by),
+      "strata: comma-separated fields (default path.kind,eps decade,v_star bin)")("json",
+                                                                                  "print JSON");
+  po::options_description hidden;
+  hidden.add_options()("file", po::value<std::string>(&file));
+  po::options_description all;
+  all.add(opts).add(hidden);
+  po::positional_options_description pos;
+  pos.add("file", 1);
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
+  po::notify(vm);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--json]\n\n" << opts;
+    return 0;
+  }
+  if (file.empty()) throw InputError("report: give a results file");
+  ReportOptions ro;
+  ro.json = vm.count("json") > 0;
+  std::stringstream ss(by);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) ro.by.push_back(item);
+  const ResultsReader r(file);
+  write_report(std::cout, r, ro);
+  return 0;
+}
+
+int cmd_replay(const std::vector<std::string>& args) {
+  po::options_description opts("replay options");
+  std::string file, out;
+  long k = -1;
+  opts.add_options()("help,h", "show this help")("run", po::value<long>(&k), "run index K")(
+      "out,o", po::value<std::string>(&out), "trajectory file to write");
+  po::options_description hidden;
+  hidden.add_options()("file", po::value<std::string>(&file));
+  po::options_description all;
+  all.add(opts).add(hidden);
+  po::positional_options_description pos;
+  pos.add("file", 1);
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
+  po::notify(vm);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5\n\n" << opts;
+    return 0;
+  }
+  if (file.empty() || !vm.count("run") || out.empty())
+    throw InputError("replay: usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5");
+  const Outcome oc = replay_run(file, k, out);
+  std::cout << "slipbench replay: run " << k << " of " << file << ": " << outcome_name(oc) << " -> "
+            << out << "\n";
+  return oc == Outcome::kOk ? 0 : 1;
+}
+
+int cmd_merge(const std::vector<std::string>& args) {
+  po::options_description opts("merge options");
+  std::vector<std::string> files;
+  opts.add_options()("help,h", "show this help")("force", "overwrite an existing OUT.h5");
+  po::options_description hidden;
+  hidden.add_options()("files", po::value<std::vector<std::string>>(&files));
+  po::options_description all;
+  all.add(opts).add(hidden);
+  po::positional_options_description pos;
+  pos.add("files", -1);
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
+  po::notify(vm);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench merge OUT.h5 SHARD.h5 [SHARD.h5 ...]\n\n" << opts;
+    return 0;
+  }
+  if (files.size() < 2)
+    throw InputError("merge: usage: slipbench merge OUT.h5 SHARD.h5 [SHARD.h5 ...]");
+  const std::vector<std::string> shards(files.begin() + 1, files.end());
+  const long n = merge_results(files[0], shards, vm.count("force") > 0);
+  std::cout << "slipbench merge: " << n << " runs from " << shards.size() << " files -> "
+            << files[0] << "\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -123,12 +308,10 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (cmd == "simulate") return cmd_simulate(args);
-    if (cmd == "run" || cmd == "replay" || cmd == "report" || cmd == "merge") {
-      std::cerr << "slipbench: '" << cmd
-                << "' is not available in this version yet (Monte Carlo studies are the next "
-                   "milestone; see README 'Status')\n";
-      return 2;
-    }
+    if (cmd == "run") return cmd_run(args);
+    if (cmd == "report") return cmd_report(args);
+    if (cmd == "replay") return cmd_replay(args);
+    if (cmd == "merge") return cmd_merge(args);
     std::cerr << "slipbench: unknown command '" << cmd << "'\n" << kUsage;
     return 2;
   } catch (const IoError& e) {

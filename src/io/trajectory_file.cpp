@@ -61,6 +61,27 @@ void check_writable(const std::string& path) {
     throw IoError(path + ": cannot write: directory '" + dir.string() + "' is not writable");
 }
 
+void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields) {
+  const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
+  const H5::DataSpace scalar(H5S_SCALAR);
+  const hsize_t n = traj.rows.size();
+  std::vector<double> col(n);
+  for (size_t c = 0; c < kTrajectoryColumns.size(); ++c) {
+    for (hsize_t i = 0; i < n; ++i) col[i] = traj.rows[i][c];
+    const H5::DataSpace sp(1, &n);
+    H5::DataSet ds = g.createDataSet(kTrajectoryColumns[c], H5::PredType::NATIVE_DOUBLE, sp);
+    if (n) ds.write(col.data(), H5::PredType::NATIVE_DOUBLE);
+  }
+  for (const auto& [k, v] : fields.numbers) {
+    H5::Attribute a = g.createAttribute(k, H5::PredType::NATIVE_DOUBLE, scalar);
+    a.write(H5::PredType::NATIVE_DOUBLE, &v);
+  }
+  for (const auto& [k, v] : fields.texts) {
+    H5::Attribute a = g.createAttribute(k, str, scalar);
+    a.write(str, v);
+  }
+}
+
 void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
                            const std::string& study_text) {
   check_writable(path);
@@ -86,19 +107,7 @@ void write_trajectory_file(const std::string& path, const Trajectory& traj, cons
       s.write(study_text, str);
     }
     H5::Group g = file.createGroup("trajectory");
-    const hsize_t n = traj.rows.size();
-    std::vector<double> col(n);
-    for (size_t c = 0; c < kTrajectoryColumns.size(); ++c) {
-      for (hsize_t i = 0; i < n; ++i) col[i] = traj.rows[i][c];
-      const H5::DataSpace sp(1, &n);
-      H5::DataSet ds = g.createDataSet(kTrajectoryColumns[c], H5::PredType::NATIVE_DOUBLE, sp);
-      if (n) ds.write(col.data(), H5::PredType::NATIVE_DOUBLE);
-    }
-    for (const auto& [k, v] : fields.numbers) {
-      H5::Attribute a = g.createAttribute(k, H5::PredType::NATIVE_DOUBLE, scalar);
-      a.write(H5::PredType::NATIVE_DOUBLE, &v);
-    }
-    for (const auto& [k, v] : fields.texts) put_str(g, k, v);
+    write_trajectory_group(g, traj, fields);
     file.close();
   } catch (const H5::Exception& e) {
     std::remove(tmp.c_str());

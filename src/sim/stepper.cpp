@@ -15,9 +15,14 @@ class RosenbrockStepper final : public Stepper {
   void restart(double t, const State& y) override {
     t_ = t;
     y_ = y;
-    // A restart follows a jump of the right-hand side: begin again from the
-    // heuristic step rather than the pre-jump size.
-    h_ = rb_.initial_step(sys_, y_, h_max_);
+    // A restart follows a jump of the right-hand side. The jump is bounded
+    // (torques, curvature), and the L-stable method damps the slip's boundary
+    // layer in one step, so keep the step size reached so far (capped by the
+    // heuristic's estimate from the new right-hand side): restarting from a
+    // tiny step at every switch makes sliding along a corner's switching
+    // surface cost tens of thousands of steps.
+    const double h0 = rb_.initial_step(sys_, y_, h_max_);
+    h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
   }
 
   StepStatus step(double t_limit) override {

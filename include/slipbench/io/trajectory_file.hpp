@@ -28,6 +28,15 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& rec);
 void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
                            const std::string& study_text);
 
+}  // namespace slipbench
+namespace H5 {
+class Group;
+}
+namespace slipbench {
+/// Writes the trajectory datasets and the record attributes into `g` (shared
+/// by trajectory files and /trajectories/run_K of results files).
+void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields);
+
 /// Fails early (IoError) if `path` cannot be created: the directory is
 /// missing or not writable. Leaves nothing behind.
 void check_writable(const std::string& path);

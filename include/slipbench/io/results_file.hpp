@@ -1,0 +1,74 @@
+// The results file of INTERFACE.md:
+//   /                     attributes format = "slipbench-results", format_version,
+//                         slipbench_version, created, seed, runs_planned, shard, complete
+//   /study                the study text exactly as run (string)
+//   /runs                 compound, chunked, deflate-compressed, extendible; one row per
+//                         completed run in increasing `index` (row_schema.hpp)
+//   /trajectories/run_K   trajectories of the study.trajectories worst runs
+//
+// ResultsWriter streams rows into a temporary file beside the target and
+// renames it into place on commit(), so the target is always either the old
+// file or the complete new one. ResultsReader validates that a file is ours
+// and reads rows in blocks. Errors: IoError (missing, unreadable, unwritable:
+// exit 3) and InputError (not HDF5, not a slipbench results file, wrong
+// version: exit 2).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "slipbench/io/row_schema.hpp"
+
+namespace slipbench {
+
+struct ResultsMeta {
+  std::string study_text;
+  std::uint64_t seed = 0;
+  long runs_planned = 0;  ///< total runs of the study (all shards)
+  std::string shard;      ///< "I/N" for a shard file, "" otherwise
+  bool complete = false;  ///< every planned run (of this shard) is present
+  std::string created;    ///< ISO 8601 UTC
+  std::string version;    ///< slipbench version that wrote it
+};
+
+class ResultsWriter {
+ public:
+  ResultsWriter(const std::string& path, const ResultsMeta& meta, const RowSchema& schema);
+  ~ResultsWriter();  // removes the temporary file unless committed
+  ResultsWriter(const ResultsWriter&) = delete;
+  ResultsWriter& operator=(const ResultsWriter&) = delete;
+
+  /// Appends n rows (n·row_size bytes), indices increasing.
+  void append(const unsigned char* rows, std::size_t n);
+  void add_trajectory(long index, const Trajectory& traj, const RunFields& fields);
+  /// Closes and renames into place.
+  void commit();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+class ResultsReader {
+ public:
+  explicit ResultsReader(const std::string& path);
+  ~ResultsReader();
+  const ResultsMeta& meta() const;
+  const RowSchema& schema() const;
+  long rows() const;
+  /// Reads rows [first, first+count) into buf (resized).
+  void read(long first, long count, std::vector<unsigned char>& buf) const;
+  /// Indices of stored trajectories.
+  std::vector<long> trajectory_indices() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Current time as ISO 8601 UTC.
+std::string utc_now();
+
+}  // namespace slipbench

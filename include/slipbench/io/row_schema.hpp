@@ -1,0 +1,55 @@
+// The fixed binary layout of one /runs row: the same bytes go to the
+// crash-safety journal and, as an HDF5 compound type, to /runs.
+//
+// Field kinds: float64, int64, int8 (booleans) and fixed-length strings
+// (NUL-padded). The schema is derived from run_fields()' names, so every
+// study key and metric becomes a field named as in INTERFACE.md.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "slipbench/io/trajectory_file.hpp"
+
+namespace slipbench {
+
+struct RowField {
+  enum class Kind { kF64, kI64, kI8, kStr };
+  std::string name;
+  Kind kind;
+  std::size_t size;    ///< bytes
+  std::size_t offset;  ///< within a row
+};
+
+class RowSchema {
+ public:
+  /// The schema of run_fields() rows.
+  static RowSchema standard();
+  /// From fields read back from a file (for validation and reading).
+  explicit RowSchema(std::vector<RowField> fields);
+  RowSchema() = default;
+
+  const std::vector<RowField>& fields() const { return fields_; }
+  std::size_t row_size() const { return size_; }
+  /// Index of a field by name, −1 if absent.
+  int find(const std::string& name) const;
+  /// True if both schemas have the same names, kinds and sizes in order.
+  bool same_as(const RowSchema& o) const;
+
+  /// Serializes run_fields() output into a row of row_size() bytes.
+  /// Throws InputError if a text does not fit its field.
+  void pack(const RunFields& f, unsigned char* row) const;
+  double number(const unsigned char* row, int field) const;
+  std::string text(const unsigned char* row, int field) const;
+  long index(const unsigned char* row) const { return static_cast<long>(number(row, 0)); }
+
+  /// Names of timing fields, excluded when comparing runs for equality.
+  static bool is_timing(const std::string& name) { return name == "cpu_seconds"; }
+
+ private:
+  std::vector<RowField> fields_;
+  std::size_t size_ = 0;
+};
+
+}  // namespace slipbench

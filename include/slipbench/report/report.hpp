@@ -1,0 +1,71 @@
+// The study report of INTERFACE.md "Report" (`slipbench report`, the end of
+// `slipbench run`).
+//
+// Contract of write_report:
+//   - A headline: among runs on smooth paths (path.kind circle, spline or line,
+//     or a rhombus with path.fillet > 0) that ended ok with Assumption 1 held,
+//     how many stayed inside Lemma 1's ball (bound_ratio ≤ 1), with a 95%
+//     Clopper–Pearson interval; then the total run count and outcome counts.
+//   - Per stratum of ReportOptions::by (default: path.kind, "eps decade",
+//     "v_star bin"): runs; counts per outcome; among ok runs the fraction
+//     inside the ball (NaN bound_ratio counts as outside) with its 95%
+//     Clopper–Pearson interval, p50/p95/p99/max of bound_ratio and p95 of
+//     d_ult (NaN excluded), the fraction with assumption1_held; and the three
+//     worst runs of the stratum (ranks_worse).
+//   - Stratum keys: "contact.eps" / "eps decade" bin by decade ("rigid" for
+//     ε = 0, "1e-06" for ε in [1e-6, 1e-5)); "controller.v_star" / "v_star
+//     bin" use four equal-width bins over [min, max] of the file's values
+//     (the last bin closed); any other /runs field: text as is, numbers with
+//     at most 8 distinct values one stratum each, otherwise four equal-width
+//     bins. NaN numbers form a stratum "NaN" (sorted last). Strata are sorted
+//     by key, numerically for numbers, bins and decades ("rigid" first).
+//   - An unknown key throws InputError naming it; a file lacking a field the
+//     report needs throws InputError.
+//   - json = true prints the same as one JSON object (NaN and ±inf as null).
+// Rows are read in blocks; a few numbers per run are kept in memory.
+#pragma once
+
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "slipbench/io/results_file.hpp"
+
+namespace slipbench {
+
+/// Exact (Clopper–Pearson) binomial confidence interval for k successes in
+/// n trials: the Beta(k, n−k+1) quantile (1−conf)/2 and the Beta(k+1, n−k)
+/// quantile (1+conf)/2, with lo = 0 for k = 0 and hi = 1 for k = n.
+struct ClopperPearson {
+  double lo, hi;
+};
+/// n ≤ 0 → {NaN, NaN}. Throws std::invalid_argument unless 0 ≤ k ≤ n and
+/// 0 < conf < 1.
+ClopperPearson clopper_pearson(long k, long n, double conf = 0.95);
+
+/// Sample quantile by linear interpolation between order statistics
+/// (Hyndman–Fan type 7, numpy's default): with x(0) ≤ … ≤ x(m−1) the sorted
+/// values, h = (m−1)·p, j = ⌊h⌋:  Q(p) = x(j) + (h − j)·(x(j+1) − x(j))
+/// (Q(1) = x(m−1)). NaN values are ignored; no values left → NaN. Throws
+/// std::invalid_argument unless 0 ≤ p ≤ 1.
+double quantile(std::vector<double> v, double p);
+
+/// What the worst-run ranking needs of a run.
+struct RunRank {
+  long index;
+  bool ok;             ///< outcome == "ok"
+  double bound_ratio;  ///< may be NaN
+};
+/// Strict weak order "a is worse than b": runs not ok first (by index), then
+/// ok runs by bound_ratio descending (NaN last), ties by lower index.
+bool ranks_worse(const RunRank& a, const RunRank& b);
+
+struct ReportOptions {
+  std::vector<std::string> by;  ///< stratum keys; empty: the default three
+  bool json = false;
+};
+
+/// Writes the report of `in` to `os` (see the contract above).
+void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt);
+
+}  // namespace slipbench

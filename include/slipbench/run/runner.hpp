@@ -1,0 +1,65 @@
+// The parallel study runner (`slipbench run`) and the file operations built
+// on it (replay, merge).
+//
+// Algorithm of run_study:
+//   indices  = { i < total_runs : i mod N = I }            (--shard I/N)
+//   done     = rows of an existing results file and of <out>.journal (--resume)
+//   parallel_for over indices − done on a TBB arena of T threads:
+//       scenario_for(study, i) → simulate → row        (a failure is the row's outcome)
+//       the row is queued to one writer thread that appends it to the journal
+//   finally: rows of the journal, sorted by index, streamed into <out> (temporary
+//   file + rename); the study.trajectories worst runs are re-simulated (runs are
+//   pure functions of (study, seed, i)) and stored; the journal is removed.
+// Memory is flat in the number of runs: rows live in a bounded queue and on
+// disk; only (index, offset, rank keys) are kept per run for the final sort.
+// SIGINT/SIGTERM stop the scheduling of new runs; the runs done are written.
+#pragma once
+
+#include <atomic>
+#include <string>
+#include <vector>
+
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/study/sampling.hpp"
+
+namespace slipbench {
+
+struct RunOptions {
+  std::string out;
+  int threads = 0;  ///< 0: all cores
+  int shard_i = 0, shard_n = 1;
+  bool resume = false;
+  bool force = false;
+  bool progress = false;  ///< a live progress line on stderr
+};
+
+struct RunSummary {
+  long planned = 0;   ///< runs of this shard
+  long already = 0;   ///< found done (resume)
+  long computed = 0;  ///< run now
+  long failed = 0;    ///< outcome != ok among all rows written
+  long written = 0;   ///< rows in the output file
+  bool interrupted = false;
+  double wall_seconds = 0;
+};
+
+/// Set by the SIGINT/SIGTERM handler: stop scheduling new runs.
+std::atomic<bool>& stop_requested();
+
+RunSummary run_study(const Study& study, const RunOptions& opt);
+
+/// The run record fields and packed row of run i (pure function).
+void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
+                 Trajectory* traj = nullptr);
+
+/// Re-simulates run K of a results file into a trajectory file.
+/// Returns the run's outcome. Throws InputError (K not in the file) / IoError.
+Outcome replay_run(const std::string& results, long k, const std::string& out);
+
+/// Merges shard files into `out` (same study, seed; no index twice).
+long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force);
+
+/// Rebuilds a study from a results file's /study text.
+Study study_from_results(const ResultsReader& r, const std::string& path);
+
+}  // namespace slipbench

@@ -1,0 +1,84 @@
+// Studies: distributions over study keys, samplers, and the map
+// run index → Scenario.
+//
+// Value syntax (INTERFACE.md):
+//   0.05                          fixed
+//   uniform(a, b)  loguniform(a, b)  normal(mu, sigma)  truncnormal(mu, sigma, a, b)
+//   choice(x, y, ...)             numbers or words, equally likely
+//   grid(x, y, ...)               with study.sampler = grid: the Cartesian product of
+//                                 all grid keys, each point repeated study.runs times
+//                                 with the random keys sampled afresh
+//
+// Samplers (study.sampler): random (each run's own stream), sobol (Boost.Random's
+// Sobol sequence, one dimension per random key in key-table order, point i for run i),
+// lhs (Latin hypercube over study.runs strata per random key, permutations from the
+// study seed), grid (see above; random keys as for `random`).
+//
+// Reproducibility contract: scenario_for(study, i) is a pure function of the study
+// text, the seed and i: it never depends on other runs, thread count, shard or resume.
+// Each run draws from its own stream, seeded by stream_seed(seed, i, salt) (rng.hpp).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "slipbench/study/scenario.hpp"
+#include "slipbench/study/study_file.hpp"
+
+namespace slipbench {
+
+/// A parsed value: fixed or a distribution.
+struct Distribution {
+  enum class Kind { kFixed, kUniform, kLogUniform, kNormal, kTruncNormal, kChoice, kGrid };
+  Kind kind = Kind::kFixed;
+  std::vector<double> params;        ///< a, b / mu, sigma / mu, sigma, a, b
+  std::vector<std::string> options;  ///< choice/grid alternatives (text), or the fixed text
+  /// Inverse CDF: the value (as text, ready for apply_key) at quantile u ∈ [0, 1).
+  /// For choice/grid, option floor(u·n).
+  std::string at(double u) const;
+};
+
+/// Parses `text` as the value of `key`. Throws InputError naming where, key and value
+/// (unknown distribution name, wrong arity, non-numeric or non-finite parameter,
+/// a >= b, sigma <= 0, loguniform with a <= 0, empty choice, a choice option that
+/// apply_key would reject for this key).
+Distribution parse_distribution(const std::string& key, const std::string& text,
+                                const std::string& where);
+
+/// A study ready to produce scenarios.
+struct Study {
+  StudyFile file;    ///< entries after --set overrides
+  std::string text;  ///< canonical study text (file.canonical_text())
+  std::string name = "study";
+  long runs = 1000;  ///< study.runs (per grid point for sampler = grid)
+  std::uint64_t seed = 1;
+  std::string sampler = "random";
+  long trajectories = 0;
+  std::vector<std::string> keys;    ///< all scenario keys that are set, in key-table order
+  std::vector<Distribution> dists;  ///< parallel to keys
+  /// sampler = lhs: for the d-th random key (uniform, loguniform, normal, truncnormal,
+  /// choice; key order), a permutation of {0, ..., runs-1} drawn by make_study from the
+  /// seed (Fisher-Yates on Stream(stream_seed(seed, d, 2))). Empty for other samplers.
+  std::vector<std::vector<long>> lhs_perm;
+  /// sampler = sobol: for the d-th random key, a 64-bit digital shift drawn by make_study
+  /// from the seed (Stream(stream_seed(seed, d, 4)).next()). Run i takes point i of the
+  /// Sobol sequence in its usual indexing (point 0 is the origin; Boost's engine starts
+  /// at point 1), XORed with the shift: the first 2^m runs stay one per interval
+  /// [j/2^m, (j+1)/2^m) of every coordinate, and no run sits at the origin (u = 0).
+  std::vector<std::uint64_t> sobol_shift;
+  long total_runs() const;  ///< runs × product of grid sizes
+};
+
+/// Validates and prepares a study (all distributions parsed; sampler/grid
+/// consistency: grid() values need sampler = grid and vice versa; runs ≥ 1;
+/// the fixed scenario part passes finalize_scenario). Throws InputError.
+Study make_study(const StudyFile& file);
+
+/// Scenario of run i (0 ≤ i < total_runs()). Pure function. Throws InputError
+/// only for values a distribution can produce but the key rejects (e.g. a
+/// normal() draw of a stiffness ≤ 0): the runner records those runs as
+/// invalid_scenario.
+Scenario scenario_for(const Study& study, long i);
+
+}  // namespace slipbench

@@ -1,0 +1,125 @@
+#include "slipbench/io/row_schema.hpp"
+
+#include <cstring>
+
+namespace slipbench {
+
+namespace {
+bool is_integer_field(const std::string& n) {
+  return n == "index" || n == "steps" || n == "rejected_steps" || n == "rhs_evals" ||
+         n == "jac_evals" || n == "branch_switches";
+}
+}  // namespace
+
+RowSchema::RowSchema(std::vector<RowField> fields) : fields_(std::move(fields)) {
+  size_ = 0;
+  for (auto& f : fields_) {
+    f.offset = size_;
+    size_ += f.size;
+  }
+}
+
+RowSchema RowSchema::standard() {
+  // Field names and order come from run_fields() itself, so the table can
+  // never drift from the record.
+  const RunFields sample = run_fields(0, Scenario{}, RunRecord{});
+  std::vector<RowField> v;
+  for (const auto& [name, value] : sample.numbers) {
+    (void)value;
+    if (name == "index") {
+      v.push_back({name, RowField::Kind::kI64, 8, 0});
+      // Texts follow index so that the row reads like the study file.
+      for (const auto& [tn, tv] : sample.texts) {
+        (void)tv;
+        if (tn == "outcome") continue;
+        v.push_back({tn, RowField::Kind::kStr, tn == "path.waypoints" ? 1024u : 32u, 0});
+      }
+      v.push_back({"outcome", RowField::Kind::kStr, 24, 0});
+      continue;
+    }
+    if (is_integer_field(name))
+      v.push_back({name, RowField::Kind::kI64, 8, 0});
+    else if (name == "assumption1_held" || name == "controller.rho_uses_slip")
+      v.push_back({name, RowField::Kind::kI8, 1, 0});
+    else
+      v.push_back({name, RowField::Kind::kF64, 8, 0});
+  }
+  return RowSchema(std::move(v));
+}
+
+int RowSchema::find(const std::string& name) const {
+  for (size_t i = 0; i < fields_.size(); ++i)
+    if (fields_[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+bool RowSchema::same_as(const RowSchema& o) const {
+  if (fields_.size() != o.fields_.size()) return false;
+  for (size_t i = 0; i < fields_.size(); ++i)
+    if (fields_[i].name != o.fields_[i].name || fields_[i].kind != o.fields_[i].kind ||
+        fields_[i].size != o.fields_[i].size)
+      return false;
+  return true;
+}
+
+void RowSchema::pack(const RunFields& f, unsigned char* row) const {
+  std::memset(row, 0, size_);
+  for (const auto& [name, v] : f.numbers) {
+    const int i = find(name);
+    if (i < 0) continue;
+    const RowField& fd = fields_[i];
+    unsigned char* p = row + fd.offset;
+    if (fd.kind == RowField::Kind::kF64) {
+      std::memcpy(p, &v, 8);
+    } else if (fd.kind == RowField::Kind::kI64) {
+      const std::int64_t x = static_cast<std::int64_t>(v);
+      std::memcpy(p, &x, 8);
+    } else if (fd.kind == RowField::Kind::kI8) {
+      const std::int8_t x = v != 0 ? 1 : 0;
+      std::memcpy(p, &x, 1);
+    }
+  }
+  for (const auto& [name, v] : f.texts) {
+    const int i = find(name);
+    if (i < 0) continue;
+    const RowField& fd = fields_[i];
+    if (v.size() >= fd.size)
+      throw InputError("key '" + name + "' = '" + v.substr(0, 40) + "...': longer than the " +
+                       std::to_string(fd.size - 1) + " characters a results field holds");
+    std::memcpy(row + fd.offset, v.data(), v.size());
+  }
+}
+
+double RowSchema::number(const unsigned char* row, int i) const {
+  const RowField& fd = fields_[i];
+  const unsigned char* p = row + fd.offset;
+  switch (fd.kind) {
+    case RowField::Kind::kF64: {
+      double v;
+      std::memcpy(&v, p, 8);
+      return v;
+    }
+    case RowField::Kind::kI64: {
+      std::int64_t v;
+      std::memcpy(&v, p, 8);
+      return static_cast<double>(v);
+    }
+    case RowField::Kind::kI8: {
+      std::int8_t v;
+      std::memcpy(&v, p, 1);
+      return v;
+    }
+    case RowField::Kind::kStr:
+      return NAN;
+  }
+  return NAN;
+}
+
+std::string RowSchema::text(const unsigned char* row, int i) const {
+  const RowField& fd = fields_[i];
+  if (fd.kind != RowField::Kind::kStr) return "";
+  const char* p = reinterpret_cast<const char*>(row + fd.offset);
+  return std::string(p, strnlen(p, fd.size));
+}
+
+}  // namespace slipbench

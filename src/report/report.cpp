@@ -1,0 +1,623 @@
+#include "slipbench/report/report.hpp"
+
+#include <algorithm>
+#include <boost/math/special_functions/beta.hpp>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <map>
+#include <ostream>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "slipbench/sim/simulation.hpp"
+#include "slipbench/study/scenario.hpp"
+
+namespace slipbench {
+
+ClopperPearson clopper_pearson(long k, long n, double conf) {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  if (n <= 0) return {kNaN, kNaN};
+  if (k < 0 || k > n) throw std::invalid_argument("clopper_pearson: need 0 <= k <= n");
+  if (!(conf > 0 && conf < 1)) throw std::invalid_argument("clopper_pearson: need 0 < conf < 1");
+  const double a = (1 - conf) / 2;
+  const double kd = static_cast<double>(k), nd = static_cast<double>(n);
+  // The Beta parameters vanish at k = 0 and k = n, where the bound is exact.
+  const double lo = k == 0 ? 0.0 : boost::math::ibeta_inv(kd, nd - kd + 1, a);
+  const double hi = k == n ? 1.0 : boost::math::ibeta_inv(kd + 1, nd - kd, 1 - a);
+  return {lo, hi};
+}
+
+double quantile(std::vector<double> v, double p) {
+  if (!(p >= 0 && p <= 1)) throw std::invalid_argument("quantile: need 0 <= p <= 1");
+  std::erase_if(v, [](double x) { return std::isnan(x); });
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const double h = static_cast<double>(v.size() - 1) * p;
+  const auto j = static_cast<std::size_t>(std::floor(h));
+  if (j + 1 >= v.size()) return v.back();
+  return v[j] + (h - static_cast<double>(j)) * (v[j + 1] - v[j]);
+}
+
+bool ranks_worse(const RunRank& a, const RunRank& b) {
+  if (a.ok != b.ok) return !a.ok;
+  if (!a.ok) return a.index < b.index;
+  const bool an = std::isnan(a.bound_ratio), bn = std::isnan(b.bound_ratio);
+  if (an != bn) return bn;
+  if (!an && a.bound_ratio != b.bound_ratio) return a.bound_ratio > b.bound_ratio;
+  return a.index < b.index;
+}
+
+namespace {
+
+constexpr long kBlock = 4096;
+constexpr std::size_t kWorst = 3;
+constexpr int kMaxDistinct = 8;  // more distinct numbers than this: four bins
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+const std::string kEpsDecade = "eps decade", kVstarBin = "v_star bin";
+
+// ---------- formatting
+
+std::string g4(double x) {
+  if (std::isnan(x)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", x);
+  return b;
+}
+
+// Shortest text that reads back to the same double.
+std::string shortest(double x) {
+  char b[32];
+  const auto r = std::to_chars(b, b + sizeof b, x);
+  return std::string(b, r.ptr);
+}
+
+std::string json_num(double x) {
+  return std::isfinite(x) ? shortest(x) : "null";
+}
+
+std::string json_str(const std::string& s) {
+  std::string o = "\"";
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    switch (c) {
+      case '"':
+        o += "\\\"";
+        break;
+      case '\\':
+        o += "\\\\";
+        break;
+      case '\n':
+        o += "\\n";
+        break;
+      case '\t':
+        o += "\\t";
+        break;
+      case '\r':
+        o += "\\r";
+        break;
+      default:
+        if (c < 0x20) {
+          char b[8];
+          std::snprintf(b, sizeof b, "\\u%04x", c);
+          o += b;
+        } else {
+          o += ch;
+        }
+    }
+  }
+  return o + "\"";
+}
+
+std::string pad(const std::string& s, std::size_t w) {
+  return s.size() >= w ? s : s + std::string(w - s.size(), ' ');
+}
+
+// ---------- stratum keys
+
+// One value of a stratum key. Ordered by number (NaN last), then label, so
+// that decades and bins sort numerically and texts alphabetically.
+struct Cell {
+  double num;
+  std::string label;
+};
+bool cell_less(const Cell& a, const Cell& b) {
+  const bool an = std::isnan(a.num), bn = std::isnan(b.num);
+  if (an != bn) return bn;
+  if (!an && a.num != b.num) return a.num < b.num;
+  return a.label < b.label;
+}
+
+enum class Mode { kText, kDecade, kBins, kAuto };
+
+struct KeyColumn {
+  std::string name;  // as given
+  int field = -1;
+  Mode mode = Mode::kAuto;
+  std::vector<double> num;  // per run (numeric fields)
+  std::vector<int> text;    // per run: id into texts (text fields)
+  std::vector<std::string> texts;
+  std::unordered_map<std::string, int> text_ids;
+  // Filled by classify(): the key's cells in sorted order and each run's cell.
+  std::vector<Cell> cells;
+  std::vector<int> cell_of_run;
+};
+
+// ⌊log10 x⌋ for x > 0, exact at the decimal boundaries: 10^e is taken as
+// the double nearest the literal "1eE" (what a user writes), which log10
+// alone may misplace by one.
+int decade_of(double x) {
+  static const std::vector<double> pow10 = [] {
+    std::vector<double> t;
+    for (int e = -323; e <= 308; ++e)
+      t.push_back(std::strtod(("1e" + std::to_string(e)).c_str(), nullptr));
+    return t;
+  }();
+  auto p = [&](int e) { return pow10[static_cast<std::size_t>(e + 323)]; };
+  int d = std::clamp(static_cast<int>(std::floor(std::log10(x))), -323, 308);
+  if (d < 308 && x >= p(d + 1)) ++d;
+  if (d > -323 && x < p(d)) --d;
+  return d;
+}
+
+std::string decade_label(int d) {
+  char b[16];
+  std::snprintf(b, sizeof b, "1e%+03d", d);
+  return b;
+}
+
+std::string bin_label(double a, double b, bool last) {
+  return "[" + g4(a) + ", " + g4(b) + (last ? "]" : ")");
+}
+
+// Assigns every run of `k` its cell and sorts the cells.
+void classify(KeyColumn& k) {
+  std::vector<Cell> cells;
+  std::vector<int> of_run;
+  const std::size_t n = k.mode == Mode::kText ? k.text.size() : k.num.size();
+  of_run.resize(n);
+  // A cell created on first use; `slot` holds its id.
+  auto intern = [&](int& slot, Cell c) {
+    if (slot < 0) {
+      slot = static_cast<int>(cells.size());
+      cells.push_back(std::move(c));
+    }
+    return slot;
+  };
+  int nan_cell = -1;
+  auto nan_id = [&] { return intern(nan_cell, {kNaN, "NaN"}); };
+
+  Mode mode = k.mode;
+  std::set<double> distinct;
+  if (mode == Mode::kAuto) {
+    for (const double v : k.num) {
+      if (!std::isnan(v)) distinct.insert(v);
+      if (distinct.size() > kMaxDistinct) break;
+    }
+    mode = distinct.size() > kMaxDistinct ? Mode::kBins : Mode::kAuto;
+  }
+
+  if (mode == Mode::kText) {
+    for (const std::string& t : k.texts) cells.push_back({0.0, t});
+    for (std::size_t i = 0; i < n; ++i) of_run[i] = k.text[i];
+  } else if (mode == Mode::kDecade) {
+    std::map<int, int> by_decade;
+    int rigid = -1, negative = -1;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double v = k.num[i];
+      if (std::isnan(v)) {
+        of_run[i] = nan_id();
+      } else if (v == 0) {
+        of_run[i] = intern(rigid, {-HUGE_VAL, "rigid"});
+      } else if (v < 0) {  // not a valid study value; shown rather than hidden
+        of_run[i] = intern(negative, {-HUGE_VAL, "negative"});
+      } else {
+        const int d = decade_of(v);
+        auto [it, fresh] = by_decade.try_emplace(d, static_cast<int>(cells.size()));
+        if (fresh) cells.push_back({static_cast<double>(d), decade_label(d)});
+        of_run[i] = it->second;
+      }
+    }
+  } else if (mode == Mode::kBins) {
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    for (const double v : k.num)
+      if (!std::isnan(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+    const double w = (hi - lo) / 4;
+    // One cell when all values are equal: four bins of zero width say nothing.
+    const int nbins = lo < hi ? 4 : (lo == hi ? 1 : 0);
+    for (int b = 0; b < nbins; ++b) {
+      const double a = lo + b * w, e = b == nbins - 1 ? hi : lo + (b + 1) * w;
+      cells.push_back({a, bin_label(a, e, b == nbins - 1)});
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const double v = k.num[i];
+      if (std::isnan(v)) {
+        of_run[i] = nan_id();
+        continue;
+      }
+      // The largest bin whose lower edge is ≤ v, edges computed as labelled.
+      int b = nbins - 1;
+      while (b > 0 && v < cells[b].num) --b;
+      of_run[i] = b;
+    }
+  } else {  // a few distinct numbers: one cell each
+    std::map<double, int> id;
+    for (const double v : distinct) {
+      id[v] = static_cast<int>(cells.size());
+      cells.push_back({v, shortest(v)});
+    }
+    for (std::size_t i = 0; i < n; ++i)
+      of_run[i] = std::isnan(k.num[i]) ? nan_id() : id.at(k.num[i]);
+  }
+
+  std::vector<int> order(cells.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return cell_less(cells[a], cells[b]); });
+  std::vector<int> rank(cells.size());
+  k.cells.clear();
+  for (std::size_t r = 0; r < order.size(); ++r) {
+    rank[order[r]] = static_cast<int>(r);
+    k.cells.push_back(cells[order[r]]);
+  }
+  k.cell_of_run.resize(n);
+  for (std::size_t i = 0; i < n; ++i) k.cell_of_run[i] = rank[of_run[i]];
+}
+
+// A short list of valid names for the error message: the fields of the
+// section the name was meant for, or the sections and the metric fields.
+std::string valid_names_hint(const RowSchema& s, const std::string& name) {
+  const auto dot = name.find('.');
+  std::string section_list, metrics, same_section;
+  std::set<std::string> sections;
+  for (const RowField& f : s.fields()) {
+    const auto d = f.name.find('.');
+    if (d == std::string::npos) {
+      metrics += (metrics.empty() ? "" : ", ") + f.name;
+    } else {
+      sections.insert(f.name.substr(0, d));
+      if (dot != std::string::npos && f.name.compare(0, d + 1, name, 0, dot + 1) == 0)
+        same_section += (same_section.empty() ? "" : ", ") + f.name;
+    }
+  }
+  const std::string special = "'" + kEpsDecade + "', '" + kVstarBin + "'";
+  if (!same_section.empty()) return "fields of that section: " + same_section + "; or " + special;
+  for (const std::string& sec : sections)
+    section_list += (section_list.empty() ? "" : ", ") + sec + ".*";
+  return "valid: " + special + ", a study key (" + section_list + ") or a metric (" + metrics + ")";
+}
+
+KeyColumn resolve_key(const RowSchema& s, std::string name) {
+  // "a, b" splits leave blanks around names.
+  const auto b = name.find_first_not_of(" \t"), e = name.find_last_not_of(" \t");
+  name = b == std::string::npos ? "" : name.substr(b, e - b + 1);
+  KeyColumn k;
+  k.name = name;
+  std::string field = name;
+  if (name == kEpsDecade || name == "contact.eps") {
+    field = "contact.eps";
+    k.mode = Mode::kDecade;
+  } else if (name == kVstarBin || name == "controller.v_star") {
+    field = "controller.v_star";
+    k.mode = Mode::kBins;
+  }
+  k.field = s.find(field);
+  if (k.field < 0) {
+    if (field != name)
+      throw InputError("report: the results file has no field '" + field + "' for --by '" + name +
+                       "'");
+    throw InputError("report --by: unknown field '" + name + "'; " + valid_names_hint(s, name));
+  }
+  if (s.fields()[k.field].kind == RowField::Kind::kStr) {
+    if (k.mode != Mode::kAuto)
+      throw InputError("report: field '" + field + "' is text, a number was expected");
+    k.mode = Mode::kText;
+  }
+  return k;
+}
+
+// ---------- per-stratum figures
+
+struct Run {
+  long index;
+  int outcome;  // id into the outcome table
+  bool ok, a1;
+  double bound_ratio, d_ult;
+};
+
+struct Stratum {
+  std::vector<int> cells;  // per key
+  long runs = 0, ok = 0, inside = 0, a1 = 0;
+  std::vector<long> outcomes;  // per outcome id
+  std::vector<double> br, d_ult;
+  std::vector<RunRank> worst;  // the kWorst worst so far, worst first
+};
+
+struct Figures {
+  ClopperPearson ci;
+  double inside_frac, p50, p95, p99, max, d_ult_p95, a1_frac;
+};
+
+Figures figures(const Stratum& s) {
+  Figures f{};
+  const double ok = static_cast<double>(s.ok);
+  f.ci = clopper_pearson(s.inside, s.ok);
+  f.inside_frac = s.ok ? s.inside / ok : kNaN;
+  f.p50 = quantile(s.br, 0.50);
+  f.p95 = quantile(s.br, 0.95);
+  f.p99 = quantile(s.br, 0.99);
+  f.max = quantile(s.br, 1.0);
+  f.d_ult_p95 = quantile(s.d_ult, 0.95);
+  f.a1_frac = s.ok ? s.a1 / ok : kNaN;
+  return f;
+}
+
+void keep_worst(std::vector<RunRank>& w, const RunRank& r) {
+  const auto at = std::upper_bound(w.begin(), w.end(), r, ranks_worse);
+  if (static_cast<std::size_t>(at - w.begin()) >= kWorst) return;
+  w.insert(at, r);
+  if (w.size() > kWorst) w.pop_back();
+}
+
+bool smooth_path(const std::string& kind, double fillet) {
+  return kind == "circle" || kind == "spline" || kind == "line" ||
+         (kind == "rhombus" && fillet > 0);
+}
+
+struct Report {
+  std::vector<std::string> by;
+  std::vector<KeyColumn> keys;
+  std::vector<std::string> outcome_names;  // in display order
+  std::vector<long> outcome_totals;        // per display position
+  std::vector<int> outcome_pos;            // outcome id → display position
+  long total = 0;
+  long head_k = 0, head_n = 0;  // the headline: inside / tested
+  std::vector<Stratum> strata;  // sorted
+};
+
+Report build(const ResultsReader& in, const ReportOptions& opt) {
+  const RowSchema& s = in.schema();
+  auto need = [&](const std::string& name) {
+    const int f = s.find(name);
+    if (f < 0) throw InputError("report: the results file has no /runs field '" + name + "'");
+    return f;
+  };
+  const int f_index = need("index"), f_outcome = need("outcome"), f_br = need("bound_ratio"),
+            f_dult = need("d_ult"), f_a1 = need("assumption1_held"), f_kind = need("path.kind"),
+            f_fillet = need("path.fillet");
+
+  Report rep;
+  rep.by = opt.by;
+  rep.by.erase(std::remove_if(rep.by.begin(), rep.by.end(),
+                              [](const std::string& b) {
+                                return b.find_first_not_of(" \t") == std::string::npos;
+                              }),
+               rep.by.end());
+  if (rep.by.empty()) rep.by = {"path.kind", kEpsDecade, kVstarBin};
+  for (std::string& b : rep.by) {
+    rep.keys.push_back(resolve_key(s, b));
+    b = rep.keys.back().name;
+  }
+
+  std::vector<std::string> outcome_of_id;
+  std::unordered_map<std::string, int> outcome_id;
+  std::vector<Run> runs;
+  const long n = in.rows();
+  runs.reserve(static_cast<std::size_t>(n));
+  std::vector<unsigned char> buf;
+  for (long first = 0; first < n; first += kBlock) {
+    const long count = std::min(kBlock, n - first);
+    in.read(first, count, buf);
+    for (long r = 0; r < count; ++r) {
+      const unsigned char* row = buf.data() + static_cast<std::size_t>(r) * s.row_size();
+      const std::string out = s.text(row, f_outcome);
+      auto [it, fresh] = outcome_id.try_emplace(out, static_cast<int>(outcome_of_id.size()));
+      if (fresh) outcome_of_id.push_back(out);
+      Run run{static_cast<long>(s.number(row, f_index)),
+              it->second,
+              out == "ok",
+              s.number(row, f_a1) != 0,
+              s.number(row, f_br),
+              s.number(row, f_dult)};
+      runs.push_back(run);
+      if (run.ok && run.a1 && smooth_path(s.text(row, f_kind), s.number(row, f_fillet))) {
+        ++rep.head_n;
+        if (run.bound_ratio <= 1) ++rep.head_k;
+      }
+      for (KeyColumn& k : rep.keys) {
+        if (k.mode == Mode::kText) {
+          const std::string t = s.text(row, k.field);
+          auto [ti, tf] = k.text_ids.try_emplace(t, static_cast<int>(k.texts.size()));
+          if (tf) k.texts.push_back(t);
+          k.text.push_back(ti->second);
+        } else {
+          k.num.push_back(s.number(row, k.field));
+        }
+      }
+    }
+  }
+  rep.total = static_cast<long>(runs.size());
+
+  // Outcomes in the simulator's order, names from elsewhere (a newer
+  // writer) after them alphabetically.
+  std::vector<int> ids(outcome_of_id.size());
+  for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int>(i);
+  const std::vector<std::string>& known = outcome_names();
+  auto known_pos = [&](int id) {
+    const auto p = std::find(known.begin(), known.end(), outcome_of_id[id]);
+    return static_cast<long>(p - known.begin());
+  };
+  std::sort(ids.begin(), ids.end(), [&](int a, int b) {
+    const long pa = known_pos(a), pb = known_pos(b);
+    return pa != pb ? pa < pb : outcome_of_id[a] < outcome_of_id[b];
+  });
+  rep.outcome_pos.resize(ids.size());
+  for (std::size_t p = 0; p < ids.size(); ++p) {
+    rep.outcome_pos[ids[p]] = static_cast<int>(p);
+    rep.outcome_names.push_back(outcome_of_id[ids[p]]);
+  }
+  rep.outcome_totals.assign(ids.size(), 0);
+
+  for (KeyColumn& k : rep.keys) classify(k);
+  std::map<std::vector<int>, Stratum> strata;  // ordered by the sorted cells
+  std::vector<int> cells(rep.keys.size());
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const Run& r = runs[i];
+    for (std::size_t j = 0; j < rep.keys.size(); ++j) cells[j] = rep.keys[j].cell_of_run[i];
+    Stratum& st = strata[cells];
+    if (st.outcomes.empty()) st.cells = cells, st.outcomes.assign(ids.size(), 0);
+    const int pos = rep.outcome_pos[r.outcome];
+    ++st.runs;
+    ++st.outcomes[pos];
+    ++rep.outcome_totals[pos];
+    if (r.ok) {
+      ++st.ok;
+      if (r.bound_ratio <= 1) ++st.inside;  // NaN: not inside
+      if (r.a1) ++st.a1;
+      if (!std::isnan(r.bound_ratio)) st.br.push_back(r.bound_ratio);
+      if (!std::isnan(r.d_ult)) st.d_ult.push_back(r.d_ult);
+    }
+    keep_worst(st.worst, {r.index, r.ok, r.bound_ratio});
+  }
+  for (auto& [c, st] : strata) rep.strata.push_back(std::move(st));
+  return rep;
+}
+
+std::string outcome_list(const std::vector<std::string>& names, const std::vector<long>& counts) {
+  std::string o;
+  for (std::size_t i = 0; i < names.size(); ++i)
+    if (counts[i]) o += (o.empty() ? "" : ", ") + names[i] + " " + std::to_string(counts[i]);
+  return o.empty() ? "none" : o;
+}
+
+std::string worst_list(const std::vector<RunRank>& w, const char* sep) {
+  std::string o;
+  for (const RunRank& r : w) o += (o.empty() ? "" : sep) + std::to_string(r.index);
+  return o;
+}
+
+std::string headline(const Report& rep) {
+  const std::string tail = " on smooth paths with Assumption 1 held and outcome ok";
+  std::string h = "Lemma 1 holds in " + std::to_string(rep.head_k) + " of " +
+                  std::to_string(rep.head_n) + " runs";
+  if (rep.head_n == 0) return h + tail + " (no such runs)";
+  const ClopperPearson ci = clopper_pearson(rep.head_k, rep.head_n);
+  const double p = 100.0 * static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n);
+  return h + " (" + g4(p) + "%, 95% CI [" + g4(100 * ci.lo) + "%, " + g4(100 * ci.hi) + "%])" +
+         tail;
+}
+
+void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
+  os << headline(rep) << "\n";
+  os << rep.total << " runs";
+  if (meta.runs_planned > 0 || !meta.shard.empty()) {
+    os << " (" << meta.runs_planned << " planned";
+    if (!meta.shard.empty()) os << ", shard " << meta.shard;
+    os << (meta.complete ? "" : ", incomplete") << ")";
+  }
+  os << ": " << outcome_list(rep.outcome_names, rep.outcome_totals) << "\n";
+  if (rep.strata.empty()) return;
+
+  os << "\nPer stratum, among ok runs: inside = share with bound_ratio <= 1 (95% Clopper-Pearson\n"
+        "CI), br = bound_ratio quantiles, d_ult p95, A1 held = share with Assumption 1 held.\n\n";
+  // Line 1 of a stratum: its keys (aligned columns), runs, outcomes, worst.
+  std::vector<std::size_t> kw(rep.keys.size());
+  for (std::size_t j = 0; j < rep.keys.size(); ++j) {
+    kw[j] = rep.keys[j].name.size();
+    for (const Cell& c : rep.keys[j].cells) kw[j] = std::max(kw[j], c.label.size());
+  }
+  std::vector<std::string> outs;
+  std::size_t ow = 8;
+  for (const Stratum& st : rep.strata) {
+    outs.push_back(outcome_list(rep.outcome_names, st.outcomes));
+    ow = std::max(ow, outs.back().size());
+  }
+  char b[256];
+  auto line1 = [&](const std::vector<std::string>& labels, const std::string& runs,
+                   const std::string& out, const std::string& worst) {
+    std::string l;
+    for (std::size_t j = 0; j < labels.size(); ++j) l += pad(labels[j], kw[j] + 2);
+    std::snprintf(b, sizeof b, "%6s  ", runs.c_str());
+    return l + b + pad(out, ow + 2) + worst;
+  };
+  // Line 2: the figures among ok runs.
+  auto line2 = [&](const std::vector<std::string>& v) {
+    std::snprintf(b, sizeof b, "%6s%8s  %-19s%11s%11s%11s%11s%11s%9s", v[0].c_str(), v[1].c_str(),
+                  v[2].c_str(), v[3].c_str(), v[4].c_str(), v[5].c_str(), v[6].c_str(),
+                  v[7].c_str(), v[8].c_str());
+    return std::string(b);
+  };
+  const std::string h1 = line1(rep.by, "runs", "outcomes", "worst runs");
+  const std::string h2 = line2(
+      {"ok", "inside", "95% CI", "br p50", "br p95", "br p99", "br max", "d_ult p95", "A1 held"});
+  os << h1 << "\n" << h2 << "\n" << std::string(std::max(h1.size(), h2.size()), '-') << "\n";
+  for (std::size_t i = 0; i < rep.strata.size(); ++i) {
+    const Stratum& st = rep.strata[i];
+    const Figures f = figures(st);
+    std::vector<std::string> labels;
+    for (std::size_t j = 0; j < rep.keys.size(); ++j)
+      labels.push_back(rep.keys[j].cells[st.cells[j]].label);
+    os << line1(labels, std::to_string(st.runs), outs[i], worst_list(st.worst, ", ")) << "\n";
+    const std::string ci = st.ok ? "[" + g4(f.ci.lo) + ", " + g4(f.ci.hi) + "]" : "-";
+    os << line2({std::to_string(st.ok), g4(f.inside_frac), ci, g4(f.p50), g4(f.p95), g4(f.p99),
+                 g4(f.max), g4(f.d_ult_p95), g4(f.a1_frac)})
+       << "\n";
+  }
+}
+
+std::string json_outcomes(const Report& rep, const std::vector<long>& counts) {
+  std::string o = "{";
+  for (std::size_t i = 0; i < rep.outcome_names.size(); ++i)
+    o += (i ? ", " : "") + json_str(rep.outcome_names[i]) + ": " + std::to_string(counts[i]);
+  return o + "}";
+}
+
+void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
+  const double frac =
+      rep.head_n ? static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n) : kNaN;
+  const ClopperPearson hci = clopper_pearson(rep.head_k, rep.head_n);
+  os << "{\"runs\": " << rep.total << ", \"runs_planned\": " << meta.runs_planned
+     << ", \"shard\": " << json_str(meta.shard)
+     << ", \"complete\": " << (meta.complete ? "true" : "false")
+     << ",\n \"outcomes\": " << json_outcomes(rep, rep.outcome_totals)
+     << ",\n \"headline\": {\"inside\": " << rep.head_k << ", \"n\": " << rep.head_n
+     << ", \"fraction\": " << json_num(frac) << ", \"ci\": [" << json_num(hci.lo) << ", "
+     << json_num(hci.hi) << "]},\n \"by\": [";
+  for (std::size_t j = 0; j < rep.by.size(); ++j) os << (j ? ", " : "") << json_str(rep.by[j]);
+  os << "],\n \"strata\": [";
+  for (std::size_t i = 0; i < rep.strata.size(); ++i) {
+    const Stratum& st = rep.strata[i];
+    const Figures f = figures(st);
+    os << (i ? ",\n  " : "\n  ") << "{\"key\": {";
+    for (std::size_t j = 0; j < rep.keys.size(); ++j)
+      os << (j ? ", " : "") << json_str(rep.by[j]) << ": "
+         << json_str(rep.keys[j].cells[st.cells[j]].label);
+    os << "}, \"runs\": " << st.runs << ", \"outcomes\": " << json_outcomes(rep, st.outcomes)
+       << ", \"ok\": " << st.ok << ", \"inside\": " << st.inside
+       << ", \"inside_fraction\": " << json_num(f.inside_frac) << ", \"inside_ci\": ["
+       << json_num(f.ci.lo) << ", " << json_num(f.ci.hi)
+       << "], \"bound_ratio\": {\"p50\": " << json_num(f.p50) << ", \"p95\": " << json_num(f.p95)
+       << ", \"p99\": " << json_num(f.p99) << ", \"max\": " << json_num(f.max)
+       << "}, \"d_ult_p95\": " << json_num(f.d_ult_p95)
+       << ", \"assumption1_held_fraction\": " << json_num(f.a1_frac) << ", \"worst\": ["
+       << worst_list(st.worst, ", ") << "]}";
+  }
+  os << (rep.strata.empty() ? "]}\n" : "\n ]}\n");
+}
+
+}  // namespace
+
+void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt) {
+  const Report rep = build(in, opt);
+  if (opt.json)
+    write_json(os, rep, in.meta());
+  else
+    write_text(os, rep, in.meta());
+}
+
+}  // namespace slipbench

@@ -1,0 +1,379 @@
+#include "slipbench/run/runner.hpp"
+
+#include <tbb/concurrent_queue.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "slipbench/io/journal.hpp"
+#include "slipbench/sim/simulation.hpp"
+
+namespace slipbench {
+
+std::atomic<bool>& stop_requested() {
+  static std::atomic<bool> flag{false};
+  return flag;
+}
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// What the final sort and the worst-run ranking need of each row.
+struct RowRef {
+  long index;
+  long seq;  // record number in the journal (its offset)
+  bool ok;
+  double bound_ratio;
+};
+
+/// Worst first: runs not ok (by index), then ok runs by bound_ratio
+/// descending (NaN last), ties by index (INTERFACE.md "Report").
+bool worse(const RowRef& a, const RowRef& b) {
+  if (a.ok != b.ok) return !a.ok;
+  if (!a.ok) return a.index < b.index;
+  const bool an = std::isnan(a.bound_ratio), bn = std::isnan(b.bound_ratio);
+  if (an != bn) return bn;
+  if (!an && a.bound_ratio != b.bound_ratio) return a.bound_ratio > b.bound_ratio;
+  return a.index < b.index;
+}
+
+std::uint64_t study_hash(const Study& s, const std::string& shard) {
+  std::uint64_t h = fnv1a(s.text.data(), s.text.size());
+  h = fnv1a(&s.seed, sizeof s.seed, h);
+  return fnv1a(shard.data(), shard.size(), h);
+}
+
+RowRef ref_of(const RowSchema& sc, long index, long seq, const unsigned char* row) {
+  static const int f_out = RowSchema::standard().find("outcome");
+  static const int f_br = RowSchema::standard().find("bound_ratio");
+  return {index, seq, sc.text(row, f_out) == "ok", sc.number(row, f_br)};
+}
+
+RunFields compute_fields(const Study& study, long i, Trajectory* traj) {
+  Scenario sc;
+  RunRecord rec;
+  try {
+    sc = scenario_for(study, i);
+  } catch (const InputError& e) {
+    rec.outcome = Outcome::kInvalidScenario;
+    rec.message = e.what();
+    sc = Scenario{};
+    return run_fields(i, sc, rec);
+  }
+  try {
+    rec = simulate(sc, traj);
+  } catch (const std::exception& e) {
+    // An unexpected exception is this run's failure, never the batch's.
+    rec.outcome = Outcome::kIntegratorFailure;
+    rec.message = e.what();
+  }
+  return run_fields(i, sc, rec);
+}
+
+/// Adds the study.trajectories worst runs, re-simulated.
+void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RowRef> refs) {
+  const long k = std::min<long>(study.trajectories, static_cast<long>(refs.size()));
+  if (k <= 0) return;
+  std::partial_sort(refs.begin(), refs.begin() + k, refs.end(), worse);
+  std::vector<long> pick;
+  for (long j = 0; j < k; ++j) pick.push_back(refs[j].index);
+  std::sort(pick.begin(), pick.end());
+  for (long idx : pick) {
+    Trajectory traj;
+    const RunFields f = compute_fields(study, idx, &traj);
+    w.add_trajectory(idx, traj, f);
+  }
+}
+
+std::string shard_text(const RunOptions& o) {
+  return o.shard_n > 1 ? std::to_string(o.shard_i) + "/" + std::to_string(o.shard_n) : "";
+}
+
+}  // namespace
+
+void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
+                 Trajectory* traj) {
+  schema.pack(compute_fields(study, i, traj), row);
+}
+
+RunSummary run_study(const Study& study, const RunOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  RunSummary sum;
+  const RowSchema schema = RowSchema::standard();
+  const std::size_t rs = schema.row_size();
+  const long total = study.total_runs();
+  const std::string shard = shard_text(opt);
+  const std::string journal = opt.out + ".journal";
+  std::error_code ec;
+  const bool have_out = fs::exists(opt.out, ec), have_journal = fs::exists(journal, ec);
+  if (!opt.resume && !opt.force && (have_out || have_journal))
+    throw InputError(opt.out + (have_out ? ": exists" : ": an interrupted run's journal exists") +
+                     "; use --force to overwrite it or --resume to continue it");
+  check_writable(opt.out);
+  if (opt.force && !opt.resume && have_journal) fs::remove(journal, ec);
+
+  std::vector<long> mine;
+  for (long i = opt.shard_i; i < total; i += opt.shard_n) mine.push_back(i);
+  sum.planned = static_cast<long>(mine.size());
+  std::vector<bool> done(total, false);
+  const std::uint64_t hash = study_hash(study, shard);
+
+  // Existing work: the journal first, then rows of an earlier results file
+  // (an interrupted run that was stopped cleanly) imported into it.
+  auto jw = std::make_unique<JournalWriter>(journal, hash, rs);
+  read_journal(journal, hash, rs, [&](long idx, const unsigned char*) {
+    if (idx >= 0 && idx < total) done[idx] = true;
+  });
+  if (opt.resume && have_out) {
+    ResultsReader r(opt.out);
+    if (r.meta().study_text != study.text || r.meta().seed != study.seed || r.meta().shard != shard)
+      throw InputError(opt.out + ": --resume: the file holds a different study, seed or shard");
+    std::vector<unsigned char> buf;
+    for (long first = 0; first < r.rows(); first += 4096) {
+      const long n = std::min<long>(4096, r.rows() - first);
+      r.read(first, n, buf);
+      for (long j = 0; j < n; ++j) {
+        const unsigned char* row = buf.data() + j * rs;
+        const long idx = schema.index(row);
+        if (idx >= 0 && idx < total && !done[idx]) {
+          jw->append(idx, row);
+          done[idx] = true;
+        }
+      }
+    }
+  }
+  std::vector<long> todo;
+  for (long i : mine)
+    if (!done[i])
+      todo.push_back(i);
+    else
+      ++sum.already;
+
+  // Workers compute rows; one writer thread journals them in completion order.
+  struct Item {
+    long index;
+    std::vector<unsigned char> row;
+  };
+  tbb::concurrent_bounded_queue<Item> queue;
+  queue.set_capacity(512);
+  std::atomic<long> computed{0}, failed{0};
+  std::exception_ptr writer_error;
+  const int f_out = schema.find("outcome");
+  std::thread writer([&] {
+    auto last = std::chrono::steady_clock::now();
+    for (;;) {
+      Item it;
+      queue.pop(it);
+      if (it.index < 0) break;
+      if (writer_error) continue;  // keep draining so workers never block
+      try {
+        jw->append(it.index, it.row.data());
+      } catch (...) {
+        writer_error = std::current_exception();
+        stop_requested() = true;
+        continue;
+      }
+      if (schema.text(it.row.data(), f_out) != "ok") ++failed;
+      const long c = ++computed;
+      const auto now = std::chrono::steady_clock::now();
+      if (opt.progress &&
+          (now - last > std::chrono::milliseconds(250) || c == static_cast<long>(todo.size()))) {
+        last = now;
+        const double el = std::chrono::duration<double>(now - t0).count();
+        const double rate = c / std::max(el, 1e-9);
+        const double eta = (static_cast<double>(todo.size()) - c) / std::max(rate, 1e-9);
+        std::fprintf(stderr, "\r  %ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s   ",
+                     sum.already + c, sum.planned, failed.load(), rate, eta);
+        std::fflush(stderr);
+      }
+    }
+  });
+  {
+    const int nt = opt.threads > 0 ? opt.threads : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(nt);
+    arena.execute([&] {
+      tbb::parallel_for(
+          tbb::blocked_range<std::size_t>(0, todo.size(), 1),
+          [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t j = r.begin(); j != r.end(); ++j) {
+              if (stop_requested()) return;
+              Item it{todo[j], std::vector<unsigned char>(rs)};
+              compute_row(study, it.index, schema, it.row.data());
+              queue.push(std::move(it));
+            }
+          },
+          tbb::simple_partitioner());
+    });
+  }
+  queue.push(Item{-1, {}});
+  writer.join();
+  if (opt.progress) std::fprintf(stderr, "\n");
+  jw.reset();
+  if (writer_error) std::rethrow_exception(writer_error);
+  sum.computed = computed.load();
+  sum.interrupted = stop_requested().load();
+
+  // Assemble the results file from the journal, sorted by index.
+  std::vector<RowRef> refs;
+  {
+    long seq = 0;
+    std::vector<bool> seen(total, false);
+    read_journal(journal, hash, rs, [&](long idx, const unsigned char* row) {
+      if (idx >= 0 && idx < total && !seen[idx]) {
+        seen[idx] = true;
+        refs.push_back(ref_of(schema, idx, seq, row));
+      }
+      ++seq;
+    });
+  }
+  std::sort(refs.begin(), refs.end(),
+            [](const RowRef& a, const RowRef& b) { return a.index < b.index; });
+  ResultsMeta meta;
+  meta.study_text = study.text;
+  meta.seed = study.seed;
+  meta.runs_planned = total;
+  meta.shard = shard;
+  long in_shard = 0;
+  for (const RowRef& r : refs) in_shard += (r.index % opt.shard_n == opt.shard_i);
+  meta.complete = in_shard == sum.planned;
+  {
+    ResultsWriter w(opt.out, meta, schema);
+    std::ifstream in(journal, std::ios::binary);
+    std::vector<unsigned char> block;
+    std::vector<unsigned char> rec(rs + 16);
+    for (const RowRef& r : refs) {
+      in.seekg(24 + static_cast<std::streamoff>(r.seq) * static_cast<std::streamoff>(rs + 16));
+      in.read(reinterpret_cast<char*>(rec.data()), static_cast<std::streamsize>(rec.size()));
+      block.insert(block.end(), rec.begin() + 8, rec.begin() + 8 + rs);
+      if (!r.ok) ++sum.failed;
+      if (block.size() >= 256 * rs) {
+        w.append(block.data(), block.size() / rs);
+        block.clear();
+      }
+    }
+    if (!in) throw IoError(journal + ": cannot read back the journal");
+    w.append(block.data(), block.size() / rs);
+    if (meta.complete) add_worst_trajectories(w, study, refs);
+    w.commit();
+  }
+  sum.written = static_cast<long>(refs.size());
+  fs::remove(journal, ec);
+  sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return sum;
+}
+
+Study study_from_results(const ResultsReader& r, const std::string& path) {
+  const StudyFile f = parse_study_text(r.meta().study_text, path + ":/study");
+  Study s = make_study(f);
+  if (s.seed != r.meta().seed)
+    throw InputError(path + ": /study seed " + std::to_string(s.seed) +
+                     " differs from the file's seed attribute " + std::to_string(r.meta().seed));
+  return s;
+}
+
+Outcome replay_run(const std::string& results, long k, const std::string& out) {
+  const ResultsReader r(results);
+  const Study study = study_from_results(r, results);
+  if (k < 0 || k >= study.total_runs())
+    throw InputError(results + ": --run " + std::to_string(k) +
+                     " is not a run of this study (0 to " + std::to_string(study.total_runs() - 1) +
+                     ")");
+  check_writable(out);
+  Trajectory traj;
+  const Scenario sc = scenario_for(study, k);
+  const RunRecord rec = simulate(sc, &traj);
+  write_trajectory_file(out, traj, run_fields(k, sc, rec), study.text);
+  return rec.outcome;
+}
+
+long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force) {
+  if (shards.empty()) throw InputError("merge: give at least one shard file");
+  std::error_code ec;
+  if (!force && fs::exists(out, ec))
+    throw InputError(out + ": exists; use --force to overwrite it");
+  for (const auto& s : shards)
+    if (fs::equivalent(s, out, ec)) throw InputError("merge: output " + out + " is also an input");
+  std::vector<std::unique_ptr<ResultsReader>> in;
+  for (const auto& s : shards) in.push_back(std::make_unique<ResultsReader>(s));
+  const ResultsMeta& m0 = in[0]->meta();
+  for (size_t j = 1; j < in.size(); ++j) {
+    const ResultsMeta& m = in[j]->meta();
+    if (m.study_text != m0.study_text || m.seed != m0.seed || m.runs_planned != m0.runs_planned)
+      throw InputError("merge: " + shards[j] + " is a shard of a different study than " +
+                       shards[0] + " (study text, seed or size differ)");
+  }
+  const Study study = study_from_results(*in[0], shards[0]);
+  const RowSchema schema = RowSchema::standard();
+  const std::size_t rs = schema.row_size();
+  // k-way merge of the sorted shard tables, block by block.
+  struct Cursor {
+    long pos = 0, first = 0;
+    std::vector<unsigned char> buf;
+    long n = 0;
+  };
+  std::vector<Cursor> cur(in.size());
+  auto row_at = [&](size_t j) -> const unsigned char* {
+    Cursor& c = cur[j];
+    if (c.pos >= in[j]->rows()) return nullptr;
+    if (c.pos >= c.first + c.n) {
+      c.first = c.pos;
+      c.n = std::min<long>(4096, in[j]->rows() - c.pos);
+      in[j]->read(c.first, c.n, c.buf);
+    }
+    return c.buf.data() + (c.pos - c.first) * rs;
+  };
+  ResultsMeta meta;
+  meta.study_text = m0.study_text;
+  meta.seed = m0.seed;
+  meta.runs_planned = m0.runs_planned;
+  std::vector<unsigned char> block;
+  std::vector<RowRef> refs;
+  // Count first so that `complete` is right in the header.
+  long total_rows = 0;
+  for (auto& r : in) total_rows += r->rows();
+  meta.complete = total_rows == m0.runs_planned;
+  ResultsWriter w(out, meta, schema);
+  long last = -1;
+  for (;;) {
+    int best = -1;
+    long bi = 0;
+    for (size_t j = 0; j < in.size(); ++j) {
+      const unsigned char* row = row_at(j);
+      if (!row) continue;
+      const long idx = schema.index(row);
+      if (best < 0 || idx < bi) {
+        best = static_cast<int>(j);
+        bi = idx;
+      }
+    }
+    if (best < 0) break;
+    if (bi == last)
+      throw InputError("merge: run " + std::to_string(bi) + " appears in more than one shard");
+    last = bi;
+    const unsigned char* row = row_at(best);
+    refs.push_back(ref_of(schema, bi, 0, row));
+    block.insert(block.end(), row, row + rs);
+    ++cur[best].pos;
+    if (block.size() >= 256 * rs) {
+      w.append(block.data(), block.size() / rs);
+      block.clear();
+    }
+  }
+  w.append(block.data(), block.size() / rs);
+  if (meta.complete) add_worst_trajectories(w, study, refs);
+  w.commit();
+  return static_cast<long>(refs.size());
+}
+
+}  // namespace slipbench

@@ -1,0 +1,591 @@
+// Distributions over study keys, the four samplers and the map run index →
+// Scenario (sampling.hpp). Every random number comes from rng.hpp's Stream
+// or from Boost.Random's Sobol engine, whose outputs are fully specified, so
+// run i is the same on every machine and standard library.
+#include "slipbench/study/sampling.hpp"
+
+#include <algorithm>
+#include <boost/math/distributions/normal.hpp>
+#include <boost/random/sobol.hpp>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "slipbench/study/rng.hpp"
+
+namespace slipbench {
+
+namespace {
+
+using Kind = Distribution::Kind;
+
+// u is clamped into this range before a normal quantile so that the result
+// stays finite (the quantile of 0 or 1 is infinite).
+constexpr double kUMin = 1e-300;
+constexpr double kUMax = 1.0 - 1e-16;  // 1 - 2^-53, the largest double below 1
+// Largest run count (and grid total) accepted: exactly representable in a double.
+constexpr double kMaxTotalRuns = 9.0e15;
+
+const char* kAllowedDistributions =
+    "uniform(a, b), loguniform(a, b), normal(mu, sigma), truncnormal(mu, sigma, a, b), "
+    "choice(x, y, ...), grid(x, y, ...)";
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+
+std::string prefix(const std::string& where) {
+  return where.empty() ? "" : where + ": ";
+}
+
+[[noreturn]] void fail(const std::string& where, const std::string& key, const std::string& text,
+                       const std::string& what) {
+  throw InputError(prefix(where) + "key '" + key + "' = '" + text + "': " + what);
+}
+
+std::string format_number(double x) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", x);
+  return buf;
+}
+
+bool parse_finite(const std::string& text, double& out) {
+  if (text.empty()) return false;
+  errno = 0;
+  char* end = nullptr;
+  out = std::strtod(text.c_str(), &end);
+  if (end == text.c_str() || errno == ERANGE) return false;
+  while (*end == ' ' || *end == '\t') ++end;
+  return *end == '\0' && std::isfinite(out);
+}
+
+// Splits at the commas outside parentheses (choice options may be distributions).
+std::vector<std::string> split_commas(const std::string& s) {
+  std::vector<std::string> out;
+  std::string cur;
+  int depth = 0;
+  for (char c : s) {
+    if (c == '(') ++depth;
+    if (c == ')') --depth;
+    if (c == ',' && depth == 0) {
+      out.push_back(trim(cur));
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  out.push_back(trim(cur));
+  return out;
+}
+
+bool balanced(const std::string& s) {
+  int depth = 0;
+  for (char c : s) {
+    depth += c == '(' ? 1 : c == ')' ? -1 : 0;
+    if (depth < 0) return false;
+  }
+  return depth == 0;
+}
+
+bool is_random(Kind k) {
+  return k != Kind::kFixed && k != Kind::kGrid;
+}
+
+const boost::math::normal_distribution<double>& standard_normal() {
+  static const boost::math::normal_distribution<double> n01(0.0, 1.0);
+  return n01;
+}
+
+// Standardized truncation bounds, reflected (z -> -z) when the interval lies
+// mostly above the mean so that its CDF values are computed in the lower tail,
+// where they keep full relative precision.
+struct TruncFrame {
+  double za, zb;  // standardized bounds in the (possibly reflected) frame, za < zb
+  double pa, pb;  // Φ(za), Φ(zb)
+  bool flip;
+};
+
+TruncFrame trunc_frame(double mu, double sigma, double a, double b) {
+  TruncFrame f{};
+  f.za = (a - mu) / sigma;
+  f.zb = (b - mu) / sigma;
+  f.flip = f.za + f.zb > 0;
+  if (f.flip) {
+    const double za = -f.zb, zb = -f.za;
+    f.za = za;
+    f.zb = zb;
+  }
+  f.pa = boost::math::cdf(standard_normal(), f.za);
+  f.pb = boost::math::cdf(standard_normal(), f.zb);
+  return f;
+}
+
+double trunc_normal_quantile(double mu, double sigma, double a, double b, double u) {
+  const TruncFrame f = trunc_frame(mu, sigma, a, b);
+  const double uu = f.flip ? 1.0 - u : u;
+  const double p = std::clamp(f.pa + uu * (f.pb - f.pa), kUMin, kUMax);
+  const double z = std::clamp(boost::math::quantile(standard_normal(), p), f.za, f.zb);
+  return std::clamp(mu + sigma * (f.flip ? -z : z), a, b);
+}
+
+// Recognizes `name(inner)`, whitespace tolerant. Returns false for a fixed value.
+bool split_call(const std::string& t, std::string& name, std::string& inner, bool& closed) {
+  const auto p = t.find('(');
+  if (p == std::string::npos) return false;
+  name = trim(t.substr(0, p));
+  if (name.empty()) return false;
+  for (char c : name)
+    if (!std::isalpha(static_cast<unsigned char>(c))) return false;
+  closed = t.back() == ')';
+  inner = closed ? t.substr(p + 1, t.size() - p - 2) : "";
+  return true;
+}
+
+struct Spec {
+  const char* name;
+  Kind kind;
+  int arity;  // -1: a list of options
+  const char* signature;
+};
+constexpr Spec kSpecs[] = {
+    {"uniform", Kind::kUniform, 2, "uniform(a, b)"},
+    {"loguniform", Kind::kLogUniform, 2, "loguniform(a, b)"},
+    {"normal", Kind::kNormal, 2, "normal(mu, sigma)"},
+    {"truncnormal", Kind::kTruncNormal, 4, "truncnormal(mu, sigma, a, b)"},
+    {"choice", Kind::kChoice, -1, "choice(x, y, ...)"},
+    {"grid", Kind::kGrid, -1, "grid(x, y, ...)"},
+};
+const Spec* find_spec(const std::string& name) {
+  for (const Spec& s : kSpecs)
+    if (name == s.name) return &s;
+  return nullptr;
+}
+
+// The parameters of a continuous distribution (key-independent checks).
+// Returns "" on success, else what is wrong.
+std::string parse_continuous(const Spec& spec, const std::vector<std::string>& parts,
+                             Distribution& dist) {
+  dist.kind = spec.kind;
+  dist.params.clear();
+  dist.options.clear();
+  if (static_cast<int>(parts.size()) != spec.arity)
+    return std::string(spec.signature) + " takes " + std::to_string(spec.arity) +
+           " parameters, got " + std::to_string(parts.size());
+  for (std::size_t j = 0; j < parts.size(); ++j) {
+    double v = 0;
+    if (!parse_finite(parts[j], v))
+      return "parameter " + std::to_string(j + 1) + " of " + spec.signature + " ('" + parts[j] +
+             "') is not a finite number";
+    dist.params.push_back(v);
+  }
+  const auto& p = dist.params;
+  switch (dist.kind) {
+    case Kind::kUniform:
+      if (!(p[0] < p[1])) return "uniform(a, b) needs a < b";
+      if (!std::isfinite(p[1] - p[0])) return "uniform(a, b) needs a finite b - a";
+      break;
+    case Kind::kLogUniform:
+      if (!(p[0] > 0)) return "loguniform(a, b) needs a > 0";
+      if (!(p[0] < p[1])) return "loguniform(a, b) needs a < b";
+      break;
+    case Kind::kNormal:
+      if (!(p[1] > 0)) return "normal(mu, sigma) needs sigma > 0";
+      break;
+    case Kind::kTruncNormal: {
+      if (!(p[1] > 0)) return "truncnormal(mu, sigma, a, b) needs sigma > 0";
+      if (!(p[2] < p[3])) return "truncnormal(mu, sigma, a, b) needs a < b";
+      const TruncFrame f = trunc_frame(p[0], p[1], p[2], p[3]);
+      if (!(f.pb - f.pa > 0))
+        return "truncnormal(mu, sigma, a, b): the interval [a, b] lies too far in the tail to "
+               "carry any probability (numerically); move it within ~37 sigma of mu";
+      break;
+    }
+    default:
+      break;
+  }
+  return "";
+}
+
+// True if a choice option is itself a distribution (a mixture component);
+// then `out` is it, or `error` says what is wrong with it.
+bool nested_distribution(const std::string& opt, Distribution& out, std::string& error) {
+  std::string name, inner;
+  bool closed = false;
+  if (!split_call(opt, name, inner, closed)) return false;
+  const Spec* spec = find_spec(name);
+  if (!spec)
+    error = "unknown distribution '" + name + "': allowed are " + kAllowedDistributions;
+  else if (spec->arity < 0)
+    error = std::string(spec->name) +
+            "(...) cannot be nested; inside choice(...) use numbers, words, uniform, loguniform, "
+            "normal or truncnormal";
+  else if (!closed || !balanced(inner))
+    error = "unbalanced parentheses";
+  else
+    error = parse_continuous(
+        *spec, trim(inner).empty() ? std::vector<std::string>{} : split_commas(inner), out);
+  return true;
+}
+
+// Unbiased integer in [0, bound) from the stream (rejection of the short top range).
+std::uint64_t uniform_below(Stream& s, std::uint64_t bound) {
+  const std::uint64_t threshold = (0 - bound) % bound;  // 2^64 mod bound
+  while (true) {
+    const std::uint64_t r = s.next();
+    if (r >= threshold) return r % bound;
+  }
+}
+
+const std::string& where_of(const Study& st, const std::string& key) {
+  static const std::string none;
+  const StudyEntry* e = st.file.find(key);
+  return e ? e->where : none;
+}
+
+// Quantiles of the Sobol point of run i, one per random key. Run i is point i
+// of the Sobol sequence in its usual indexing, whose point 0 is the origin.
+// Boost.Random's engine omits the origin: its k-th output vector (k = 0, 1,
+// ...; reached directly by seed(k)) is point k + 1. Keeping the origin makes
+// the first 2^m runs a (t, m, s)-net: one point per interval
+// [j/2^m, (j+1)/2^m) of every coordinate. Each coordinate is then XORed with
+// the study's digital shift (a bijection of those intervals, so the net
+// property is kept), which moves point 0 off the origin, where a normal()
+// key would take its -37 sigma quantile, and makes the design depend on the
+// seed (randomized QMC).
+void sobol_point(long i, const std::vector<std::uint64_t>& shift, std::vector<double>& u) {
+  const std::size_t dim = shift.size();
+  u.assign(dim, 0.0);
+  if (dim == 0) return;
+  using Word = boost::random::sobol::result_type;
+  static_assert(std::numeric_limits<Word>::digits == 64);
+  std::vector<Word> bits(dim, 0);  // point 0: the origin
+  if (i > 0) {
+    boost::random::sobol engine(dim);
+    engine.seed(static_cast<Word>(i - 1));
+    for (std::size_t d = 0; d < dim; ++d) bits[d] = engine();
+  }
+  for (std::size_t d = 0; d < dim; ++d)
+    u[d] = static_cast<double>((bits[d] ^ shift[d]) >> 11) * 0x1.0p-53;  // top 53 bits, < 1
+}
+
+}  // namespace
+
+std::string Distribution::at(double u) const {
+  if (!(u >= 0)) u = 0;  // also NaN
+  if (!(u < 1)) u = kUMax;
+  switch (kind) {
+    case Kind::kFixed:
+      return options.empty() ? std::string() : options.front();
+    case Kind::kUniform: {
+      const double a = params[0], b = params[1];
+      return format_number(std::clamp(a + (b - a) * u, a, b));
+    }
+    case Kind::kLogUniform: {
+      const double a = params[0], b = params[1];
+      const double la = std::log(a), lb = std::log(b);
+      return format_number(std::clamp(std::exp(la + u * (lb - la)), a, b));
+    }
+    case Kind::kNormal: {
+      const boost::math::normal_distribution<double> n(params[0], params[1]);
+      return format_number(boost::math::quantile(n, std::clamp(u, kUMin, kUMax)));
+    }
+    case Kind::kTruncNormal:
+      return format_number(trunc_normal_quantile(params[0], params[1], params[2], params[3], u));
+    case Kind::kChoice:
+    case Kind::kGrid: {
+      if (options.empty()) return std::string();
+      const auto n = static_cast<long>(options.size());
+      const long k =
+          std::clamp(static_cast<long>(std::floor(u * static_cast<double>(n))), 0L, n - 1);
+      const std::string& opt = options[static_cast<std::size_t>(k)];
+      Distribution sub;
+      std::string error;
+      if (kind == Kind::kChoice && nested_distribution(opt, sub, error)) {
+        if (!error.empty())
+          throw std::logic_error("Distribution::at: option '" + opt + "': " + error);
+        // Quantile within the chosen option's stratum [k/n, (k+1)/n) of u.
+        return sub.at(u * static_cast<double>(n) - static_cast<double>(k));
+      }
+      return opt;
+    }
+  }
+  return std::string();
+}
+
+Distribution parse_distribution(const std::string& key, const std::string& text,
+                                const std::string& where) {
+  const KeyInfo* info = find_key(key);
+  if (!info) throw InputError(prefix(where) + "unknown key '" + key + "'");
+  const std::string t = trim(text);
+  Distribution dist;
+  std::string name, inner;
+  bool closed = false;
+  if (!split_call(t, name, inner, closed)) {
+    // A fixed value: validated now, so that make_study reports it.
+    Scenario scratch;
+    apply_key(scratch, key, text, where);
+    dist.kind = Kind::kFixed;
+    dist.options = {text};
+    return dist;
+  }
+  const bool fixed_only = key.rfind("study.", 0) == 0 || key == "path.waypoints";
+  if (fixed_only)
+    fail(where, key, text,
+         "this key takes a fixed value, not a distribution: expected " + info->allowed);
+  const Spec* spec = find_spec(name);
+  if (!spec)
+    fail(where, key, text,
+         "unknown distribution '" + name + "': allowed are " + kAllowedDistributions);
+  if (!closed) fail(where, key, text, "missing closing ')' of " + name + "(...)");
+  if (!balanced(inner)) fail(where, key, text, "unbalanced parentheses");
+  const std::vector<std::string> parts =
+      trim(inner).empty() ? std::vector<std::string>{} : split_commas(inner);
+  const bool real_key = info->type == KeyType::kReal;
+
+  if (spec->arity < 0) {  // choice / grid
+    dist.kind = spec->kind;
+    if (parts.empty())
+      fail(where, key, text,
+           std::string(spec->signature) + " needs at least one option (numbers or words)");
+    for (std::size_t j = 0; j < parts.size(); ++j) {
+      const std::string& opt = parts[j];
+      if (opt.empty())
+        fail(where, key, text,
+             "option " + std::to_string(j + 1) + " of " + spec->signature + " is empty");
+      Distribution sub;
+      std::string error;
+      if (nested_distribution(opt, sub, error)) {
+        // A mixture component: choice(0, loguniform(1e-9, 1e-2)) is 0 or a log-uniform draw.
+        if (spec->kind == Kind::kGrid)
+          fail(where, key, text,
+               "option '" + opt + "': grid(...) options must be numbers or words");
+        if (!real_key)
+          fail(where, key, text,
+               "option '" + opt + "' draws real numbers but this key takes " + info->allowed);
+        if (!error.empty()) fail(where, key, text, "option '" + opt + "': " + error);
+      } else {
+        Scenario scratch;
+        try {
+          apply_key(scratch, key, opt, where);
+        } catch (const InputError&) {
+          fail(where, key, text, "option '" + opt + "' is not allowed: expected " + info->allowed);
+        }
+      }
+      dist.options.push_back(opt);
+    }
+    return dist;
+  }
+
+  // Continuous distributions: only for real-valued keys.
+  if (!real_key)
+    fail(where, key, text,
+         std::string(spec->name) + "(...) draws real numbers but this key takes " + info->allowed +
+             ": use choice(x, y, ...) or grid(x, y, ...)");
+  const std::string error = parse_continuous(*spec, parts, dist);
+  if (!error.empty()) fail(where, key, text, error);
+  return dist;
+}
+
+long Study::total_runs() const {
+  if (sampler != "grid") return runs;
+  long total = runs;
+  for (const Distribution& d : dists)
+    if (d.kind == Distribution::Kind::kGrid) total *= static_cast<long>(d.options.size());
+  return total;
+}
+
+Study make_study(const StudyFile& file) {
+  Study st;
+  st.file = file;
+  st.text = file.canonical_text();
+  for (const StudyEntry& e : file.entries)
+    if (!find_key(e.key)) throw InputError(prefix(e.where) + "unknown key '" + e.key + "'");
+
+  // study.* keys: fixed values (parse_distribution rejects distributions and
+  // validates the value with apply_key).
+  auto study_value = [&](const char* key) -> const StudyEntry* {
+    const StudyEntry* e = file.find(key);
+    if (e) (void)parse_distribution(key, e->value, e->where);
+    return e;
+  };
+  if (const StudyEntry* e = study_value("study.runs"))
+    st.runs = static_cast<long>(std::strtod(trim(e->value).c_str(), nullptr));
+  if (const StudyEntry* e = study_value("study.seed"))
+    st.seed = static_cast<std::uint64_t>(std::strtod(trim(e->value).c_str(), nullptr));
+  if (const StudyEntry* e = study_value("study.sampler")) st.sampler = e->value;
+  if (const StudyEntry* e = study_value("study.trajectories"))
+    st.trajectories = static_cast<long>(std::strtod(trim(e->value).c_str(), nullptr));
+  if (const StudyEntry* e = study_value("study.name")) st.name = e->value;
+
+  // Scenario keys, in key-table order.
+  for (const KeyInfo& k : study_keys()) {
+    if (k.name.rfind("study.", 0) == 0) continue;
+    const StudyEntry* e = file.find(k.name);
+    if (!e) continue;
+    st.keys.push_back(k.name);
+    st.dists.push_back(parse_distribution(k.name, e->value, e->where));
+  }
+
+  // Sampler / grid consistency.
+  const StudyEntry* sampler_entry = file.find("study.sampler");
+  bool any_grid = false;
+  double grid_points = 1;
+  for (std::size_t j = 0; j < st.keys.size(); ++j) {
+    if (st.dists[j].kind != Kind::kGrid) continue;
+    any_grid = true;
+    grid_points *= static_cast<double>(st.dists[j].options.size());
+    if (st.sampler != "grid") {
+      const StudyEntry* e = file.find(st.keys[j]);
+      fail(e->where, e->key, e->value,
+           "grid(...) values need study.sampler = grid (the sampler is '" + st.sampler +
+               "'); use choice(...) for a random pick");
+    }
+  }
+  if (st.sampler == "grid" && !any_grid)
+    fail(sampler_entry ? sampler_entry->where : file.source, "study.sampler", st.sampler,
+         "sampler = grid needs at least one key with a grid(x, y, ...) value");
+  if (static_cast<double>(st.runs) * grid_points > kMaxTotalRuns) {
+    const StudyEntry* e = file.find("study.runs");
+    fail(e ? e->where : file.source, "study.runs", e ? e->value : std::to_string(st.runs),
+         "runs x grid points = " + format_number(static_cast<double>(st.runs) * grid_points) +
+             " is too many (at most 9e15)");
+  }
+
+  // The fixed part must build a valid scenario. Run 0 itself is not used for
+  // this check: one unlucky draw (e.g. a normal() stiffness <= 0) makes a run
+  // invalid_scenario, not the study. Distribution keys take a representative
+  // value instead: the first option of a grid, else the median (or another of
+  // a few quantiles, of each choice option in turn) that the key accepts.
+  Scenario rep;
+  rep.name = st.name;
+  for (std::size_t j = 0; j < st.keys.size(); ++j) {
+    const std::string& key = st.keys[j];
+    const Distribution& d = st.dists[j];
+    const StudyEntry* e = file.find(key);
+    if (d.kind == Kind::kFixed || d.kind == Kind::kGrid) {
+      apply_key(rep, key, d.options.front(), e->where);
+      continue;
+    }
+    // Quantile q of the distribution (of each choice option in turn).
+    const std::size_t n = d.kind == Kind::kChoice ? d.options.size() : 1;
+    bool ok = false;
+    for (std::size_t k = 0; k < n && !ok; ++k)
+      for (double q : {0.5, 0.25, 0.75, 0.1, 0.9, 0.01, 0.99, 0.001, 0.999}) {
+        try {
+          apply_key(rep, key, d.at((static_cast<double>(k) + q) / static_cast<double>(n)),
+                    e->where);
+          ok = true;
+          break;
+        } catch (const InputError&) {
+        }
+      }
+    if (!ok)
+      fail(e->where, key, e->value,
+           "(almost) every value of this distribution is rejected (none of its quantiles "
+           "0.001 ... 0.999 is allowed): expected " +
+               find_key(key)->allowed);
+  }
+  finalize_scenario(rep, file.source);
+
+  // Sobol digital shifts, one per random key.
+  if (st.sampler == "sobol") {
+    std::uint64_t d = 0;
+    for (const Distribution& dist : st.dists)
+      if (is_random(dist.kind))
+        st.sobol_shift.push_back(Stream(stream_seed(st.seed, d++, 4)).next());
+  }
+
+  // Latin hypercube permutations, one per random key.
+  if (st.sampler == "lhs") {
+    std::uint64_t d = 0;
+    for (const Distribution& dist : st.dists) {
+      if (!is_random(dist.kind)) continue;
+      std::vector<long> perm(static_cast<std::size_t>(st.runs));
+      std::iota(perm.begin(), perm.end(), 0L);
+      Stream s(stream_seed(st.seed, d, 2));
+      for (long j = st.runs - 1; j >= 1; --j) {
+        const auto k = static_cast<long>(uniform_below(s, static_cast<std::uint64_t>(j) + 1));
+        std::swap(perm[static_cast<std::size_t>(j)], perm[static_cast<std::size_t>(k)]);
+      }
+      st.lhs_perm.push_back(std::move(perm));
+      ++d;
+    }
+  }
+  return st;
+}
+
+Scenario scenario_for(const Study& st, long i) {
+  if (i < 0 || i >= st.total_runs())
+    throw std::out_of_range("scenario_for: run " + std::to_string(i) + " outside [0, " +
+                            std::to_string(st.total_runs()) + ")");
+  std::size_t n_random = 0;
+  for (const Distribution& d : st.dists) n_random += is_random(d.kind) ? 1 : 0;
+
+  // Quantiles of the random keys.
+  std::vector<double> u(n_random, 0.0);
+  if (st.sampler == "sobol") {
+    if (st.sobol_shift.size() != n_random)
+      throw std::logic_error("scenario_for: study not prepared by make_study (sobol shifts)");
+    sobol_point(i, st.sobol_shift, u);
+  } else {
+    Stream s(stream_seed(st.seed, static_cast<std::uint64_t>(i), 1));
+    for (std::size_t d = 0; d < n_random; ++d) {
+      const double v = s.uniform();
+      if (st.sampler == "lhs") {
+        const long stratum = st.lhs_perm.at(d).at(static_cast<std::size_t>(i % st.runs));
+        const double n = static_cast<double>(st.runs);
+        double x = (static_cast<double>(stratum) + v) / n;
+        // Rounding must not push x into the next stratum (or to 1).
+        while (x > 0 && (x >= 1 || static_cast<long>(std::floor(x * n)) > stratum))
+          x = std::nextafter(x, 0.0);
+        u[d] = x;
+      } else {
+        u[d] = v;  // random, grid
+      }
+    }
+  }
+
+  // Grid point p = i / runs, decoded in mixed radix over the grid keys in key
+  // order, the last grid key varying fastest.
+  std::vector<std::size_t> grid_index;
+  if (st.sampler == "grid") {
+    for (const Distribution& d : st.dists)
+      if (d.kind == Kind::kGrid) grid_index.push_back(0);
+    long p = i / st.runs;
+    std::size_t g = grid_index.size();
+    for (std::size_t j = st.dists.size(); j-- > 0;) {
+      if (st.dists[j].kind != Kind::kGrid) continue;
+      const auto n = static_cast<long>(st.dists[j].options.size());
+      grid_index[--g] = static_cast<std::size_t>(p % n);
+      p /= n;
+    }
+  }
+
+  Scenario sc;
+  sc.name = st.name;
+  std::size_t d = 0, g = 0;
+  for (std::size_t j = 0; j < st.keys.size(); ++j) {
+    const Distribution& dist = st.dists[j];
+    std::string value;
+    if (dist.kind == Kind::kFixed)
+      value = dist.options.front();
+    else if (dist.kind == Kind::kGrid)
+      value = dist.options.at(grid_index.at(g++));
+    else
+      value = dist.at(u[d++]);
+    apply_key(sc, st.keys[j], value, where_of(st, st.keys[j]));
+  }
+  sc.stream_seed = stream_seed(st.seed, static_cast<std::uint64_t>(i), 3);
+  finalize_scenario(sc, st.file.source);
+  return sc;
+}
+
+}  // namespace slipbench

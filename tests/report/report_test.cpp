@@ -1,0 +1,420 @@
+// The report layer (report.hpp): Clopper–Pearson against published values,
+// type-7 quantiles, the worst-run ranking, and write_report's figures on a
+// small hand-made results file, checked against numbers worked out by hand
+// below (not by the code under test).
+#include "slipbench/report/report.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <boost/property_tree/json_parser.hpp>
+#include <boost/property_tree/ptree.hpp>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/sim/simulation.hpp"
+#include "slipbench/study/scenario.hpp"
+
+using namespace slipbench;
+using boost::property_tree::ptree;
+
+namespace {
+
+constexpr double kNaN = NAN;
+
+// One hand-made run.
+struct Row {
+  std::string kind;
+  double fillet, eps, v_star;
+  Outcome outcome;
+  double bound_ratio, d_ult;
+  bool a1;
+};
+
+// The synthetic study. Strata with the default keys (path.kind, eps decade,
+// v_star bin; v_star spans [0.02, 0.04], bins of width 0.005):
+//   A  circle,               rigid, [0.02, 0.025)   indices 0–7
+//   C  rhombus, fillet 0.5,  1e-06, [0.02, 0.025)   indices 8–13 (eps 3e-6)
+//   B  rhombus, fillet 0,    1e-06, [0.035, 0.04]   indices 14–19 (eps 1e-6)
+const Outcome kOk = Outcome::kOk;
+const std::vector<Row> kRows = {
+    // A
+    {"circle", 0, 0, 0.02, kOk, 0.5, 0.01, true},                                // 0
+    {"circle", 0, 0, 0.02, kOk, 0.9, 0.02, true},                                // 1
+    {"circle", 0, 0, 0.02, kOk, 1.2, 0.05, true},                                // 2
+    {"circle", 0, 0, 0.02, kOk, 0.3, 0.03, false},                               // 3
+    {"circle", 0, 0, 0.02, kOk, 1.0, 0.04, true},                                // 4 (on the ball)
+    {"circle", 0, 0, 0.02, Outcome::kLeftTube, kNaN, kNaN, true},                // 5
+    {"circle", 0, 0, 0.02, kOk, 0.7, 0.02, true},                                // 6
+    {"circle", 0, 0, 0.02, kOk, 1.5, 0.06, true},                                // 7
+                                                                                 // C
+    {"rhombus", 0.5, 3e-6, 0.02, kOk, 0.2, 0.1, true},                           // 8
+    {"rhombus", 0.5, 3e-6, 0.02, kOk, 0.8, 0.2, true},                           // 9
+    {"rhombus", 0.5, 3e-6, 0.02, Outcome::kDiverged, kNaN, kNaN, false},         // 10
+    {"rhombus", 0.5, 3e-6, 0.02, kOk, 0.8, 0.3, true},                           // 11
+    {"rhombus", 0.5, 3e-6, 0.02, kOk, 2.0, 0.4, false},                          // 12
+    {"rhombus", 0.5, 3e-6, 0.02, Outcome::kNonFinite, 5.0, kNaN, true},          // 13
+                                                                                 // B
+    {"rhombus", 0, 1e-6, 0.04, kOk, 0.6, 0.05, true},                            // 14
+    {"rhombus", 0, 1e-6, 0.04, kOk, 1.1, 0.07, true},                            // 15
+    {"rhombus", 0, 1e-6, 0.04, kOk, 1.1, 0.09, true},                            // 16
+    {"rhombus", 0, 1e-6, 0.04, Outcome::kIntegratorFailure, kNaN, kNaN, false},  // 17
+    {"rhombus", 0, 1e-6, 0.04, kOk, 0.4, 0.01, true},                            // 18
+    {"rhombus", 0, 1e-6, 0.04, kOk, kNaN, kNaN, true},  // 19 (ok, no ratio)
+};
+
+class TempFile {
+ public:
+  explicit TempFile(const std::string& tag)
+      : path_((std::filesystem::temp_directory_path() /
+               ("report_test_" + tag + "_" + std::to_string(getpid()) + ".h5"))
+                  .string()) {}
+  ~TempFile() { std::filesystem::remove(path_); }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+void write_rows(const std::string& path, const std::vector<Row>& rows) {
+  const RowSchema schema = RowSchema::standard();
+  ResultsMeta meta;
+  meta.study_text = "x";
+  meta.seed = 1;
+  meta.runs_planned = static_cast<long>(rows.size());
+  meta.complete = true;
+  std::vector<unsigned char> buf(schema.row_size() * rows.size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    Scenario sc;
+    sc.path.kind = r.kind;
+    sc.path.fillet = r.fillet;
+    sc.contact.eps = r.eps;
+    sc.controller.v_star = r.v_star;
+    RunRecord rec;
+    rec.outcome = r.outcome;
+    rec.bound_ratio = r.bound_ratio;
+    rec.d_ult = r.d_ult;
+    rec.assumption1_held = r.a1;
+    schema.pack(run_fields(static_cast<long>(i), sc, rec), buf.data() + i * schema.row_size());
+  }
+  ResultsWriter w(path, meta, schema);
+  w.append(buf.data(), rows.size());
+  w.commit();
+}
+
+std::string report_of(const std::string& path, std::vector<std::string> by, bool json) {
+  const ResultsReader in(path);
+  std::ostringstream os;
+  write_report(os, in, ReportOptions{std::move(by), json});
+  return os.str();
+}
+
+ptree parse(const std::string& json) {
+  std::istringstream is(json);
+  ptree t;
+  boost::property_tree::read_json(is, t);
+  return t;
+}
+
+// Field names contain '.', so look children up one level at a time.
+const ptree& at(const ptree& t, const std::string& key) {
+  const auto it = t.find(key);
+  if (it == t.not_found()) throw std::runtime_error("no JSON key " + key);
+  return it->second;
+}
+double num(const ptree& t, const std::string& key) {
+  const std::string s = at(t, key).data();
+  return s == "null" ? kNaN : std::stod(s);
+}
+std::vector<std::string> list(const ptree& t, const std::string& key) {
+  std::vector<std::string> v;
+  for (const auto& kv : at(t, key)) v.push_back(kv.second.data());
+  return v;
+}
+// Pointers into `t`: keep it alive while they are used.
+std::vector<const ptree*> strata(const ptree& t) {
+  std::vector<const ptree*> v;
+  for (const auto& kv : at(t, "strata")) v.push_back(&kv.second);
+  return v;
+}
+
+}  // namespace
+
+TEST(ClopperPearson, PublishedValues) {
+  struct Case {
+    long k, n;
+    double lo, hi;
+  };
+  // Exact 95% intervals as tabulated (e.g. Clopper & Pearson 1934; R binom.test).
+  for (const Case& c : {Case{0, 10, 0.0, 0.30850}, Case{5, 10, 0.18709, 0.81291},
+                        Case{10, 10, 0.69150, 1.0}, Case{1, 20, 0.001265, 0.24873}}) {
+    const ClopperPearson ci = clopper_pearson(c.k, c.n);
+    EXPECT_NEAR(ci.lo, c.lo, 1e-4) << c.k << "/" << c.n;
+    EXPECT_NEAR(ci.hi, c.hi, 1e-4) << c.k << "/" << c.n;
+  }
+  EXPECT_EQ(clopper_pearson(0, 10).lo, 0.0);
+  EXPECT_EQ(clopper_pearson(10, 10).hi, 1.0);
+  // Closed forms at the edges: k = 0 → hi = 1 − (α/2)^(1/n); k = 1 → lo = 1 − (1 − α/2)^(1/n).
+  EXPECT_NEAR(clopper_pearson(0, 7).hi, 1 - std::pow(0.025, 1.0 / 7), 1e-12);
+  EXPECT_NEAR(clopper_pearson(1, 7).lo, 1 - std::pow(0.975, 1.0 / 7), 1e-12);
+  const ClopperPearson none = clopper_pearson(0, 0);
+  EXPECT_TRUE(std::isnan(none.lo) && std::isnan(none.hi));
+  EXPECT_THROW(clopper_pearson(3, 2), std::invalid_argument);
+  EXPECT_THROW(clopper_pearson(1, 2, 1.0), std::invalid_argument);
+}
+
+TEST(Quantile, Type7) {
+  // x = 1 2 3 4 (m = 4): h = 3p. p = 0.5: h = 1.5 → 2 + 0.5·1 = 2.5;
+  // p = 0.95: h = 2.85 → 3 + 0.85·1 = 3.85; p = 0.1: h = 0.3 → 1.3.
+  const std::vector<double> x = {4, 1, 3, 2};
+  EXPECT_DOUBLE_EQ(quantile(x, 0.5), 2.5);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.95), 3.85);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.1), 1.3);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.0), 1.0);
+  EXPECT_DOUBLE_EQ(quantile(x, 1.0), 4.0);
+  EXPECT_DOUBLE_EQ(quantile({7.0}, 0.95), 7.0);
+  EXPECT_DOUBLE_EQ(quantile({kNaN, 2.0, kNaN, 4.0}, 0.5), 3.0);  // NaN ignored
+  EXPECT_TRUE(std::isnan(quantile({}, 0.5)));
+  EXPECT_TRUE(std::isnan(quantile({kNaN}, 0.5)));
+  EXPECT_THROW(quantile(x, 1.5), std::invalid_argument);
+}
+
+TEST(Ranking, NotOkFirstByIndexThenRatioDescending) {
+  std::vector<RunRank> v = {{0, true, 0.5},  {1, true, kNaN}, {2, false, kNaN}, {3, true, 2.0},
+                            {4, false, 9.0}, {5, true, 2.0},  {6, false, 1.0}};
+  std::sort(v.begin(), v.end(), ranks_worse);
+  std::vector<long> order;
+  for (const RunRank& r : v) order.push_back(r.index);
+  // Not ok by index (2, 4, 6, whatever their ratio), then 2.0 (tie: 3 before 5),
+  // 0.5, and the ok run without a ratio last.
+  EXPECT_EQ(order, (std::vector<long>{2, 4, 6, 3, 5, 0, 1}));
+}
+
+TEST(Report, DefaultStrataJson) {
+  TempFile f("default");
+  write_rows(f.path(), kRows);
+  const ptree t = parse(report_of(f.path(), {}, true));
+
+  EXPECT_EQ(num(t, "runs"), 20);
+  EXPECT_EQ(num(t, "runs_planned"), 20);
+  const ptree& out = at(t, "outcomes");
+  EXPECT_EQ(num(out, "ok"), 16);  // 7 (A) + 4 (C) + 5 (B)
+  EXPECT_EQ(num(out, "left_tube"), 1);
+  EXPECT_EQ(num(out, "diverged"), 1);
+  EXPECT_EQ(num(out, "nonfinite"), 1);
+  EXPECT_EQ(num(out, "integrator_failure"), 1);
+  EXPECT_EQ(out.size(), 5u);  // only the outcomes that occur
+
+  // Headline: smooth = A (circle) and C (rhombus with fillet); B has no fillet.
+  // ok with Assumption 1 held: A 0,1,2,4,6,7 (6), C 8,9,11 (3) → n = 9;
+  // inside: A 0,1,4,6 and C 8,9,11 → k = 7.
+  const ptree& h = at(t, "headline");
+  EXPECT_EQ(num(h, "inside"), 7);
+  EXPECT_EQ(num(h, "n"), 9);
+  EXPECT_DOUBLE_EQ(num(h, "fraction"), 7.0 / 9);
+  const std::vector<std::string> hci = list(h, "ci");
+  EXPECT_NEAR(std::stod(hci[0]), clopper_pearson(7, 9).lo, 1e-12);
+  EXPECT_NEAR(std::stod(hci[1]), clopper_pearson(7, 9).hi, 1e-12);
+
+  EXPECT_EQ(list(t, "by"), (std::vector<std::string>{"path.kind", "eps decade", "v_star bin"}));
+  const auto s = strata(t);
+  ASSERT_EQ(s.size(), 3u);
+  // Sorted: circle < rhombus; then v_star bin [0.02, …) < [0.035, …].
+  const ptree& A = *s[0];
+  const ptree& C = *s[1];
+  const ptree& B = *s[2];
+  EXPECT_EQ(at(at(A, "key"), "path.kind").data(), "circle");
+  EXPECT_EQ(at(at(A, "key"), "eps decade").data(), "rigid");
+  EXPECT_EQ(at(at(A, "key"), "v_star bin").data(), "[0.02, 0.025)");
+  EXPECT_EQ(at(at(C, "key"), "eps decade").data(), "1e-06");  // 3e-6 ∈ [1e-6, 1e-5)
+  EXPECT_EQ(at(at(C, "key"), "v_star bin").data(), "[0.02, 0.025)");
+  EXPECT_EQ(at(at(B, "key"), "path.kind").data(), "rhombus");
+  EXPECT_EQ(at(at(B, "key"), "eps decade").data(), "1e-06");
+  EXPECT_EQ(at(at(B, "key"), "v_star bin").data(), "[0.035, 0.04]");  // last bin holds max
+
+  // A: ok 0,1,2,3,4,6,7 (7); inside ≤ 1: 0.5, 0.9, 0.3, 1.0, 0.7 → 5/7.
+  // Sorted ratios 0.3 0.5 0.7 0.9 1.0 1.2 1.5 (m = 7, h = 6p):
+  //   p50: h = 3 → 0.9;  p95: h = 5.7 → 1.2 + 0.7·0.3 = 1.41;
+  //   p99: h = 5.94 → 1.2 + 0.94·0.3 = 1.482;  max 1.5.
+  // d_ult 0.01 0.02 0.02 0.03 0.04 0.05 0.06: p95 → 0.05 + 0.7·0.01 = 0.057.
+  // A1 held among ok: all but 3 → 6/7. Worst: 5 (left_tube), 7 (1.5), 2 (1.2).
+  EXPECT_EQ(num(A, "runs"), 8);
+  EXPECT_EQ(num(at(A, "outcomes"), "ok"), 7);
+  EXPECT_EQ(num(at(A, "outcomes"), "left_tube"), 1);
+  EXPECT_EQ(num(at(A, "outcomes"), "diverged"), 0);
+  EXPECT_EQ(num(A, "ok"), 7);
+  EXPECT_EQ(num(A, "inside"), 5);
+  EXPECT_DOUBLE_EQ(num(A, "inside_fraction"), 5.0 / 7);
+  EXPECT_NEAR(std::stod(list(A, "inside_ci")[0]), clopper_pearson(5, 7).lo, 1e-12);
+  EXPECT_NEAR(num(at(A, "bound_ratio"), "p50"), 0.9, 1e-12);
+  EXPECT_NEAR(num(at(A, "bound_ratio"), "p95"), 1.41, 1e-12);
+  EXPECT_NEAR(num(at(A, "bound_ratio"), "p99"), 1.482, 1e-12);
+  EXPECT_NEAR(num(at(A, "bound_ratio"), "max"), 1.5, 1e-12);
+  EXPECT_NEAR(num(A, "d_ult_p95"), 0.057, 1e-12);
+  EXPECT_DOUBLE_EQ(num(A, "assumption1_held_fraction"), 6.0 / 7);
+  EXPECT_EQ(list(A, "worst"), (std::vector<std::string>{"5", "7", "2"}));
+
+  // C: ok 8,9,11,12 (4); inside 0.2, 0.8, 0.8 → 3/4; CI hi = 0.975^(1/4) (k = n−1).
+  // Sorted 0.2 0.8 0.8 2.0 (h = 3p): p50: h = 1.5 → 0.8; p95: h = 2.85 →
+  //   0.8 + 0.85·1.2 = 1.82; p99: h = 2.97 → 0.8 + 0.97·1.2 = 1.964; max 2.0.
+  // d_ult 0.1 0.2 0.3 0.4: p95 → 0.3 + 0.85·0.1 = 0.385. A1: 8, 9, 11 → 3/4.
+  // Worst: not ok by index, 10 (NaN) before 13 (ratio 5.0), then 12 (2.0).
+  EXPECT_EQ(num(C, "runs"), 6);
+  EXPECT_EQ(num(C, "inside"), 3);
+  EXPECT_DOUBLE_EQ(num(C, "inside_fraction"), 0.75);
+  EXPECT_NEAR(std::stod(list(C, "inside_ci")[1]), std::pow(0.975, 0.25), 1e-9);
+  EXPECT_NEAR(num(at(C, "bound_ratio"), "p50"), 0.8, 1e-12);
+  EXPECT_NEAR(num(at(C, "bound_ratio"), "p95"), 1.82, 1e-12);
+  EXPECT_NEAR(num(at(C, "bound_ratio"), "p99"), 1.964, 1e-12);
+  EXPECT_NEAR(num(at(C, "bound_ratio"), "max"), 2.0, 1e-12);
+  EXPECT_NEAR(num(C, "d_ult_p95"), 0.385, 1e-12);
+  EXPECT_DOUBLE_EQ(num(C, "assumption1_held_fraction"), 0.75);
+  EXPECT_EQ(list(C, "worst"), (std::vector<std::string>{"10", "13", "12"}));
+
+  // B: ok 14,15,16,18,19 (5); inside 0.6, 0.4 → 2/5 (19's NaN is not inside).
+  // Ratios without NaN 0.4 0.6 1.1 1.1: p50: h = 1.5 → 0.6 + 0.5·0.5 = 0.85;
+  //   p95, p99, max: 1.1. d_ult 0.01 0.05 0.07 0.09: p95 → 0.07 + 0.85·0.02 = 0.087.
+  // A1: 5/5. Worst: 17 (not ok), then the tie 1.1 → 15 before 16.
+  EXPECT_EQ(num(B, "runs"), 6);
+  EXPECT_EQ(num(B, "ok"), 5);
+  EXPECT_EQ(num(B, "inside"), 2);
+  EXPECT_DOUBLE_EQ(num(B, "inside_fraction"), 0.4);
+  EXPECT_NEAR(num(at(B, "bound_ratio"), "p50"), 0.85, 1e-12);
+  EXPECT_NEAR(num(at(B, "bound_ratio"), "p95"), 1.1, 1e-12);
+  EXPECT_NEAR(num(at(B, "bound_ratio"), "max"), 1.1, 1e-12);
+  EXPECT_NEAR(num(B, "d_ult_p95"), 0.087, 1e-12);
+  EXPECT_DOUBLE_EQ(num(B, "assumption1_held_fraction"), 1.0);
+  EXPECT_EQ(list(B, "worst"), (std::vector<std::string>{"17", "15", "16"}));
+}
+
+TEST(Report, CustomKeys) {
+  TempFile f("custom");
+  write_rows(f.path(), kRows);
+  // path.kind, contact.eps: C (3e-6) and B (1e-6) share the decade 1e-06.
+  const ptree t = parse(report_of(f.path(), {"path.kind", " contact.eps"}, true));
+  EXPECT_EQ(list(t, "by"), (std::vector<std::string>{"path.kind", "contact.eps"}));
+  const auto s = strata(t);
+  ASSERT_EQ(s.size(), 2u);
+  EXPECT_EQ(at(at(*s[0], "key"), "contact.eps").data(), "rigid");
+  const ptree& R = *s[1];
+  EXPECT_EQ(at(at(R, "key"), "path.kind").data(), "rhombus");
+  EXPECT_EQ(at(at(R, "key"), "contact.eps").data(), "1e-06");
+  // 12 runs, ok 4 + 5 = 9, inside 3 + 2 = 5. Ratios 0.2 0.4 0.6 0.8 0.8 1.1 1.1 2.0
+  // (m = 8, h = 7p): p50: h = 3.5 → 0.8; p95: h = 6.65 → 1.1 + 0.65·0.9 = 1.685.
+  // Worst: the three not ok, by index: 10, 13, 17.
+  EXPECT_EQ(num(R, "runs"), 12);
+  EXPECT_EQ(num(R, "ok"), 9);
+  EXPECT_EQ(num(R, "inside"), 5);
+  EXPECT_NEAR(num(at(R, "bound_ratio"), "p50"), 0.8, 1e-12);
+  EXPECT_NEAR(num(at(R, "bound_ratio"), "p95"), 1.685, 1e-12);
+  EXPECT_EQ(list(R, "worst"), (std::vector<std::string>{"10", "13", "17"}));
+
+  // A numeric field with two values: one stratum each ("0" before "1").
+  // Not held: 3, 10, 12, 17 → 4 runs; held: 16.
+  const ptree t_a1 = parse(report_of(f.path(), {"assumption1_held"}, true));
+  const auto a1 = strata(t_a1);
+  ASSERT_EQ(a1.size(), 2u);
+  EXPECT_EQ(at(at(*a1[0], "key"), "assumption1_held").data(), "0");
+  EXPECT_EQ(num(*a1[0], "runs"), 4);
+  EXPECT_EQ(num(*a1[1], "runs"), 16);
+
+  // More than 8 distinct values: four bins over [0, 19], width 4.75 → 5 runs each.
+  const ptree t_ix = parse(report_of(f.path(), {"index"}, true));
+  const auto ix = strata(t_ix);
+  ASSERT_EQ(ix.size(), 4u);
+  EXPECT_EQ(at(at(*ix[0], "key"), "index").data(), "[0, 4.75)");
+  EXPECT_EQ(at(at(*ix[3], "key"), "index").data(), "[14.25, 19]");
+  for (const ptree* p : ix) EXPECT_EQ(num(*p, "runs"), 5);
+
+  // A text field other than path.kind: the outcome itself.
+  const ptree t_oc = parse(report_of(f.path(), {"outcome"}, true));
+  const auto oc = strata(t_oc);
+  ASSERT_EQ(oc.size(), 5u);
+  EXPECT_EQ(at(at(*oc[0], "key"), "outcome").data(), "diverged");  // alphabetical
+}
+
+TEST(Report, EpsDecadesSortNumerically) {
+  TempFile f("decades");
+  std::vector<Row> rows;
+  // Decade boundaries as written: 1e-9 and 9.99e-9 → 1e-09; 1e-8 → 1e-08.
+  for (const double eps : {1e-8, 0.0, 1e-9, 9.99e-9, 1e-10, 5e-3})
+    rows.push_back({"line", 0, eps, 0.03, kOk, 0.5, 0.01, true});
+  write_rows(f.path(), rows);
+  const ptree t = parse(report_of(f.path(), {"contact.eps"}, true));
+  std::vector<std::string> labels;
+  std::vector<double> counts;
+  for (const ptree* p : strata(t)) {
+    labels.push_back(at(at(*p, "key"), "contact.eps").data());
+    counts.push_back(num(*p, "runs"));
+  }
+  // "1e-10" sorts before "1e-09" by value, not by text.
+  EXPECT_EQ(labels, (std::vector<std::string>{"rigid", "1e-10", "1e-09", "1e-08", "1e-03"}));
+  EXPECT_EQ(counts, (std::vector<double>{1, 1, 2, 1, 1}));
+  // All v_star equal: one closed bin. A line is smooth: 6 of 6 in the headline.
+  const ptree d = parse(report_of(f.path(), {}, true));
+  EXPECT_EQ(at(at(*strata(d)[0], "key"), "v_star bin").data(), "[0.03, 0.03]");
+  EXPECT_EQ(num(at(d, "headline"), "inside"), 6);
+  EXPECT_EQ(num(at(d, "headline"), "n"), 6);
+  EXPECT_DOUBLE_EQ(std::stod(list(at(d, "headline"), "ci")[1]), 1.0);
+}
+
+TEST(Report, UnknownKeyIsInputError) {
+  TempFile f("unknown");
+  write_rows(f.path(), kRows);
+  try {
+    report_of(f.path(), {"path.knd"}, false);
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'path.knd'"), std::string::npos) << m;
+    EXPECT_NE(m.find("path.kind"), std::string::npos) << m;  // the section's fields
+  }
+  try {
+    report_of(f.path(), {"speed"}, true);
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'speed'"), std::string::npos) << m;
+    EXPECT_NE(m.find("bound_ratio"), std::string::npos) << m;
+  }
+}
+
+TEST(Report, TextOutput) {
+  TempFile f("text");
+  write_rows(f.path(), kRows);
+  const std::string s = report_of(f.path(), {}, false);
+  std::istringstream is(s);
+  std::string first, second;
+  std::getline(is, first);
+  std::getline(is, second);
+  // 7/9 = 77.78%; CI bounds from the same interval as the JSON.
+  EXPECT_EQ(first.rfind("Lemma 1 holds in 7 of 9 runs (77.78%, 95% CI [", 0), 0u) << first;
+  EXPECT_NE(first.find("on smooth paths with Assumption 1 held and outcome ok"), std::string::npos);
+  EXPECT_EQ(second,
+            "20 runs (20 planned): ok 16, left_tube 1, diverged 1, nonfinite 1, "
+            "integrator_failure 1");
+  EXPECT_NE(s.find("[0.035, 0.04]"), std::string::npos);
+  EXPECT_NE(s.find("5, 7, 2"), std::string::npos);  // A's worst runs
+  std::string line;
+  while (std::getline(is, line)) EXPECT_LE(line.size(), 100u) << line;
+}
+
+TEST(Report, JsonEscapesAndNulls) {
+  TempFile f("json");
+  // A stratum without ok runs: its figures are null, and a quoted kind is escaped.
+  write_rows(f.path(), {{"we\"ird\\", 0, 0, 0.02, Outcome::kStepLimit, kNaN, kNaN, false}});
+  const std::string js = report_of(f.path(), {"path.kind"}, true);
+  const ptree t = parse(js);
+  const ptree& s = *strata(t).at(0);
+  EXPECT_EQ(at(at(s, "key"), "path.kind").data(), "we\"ird\\");
+  EXPECT_TRUE(std::isnan(num(s, "inside_fraction")));
+  EXPECT_TRUE(std::isnan(num(at(s, "bound_ratio"), "p95")));
+  EXPECT_EQ(list(s, "worst"), (std::vector<std::string>{"0"}));
+  EXPECT_EQ(num(at(t, "headline"), "n"), 0);
+  EXPECT_NE(js.find("\"fraction\": null"), std::string::npos);
+}
