@@ -21,6 +21,12 @@ void ClosedLoop::jacobian(const State& y, const State& f, Mat& J) {
   constexpr double kSqrtEps = 1.4901161193847656e-08;
   ytmp_ = y;
   for (int j = 0; j < N; ++j) {
+    // Nothing depends on the wheel angles φ1, φ2 (MODEL.md 3, 5): their
+    // columns are exactly zero.
+    if (j == kPhi1 || j == kPhi2) {
+      J.col(j).setZero();
+      continue;
+    }
     const double h = kSqrtEps * std::max(std::abs(y[j]), fd_scale_[j]);
     ytmp_[j] = y[j] + h;
     const double hj = ytmp_[j] - y[j];  // the increment actually representable

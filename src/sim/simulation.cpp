@@ -15,7 +15,8 @@ namespace slipbench {
 const std::vector<std::string>& outcome_names() {
   static const std::vector<std::string> n = {
       "ok",         "left_tube",        "diverged",        "nonfinite", "integrator_failure",
-      "step_limit", "singular_command", "invalid_scenario"};
+      "step_limit", "singular_command", "invalid_scenario",
+                                             "chattering"};
   return n;
 }
 const char* outcome_name(Outcome o) {
@@ -251,6 +252,10 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
 
   double t = 0.0;
   const double vn_lim = cp.vn_limit(), om_lim = cp.omega_max;
+  // Zeno detection: the times of the last kZeno switches.
+  constexpr int kZeno = 50;
+  std::array<double, kZeno> switch_times{};
+  const double zeno_span = 0.2 / cp.v_star;  // 20 cm of nominal travel
   while (t < t_end) {
     sys.clear_singular();
     const StepStatus st = stepper->step(t_end);
@@ -308,7 +313,14 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
       break;
     }
     if (switched) {
+      const double t_50_ago = switch_times[rec.branch_switches % kZeno];
+      switch_times[rec.branch_switches % kZeno] = t1;
       ++rec.branch_switches;
+      if (rec.branch_switches > kZeno && t1 - t_50_ago < zeno_span) {
+        rec.outcome = Outcome::kChattering;
+        rec.message = "sliding mode: 50 projection-branch switches within 20 cm of travel";
+        break;
+      }
       sys.set_branch(p1.branch, p1.s);
       y1 = sys.consistent(y1);
       // The grid point at the switch time (if any) belongs to the new branch.

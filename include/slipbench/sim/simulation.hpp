@@ -38,6 +38,11 @@ enum class Outcome {
   kStepLimit,
   kSingularCommand,
   kInvalidScenario,
+  /// Sliding on a projection switching surface (a corner's bisector or wedge
+  /// edge): the discontinuous closed loop has no classical solution there and
+  /// an event-driven integrator would switch without end (Zeno). Declared
+  /// when 50 branch switches fall within 20 cm of nominal travel.
+  kChattering,
 };
 const char* outcome_name(Outcome o);
 /// All outcome names in enum order.
