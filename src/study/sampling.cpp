@@ -408,6 +408,7 @@ Study make_study(const StudyFile& file) {
   st.text = file.canonical_text();
   for (const StudyEntry& e : file.entries)
     if (!find_key(e.key)) throw InputError(prefix(e.where) + "unknown key '" + e.key + "'");
+  check_stiffness_forms(file);
 
   // study.* keys: fixed values (parse_distribution rejects distributions and
   // validates the value with apply_key).

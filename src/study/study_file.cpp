@@ -144,7 +144,19 @@ bool looks_like_distribution(const std::string& v) {
   return true;
 }
 
+void check_stiffness_forms(const StudyFile& f) {
+  // MODEL.md 3 / INTERFACE.md: (eps, D0, G0) or (D, G), never both.
+  const StudyEntry* phys = f.find("contact.D") ? f.find("contact.D") : f.find("contact.G");
+  if (!phys) return;
+  for (const char* k : {"contact.eps", "contact.D0", "contact.G0"})
+    if (const StudyEntry* e = f.find(k))
+      throw InputError(e->where + ": key '" + k + "' = '" + e->value + "' together with '" +
+                       phys->key + "' (" + phys->where +
+                       "): give the stiffness either as eps, D0, G0 or as D, G, not both");
+}
+
 Scenario fixed_scenario(const StudyFile& f) {
+  check_stiffness_forms(f);
   Scenario sc;
   for (const auto& e : f.entries) {
     if (looks_like_distribution(e.value))

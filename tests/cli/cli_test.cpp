@@ -90,6 +90,7 @@ TEST(Cli, BadInputExitsTwoWithOneLineNamingKeyAndValue) {
       {"[contact]\neps = -1e-3\n", "", "contact.eps", "-1e-3"},
       {"[contact]\nD0 = -2\n", "", "contact.D0", "-2"},
       {"[contact]\nD = 100\nG = -5\n", "", "contact.G", "-5"},
+      {"[contact]\neps = 1e-3\nD = 100\nG = 50\n", "", "contact.eps", "1e-3"},
       {"[controller]\nv_star = 0\n", "", "controller.v_star", "0"},
       {"[controller]\nv_star = -0.1\n", "", "controller.v_star", "-0.1"},
       {"[contact]\neps = loguniform(1e-9, 1e-3)\n", "", "contact.eps", "loguniform(1e-9, 1e-3)"},

@@ -45,6 +45,10 @@ void apply_override(StudyFile& f, const std::string& assignment);
 /// True if `value` has the form name(...) of a distribution.
 bool looks_like_distribution(const std::string& value);
 
+/// Throws InputError if the study gives both stiffness forms (eps, D0, G0
+/// and D, G).
+void check_stiffness_forms(const StudyFile& f);
+
 /// The single fixed scenario of a study (for `simulate`): every value must
 /// be fixed. Throws InputError naming the key if one is a distribution.
 Scenario fixed_scenario(const StudyFile& f);
