@@ -83,3 +83,6 @@ slipbench_test(sampling_test tests/study/sampling_test.cpp)
 slipbench_test(runner_test tests/run/runner_test.cpp)
 add_dependencies(runner_test slipbench)
 slipbench_test(report_test tests/report/report_test.cpp)
+
+add_executable(slipbench_bench benchmarks/bench.cpp)
+target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)

@@ -1,5 +1,6 @@
 #include "slipbench/sim/closed_loop.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 
 namespace slipbench {
@@ -47,6 +48,35 @@ State ClosedLoop::consistent(const State& y) const {
   State z = y;
   z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
   return z;
+}
+
+}  // namespace slipbench
+
+namespace slipbench {
+
+double ClosedLoop::fast_time_constant(const State& y) const {
+  const double eps = plant_->eps();
+  if (eps == 0.0) return 0.0;
+  const RobotParams& rb = plant_->robot();
+  const Mat53 A = matrix_A(y[kTheta], rb);
+  const Eigen::Matrix3d AtMinvA = A.transpose() * plant_->M_diag().cwiseInverse().asDiagonal() * A;
+  const Eigen::Vector3d K0(plant_->contact().D0, plant_->contact().G0, plant_->contact().G0);
+  // Similar to (AᵀM⁻¹A)K0 (MODEL.md 3): real positive eigenvalues.
+  const Eigen::Matrix3d Fm = AtMinvA * K0.asDiagonal();
+  const auto ev = Fm.eigenvalues();
+  double lmin = INFINITY;
+  for (int i = 0; i < 3; ++i) lmin = std::min(lmin, std::abs(ev[i].real()));
+  return eps * (plant_->contact().delta + plant_->wheel_speed(y)) / lmin;
+}
+
+State ClosedLoop::restart_state(const State& y) const {
+  if (plant_->eps() == 0.0 || fast_time_constant(y) < kLayerSnap) {
+    const ControlOutput c = control(y);
+    State z = y;
+    z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
+    return z;
+  }
+  return y;
 }
 
 }  // namespace slipbench

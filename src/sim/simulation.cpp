@@ -322,7 +322,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
         break;
       }
       sys.set_branch(p1.branch, p1.s);
-      y1 = sys.consistent(y1);
+      y1 = sys.restart_state(y1);
       // The grid point at the switch time (if any) belongs to the new branch.
       sample_until(t1, nullptr, y1, true);
       stepper->restart(t1, y1);

@@ -206,9 +206,34 @@ TEST(Simulation, SharpRhombusAtTinyEpsDoesNotBreakEitherIntegrator) {
       apply_key(sc, "sim.integrator", integ);
       finalize_scenario(sc);
       const RunRecord r = simulate(sc);
-      EXPECT_TRUE(r.outcome == Outcome::kOk || r.outcome == Outcome::kLeftTube)
+      // ok, left_tube or chattering (sliding on the corner's switching surface)
+      // are outcomes of the model; integrator_failure, step_limit, nonfinite
+      // would be numerical failures.
+      EXPECT_TRUE(r.outcome == Outcome::kOk || r.outcome == Outcome::kLeftTube ||
+                  r.outcome == Outcome::kChattering)
           << integ << " kv=" << kv << ": " << outcome_name(r.outcome) << " " << r.message;
       EXPECT_GE(r.branch_switches, 1) << integ;  // the corner was reached and passed
     }
+  }
+}
+
+// Regression: at a tight tolerance and tiny ε the slip's boundary layer after
+// a branch switch (≈1e-10 s) used to drive the step size to underflow
+// (integrator_failure at the first fillet tangent point). Restarting on the
+// slow manifold when the layer is shorter than 1 µs fixes it.
+TEST(Simulation, TightToleranceTinyEpsSurvivesBranchSwitches) {
+  for (double eps : {1e-16, 1e-12}) {
+    Scenario sc;
+    apply_key(sc, "path.kind", "rhombus");
+    apply_key(sc, "path.fillet", "0.25");
+    apply_key(sc, "controller.v_star", "0.0936");
+    apply_key(sc, "sim.laps", "1");
+    apply_key(sc, "sim.rtol", "1e-11");
+    apply_key(sc, "sim.atol", "1e-13");
+    sc.contact.eps = eps;
+    finalize_scenario(sc);
+    const RunRecord r = simulate(sc);
+    EXPECT_EQ(r.outcome, Outcome::kOk) << "eps=" << eps << " " << r.message;
+    EXPECT_EQ(r.branch_switches, 8);
   }
 }

@@ -47,6 +47,17 @@ class ClosedLoop {
   /// At ε = 0: y with μ replaced by the quasi-steady slip μ̄ (a consistent
   /// initial value of the DAE); otherwise y unchanged.
   State consistent(const State& y) const;
+  /// The state to restart from after a branch switch: consistent() at ε = 0,
+  /// and also for ε > 0 when the slip's boundary layer is shorter than
+  /// kLayerSnap seconds (see fast_time_constant): such a layer is invisible
+  /// at any output resolution, jumping it changes the slow state by O(ε)
+  /// (Tikhonov), and resolving it would force steps of its own length.
+  State restart_state(const State& y) const;
+  /// Slowest time constant of the boundary layer at y: 1/|λ| for the fast
+  /// eigenvalue of least magnitude of −(AᵀM⁻¹A)K0(AᵀA)/(ε(δ+V_w)) (MODEL.md 3,
+  /// Condition 2). ∞ at ε = 0 is not used (the layer is then instantaneous).
+  double fast_time_constant(const State& y) const;
+  static constexpr double kLayerSnap = 1e-6;  ///< [s]
 
   const Plant& plant() const { return *plant_; }
   const Path& path() const { return *path_; }

@@ -1,0 +1,250 @@
+// slipbench's Google Benchmark suite (`make bench`, build/slipbench_bench).
+//
+//  * control law per call: the kinematic command alone, and the full torque
+//    law (branch foot point with dual numbers, AD d/dt v_c, computed torque),
+//    on line, circle, filleted rhombus and spline; the projection rules alone;
+//  * plant right-hand side, closed-loop Jacobian, one Rosenbrock step;
+//  * one closed-loop lap of the paper rhombus (fillet 0.25 m, v* = 9.36 cm/s)
+//    for ε from 0 to 1e-2 with both integrators, with steps, rhs evaluations
+//    and the final-pose error against a tight-tolerance reference as counters;
+//  * study throughput (runs/s) of a fixed 200-run study with 1 and 2 threads,
+//    and the wall time of the default 2000-run study.
+#include <benchmark/benchmark.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <map>
+
+#include "slipbench/model/controller.hpp"
+#include "slipbench/run/runner.hpp"
+#include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/simulation.hpp"
+#include "slipbench/sim/stepper.hpp"
+#include "slipbench/study/default_study.hpp"
+
+using namespace slipbench;
+
+namespace {
+
+Path make_path(int kind) {
+  switch (kind) {
+    case 0: return Path::line();
+    case 1: return Path::circle(2.5);
+    case 2: return Path::rhombus(6.28, 6.28, 0.25);
+    default:
+      return Path::spline(
+          {{2.5, 0}, {0.8, 2.1}, {-1.9, 1.7}, {-2.4, -0.6}, {-0.5, -2.3}, {1.9, -1.6}});
+  }
+}
+const char* kKindNames[] = {"line", "circle", "rhombus_fillet", "spline"};
+
+struct Fixture {
+  Path path;
+  Plant plant;
+  ControllerParams cp;
+  Controller ctl;
+  State y;
+  Projection pr;
+  explicit Fixture(int kind, double eps = 1e-6)
+      : path(make_path(kind)), plant(RobotParams{}, [eps] {
+          ContactParams c;
+          c.eps = eps;
+          return c;
+        }()),
+        cp([] {
+          ControllerParams c;
+          c.v_star = 0.05;
+          c.R = 0.2;
+          return c;
+        }()),
+        ctl(cp, plant, path) {
+    const PathPoint a = path.at(0.7);
+    y = State::Zero();
+    y[kX1] = a.x - 0.05 * std::sin(a.gamma);
+    y[kX2] = a.y + 0.05 * std::cos(a.gamma);
+    y[kTheta] = a.gamma + 0.1 - kPi / 2;
+    y[kVn] = 0.05;
+    y[kOmega] = 0.01;
+    y.segment<3>(kMu1) << 1e-4, -2e-4, 3e-4;
+    pr = path.project(y[kX1], y[kX2], 0.7, 0, 1.0);
+  }
+};
+
+void BM_KinematicCommand(benchmark::State& st) {
+  Fixture f(static_cast<int>(st.range(0)));
+  const double alpha = wrap_angle(f.y[kTheta] + kPi / 2 - f.pr.gamma);
+  for (auto _ : st) {
+    double d = f.pr.d;
+    benchmark::DoNotOptimize(d);
+    auto k = kinematic_law<double>(f.cp, d, alpha, f.pr.kappa, f.pr.dkappa);
+    benchmark::DoNotOptimize(k);
+  }
+  st.SetLabel(kKindNames[st.range(0)]);
+}
+BENCHMARK(BM_KinematicCommand)->DenseRange(0, 3);
+
+void BM_TorqueLaw(benchmark::State& st) {
+  Fixture f(static_cast<int>(st.range(0)));
+  for (auto _ : st) {
+    State y = f.y;
+    benchmark::DoNotOptimize(y);
+    ControlOutput c = f.ctl.evaluate(y, f.pr.branch, f.pr.s);
+    benchmark::DoNotOptimize(c);
+  }
+  st.SetLabel(kKindNames[st.range(0)]);
+}
+BENCHMARK(BM_TorqueLaw)->DenseRange(0, 3);
+
+void BM_ProjectionRules(benchmark::State& st) {
+  Fixture f(static_cast<int>(st.range(0)));
+  for (auto _ : st) {
+    double x = f.y[kX1];
+    benchmark::DoNotOptimize(x);
+    Projection p = f.path.project(x, f.y[kX2], f.pr.s, f.pr.branch, 1.0);
+    benchmark::DoNotOptimize(p);
+  }
+  st.SetLabel(kKindNames[st.range(0)]);
+}
+BENCHMARK(BM_ProjectionRules)->DenseRange(0, 3);
+
+void BM_PlantRhs(benchmark::State& st) {
+  Fixture f(2);
+  State out;
+  const Vec2 u(1.0, -0.5);
+  for (auto _ : st) {
+    State y = f.y;
+    benchmark::DoNotOptimize(y);
+    f.plant.rhs(y, u, out);
+    benchmark::DoNotOptimize(out);
+  }
+}
+BENCHMARK(BM_PlantRhs);
+
+void BM_ClosedLoopJacobian(benchmark::State& st) {
+  Fixture f(2);
+  ClosedLoop sys(f.plant, f.ctl, f.path);
+  sys.set_branch(f.pr.branch, f.pr.s);
+  State fy;
+  sys.rhs(f.y, fy);
+  ClosedLoop::Mat J;
+  for (auto _ : st) {
+    sys.jacobian(f.y, fy, J);
+    benchmark::DoNotOptimize(J);
+  }
+}
+BENCHMARK(BM_ClosedLoopJacobian);
+
+void BM_RosenbrockStep(benchmark::State& st) {
+  Fixture f(2);
+  ClosedLoop sys(f.plant, f.ctl, f.path);
+  sys.set_branch(f.pr.branch, f.pr.s);
+  Rosenbrock<10>::Options o;
+  Rosenbrock<10> rb(o);
+  // Start on the slow manifold with the step size the controller settles to.
+  State y0 = sys.consistent(f.y);
+  double t = 0, h = rb.initial_step(sys, y0, 1.0);
+  for (int i = 0; i < 50; ++i) {
+    rb.step(sys, t, y0, h);
+    t = rb.t1();
+    y0 = rb.y1();
+    h = rb.h_next();
+  }
+  const long rej0 = rb.stats().rejected, n0 = rb.stats().steps;
+  for (auto _ : st) {
+    StepStatus s = rb.step(sys, t, y0, h);
+    benchmark::DoNotOptimize(s);
+  }
+  st.counters["rejected_per_step"] =
+      static_cast<double>(rb.stats().rejected - rej0) / std::max(1L, rb.stats().steps - n0);
+  st.counters["h"] = h;
+}
+BENCHMARK(BM_RosenbrockStep);
+
+Scenario lap_scenario(double eps, const char* integrator) {
+  Scenario sc;
+  apply_key(sc, "path.kind", "rhombus");
+  apply_key(sc, "path.fillet", "0.25");
+  apply_key(sc, "controller.v_star", "0.0936");
+  apply_key(sc, "controller.kv", "1");
+  apply_key(sc, "sim.laps", "1");
+  apply_key(sc, "sim.integrator", integrator);
+  sc.contact.eps = eps;
+  finalize_scenario(sc);
+  return sc;
+}
+
+// Final pose of a tight-tolerance reference lap, per ε (computed once), by
+// IDA: at rtol 1e-11 it is the cheaper of the two (BDF up to order 5).
+std::pair<double, double> reference_pose(double eps) {
+  static std::map<double, std::pair<double, double>> cache;
+  auto it = cache.find(eps);
+  if (it != cache.end()) return it->second;
+  Scenario sc = lap_scenario(eps, "sundials");
+  sc.sim.rtol = 1e-11;
+  sc.sim.atol = 1e-13;
+  Trajectory tr;
+  simulate(sc, &tr);
+  const auto p = std::make_pair(tr.rows.back()[1], tr.rows.back()[2]);
+  cache[eps] = p;
+  return p;
+}
+
+const double kEps[] = {0, 1e-16, 1e-12, 1e-9, 1e-6, 1e-3, 1e-2};
+
+void BM_Lap(benchmark::State& st) {
+  const double eps = kEps[st.range(1)];
+  const char* integ = st.range(0) == 0 ? "rosenbrock" : "sundials";
+  const Scenario sc = lap_scenario(eps, integ);
+  const auto ref = reference_pose(eps);
+  RunRecord r;
+  Trajectory tr;
+  for (auto _ : st) {
+    tr.rows.clear();
+    r = simulate(sc, &tr);
+    benchmark::DoNotOptimize(r);
+  }
+  st.counters["steps"] = static_cast<double>(r.steps);
+  st.counters["rhs_evals"] = static_cast<double>(r.rhs_evals);
+  st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
+  st.counters["pose_err"] = std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
+  char label[64];
+  std::snprintf(label, sizeof label, "%s eps=%g", integ, eps);
+  st.SetLabel(label);
+}
+BENCHMARK(BM_Lap)
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4, 5, 6}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(0.2);
+
+std::string tmp_out(const char* name) {
+  return "/tmp/slipbench_bench_" + std::to_string(getpid()) + "_" + name + ".h5";
+}
+
+void run_default(benchmark::State& st, long runs) {
+  StudyFile f = parse_study_text(default_study_text(), "<default study>");
+  f.set("study.runs", std::to_string(runs), "bench");
+  const Study study = make_study(f);
+  RunOptions o;
+  o.out = tmp_out("study");
+  o.force = true;
+  o.threads = static_cast<int>(st.range(0));
+  long written = 0;
+  for (auto _ : st) {
+    const RunSummary s = run_study(study, o);
+    written = s.written;
+  }
+  std::remove(o.out.c_str());
+  st.counters["runs_per_s"] = benchmark::Counter(static_cast<double>(written) * st.iterations(),
+                                                 benchmark::Counter::kIsRate);
+  st.SetLabel(std::to_string(runs) + " runs, " + std::to_string(st.range(0)) + " threads");
+}
+
+void BM_StudyThroughput(benchmark::State& st) { run_default(st, 200); }
+BENCHMARK(BM_StudyThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(3);
+
+void BM_DefaultStudy(benchmark::State& st) { run_default(st, 2000); }
+BENCHMARK(BM_DefaultStudy)->Arg(2)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+
+}  // namespace
+
+BENCHMARK_MAIN();
