@@ -28,6 +28,7 @@ run: build
 
 bench: build
 	$(BUILD)/slipbench_bench --benchmark_out=$(BUILD)/bench.json --benchmark_out_format=json
+	/usr/bin/python3 scripts/bench_table.py $(BUILD)/bench.json
 
 format:
 	clang-format -i $$(git ls-files '*.hpp' '*.cpp')

@@ -1,0 +1,53 @@
+#!/usr/bin/python3
+"""Turns Google Benchmark JSON (build/bench.json) into the results table of
+benchmarks/README.md and checks the targets of issue 4 as ratios measured in
+the same run. Usage: scripts/bench_table.py build/bench.json"""
+import json
+import sys
+
+d = json.load(open(sys.argv[1]))
+ctx = d["context"]
+rows = {b["name"]: b for b in d["benchmarks"] if b.get("run_type", "iteration") == "iteration"}
+
+def unit_ns(b):
+    f = {"ns": 1, "us": 1e3, "ms": 1e6, "s": 1e9}[b["time_unit"]]
+    return b["real_time"] * f
+
+print(f"Machine: {ctx.get('host_name', '?')}, {ctx['num_cpus']} CPUs at {ctx['mhz_per_cpu']} MHz, "
+      f"date {ctx['date']}, library build {ctx.get('library_build_type', '?')}\n")
+print("| benchmark | label | time | counters |\n|---|---|---|---|")
+for n, b in rows.items():
+    t = unit_ns(b)
+    ts = f"{t:.0f} ns" if t < 1e4 else (f"{t/1e6:.2f} ms" if t < 1e9 else f"{t/1e9:.2f} s")
+    cnt = ", ".join(f"{k}={v:.4g}" for k, v in b.items()
+                    if k in ("steps", "rhs_evals", "pose_err", "failed", "runs_per_s", "rejected_per_step"))
+    print(f"| {n.split('/min_time')[0]} | {b.get('label', '')} | {ts} | {cnt} |")
+
+print("\nTargets (ratios within this run):")
+def lap(i, e):
+    return rows.get(f"BM_Lap/{i}/{e}/min_time:0.200")
+ok = True
+rig = lap(0, 0)
+if rig:
+    for e, name in ((6, "1e-2"), (1, "1e-16")):
+        r = unit_ns(lap(0, e)) / unit_ns(rig)
+        print(f"- lap at eps={name} / rigid lap (rosenbrock): {r:.2f} (target <= 3): {'holds' if r <= 3 else 'MISSED'}")
+    fails = sum(lap(i, e)["failed"] for i in (0, 1) for e in range(7) if lap(i, e))
+    print(f"- failed laps over eps in [0, 1e-2], both integrators: {int(fails)} (target 0)")
+    ratios = [unit_ns(lap(1, e)) / unit_ns(lap(0, e)) for e in range(7)]
+    errs = [(lap(0, e)["pose_err"], lap(1, e)["pose_err"]) for e in range(7)]
+    print("- IDA time / Rosenbrock time per eps: " + ", ".join(f"{r:.2f}" for r in ratios)
+          + " (target >= 3 at equal or better accuracy)")
+    print("- final-pose error vs reference (rosenbrock, ida) [m]: "
+          + ", ".join(f"({a:.1e}, {b:.1e})" for a, b in errs))
+t1, t2 = rows.get("BM_StudyThroughput/1/iterations:3/real_time"), rows.get("BM_StudyThroughput/2/iterations:3/real_time")
+if t1 and t2:
+    r = t2["runs_per_s"] / t1["runs_per_s"]
+    print(f"- 2 threads / 1 thread runs per second: {r:.2f} (target >= 1.8): {'holds' if r >= 1.8 else 'MISSED'}")
+ds = rows.get("BM_DefaultStudy/2/iterations:1/real_time")
+if ds:
+    print(f"- default 2000-run study, 2 threads: {unit_ns(ds)/1e9:.1f} s wall (target <= 20 s)")
+for k in range(4):
+    b = rows.get(f"BM_TorqueLaw/{k}")
+    if b:
+        print(f"- full control law, {b['label']}: {unit_ns(b):.0f} ns per call (target < 1000 ns on circle and filleted rhombus)")
