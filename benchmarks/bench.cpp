@@ -28,9 +28,12 @@ namespace {
 
 Path make_path(int kind) {
   switch (kind) {
-    case 0: return Path::line();
-    case 1: return Path::circle(2.5);
-    case 2: return Path::rhombus(6.28, 6.28, 0.25);
+    case 0:
+      return Path::line();
+    case 1:
+      return Path::circle(2.5);
+    case 2:
+      return Path::rhombus(6.28, 6.28, 0.25);
     default:
       return Path::spline(
           {{2.5, 0}, {0.8, 2.1}, {-1.9, 1.7}, {-2.4, -0.6}, {-0.5, -2.3}, {1.9, -1.6}});
@@ -46,11 +49,13 @@ struct Fixture {
   State y;
   Projection pr;
   explicit Fixture(int kind, double eps = 1e-6)
-      : path(make_path(kind)), plant(RobotParams{}, [eps] {
-          ContactParams c;
-          c.eps = eps;
-          return c;
-        }()),
+      : path(make_path(kind)),
+        plant(RobotParams{},
+              [eps] {
+                ContactParams c;
+                c.eps = eps;
+                return c;
+              }()),
         cp([] {
           ControllerParams c;
           c.v_star = 0.05;
@@ -206,7 +211,8 @@ void BM_Lap(benchmark::State& st) {
   st.counters["steps"] = static_cast<double>(r.steps);
   st.counters["rhs_evals"] = static_cast<double>(r.rhs_evals);
   st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
-  st.counters["pose_err"] = std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
+  st.counters["pose_err"] =
+      std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
   char label[64];
   std::snprintf(label, sizeof label, "%s eps=%g", integ, eps);
   st.SetLabel(label);
@@ -239,10 +245,19 @@ void run_default(benchmark::State& st, long runs) {
   st.SetLabel(std::to_string(runs) + " runs, " + std::to_string(st.range(0)) + " threads");
 }
 
-void BM_StudyThroughput(benchmark::State& st) { run_default(st, 200); }
-BENCHMARK(BM_StudyThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(3);
+void BM_StudyThroughput(benchmark::State& st) {
+  run_default(st, 200);
+}
+BENCHMARK(BM_StudyThroughput)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime()
+    ->Iterations(3);
 
-void BM_DefaultStudy(benchmark::State& st) { run_default(st, 2000); }
+void BM_DefaultStudy(benchmark::State& st) {
+  run_default(st, 2000);
+}
 BENCHMARK(BM_DefaultStudy)->Arg(2)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
 }  // namespace

@@ -78,6 +78,21 @@ void print_record(std::ostream& os, const std::string& source, const Scenario& s
   if (!out.empty()) os << "  wrote       " << out << " (" << samples << " samples)\n";
 }
 
+/// Parses a command's arguments: named options plus positional ones.
+po::variables_map parse_args(const std::vector<std::string>& args,
+                             const po::options_description& opts,
+                             const po::options_description& hidden, const char* positional,
+                             int count) {
+  po::options_description all;
+  all.add(opts).add(hidden);
+  po::positional_options_description pos;
+  pos.add(positional, count);
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
+  po::notify(vm);
+  return vm;
+}
+
 int cmd_simulate(const std::vector<std::string>& args) {
   po::options_description opts("simulate options");
   std::vector<std::string> sets;
@@ -89,13 +104,7 @@ int cmd_simulate(const std::vector<std::string>& args) {
       "quiet,q", "print nothing but errors");
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
-  po::options_description all;
-  all.add(opts).add(hidden);
-  po::positional_options_description pos;
-  pos.add("study", 1);
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
-  po::notify(vm);
+  const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
     std::cout << "usage: slipbench simulate [STUDY.ini] [--set section.key=value ...] --out "
                  "TRAJ.h5\n\n"
@@ -155,13 +164,7 @@ int cmd_run(const std::vector<std::string>& args) {
       "quiet,q", "no progress line (the report is still printed)");
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
-  po::options_description all;
-  all.add(opts).add(hidden);
-  po::positional_options_description pos;
-  pos.add("study", 1);
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
-  po::notify(vm);
+  const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
     std::cout << "usage: slipbench run [STUDY.ini] [options]\n\n" << opts;
     return 0;
@@ -212,13 +215,7 @@ int cmd_report(const std::vector<std::string>& args) {
                                                                                   "print JSON");
   po::options_description hidden;
   hidden.add_options()("file", po::value<std::string>(&file));
-  po::options_description all;
-  all.add(opts).add(hidden);
-  po::positional_options_description pos;
-  pos.add("file", 1);
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
-  po::notify(vm);
+  const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
     std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--json]\n\n" << opts;
     return 0;
@@ -243,13 +240,7 @@ int cmd_replay(const std::vector<std::string>& args) {
       "out,o", po::value<std::string>(&out), "trajectory file to write");
   po::options_description hidden;
   hidden.add_options()("file", po::value<std::string>(&file));
-  po::options_description all;
-  all.add(opts).add(hidden);
-  po::positional_options_description pos;
-  pos.add("file", 1);
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
-  po::notify(vm);
+  const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
     std::cout << "usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5\n\n" << opts;
     return 0;
@@ -268,13 +259,7 @@ int cmd_merge(const std::vector<std::string>& args) {
   opts.add_options()("help,h", "show this help")("force", "overwrite an existing OUT.h5");
   po::options_description hidden;
   hidden.add_options()("files", po::value<std::vector<std::string>>(&files));
-  po::options_description all;
-  all.add(opts).add(hidden);
-  po::positional_options_description pos;
-  pos.add("files", -1);
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(pos).run(), vm);
-  po::notify(vm);
+  const po::variables_map vm = parse_args(args, opts, hidden, "files", -1);
   if (vm.count("help")) {
     std::cout << "usage: slipbench merge OUT.h5 SHARD.h5 [SHARD.h5 ...]\n\n" << opts;
     return 0;

@@ -44,15 +44,6 @@ double quantile(std::vector<double> v, double p) {
   return v[j] + (h - static_cast<double>(j)) * (v[j + 1] - v[j]);
 }
 
-bool ranks_worse(const RunRank& a, const RunRank& b) {
-  if (a.ok != b.ok) return !a.ok;
-  if (!a.ok) return a.index < b.index;
-  const bool an = std::isnan(a.bound_ratio), bn = std::isnan(b.bound_ratio);
-  if (an != bn) return bn;
-  if (!an && a.bound_ratio != b.bound_ratio) return a.bound_ratio > b.bound_ratio;
-  return a.index < b.index;
-}
-
 namespace {
 
 constexpr long kBlock = 4096;

@@ -14,9 +14,8 @@ namespace slipbench {
 
 const std::vector<std::string>& outcome_names() {
   static const std::vector<std::string> n = {
-      "ok",         "left_tube",        "diverged",        "nonfinite", "integrator_failure",
-      "step_limit", "singular_command", "invalid_scenario",
-                                             "chattering"};
+      "ok",         "left_tube",        "diverged",         "nonfinite", "integrator_failure",
+      "step_limit", "singular_command", "invalid_scenario", "chattering"};
   return n;
 }
 const char* outcome_name(Outcome o) {

@@ -58,13 +58,7 @@ std::string format_number(double x) {
 }
 
 bool parse_finite(const std::string& text, double& out) {
-  if (text.empty()) return false;
-  errno = 0;
-  char* end = nullptr;
-  out = std::strtod(text.c_str(), &end);
-  if (end == text.c_str() || errno == ERANGE) return false;
-  while (*end == ' ' || *end == '\t') ++end;
-  return *end == '\0' && std::isfinite(out);
+  return parse_finite_number(text, out);
 }
 
 // Splits at the commas outside parentheses (choice options may be distributions).

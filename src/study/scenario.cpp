@@ -177,7 +177,9 @@ std::string prefix(const std::string& where) {
   throw InputError(prefix(where) + "key '" + key + "' = '" + text + "': expected " + allowed);
 }
 
-bool parse_number(const std::string& text, double& out) {
+}  // namespace
+
+bool parse_finite_number(const std::string& text, double& out) {
   if (text.empty()) return false;
   errno = 0;
   char* end = nullptr;
@@ -186,8 +188,6 @@ bool parse_number(const std::string& text, double& out) {
   while (*end == ' ' || *end == '\t') ++end;
   return *end == '\0' && std::isfinite(out);
 }
-
-}  // namespace
 
 const std::vector<KeyInfo>& study_keys() {
   static const std::vector<KeyInfo> k = [] {
@@ -236,7 +236,7 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
     d->set_num(sc, v);
     return;
   }
-  if (!parse_number(text, v)) bad(where, key, text, k.allowed);
+  if (!parse_finite_number(text, v)) bad(where, key, text, k.allowed);
   if (k.type == KeyType::kInt && (v != std::floor(v) || std::abs(v) > 9.0e15))
     bad(where, key, text, k.allowed);
   bool ok = true;

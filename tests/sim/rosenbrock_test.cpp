@@ -66,16 +66,16 @@ struct Robertson {
     f[2] = dae ? y[0] + y[1] + y[2] - 1 : 3e7 * y[1] * y[1];
   }
   void jacobian(const Vec& y, const Vec&, Mat& J) {
-    J << -0.04, 1e4 * y[2], 1e4 * y[1], 0.04, -1e4 * y[2] - 6e7 * y[1], -1e4 * y[1], 0,
-        6e7 * y[1], 0;
+    J << -0.04, 1e4 * y[2], 1e4 * y[1], 0.04, -1e4 * y[2] - 6e7 * y[1], -1e4 * y[1], 0, 6e7 * y[1],
+        0;
     if (dae) J.row(2) << 1, 1, 1;
   }
   const Vec& mass() const { return E; }
 };
 
 template <class Sys>
-typename Sys::Vec integrate(Sys& sys, typename Sys::Vec y, double t_end, double rtol,
-                            double atol, IntegratorStats* stats = nullptr,
+typename Sys::Vec integrate(Sys& sys, typename Sys::Vec y, double t_end, double rtol, double atol,
+                            IntegratorStats* stats = nullptr,
                             const RodasTableau* tab = &rodas4p_tableau()) {
   typename Rosenbrock<Sys::N>::Options o;
   o.rtol = rtol;
@@ -164,8 +164,8 @@ TEST(Rosenbrock, Rodas4PHasNoOrderReductionOnStiffProblem) {
     SmoothProblem sys;
     sys.lambda = -1e4;
     hs.push_back(2.0 / n);
-    e4p.push_back(std::abs(fixed_steps(sys, SmoothProblem::exact(0), 2.0, n, &rodas4p_tableau())[2] -
-                           std::sin(2.0)));
+    e4p.push_back(std::abs(
+        fixed_steps(sys, SmoothProblem::exact(0), 2.0, n, &rodas4p_tableau())[2] - std::sin(2.0)));
     e4.push_back(std::abs(fixed_steps(sys, SmoothProblem::exact(0), 2.0, n, &rodas4_tableau())[2] -
                           std::sin(2.0)));
   }

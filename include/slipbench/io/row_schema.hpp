@@ -52,4 +52,15 @@ class RowSchema {
   std::size_t size_ = 0;
 };
 
+/// The ranking of runs by how badly they did (INTERFACE.md "Report": the
+/// report's worst runs and the study.trajectories stored).
+struct RunRank {
+  long index;
+  bool ok;             ///< outcome == "ok"
+  double bound_ratio;  ///< may be NaN
+};
+/// Strict weak order "a is worse than b": runs not ok first (by index), then
+/// ok runs by bound_ratio descending (NaN last), ties by lower index.
+bool ranks_worse(const RunRank& a, const RunRank& b);
+
 }  // namespace slipbench

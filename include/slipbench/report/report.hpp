@@ -51,14 +51,6 @@ ClopperPearson clopper_pearson(long k, long n, double conf = 0.95);
 double quantile(std::vector<double> v, double p);
 
 /// What the worst-run ranking needs of a run.
-struct RunRank {
-  long index;
-  bool ok;             ///< outcome == "ok"
-  double bound_ratio;  ///< may be NaN
-};
-/// Strict weak order "a is worse than b": runs not ok first (by index), then
-/// ok runs by bound_ratio descending (NaN last), ties by lower index.
-bool ranks_worse(const RunRank& a, const RunRank& b);
 
 struct ReportOptions {
   std::vector<std::string> by;  ///< stratum keys; empty: the default three

@@ -96,10 +96,10 @@ inline const RodasTableau& rodas4p_tableau() {
 
 /// Outcome of one `step` call.
 enum class StepStatus {
-  kAccepted,       ///< a step was accepted
-  kStepTooSmall,   ///< the step size fell below h_min (repeated rejections)
-  kNonFinite,      ///< the solution stayed non-finite down to h_min
-  kStepLimit,      ///< max_steps attempts (accepted + rejected) used up
+  kAccepted,      ///< a step was accepted
+  kStepTooSmall,  ///< the step size fell below h_min (repeated rejections)
+  kNonFinite,     ///< the solution stayed non-finite down to h_min
+  kStepLimit,     ///< max_steps attempts (accepted + rejected) used up
 };
 
 /// Work counters.

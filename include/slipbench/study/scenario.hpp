@@ -105,6 +105,9 @@ void finalize_scenario(Scenario& sc, const std::string& where = "");
 double scenario_number(const Scenario& sc, const std::string& key);
 std::string scenario_text(const Scenario& sc, const std::string& key);
 
+/// Parses a whole string as a finite number (trailing blanks allowed).
+bool parse_finite_number(const std::string& text, double& out);
+
 /// Parses "x y; x y; ..." into waypoints. Throws InputError.
 std::vector<std::pair<double, double>> parse_waypoints(const std::string& text,
                                                        const std::string& where);
