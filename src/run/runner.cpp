@@ -37,15 +37,8 @@ struct RowRef {
   double bound_ratio;
 };
 
-/// Worst first: runs not ok (by index), then ok runs by bound_ratio
-/// descending (NaN last), ties by index (INTERFACE.md "Report").
 bool worse(const RowRef& a, const RowRef& b) {
-  if (a.ok != b.ok) return !a.ok;
-  if (!a.ok) return a.index < b.index;
-  const bool an = std::isnan(a.bound_ratio), bn = std::isnan(b.bound_ratio);
-  if (an != bn) return bn;
-  if (!an && a.bound_ratio != b.bound_ratio) return a.bound_ratio > b.bound_ratio;
-  return a.index < b.index;
+  return ranks_worse({a.index, a.ok, a.bound_ratio}, {b.index, b.ok, b.bound_ratio});
 }
 
 std::uint64_t study_hash(const Study& s, const std::string& shard) {
