@@ -222,6 +222,34 @@ BENCHMARK(BM_Lap)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.2);
 
+// Work–precision: IDA at tighter tolerances, to compare the two integrators
+// at equal final-pose error (the table script interpolates).
+const double kIdaTol[] = {1e-6, 3e-7, 1e-7, 3e-8, 1e-8};
+void BM_LapIdaTol(benchmark::State& st) {
+  const double eps = kEps[st.range(1)];
+  Scenario sc = lap_scenario(eps, "sundials");
+  sc.sim.rtol = kIdaTol[st.range(0)];
+  sc.sim.atol = 1e-3 * sc.sim.rtol;
+  const auto ref = reference_pose(eps);
+  RunRecord r;
+  Trajectory tr;
+  for (auto _ : st) {
+    tr.rows.clear();
+    r = simulate(sc, &tr);
+    benchmark::DoNotOptimize(r);
+  }
+  st.counters["steps"] = static_cast<double>(r.steps);
+  st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
+  st.counters["pose_err"] = std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
+  char label[64];
+  std::snprintf(label, sizeof label, "sundials rtol=%g eps=%g", sc.sim.rtol, eps);
+  st.SetLabel(label);
+}
+BENCHMARK(BM_LapIdaTol)
+    ->ArgsProduct({{0, 1, 2, 3, 4}, {0, 4, 5}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(0.2);
+
 std::string tmp_out(const char* name) {
   return "/tmp/slipbench_bench_" + std::to_string(getpid()) + "_" + name + ".h5";
 }

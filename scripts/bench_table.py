@@ -40,6 +40,29 @@ if rig:
           + " (target >= 3 at equal or better accuracy)")
     print("- final-pose error vs reference (rosenbrock, ida) [m]: "
           + ", ".join(f"({a:.1e}, {b:.1e})" for a, b in errs))
+# Equal accuracy: IDA's time interpolated (log-log in error) at Rosenbrock's
+# default-tolerance final-pose error, from the BM_LapIdaTol sweep.
+import math
+for e in (0, 4, 5):
+    rb = lap(0, e)
+    pts = sorted((b["pose_err"], unit_ns(b)) for n, b in rows.items()
+                 if n.startswith("BM_LapIdaTol/") and n.split("/")[2] == str(e))
+    if not rb or len(pts) < 2:
+        continue
+    target = rb["pose_err"]
+    t_ida = None
+    for (e1, t1_), (e2, t2_) in zip(pts, pts[1:]):
+        if e1 <= target <= e2 and e1 > 0:
+            w = (math.log(target) - math.log(e1)) / (math.log(e2) - math.log(e1))
+            t_ida = math.exp(math.log(t1_) + w * (math.log(t2_) - math.log(t1_)))
+    eps_name = ["0", "1e-16", "1e-12", "1e-9", "1e-6", "1e-3", "1e-2"][e]
+    if t_ida is None:
+        best = min(pts)
+        print(f"- eps={eps_name}: IDA never reached Rosenbrock's error {target:.1e} m in the sweep "
+              f"(best {best[0]:.1e} m at {best[1]/1e6:.2f} ms vs Rosenbrock {unit_ns(rb)/1e6:.2f} ms)")
+    else:
+        print(f"- eps={eps_name}: at equal final-pose error {target:.1e} m, IDA {t_ida/1e6:.2f} ms / "
+              f"Rosenbrock {unit_ns(rb)/1e6:.2f} ms = {t_ida/unit_ns(rb):.2f} (target >= 3)")
 t1, t2 = rows.get("BM_StudyThroughput/1/iterations:3/real_time"), rows.get("BM_StudyThroughput/2/iterations:3/real_time")
 if t1 and t2:
     r = t2["runs_per_s"] / t1["runs_per_s"]

@@ -74,19 +74,25 @@ RunFields compute_fields(const Study& study, long i, Trajectory* traj) {
   return run_fields(i, sc, rec);
 }
 
-/// Adds the study.trajectories worst runs, re-simulated.
-void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RowRef> refs) {
+/// Adds the study.trajectories worst runs, re-simulated in parallel on
+/// `threads` threads (0: all cores), written in index order.
+void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RowRef> refs,
+                            int threads) {
   const long k = std::min<long>(study.trajectories, static_cast<long>(refs.size()));
   if (k <= 0) return;
   std::partial_sort(refs.begin(), refs.begin() + k, refs.end(), worse);
   std::vector<long> pick;
   for (long j = 0; j < k; ++j) pick.push_back(refs[j].index);
   std::sort(pick.begin(), pick.end());
-  for (long idx : pick) {
-    Trajectory traj;
-    const RunFields f = compute_fields(study, idx, &traj);
-    w.add_trajectory(idx, traj, f);
-  }
+  std::vector<Trajectory> trajs(pick.size());
+  std::vector<RunFields> fields(pick.size());
+  tbb::task_arena arena(threads > 0 ? threads : tbb::this_task_arena::max_concurrency());
+  arena.execute([&] {
+    tbb::parallel_for(std::size_t{0}, pick.size(), [&](std::size_t j) {
+      fields[j] = compute_fields(study, pick[j], &trajs[j]);
+    });
+  });
+  for (std::size_t j = 0; j < pick.size(); ++j) w.add_trajectory(pick[j], trajs[j], fields[j]);
 }
 
 std::string shard_text(const RunOptions& o) {
@@ -257,7 +263,7 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
     }
     if (!in) throw IoError(journal + ": cannot read back the journal");
     w.append(block.data(), block.size() / rs);
-    if (meta.complete) add_worst_trajectories(w, study, refs);
+    if (meta.complete) add_worst_trajectories(w, study, refs, opt.threads);
     w.commit();
   }
   sum.written = static_cast<long>(refs.size());
@@ -364,7 +370,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
     }
   }
   w.append(block.data(), block.size() / rs);
-  if (meta.complete) add_worst_trajectories(w, study, refs);
+  if (meta.complete) add_worst_trajectories(w, study, refs, 0);
   w.commit();
   return static_cast<long>(refs.size());
 }
