@@ -2,7 +2,14 @@
 
 namespace slipbench {
 
-ControlOutput Controller::evaluate(const State& y, int branch, double s_hint) const {
+namespace {
+Dual apply_sat(const Dual& raw, double lim, signed char mode) {
+  return mode == 0 ? raw : Dual(mode * lim, 0.0);
+}
+}  // namespace
+
+ControlOutput Controller::evaluate(const State& y, int branch, double s_hint,
+                                   const SatMode* frozen) const {
   ControlOutput out;
   const RobotParams& rb = plant_->robot();
   const double th = y[kTheta];
@@ -21,8 +28,12 @@ ControlOutput Controller::evaluate(const State& y, int branch, double s_hint) co
   const Dual alpha = raw + (wrap_angle(raw.v) - raw.v);
   const KinematicTerms<Dual> k = kinematic_law<Dual>(p_, f.d, alpha, f.kappa, f.dkappa);
 
-  const Dual vn_c = saturate(k.vn_c, p_.vn_limit(), out.sat_v);
-  const Dual om_c = saturate(k.omega_c, p_.omega_max, out.sat_omega);
+  out.natural = {saturation_sign(k.vn_c.v, p_.vn_limit()), saturation_sign(k.omega_c.v, p_.omega_max)};
+  const SatMode mode = frozen ? *frozen : out.natural;
+  const Dual vn_c = apply_sat(k.vn_c, p_.vn_limit(), mode.v);
+  const Dual om_c = apply_sat(k.omega_c, p_.omega_max, mode.w);
+  out.sat_v = mode.v != 0;
+  out.sat_omega = mode.w != 0;
   out.singular = std::isnan(vn_c.v) || std::isnan(om_c.v);
 
   out.s = f.s.v;

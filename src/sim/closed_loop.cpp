@@ -13,7 +13,7 @@ ClosedLoop::ClosedLoop(const Plant& plant, const Controller& controller, const P
 
 void ClosedLoop::rhs(const State& y, State& f) {
   ++rhs_evals_;
-  const ControlOutput c = controller_->evaluate(y, branch_, s_hint_);
+  const ControlOutput c = controller_->evaluate(y, branch_, s_hint_, &sat_);
   if (c.singular) singular_ = true;
   plant_->rhs(y, Vec2(c.u1, c.u2), f);
 }
@@ -38,7 +38,7 @@ void ClosedLoop::jacobian(const State& y, const State& f, Mat& J) {
 }
 
 ControlOutput ClosedLoop::control(const State& y) const {
-  return controller_->evaluate(y, branch_, s_hint_);
+  return controller_->evaluate(y, branch_, s_hint_, &sat_);
 }
 
 State ClosedLoop::consistent(const State& y) const {

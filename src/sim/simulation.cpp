@@ -200,6 +200,11 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
   y[kTheta] = p0.gamma + sc.initial.alpha0 - 0.5 * kPi;
   Projection pr = path.project(y[kX1], y[kX2], 0.0, 0, W);
   sys.set_branch(pr.branch, pr.s);
+  // The saturation mode at the start: as the raw commands call for.
+  auto natural_mode = [&](const State& yy, int branch, double s_hint) {
+    return controller.evaluate(yy, branch, s_hint).natural;
+  };
+  sys.set_sat_mode(natural_mode(y, pr.branch, pr.s));
   {
     const ControlOutput c = sys.control(y);
     y[kVn] = c.vn_c;
@@ -254,6 +259,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
   // Zeno detection: the times of the last kZeno switches.
   constexpr int kZeno = 50;
   std::array<double, kZeno> switch_times{};
+  long mode_switches = 0;
   const double zeno_span = 0.2 / cp.v_star;  // 20 cm of nominal travel
   while (t < t_end) {
     sys.clear_singular();
@@ -277,17 +283,23 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
       break;
     }
     Projection p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
+    // A mode change: the projection branch or the saturation of a command
+    // (both jump the right-hand side, MODEL.md 6a).
+    auto mode_changed = [&](const State& yy, const Projection& pp) {
+      return pp.branch != sys.branch() ||
+             natural_mode(yy, sys.branch(), sys.s_hint()) != sys.sat_mode();
+    };
     bool switched = false;
-    if (p1.branch != sys.branch()) {
-      // Locate the first switch on the dense output (bisection on the
-      // projection's branch, warm-started at the last accepted s).
+    if (mode_changed(y1, p1)) {
+      // Locate the first change on the dense output (bisection, warm-started
+      // at the last accepted s).
       double lo = t, hi = t1;
       State ym;
       for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, hi); ++it) {
         const double mid = 0.5 * (lo + hi);
         stepper->dense(mid, ym);
         const Projection pm = path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W);
-        if (pm.branch != sys.branch())
+        if (mode_changed(ym, pm))
           hi = mid;
         else
           lo = mid;
@@ -297,7 +309,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
         stepper->dense(t1, y1);
       }
       p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
-      switched = p1.branch != sys.branch();
+      switched = mode_changed(y1, p1);
     }
     sample_until(t1, stepper.get(), y1, !switched);
     t = t1;
@@ -312,15 +324,17 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
       break;
     }
     if (switched) {
-      const double t_50_ago = switch_times[rec.branch_switches % kZeno];
-      switch_times[rec.branch_switches % kZeno] = t1;
-      ++rec.branch_switches;
-      if (rec.branch_switches > kZeno && t1 - t_50_ago < zeno_span) {
+      const double t_50_ago = switch_times[mode_switches % kZeno];
+      switch_times[mode_switches % kZeno] = t1;
+      ++mode_switches;
+      if (p1.branch != sys.branch()) ++rec.branch_switches;
+      if (mode_switches > kZeno && t1 - t_50_ago < zeno_span) {
         rec.outcome = Outcome::kChattering;
-        rec.message = "sliding mode: 50 projection-branch switches within 20 cm of travel";
+        rec.message = "sliding mode: 50 mode switches within 20 cm of travel";
         break;
       }
       sys.set_branch(p1.branch, p1.s);
+      sys.set_sat_mode(natural_mode(y1, p1.branch, p1.s));
       y1 = sys.restart_state(y1);
       // The grid point at the switch time (if any) belongs to the new branch.
       sample_until(t1, nullptr, y1, true);

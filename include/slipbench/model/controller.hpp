@@ -84,24 +84,31 @@ KinematicTerms<T> kinematic_law(const ControllerParams& p, const T& d, const T& 
   return k;
 }
 
+/// +1 if raw > lim, −1 if raw < −lim, 0 otherwise (and for NaN, which the
+/// caller classifies as singular_command); ±∞ saturates.
+inline signed char saturation_sign(double raw, double lim) {
+  if (std::isnan(raw)) return 0;
+  return raw > lim ? 1 : (raw < -lim ? -1 : 0);
+}
+
 /// Saturates x to [−lim, lim]; a saturated Dual has zero tangent
-/// (MODEL.md section 5: d/dt v_c = 0 while saturated). ±∞ saturates; NaN is
-/// returned unchanged (the caller classifies it as singular_command).
+/// (MODEL.md section 5: d/dt v_c = 0 while saturated).
 template <class T>
 T saturate(const T& x, double lim, bool& saturated) {
-  const double v = value(x);
-  saturated = false;
-  if (std::isnan(v)) return x;
-  if (v > lim) {
-    saturated = true;
-    return T(lim);
-  }
-  if (v < -lim) {
-    saturated = true;
-    return T(-lim);
-  }
-  return x;
+  const signed char m = saturation_sign(value(x), lim);
+  saturated = m != 0;
+  return m ? T(m * lim) : x;
 }
+
+/// Which commands are clamped at their limits: −1 at −limit, +1 at +limit,
+/// 0 not clamped. The onset or end of saturation is a jump of d/dt v_c (the
+/// rate is 0 while clamped), so the simulator holds the mode fixed during a
+/// step and restarts where it changes, as at a branch switch (MODEL.md 6a).
+struct SatMode {
+  signed char v = 0, w = 0;
+  bool operator==(const SatMode& o) const { return v == o.v && w == o.w; }
+  bool operator!=(const SatMode& o) const { return !(*this == o); }
+};
 
 /// Everything the controller computes at one state, for the plant and for
 /// the run metrics.
@@ -111,7 +118,8 @@ struct ControlOutput {
   double vn_c = 0, omega_c = 0;               ///< saturated commands v_c
   double dvn_c = 0, domega_c = 0;             ///< d/dt v_c along the motion
   double u1 = 0, u2 = 0;                      ///< wheel torques [N·m]
-  bool sat_v = false, sat_omega = false;      ///< command saturated
+  bool sat_v = false, sat_omega = false;      ///< command saturated (as applied)
+  SatMode natural;                            ///< the saturation the raw commands call for
   bool singular = false;                      ///< a command is NaN
 };
 
@@ -127,7 +135,11 @@ class Controller {
   /// `s_hint` is the last accepted s (MODEL.md section 4). The command rate
   /// is taken along the actual q̇ (slip included) if rho_uses_slip, else along
   /// S(θ) v.
-  ControlOutput evaluate(const State& y, int branch, double s_hint) const;
+  /// With `frozen`, the commands are clamped as that mode says (an
+  /// unclamped command may pass its limit until the mode is switched);
+  /// without it, as the raw values call for.
+  ControlOutput evaluate(const State& y, int branch, double s_hint,
+                         const SatMode* frozen = nullptr) const;
 
  private:
   ControllerParams p_;

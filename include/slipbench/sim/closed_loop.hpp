@@ -33,6 +33,9 @@ class ClosedLoop {
     s_hint_ = s_hint;
   }
   int branch() const { return branch_; }
+  /// Freezes the saturation mode (see SatMode).
+  void set_sat_mode(const SatMode& m) { sat_ = m; }
+  const SatMode& sat_mode() const { return sat_; }
   double s_hint() const { return s_hint_; }
 
   /// f(y) of E ẏ = f(y) with u = controller(y) on the frozen branch.
@@ -75,6 +78,7 @@ class ClosedLoop {
   State fd_scale_;  // typical magnitudes for the finite-difference increments
   int branch_ = 0;
   double s_hint_ = 0;
+  SatMode sat_;
   long rhs_evals_ = 0;
   bool singular_ = false;
   State ytmp_, ftmp_;
