@@ -88,3 +88,9 @@ slipbench_test(report_test tests/report/report_test.cpp)
 
 add_executable(slipbench_bench benchmarks/bench.cpp)
 target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)
+
+# The studies' quick form: the scripts run and produce their outputs.
+add_test(NAME studies_quick
+  COMMAND sh -c "scripts/make_studies.sh --quick --out '${CMAKE_BINARY_DIR}/studies_quick' && test -s '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig4.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig5.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fillet.png' && grep -q 'Table 1' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md'"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>")

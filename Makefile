@@ -4,7 +4,7 @@ BUILD      ?= build
 JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: all deps configure build test test-sanitize run bench clean format
+.PHONY: all deps configure build test test-sanitize run bench studies clean format
 
 all: build
 
@@ -36,6 +36,10 @@ run: build
 bench: build
 	$(BUILD)/slipbench_bench --benchmark_out=$(BUILD)/bench.json --benchmark_out_format=json
 	/usr/bin/python3 scripts/bench_table.py $(BUILD)/bench.json
+
+# Runs the studies and regenerates docs/RESULTS.md and docs/figures/.
+studies: build
+	scripts/make_studies.sh
 
 format:
 	clang-format -i $$(git ls-files '*.hpp' '*.cpp')
