@@ -246,3 +246,21 @@ TEST(Runner, BadFilesAndStudiesFailCleanlyWithoutTouchingOutput) {
   EXPECT_EQ(fs::file_size(good), size);
   EXPECT_EQ(run("report " + good, &err), 0) << err;
 }
+
+// A study in which every run fails still writes a complete file and a report.
+TEST(Runner, StudyWhereEveryRunFailsStillWritesFileAndReport) {
+  const std::string f = tmp("allfail.ini");
+  std::ofstream(f) << "[study]\nruns = 12\n[sim]\nmax_steps = 1\nt_end = 10\n"
+                      "[controller]\nv_star = uniform(0.02, 0.05)\n";
+  std::string err;
+  EXPECT_EQ(run("run " + f + " --force --quiet --out " + tmp("allfail.h5"), &err), 1) << err;
+  ResultsReader r(tmp("allfail.h5"));
+  EXPECT_EQ(r.rows(), 12);
+  EXPECT_TRUE(r.meta().complete);
+  std::vector<unsigned char> buf;
+  r.read(0, r.rows(), buf);
+  const int fo = r.schema().find("outcome");
+  for (long i = 0; i < r.rows(); ++i)
+    EXPECT_EQ(r.schema().text(buf.data() + i * r.schema().row_size(), fo), "step_limit");
+  EXPECT_EQ(run("report " + tmp("allfail.h5") + " --json", &err), 0) << err;
+}
