@@ -91,6 +91,6 @@ target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmar
 
 # The studies' quick form: the scripts run and produce their outputs.
 add_test(NAME studies_quick
-  COMMAND sh -c "scripts/make_studies.sh --quick --out '${CMAKE_BINARY_DIR}/studies_quick' && test -s '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig4.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig5.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fillet.png' && grep -q 'Table 1' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md'"
+  COMMAND sh -c "scripts/make_studies.sh --quick --out '${CMAKE_BINARY_DIR}/studies_quick' && test -s '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig4.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig5.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fillet.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/tikhonov.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/velocity_feedback.png' && grep -q 'slope' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && grep -q 'Table 1' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md'"
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>")

@@ -29,6 +29,8 @@ run() { # study, output; exit 1 (some runs not ok) is a result, not an error
 }
 run studies/paper_table1.ini "$RES/paper_table1.h5"
 run studies/paper_fillet.ini "$RES/paper_fillet.h5"
+run studies/tikhonov.ini "$RES/tikhonov.h5"
+run studies/velocity_feedback.ini "$RES/velocity_feedback.h5"
 {
   echo "# Results"
   echo
@@ -64,8 +66,11 @@ corner and some velocity feedback, not from the model as printed.
 
 ![Corner deviation against fillet radius](figures/paper_fillet.png)
 
-The other studies of the issue (ε scan and stability boundary, robustness
-map, Tikhonov check, velocity feedback) are not written yet.
+TXT
+  $PY studies/analysis/tikhonov_feedback.py "$RES/tikhonov.h5" "$RES/velocity_feedback.h5" "$FIG"
+  cat <<'TXT'
+Not written yet: study 2 (ε scan and stability boundary) and study 3
+(robustness map).
 TXT
 } > "$DOCS/RESULTS.md"
 echo "wrote $DOCS/RESULTS.md and $FIG/"
