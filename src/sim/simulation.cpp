@@ -265,7 +265,14 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
     sys.clear_singular();
     const StepStatus st = stepper->step(t_end);
     if (st != StepStatus::kAccepted) {
-      if (sys.singular_seen())
+      // A failure at one of the law's singularities (MODEL.md 5: cos α → 0,
+      // c = 1 − κd → 0, |d| → R) is reported as such, not as a numerical one.
+      const ControlOutput cl = sys.control(stepper->y1());
+      const char* singular = std::abs(std::cos(cl.alpha)) < 1e-3 ? "cos(alpha) -> 0"
+                             : (1.0 - cl.kappa * cl.d) < 1e-3    ? "c = 1 - kappa d -> 0"
+                             : std::abs(cl.d) > 0.99 * cp.R      ? "|d| -> R"
+                                                                 : nullptr;
+      if (sys.singular_seen() || (singular && st != StepStatus::kStepLimit))
         rec.outcome = Outcome::kSingularCommand;
       else if (st == StepStatus::kStepLimit)
         rec.outcome = Outcome::kStepLimit;
@@ -274,6 +281,8 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
       rec.message = st == StepStatus::kStepLimit   ? "sim.max_steps reached"
                     : st == StepStatus::kNonFinite ? "non-finite solution at minimal step"
                                                    : "step size underflow";
+      if (rec.outcome == Outcome::kSingularCommand && singular)
+        rec.message += std::string(" at the singularity ") + singular;
       break;
     }
     double t1 = stepper->t1();
