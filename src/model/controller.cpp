@@ -28,7 +28,8 @@ ControlOutput Controller::evaluate(const State& y, int branch, double s_hint,
   const Dual alpha = raw + (wrap_angle(raw.v) - raw.v);
   const KinematicTerms<Dual> k = kinematic_law<Dual>(p_, f.d, alpha, f.kappa, f.dkappa);
 
-  out.natural = {saturation_sign(k.vn_c.v, p_.vn_limit()), saturation_sign(k.omega_c.v, p_.omega_max)};
+  out.natural = {saturation_sign(k.vn_c.v, p_.vn_limit()),
+                 saturation_sign(k.omega_c.v, p_.omega_max)};
   const SatMode mode = frozen ? *frozen : out.natural;
   const Dual vn_c = apply_sat(k.vn_c, p_.vn_limit(), mode.v);
   const Dual om_c = apply_sat(k.omega_c, p_.omega_max, mode.w);

@@ -91,20 +91,34 @@ TEST(Controller, CommandedErrorRatesEqualPaperEquations) {
   }
 }
 
-TEST(Controller, SaturationClampsAndZeroesTheRate) {
-  bool sat = false;
-  const Dual x = saturate(Dual(3.0, 7.0), 2.0, sat);
-  EXPECT_TRUE(sat);
-  EXPECT_EQ(x.v, 2.0);
-  EXPECT_EQ(x.d, 0.0);
-  const Dual y = saturate(Dual(-INFINITY, 1.0), 2.0, sat);
-  EXPECT_TRUE(sat);
-  EXPECT_EQ(y.v, -2.0);
-  const Dual z = saturate(Dual(1.0, 7.0), 2.0, sat);
-  EXPECT_FALSE(sat);
-  EXPECT_EQ(z.d, 7.0);
-  const Dual n = saturate(Dual(NAN, 0.0), 2.0, sat);
-  EXPECT_TRUE(std::isnan(n.v));
+TEST(Controller, SaturationSignAndFrozenModes) {
+  EXPECT_EQ(saturation_sign(3.0, 2.0), 1);
+  EXPECT_EQ(saturation_sign(-INFINITY, 2.0), -1);
+  EXPECT_EQ(saturation_sign(1.0, 2.0), 0);
+  EXPECT_EQ(saturation_sign(NAN, 2.0), 0);  // NaN is singular_command, not saturation
+  // At a state whose raw ω command exceeds ω_max: the natural mode clamps it
+  // with zero rate; a frozen "unsaturated" mode passes the raw value through.
+  const Path path = Path::circle(2.5);
+  ControllerParams cp;
+  cp.v_star = 0.05;
+  cp.omega_max = 1e-3;
+  const Plant plant(RobotParams{}, ContactParams{});
+  const Controller ctl(cp, plant, path);
+  State y = State::Zero();
+  y[kX1] = 2.4;
+  y[kTheta] = 0.4;  // a heading error: a large turn command
+  y[kVn] = 0.05;
+  const Projection pr = path.project(y[kX1], y[kX2], 0.0, 0, 1.0);
+  const ControlOutput nat = ctl.evaluate(y, pr.branch, pr.s);
+  ASSERT_NE(nat.natural.w, 0);
+  EXPECT_TRUE(nat.sat_omega);
+  EXPECT_EQ(std::abs(nat.omega_c), cp.omega_max);
+  EXPECT_EQ(nat.domega_c, 0.0);
+  const SatMode free_mode{0, 0};
+  const ControlOutput raw = ctl.evaluate(y, pr.branch, pr.s, &free_mode);
+  EXPECT_FALSE(raw.sat_omega);
+  EXPECT_GT(std::abs(raw.omega_c), cp.omega_max);
+  EXPECT_NE(raw.domega_c, 0.0);
 }
 
 // d/dt v_c by AD equals the finite-difference rate of v_c along q̇.

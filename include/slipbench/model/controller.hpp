@@ -91,15 +91,6 @@ inline signed char saturation_sign(double raw, double lim) {
   return raw > lim ? 1 : (raw < -lim ? -1 : 0);
 }
 
-/// Saturates x to [−lim, lim]; a saturated Dual has zero tangent
-/// (MODEL.md section 5: d/dt v_c = 0 while saturated).
-template <class T>
-T saturate(const T& x, double lim, bool& saturated) {
-  const signed char m = saturation_sign(value(x), lim);
-  saturated = m != 0;
-  return m ? T(m * lim) : x;
-}
-
 /// Which commands are clamped at their limits: −1 at −limit, +1 at +limit,
 /// 0 not clamped. The onset or end of saturation is a jump of d/dt v_c (the
 /// rate is 0 while clamped), so the simulator holds the mode fixed during a
