@@ -22,15 +22,20 @@ RES=${OUT:-results}
 DOCS=${OUT:-docs}
 FIG="$DOCS/figures"
 mkdir -p "$RES" "$FIG"
-run() { # study, output; exit 1 (some runs not ok) is a result, not an error
+run() { # study, output, [extra args]; exit 1 (some runs not ok) is a result, not an error
   local st=0
-  "$SB" run "$1" --force --quiet --out "$2" > "$2.report.txt" || st=$?
+  "$SB" run "$1" --force --quiet --out "$2" "${@:3}" > "$2.report.txt" || st=$?
   [ "$st" -le 1 ] || { echo "study $1 failed with status $st" >&2; exit "$st"; }
 }
 run studies/paper_table1.ini "$RES/paper_table1.h5"
 run studies/paper_fillet.ini "$RES/paper_fillet.h5"
 run studies/tikhonov.ini "$RES/tikhonov.h5"
 run studies/velocity_feedback.ini "$RES/velocity_feedback.h5"
+if [ $QUICK = 1 ]; then
+  run studies/robustness.ini "$RES/robustness.h5" --runs 400
+else
+  run studies/robustness.ini "$RES/robustness.h5"
+fi
 {
   echo "# Results"
   echo
@@ -67,10 +72,15 @@ corner and some velocity feedback, not from the model as printed.
 ![Corner deviation against fillet radius](figures/paper_fillet.png)
 
 TXT
+  echo "## 3. Robustness map (studies/robustness.ini)"
+  echo
+  echo "Command: \`build/slipbench run studies/robustness.ini$([ $QUICK = 1 ] && echo ' --runs 400')\`, \`studies/analysis/robustness.py robustness.h5 docs/figures\`."
+  echo
+  $PY studies/analysis/robustness.py "$RES/robustness.h5" "$FIG"
   $PY studies/analysis/tikhonov_feedback.py "$RES/tikhonov.h5" "$RES/velocity_feedback.h5" "$FIG"
   cat <<'TXT'
-Not written yet: study 2 (ε scan and stability boundary) and study 3
-(robustness map).
+Not written yet: study 2 (ε scan after the paper's Fig. 3, and the stability
+boundary ε* by bisection).
 TXT
 } > "$DOCS/RESULTS.md"
 echo "wrote $DOCS/RESULTS.md and $FIG/"
