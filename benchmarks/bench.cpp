@@ -196,11 +196,10 @@ std::pair<double, double> reference_pose(double eps) {
 
 const double kEps[] = {0, 1e-16, 1e-12, 1e-9, 1e-6, 1e-3, 1e-2};
 
-void BM_Lap(benchmark::State& st) {
-  const double eps = kEps[st.range(1)];
-  const char* integ = st.range(0) == 0 ? "rosenbrock" : "sundials";
-  const Scenario sc = lap_scenario(eps, integ);
-  const auto ref = reference_pose(eps);
+/// Times one lap of `sc` and reports steps, rhs evaluations, failure and the
+/// final-pose error against the reference lap at the same ε.
+void time_lap(benchmark::State& st, const Scenario& sc, bool show_rtol) {
+  const auto ref = reference_pose(sc.contact.eps);
   RunRecord r;
   Trajectory tr;
   for (auto _ : st) {
@@ -213,9 +212,18 @@ void BM_Lap(benchmark::State& st) {
   st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
   st.counters["pose_err"] =
       std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
-  char label[64];
-  std::snprintf(label, sizeof label, "%s eps=%g", integ, eps);
+  char label[80];
+  if (show_rtol)
+    std::snprintf(label, sizeof label, "%s rtol=%g eps=%g", sc.sim.integrator.c_str(), sc.sim.rtol,
+                  sc.contact.eps);
+  else
+    std::snprintf(label, sizeof label, "%s eps=%g", sc.sim.integrator.c_str(), sc.contact.eps);
   st.SetLabel(label);
+}
+
+void BM_Lap(benchmark::State& st) {
+  const Scenario sc = lap_scenario(kEps[st.range(1)], st.range(0) == 0 ? "rosenbrock" : "sundials");
+  time_lap(st, sc, false);
 }
 BENCHMARK(BM_Lap)
     ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4, 5, 6}})
@@ -226,24 +234,10 @@ BENCHMARK(BM_Lap)
 // at equal final-pose error (the table script interpolates).
 const double kIdaTol[] = {1e-6, 3e-7, 1e-7, 3e-8, 1e-8};
 void BM_LapIdaTol(benchmark::State& st) {
-  const double eps = kEps[st.range(1)];
-  Scenario sc = lap_scenario(eps, "sundials");
+  Scenario sc = lap_scenario(kEps[st.range(1)], "sundials");
   sc.sim.rtol = kIdaTol[st.range(0)];
   sc.sim.atol = 1e-3 * sc.sim.rtol;
-  const auto ref = reference_pose(eps);
-  RunRecord r;
-  Trajectory tr;
-  for (auto _ : st) {
-    tr.rows.clear();
-    r = simulate(sc, &tr);
-    benchmark::DoNotOptimize(r);
-  }
-  st.counters["steps"] = static_cast<double>(r.steps);
-  st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
-  st.counters["pose_err"] = std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
-  char label[64];
-  std::snprintf(label, sizeof label, "sundials rtol=%g eps=%g", sc.sim.rtol, eps);
-  st.SetLabel(label);
+  time_lap(st, sc, true);
 }
 BENCHMARK(BM_LapIdaTol)
     ->ArgsProduct({{0, 1, 2, 3, 4}, {0, 4, 5}})
