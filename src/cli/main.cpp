@@ -37,6 +37,8 @@ const char* kUsage =
     "  replay RESULTS.h5 --run K --out TRAJ.h5     re-run run K bit for bit\n"
     "  report RESULTS.h5 [--by key,key,...] [--json]\n"
     "  merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]\n"
+    "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
+    "      bisect one key for the stability boundary of a fixed scenario\n"
     "\n"
     "  slipbench --help | <command> --help | --version\n";
 
@@ -253,6 +255,52 @@ int cmd_replay(const std::vector<std::string>& args) {
   return oc == Outcome::kOk ? 0 : 1;
 }
 
+int cmd_boundary(const std::vector<std::string>& args) {
+  po::options_description opts("boundary options");
+  std::vector<std::string> sets;
+  std::string study;
+  BoundaryOptions bo;
+  opts.add_options()("help,h", "show this help")(
+      "key", po::value<std::string>(&bo.key)->default_value("contact.eps"), "the key to bisect")(
+      "lo", po::value<double>(&bo.lo)->default_value(1e-9), "lower end (the criterion must hold)")(
+      "hi", po::value<double>(&bo.hi)->default_value(1.0), "upper end (the criterion must fail)")(
+      "linear", "bisect linearly (default: in log space)")(
+      "tol", po::value<double>(&bo.rel_tol)->default_value(0.02), "relative width to stop at")(
+      "inside", "criterion: outcome ok and bound_ratio <= 1 (default: outcome ok)")(
+      "set", po::value<std::vector<std::string>>(&sets)->composing(),
+      "override a study key: section.key=value (repeatable)");
+  po::options_description hidden;
+  hidden.add_options()("study", po::value<std::string>(&study));
+  const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] "
+                 "[--set section.key=value ...]\n\n"
+              << opts;
+    return 0;
+  }
+  bo.log = !vm.count("linear");
+  bo.inside = vm.count("inside") > 0;
+  if (!(bo.rel_tol > 0)) throw InputError("--tol: expected a number > 0");
+  StudyFile f = study.empty() ? parse_study_text("", "<defaults>") : read_study_file(study);
+  for (const auto& s : sets) apply_override(f, s);
+  const BoundaryResult r = find_boundary(f, bo);
+  std::cout << "slipbench boundary: " << bo.key
+            << " (criterion: " << (bo.inside ? "ok and inside the ball" : "outcome ok") << ", "
+            << r.evaluations << " runs)\n";
+  if (!r.bracketed) {
+    std::cout << "  no transition in [" << fmt(bo.lo) << ", " << fmt(bo.hi)
+              << "]: the criterion must hold at lo and fail at hi; at lo " << r.lo_outcome
+              << " (bound_ratio " << fmt(r.lo_bound_ratio) << "), at hi " << r.hi_outcome
+              << " (bound_ratio " << fmt(r.hi_bound_ratio) << ")\n";
+    return 1;
+  }
+  std::cout << "  boundary in (" << fmt(r.lo, "%.6g") << ", " << fmt(r.hi, "%.6g")
+            << "]: " << r.lo_outcome << " (bound_ratio " << fmt(r.lo_bound_ratio) << ") at "
+            << fmt(r.lo, "%.6g") << ", " << r.hi_outcome << " (bound_ratio "
+            << fmt(r.hi_bound_ratio) << ") at " << fmt(r.hi, "%.6g") << "\n";
+  return 0;
+}
+
 int cmd_merge(const std::vector<std::string>& args) {
   po::options_description opts("merge options");
   std::vector<std::string> files;
@@ -297,6 +345,7 @@ int main(int argc, char** argv) {
     if (cmd == "report") return cmd_report(args);
     if (cmd == "replay") return cmd_replay(args);
     if (cmd == "merge") return cmd_merge(args);
+    if (cmd == "boundary") return cmd_boundary(args);
     std::cerr << "slipbench: unknown command '" << cmd << "'\n" << kUsage;
     return 2;
   } catch (const IoError& e) {
