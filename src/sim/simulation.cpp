@@ -268,10 +268,12 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
       // A failure at one of the law's singularities (MODEL.md 5: cos α → 0,
       // c = 1 − κd → 0, |d| → R) is reported as such, not as a numerical one.
       const ControlOutput cl = sys.control(stepper->y1());
-      const char* singular = std::abs(std::cos(cl.alpha)) < 1e-3 ? "cos(alpha) -> 0"
-                             : (1.0 - cl.kappa * cl.d) < 1e-3    ? "c = 1 - kappa d -> 0"
-                             : std::abs(cl.d) > 0.99 * cp.R      ? "|d| -> R"
-                                                                 : nullptr;
+      const char* singular = (path.is_vertex(sys.branch()) && std::abs(cl.d) < 1e-6)
+                                 ? "p = V at a sharp vertex (gamma undefined)"
+                             : std::abs(std::cos(cl.alpha)) < 1e-3 ? "cos(alpha) -> 0"
+                             : (1.0 - cl.kappa * cl.d) < 1e-3      ? "c = 1 - kappa d -> 0"
+                             : std::abs(cl.d) > 0.99 * cp.R        ? "|d| -> R"
+                                                                   : nullptr;
       if (sys.singular_seen() || (singular && st != StepStatus::kStepLimit))
         rec.outcome = Outcome::kSingularCommand;
       else if (st == StepStatus::kStepLimit)

@@ -120,6 +120,13 @@ class Path {
   template <class T>
   Foot<T> foot(int branch, const T& x, const T& y, double s_hint) const;
 
+  /// True if the branch is a sharp vertex (a zero-radius arc), where the
+  /// tangent angle is undefined at the vertex itself.
+  bool is_vertex(int branch) const {
+    const Piece& pc = pieces_[piece_of(branch)];
+    return pc.kind == Piece::Kind::kArc && pc.radius == 0;
+  }
+
   /// Largest |κ| on ≥ n sample points (for random-spline acceptance).
   double max_abs_kappa(int n = 10000) const;
   /// True if the curve (sampled at n points) crosses itself.
