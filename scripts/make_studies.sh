@@ -29,6 +29,7 @@ run() { # study, output, [extra args]; exit 1 (some runs not ok) is a result, no
 }
 run studies/paper_table1.ini "$RES/paper_table1.h5"
 run studies/paper_fillet.ini "$RES/paper_fillet.h5"
+run studies/eps_scan.ini "$RES/eps_scan.h5"
 run studies/tikhonov.ini "$RES/tikhonov.h5"
 run studies/velocity_feedback.ini "$RES/velocity_feedback.h5"
 if [ $QUICK = 1 ]; then
@@ -72,15 +73,34 @@ corner and some velocity feedback, not from the model as printed.
 ![Corner deviation against fillet radius](figures/paper_fillet.png)
 
 TXT
+  echo "## 2. ε scan and stability boundary (studies/eps_scan.ini, slipbench boundary)"
+  echo
+  echo "Commands: \`build/slipbench run studies/eps_scan.ini\`, \`studies/analysis/eps_scan.py eps_scan.h5 docs/figures\`."
+  echo
+  $PY studies/analysis/eps_scan.py "$RES/eps_scan.h5" "$FIG"
+  echo
+  echo "Stability boundary ε* by bisection on the criterion *outcome ok and inside Lemma 1's ball*"
+  echo "(filleted paper rhombus, r_f = 0.25 m, k_v = 1, one lap), e.g."
+  echo "\`build/slipbench boundary studies/paper_rhombus.ini --set path.fillet=0.25 --set controller.kv=1 --set controller.v_star=V --lo 1e-9 --hi 1 --inside\`:"
+  echo
+  echo '```'
+  for v in 0.0234 0.0468 0.0702 0.0936; do
+    echo "v_star = $v:"
+    "$SB" boundary studies/paper_rhombus.ini --set path.fillet=0.25 --set controller.kv=1 \
+      --set controller.v_star=$v --lo 1e-9 --hi 1 --inside | tail -n +2 || true
+  done
+  echo '```'
+  echo
+  echo "Where the criterion already fails at ε = 1e-9 (the fast runs), the ball is lost to the"
+  echo "velocity loop's lag at the tangent points, not to slip (study 3); elsewhere ε* is where soft"
+  echo "contact takes the error out of the ball — seven to nine orders of magnitude above the paper's"
+  echo "9e-11, and falling with speed."
+  echo
   echo "## 3. Robustness map (studies/robustness.ini)"
   echo
   echo "Command: \`build/slipbench run studies/robustness.ini$([ $QUICK = 1 ] && echo ' --runs 400')\`, \`studies/analysis/robustness.py robustness.h5 docs/figures\`."
   echo
   $PY studies/analysis/robustness.py "$RES/robustness.h5" "$FIG"
   $PY studies/analysis/tikhonov_feedback.py "$RES/tikhonov.h5" "$RES/velocity_feedback.h5" "$FIG"
-  cat <<'TXT'
-Not written yet: study 2 (ε scan after the paper's Fig. 3, and the stability
-boundary ε* by bisection).
-TXT
 } > "$DOCS/RESULTS.md"
 echo "wrote $DOCS/RESULTS.md and $FIG/"
