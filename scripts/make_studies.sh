@@ -87,7 +87,7 @@ TXT
   for v in 0.0234 0.0468 0.0702 0.0936; do
     echo "v_star = $v:"
     "$SB" boundary studies/paper_rhombus.ini --set path.fillet=0.25 --set controller.kv=1 \
-      --set controller.v_star=$v --lo 1e-9 --hi 1 --inside | tail -n +2 || true
+      --set controller.v_star=$v --lo 1e-9 --hi 1 --inside $([ $QUICK = 1 ] && echo --tol 0.2) | tail -n +2 || true
   done
   echo '```'
   echo
