@@ -95,3 +95,4 @@ add_test(NAME studies_quick
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>")
 slipbench_test(boundary_test tests/run/boundary_test.cpp)
+slipbench_test(fuzz_test tests/study/fuzz_test.cpp)

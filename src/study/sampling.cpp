@@ -29,7 +29,9 @@ using Kind = Distribution::Kind;
 constexpr double kUMin = 1e-300;
 constexpr double kUMax = 1.0 - 1e-16;  // 1 - 2^-53, the largest double below 1
 // Largest run count (and grid total) accepted: exactly representable in a double.
-constexpr double kMaxTotalRuns = 9.0e15;
+// Bounded so that a typo cannot make the runner allocate without bound (its
+// per-run bookkeeping is a bit and a few words per run).
+constexpr double kMaxTotalRuns = 1e9;
 
 const char* kAllowedDistributions =
     "uniform(a, b), loguniform(a, b), normal(mu, sigma), truncnormal(mu, sigma, a, b), "
@@ -451,7 +453,7 @@ Study make_study(const StudyFile& file) {
     const StudyEntry* e = file.find("study.runs");
     fail(e ? e->where : file.source, "study.runs", e ? e->value : std::to_string(st.runs),
          "runs x grid points = " + format_number(static_cast<double>(st.runs) * grid_points) +
-             " is too many (at most 9e15)");
+             " is too many (at most 1e9)");
   }
 
   // The fixed part must build a valid scenario. Run 0 itself is not used for
@@ -498,7 +500,12 @@ Study make_study(const StudyFile& file) {
         st.sobol_shift.push_back(Stream(stream_seed(st.seed, d++, 4)).next());
   }
 
-  // Latin hypercube permutations, one per random key.
+  // Latin hypercube permutations, one per random key (8 bytes per run each).
+  if (st.sampler == "lhs" && st.runs > 10000000) {
+    const StudyEntry* e = file.find("study.runs");
+    fail(e ? e->where : file.source, "study.runs", e ? e->value : std::to_string(st.runs),
+         "at most 1e7 runs with sampler = lhs (its permutations are kept in memory)");
+  }
   if (st.sampler == "lhs") {
     std::uint64_t d = 0;
     for (const Distribution& dist : st.dists) {
