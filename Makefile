@@ -31,7 +31,8 @@ test-sanitize: deps
 
 run: build
 	@mkdir -p results
-	$(BUILD)/slipbench run --force --out results/default.h5
+	# Exit status 1 means "some runs are not ok": a result of the study, not a failure of make.
+	$(BUILD)/slipbench run --force --out results/default.h5 || [ $$? -eq 1 ]
 
 bench: build
 	$(BUILD)/slipbench_bench --benchmark_out=$(BUILD)/bench.json --benchmark_out_format=json
