@@ -29,9 +29,10 @@ test-sanitize: deps
 	cmake --build build-sanitize -j $(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS)
 
+# Exit status 1 of `slipbench run` means "some runs are not ok": a result of
+# the study, not a failure of make.
 run: build
 	@mkdir -p results
-	# Exit status 1 means "some runs are not ok": a result of the study, not a failure of make.
 	$(BUILD)/slipbench run --force --out results/default.h5 || [ $$? -eq 1 ]
 
 bench: build
