@@ -41,13 +41,17 @@ ControlOutput ClosedLoop::control(const State& y) const {
   return controller_->evaluate(y, branch_, s_hint_, &sat_);
 }
 
-State ClosedLoop::consistent(const State& y) const {
-  if (plant_->eps() != 0.0) return y;
-  // At ε = 0 the command does not depend on μ (q̇ = S v), so μ̄ is explicit.
+State ClosedLoop::on_slow_manifold(const State& y) const {
+  // μ̄ for the torque at y; at ε = 0 the command does not depend on μ
+  // (q̇ = S v), so this is exact, and for ε > 0 it is the O(ε) slow manifold.
   const ControlOutput c = control(y);
   State z = y;
   z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
   return z;
+}
+
+State ClosedLoop::consistent(const State& y) const {
+  return plant_->eps() == 0.0 ? on_slow_manifold(y) : y;
 }
 
 }  // namespace slipbench
@@ -70,12 +74,7 @@ double ClosedLoop::fast_time_constant(const State& y) const {
 }
 
 State ClosedLoop::restart_state(const State& y) const {
-  if (plant_->eps() == 0.0 || fast_time_constant(y) < kLayerSnap) {
-    const ControlOutput c = control(y);
-    State z = y;
-    z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
-    return z;
-  }
+  if (plant_->eps() == 0.0 || fast_time_constant(y) < kLayerSnap) return on_slow_manifold(y);
   return y;
 }
 

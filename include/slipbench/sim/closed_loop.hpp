@@ -71,6 +71,9 @@ class ClosedLoop {
   void clear_singular() { singular_ = false; }
 
  private:
+  /// y with μ replaced by the quasi-steady slip μ̄ for the torque at y.
+  State on_slow_manifold(const State& y) const;
+
   const Plant* plant_;
   const Controller* controller_;
   const Path* path_;
