@@ -7,6 +7,8 @@
 #include <ctime>
 #include <filesystem>
 
+#include "h5_attr.hpp"
+
 namespace slipbench {
 
 namespace {
@@ -38,16 +40,9 @@ H5::CompType compound(const RowSchema& s) {
   return ct;
 }
 
-void put_str_attr(H5::H5Object& o, const std::string& name, const std::string& v) {
-  const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
-  H5::Attribute a = o.createAttribute(name, str, H5::DataSpace(H5S_SCALAR));
-  a.write(str, v);
-}
-template <class T>
-void put_num_attr(H5::H5Object& o, const std::string& name, const H5::PredType& t, T v) {
-  H5::Attribute a = o.createAttribute(name, t, H5::DataSpace(H5S_SCALAR));
-  a.write(t, &v);
-}
+using h5::put_num_attr;
+using h5::put_str_attr;
+
 std::string get_str_attr(const H5::H5Object& o, const std::string& name) {
   H5::Attribute a = o.openAttribute(name);
   std::string v;

@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "h5_attr.hpp"
+
 namespace slipbench {
 
 RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
@@ -62,8 +64,6 @@ void check_writable(const std::string& path) {
 }
 
 void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields) {
-  const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
-  const H5::DataSpace scalar(H5S_SCALAR);
   const hsize_t n = traj.rows.size();
   std::vector<double> col(n);
   for (size_t c = 0; c < kTrajectoryColumns.size(); ++c) {
@@ -72,14 +72,8 @@ void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunField
     H5::DataSet ds = g.createDataSet(kTrajectoryColumns[c], H5::PredType::NATIVE_DOUBLE, sp);
     if (n) ds.write(col.data(), H5::PredType::NATIVE_DOUBLE);
   }
-  for (const auto& [k, v] : fields.numbers) {
-    H5::Attribute a = g.createAttribute(k, H5::PredType::NATIVE_DOUBLE, scalar);
-    a.write(H5::PredType::NATIVE_DOUBLE, &v);
-  }
-  for (const auto& [k, v] : fields.texts) {
-    H5::Attribute a = g.createAttribute(k, str, scalar);
-    a.write(str, v);
-  }
+  for (const auto& [k, v] : fields.numbers) h5::put_num_attr(g, k, H5::PredType::NATIVE_DOUBLE, v);
+  for (const auto& [k, v] : fields.texts) h5::put_str_attr(g, k, v);
 }
 
 void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
@@ -91,17 +85,9 @@ void write_trajectory_file(const std::string& path, const Trajectory& traj, cons
     H5::H5File file(tmp, H5F_ACC_TRUNC);
     const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
     const H5::DataSpace scalar(H5S_SCALAR);
-    auto put_str = [&](H5::H5Object& obj, const std::string& name, const std::string& v) {
-      H5::Attribute a = obj.createAttribute(name, str, scalar);
-      a.write(str, v);
-    };
-    put_str(file, "format", "slipbench-trajectory");
-    {
-      H5::Attribute a = file.createAttribute("format_version", H5::PredType::NATIVE_INT, scalar);
-      const int v = 1;
-      a.write(H5::PredType::NATIVE_INT, &v);
-    }
-    put_str(file, "slipbench_version", SLIPBENCH_VERSION);
+    h5::put_str_attr(file, "format", "slipbench-trajectory");
+    h5::put_num_attr<int>(file, "format_version", H5::PredType::NATIVE_INT, 1);
+    h5::put_str_attr(file, "slipbench_version", SLIPBENCH_VERSION);
     {
       H5::DataSet s = file.createDataSet("study", str, scalar);
       s.write(study_text, str);
