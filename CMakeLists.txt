@@ -96,3 +96,5 @@ add_test(NAME studies_quick
 set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>")
 slipbench_test(boundary_test tests/run/boundary_test.cpp)
 slipbench_test(fuzz_test tests/study/fuzz_test.cpp)
+slipbench_test(hardening_test tests/run/hardening_test.cpp)
+add_dependencies(hardening_test slipbench)

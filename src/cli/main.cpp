@@ -195,6 +195,7 @@ int cmd_run(const std::vector<std::string>& args) {
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
   const RunSummary sum = run_study(st, o);
+  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
   std::cout << "slipbench run: " << f.source << " -> " << o.out << ": " << sum.written << " of "
             << sum.planned << " runs (" << sum.computed << " now, " << sum.already
             << " from before), " << sum.failed << " not ok, " << fmt(sum.wall_seconds, "%.1f")
@@ -249,10 +250,21 @@ int cmd_replay(const std::vector<std::string>& args) {
   }
   if (file.empty() || !vm.count("run") || out.empty())
     throw InputError("replay: usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5");
-  const Outcome oc = replay_run(file, k, out);
-  std::cout << "slipbench replay: run " << k << " of " << file << ": " << outcome_name(oc) << " -> "
-            << out << "\n";
-  return oc == Outcome::kOk ? 0 : 1;
+  const ReplayResult rr = replay_run(file, k, out);
+  std::cout << "slipbench replay: run " << k << " of " << file << ": " << outcome_name(rr.outcome)
+            << " -> " << out
+            << (!rr.stored             ? " (the file holds no row for this run)"
+                : rr.differing.empty() ? " (identical to the stored row)"
+                                       : " (DIFFERS from the stored row)")
+            << "\n";
+  if (!rr.differing.empty()) {
+    std::string names;
+    for (const auto& n : rr.differing) names += (names.empty() ? "" : ", ") + n;
+    std::cerr << "slipbench: replay: run " << k << " of " << file
+              << " is not reproduced: fields differ: " << names << "\n";
+    return 1;
+  }
+  return rr.outcome == Outcome::kOk ? 0 : 1;
 }
 
 int cmd_boundary(const std::vector<std::string>& args) {
@@ -324,6 +336,9 @@ int cmd_merge(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A file-size limit (ulimit -f, quota-like sandboxes) then fails the write
+  // with EFBIG, reported as an I/O error (exit 3), instead of killing us.
+  signal(SIGXFSZ, SIG_IGN);
   std::vector<std::string> args(argv + 1, argv + argc);
   try {
     if (args.empty()) {
@@ -350,6 +365,12 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";
+    if (hdf5_close_failed()) {
+      // libhdf5 would crash closing the failed file at exit (results_file.hpp).
+      std::cout.flush();
+      std::cerr.flush();
+      _exit(3);
+    }
     return 3;
   } catch (const InputError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";

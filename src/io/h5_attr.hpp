@@ -4,7 +4,9 @@
 
 #include <H5Cpp.h>
 
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace slipbench::h5 {
 
@@ -18,6 +20,28 @@ template <class T>
 void put_num_attr(H5::H5Object& o, const std::string& name, const H5::PredType& t, T v) {
   H5::Attribute a = o.createAttribute(name, t, H5::DataSpace(H5S_SCALAR));
   a.write(t, &v);
+}
+
+inline bool& hdf5_close_failed_flag() {
+  static bool flag = false;
+  return flag;
+}
+
+/// Closes `f` once. libhdf5 1.10 crashes when a file whose H5Fclose failed
+/// (a flush that hit a full disk) is closed again, which H5::H5File's
+/// destructor would do; such a file object is therefore kept, reachable and
+/// never destroyed, and the HDF5 exception is rethrown.
+inline void close_once(std::unique_ptr<H5::H5File>& f) {
+  if (!f) return;
+  try {
+    f->close();
+    f.reset();
+  } catch (const H5::Exception&) {
+    static auto* abandoned = new std::vector<std::unique_ptr<H5::H5File>>;
+    abandoned->push_back(std::move(f));
+    hdf5_close_failed_flag() = true;
+    throw;
+  }
 }
 
 }  // namespace slipbench::h5

@@ -1,10 +1,14 @@
 #include "slipbench/io/journal.hpp"
 
 #include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <vector>
 
@@ -29,14 +33,28 @@ std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h) {
 JournalWriter::JournalWriter(const std::string& path, std::uint64_t study_hash,
                              std::size_t row_size)
     : path_(path), row_size_(row_size) {
-  bool exists = access(path.c_str(), F_OK) == 0;
-  if (exists) {
-    // Validates the header (throws on a foreign journal).
-    read_journal(path, study_hash, row_size, [](long, const unsigned char*) {});
-  }
-  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  created_ = access(path.c_str(), F_OK) != 0;
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
   if (fd_ < 0) throw IoError(path + ": cannot open journal: " + std::strerror(errno));
-  if (!exists) {
+  buf_ = new unsigned char[row_size + 16];
+  // Two runs appending to one journal would interleave two studies' work.
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0)
+    throw InputError(path + ": another slipbench run is writing this journal (locked)");
+  struct stat st {};
+  if (::fstat(fd_, &st) != 0) throw IoError(path + ": cannot stat journal");
+  const std::size_t rec = row_size + 16;
+  if (st.st_size >= static_cast<off_t>(kHeader)) {
+    // Validates the header (throws on a foreign journal) and counts the whole
+    // records; a torn tail (kill -9 or disk full mid-write) is cut off so
+    // that the next record starts on a record boundary.
+    read_journal(path, study_hash, row_size, [&](long, const unsigned char*) { ++records_; });
+    const off_t keep = static_cast<off_t>(kHeader + records_ * rec);
+    if (st.st_size != keep && ::ftruncate(fd_, keep) != 0)
+      throw IoError(path + ": cannot cut the journal's torn tail: " + std::strerror(errno));
+  } else {
+    // New, or killed before its header was whole.
+    if (st.st_size != 0 && ::ftruncate(fd_, 0) != 0)
+      throw IoError(path + ": cannot reset journal: " + std::strerror(errno));
     unsigned char h[kHeader];
     std::memcpy(h, kMagic, 8);
     const std::uint64_t rs = row_size;
@@ -45,7 +63,6 @@ JournalWriter::JournalWriter(const std::string& path, std::uint64_t study_hash,
     if (::write(fd_, h, kHeader) != static_cast<ssize_t>(kHeader))
       throw IoError(path + ": cannot write journal: " + std::strerror(errno));
   }
-  buf_ = new unsigned char[row_size + 16];
 }
 
 JournalWriter::~JournalWriter() {
@@ -53,7 +70,52 @@ JournalWriter::~JournalWriter() {
   delete[] buf_;
 }
 
+bool journal_locked(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool locked = ::flock(fd, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+  ::close(fd);
+  return locked;
+}
+
+bool JournalWriter::restore_if_unlinked() {
+  struct stat mine {
+  }, there{};
+  if (::fstat(fd_, &mine) != 0) throw IoError(path_ + ": cannot stat journal");
+  if (::stat(path_.c_str(), &there) == 0) {
+    if (there.st_dev == mine.st_dev && there.st_ino == mine.st_ino) return false;
+    throw IoError(path_ + ": the journal was replaced by another file during the run");
+  }
+  // Unlinked (rm, or its directory removed): the open descriptor still holds
+  // every record; write them back under the same name.
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path dir = fs::path(path_).parent_path();
+  if (!dir.empty()) fs::create_directories(dir, ec);
+  const int nfd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0644);
+  if (nfd < 0)
+    throw IoError(path_ + ": the journal was removed during the run and cannot be re-created: " +
+                  std::strerror(errno));
+  const off_t size = static_cast<off_t>(kHeader + records_ * (row_size_ + 16));
+  std::vector<unsigned char> block(1 << 16);
+  for (off_t off = 0; off < size;) {
+    const ssize_t n = ::pread(fd_, block.data(),
+                              static_cast<std::size_t>(std::min<off_t>(size - off, 1 << 16)), off);
+    if (n <= 0 || ::write(nfd, block.data(), static_cast<std::size_t>(n)) != n) {
+      ::close(nfd);
+      throw IoError(path_ + ": the journal was removed during the run; writing it back failed: " +
+                    std::strerror(errno));
+    }
+    off += n;
+  }
+  ::flock(nfd, LOCK_EX | LOCK_NB);
+  ::close(fd_);
+  fd_ = nfd;
+  return true;
+}
+
 void JournalWriter::append(long index, const unsigned char* row) {
+  restore_if_unlinked();
   const std::int64_t ix = index;
   std::memcpy(buf_, &ix, 8);
   std::memcpy(buf_ + 8, row, row_size_);
@@ -64,8 +126,9 @@ void JournalWriter::append(long index, const unsigned char* row) {
   // that the checksum rejects.
   const ssize_t w = ::write(fd_, buf_, n);
   if (w != static_cast<ssize_t>(n))
-    throw IoError(path_ + ": cannot write journal (disk full or removed?): " +
-                  std::strerror(w < 0 ? errno : ENOSPC));
+    throw IoError(path_ +
+                  ": cannot write journal (disk full?): " + std::strerror(w < 0 ? errno : ENOSPC));
+  ++records_;
 }
 
 bool read_journal(const std::string& path, std::uint64_t study_hash, std::size_t row_size,

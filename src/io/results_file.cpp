@@ -3,17 +3,27 @@
 #include <H5Cpp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <functional>
 
 #include "h5_attr.hpp"
+#include "slipbench/io/journal.hpp"
 
 namespace slipbench {
 
 namespace {
 
-constexpr int kFormatVersion = 1;
+// 2: every string fixed-length (attributes and /study), HDF5 1.10 object
+//    formats, Fletcher-32 on /runs, study_fnv1a. (1 had variable-length
+//    strings, which live in the unchecksummed global heap: a flipped bit there
+//    crashes libhdf5 on read.)
+constexpr int kFormatVersion = 2;
+// Larger study texts than this are stored contiguously (not in the header).
+constexpr std::size_t kCompactStudy = 60000;
 constexpr hsize_t kChunkRows = 256;
 
 H5::CompType compound(const RowSchema& s) {
@@ -41,22 +51,67 @@ H5::CompType compound(const RowSchema& s) {
 }
 
 using h5::put_num_attr;
-using h5::put_str_attr;
+// Fixed-length strings only: they are stored inside the (checksummed)
+// object header and read with a plain copy of known size. A variable-length
+// string would be read through the global heap, which has no checksum.
+void put_str_attr(H5::H5Object& o, const std::string& name, const std::string& v) {
+  const H5::StrType t(H5::PredType::C_S1, std::max<std::size_t>(1, v.size()));
+  t.setStrpad(H5T_STR_NULLPAD);
+  o.createAttribute(name, t, H5::DataSpace(H5S_SCALAR)).write(t, v.data());
+}
+
+// Thrown by the readers below; the ResultsReader adds the path.
+struct NotOurs : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+[[noreturn]] void not_ours(const std::string& why) {
+  throw NotOurs(why);
+}
+
+std::string fixed_string(const H5::AbstractDs& a, const std::string& what,
+                         const std::function<void(const H5::StrType&, char*)>& read) {
+  if (a.getTypeClass() != H5T_STRING) not_ours(what + " is not a string");
+  const H5::StrType t = a.getStrType();
+  if (t.isVariableStr())
+    not_ours(what + " is a variable-length string (not written by this slipbench)");
+  if (a.getSpace().getSimpleExtentNpoints() != 1) not_ours(what + " is not a scalar");
+  const std::size_t n = t.getSize();
+  if (n > (64u << 20)) not_ours(what + " is implausibly long");
+  std::string v(n, '\0');
+  read(t, v.data());
+  v.resize(std::strlen(v.c_str()));  // null padding
+  return v;
+}
 
 std::string get_str_attr(const H5::H5Object& o, const std::string& name) {
-  H5::Attribute a = o.openAttribute(name);
-  std::string v;
-  a.read(a.getStrType(), v);
-  return v;
+  if (!o.attrExists(name)) not_ours("attribute '" + name + "' is missing");
+  const H5::Attribute a = o.openAttribute(name);
+  return fixed_string(a, "attribute '" + name + "'",
+                      [&](const H5::StrType& t, char* p) { a.read(t, p); });
 }
 template <class T>
 T get_num_attr(const H5::H5Object& o, const std::string& name, const H5::PredType& t) {
+  if (!o.attrExists(name)) not_ours("attribute '" + name + "' is missing");
+  const H5::Attribute a = o.openAttribute(name);
+  if (a.getTypeClass() != H5T_INTEGER || a.getSpace().getSimpleExtentNpoints() != 1)
+    not_ours("attribute '" + name + "' is not an integer");
   T v{};
-  o.openAttribute(name).read(t, &v);
+  a.read(t, &v);
   return v;
 }
 
 }  // namespace
+
+std::string study_checksum(const std::string& text) {
+  char b[20];
+  std::snprintf(b, sizeof b, "%016llx",
+                static_cast<unsigned long long>(fnv1a(text.data(), text.size())));
+  return b;
+}
+
+bool hdf5_close_failed() {
+  return h5::hdf5_close_failed_flag();
+}
 
 std::string utc_now() {
   std::time_t t = std::time(nullptr);
@@ -84,11 +139,20 @@ ResultsWriter::ResultsWriter(const std::string& path, const ResultsMeta& meta,
     : impl_(std::make_unique<Impl>()) {
   check_writable(path);
   impl_->path = path;
-  impl_->tmp = path + ".tmp." + std::to_string(getpid());
+  // One fixed name: a run killed while writing leaves at most this file,
+  // which the next write of the same output truncates and renames.
+  impl_->tmp = path + ".tmp";
   impl_->schema = schema;
   H5::Exception::dontPrint();
   try {
-    impl_->file = std::make_unique<H5::H5File>(impl_->tmp, H5F_ACC_TRUNC);
+    // The HDF5 1.10 object formats: superblock v3, object headers v2 and the
+    // extensible-array chunk index carry checksums, so a damaged header,
+    // attribute or index is detected on open or read (the 1.0 formats and
+    // the v1 B-tree have none). Readable by HDF5 >= 1.10 (h5py on Debian 12).
+    H5::FileAccPropList fapl;
+    fapl.setLibverBounds(H5F_LIBVER_V110, H5F_LIBVER_LATEST);
+    impl_->file = std::make_unique<H5::H5File>(impl_->tmp, H5F_ACC_TRUNC,
+                                               H5::FileCreatPropList::DEFAULT, fapl);
     H5::H5File& f = *impl_->file;
     put_str_attr(f, "format", "slipbench-results");
     put_num_attr<int>(f, "format_version", H5::PredType::NATIVE_INT, kFormatVersion);
@@ -98,15 +162,26 @@ ResultsWriter::ResultsWriter(const std::string& path, const ResultsMeta& meta,
     put_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64, meta.runs_planned);
     put_str_attr(f, "shard", meta.shard);
     put_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT, meta.complete ? 1 : 0);
-    const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
-    H5::DataSet s = f.createDataSet("study", str, H5::DataSpace(H5S_SCALAR));
-    s.write(meta.study_text, str);
+    // The study text lives in the global heap, which has no checksum.
+    put_str_attr(f, "study_fnv1a", study_checksum(meta.study_text));
+    {
+      const std::string& txt = meta.study_text;
+      const H5::StrType str(H5::PredType::C_S1, std::max<std::size_t>(1, txt.size()));
+      str.setStrpad(H5T_STR_NULLPAD);
+      H5::DSetCreatPropList sl;
+      if (txt.size() < kCompactStudy) sl.setLayout(H5D_COMPACT);  // in the checksummed header
+      H5::DataSet s = f.createDataSet("study", str, H5::DataSpace(H5S_SCALAR), sl);
+      s.write(txt.data(), str);
+    }
     impl_->type = std::make_unique<H5::CompType>(compound(schema));
     const hsize_t dims = 0, maxdims = H5S_UNLIMITED;
     H5::DataSpace sp(1, &dims, &maxdims);
     H5::DSetCreatPropList pl;
     pl.setChunk(1, &kChunkRows);
     pl.setDeflate(4);
+    // Every chunk of /runs checksummed (after compression): a flipped bit in
+    // the table fails the read instead of changing a result.
+    pl.setFletcher32();
     impl_->runs = std::make_unique<H5::DataSet>(f.createDataSet("runs", *impl_->type, sp, pl));
   } catch (const H5::Exception& e) {
     std::remove(impl_->tmp.c_str());
@@ -118,7 +193,7 @@ ResultsWriter::~ResultsWriter() {
   if (!impl_->committed) {
     try {
       impl_->runs.reset();
-      if (impl_->file) impl_->file->close();
+      h5::close_once(impl_->file);
     } catch (...) {
     }
     std::remove(impl_->tmp.c_str());
@@ -154,7 +229,8 @@ void ResultsWriter::add_trajectory(long index, const Trajectory& traj, const Run
 void ResultsWriter::commit() {
   try {
     impl_->runs->close();
-    impl_->file->close();
+    impl_->runs.reset();
+    h5::close_once(impl_->file);
   } catch (const H5::Exception& e) {
     throw IoError(impl_->path + ": close failed (disk full?): " + e.getDetailMsg());
   }
@@ -171,6 +247,8 @@ struct ResultsReader::Impl {
   std::unique_ptr<H5::DataSet> runs;
   std::unique_ptr<H5::CompType> type;
   long n = 0;
+  // Where the last read ended and its last index (the order check).
+  mutable long next_row = 0, last_index = -1;
 };
 
 ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
@@ -178,17 +256,25 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
   H5::Exception::dontPrint();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw IoError(path + ": no such file");
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw InputError(path + ": not a regular file (expected a slipbench results file)");
   if (access(path.c_str(), R_OK) != 0) throw IoError(path + ": cannot read");
   htri_t is = H5Fis_hdf5(path.c_str());
   if (is <= 0) throw InputError(path + ": not an HDF5 file (expected a slipbench results file)");
   try {
     impl_->file = std::make_unique<H5::H5File>(path, H5F_ACC_RDONLY);
     H5::H5File& f = *impl_->file;
-    if (!f.attrExists("format") || get_str_attr(f, "format") != "slipbench-results")
+    if (!f.attrExists("format") || f.openAttribute("format").getTypeClass() != H5T_STRING ||
+        f.openAttribute("format").getStrType().isVariableStr() ||
+        get_str_attr(f, "format") != "slipbench-results")
       throw InputError(path +
                        ": an HDF5 file but not a slipbench results file (attribute "
                        "format != \"slipbench-results\")");
     const int ver = get_num_attr<int>(f, "format_version", H5::PredType::NATIVE_INT);
+    if (ver == 1)
+      throw InputError(path +
+                       ": results format_version 1 (an earlier slipbench, unchecksummed "
+                       "strings) is no longer read; re-run the study");
     if (ver != kFormatVersion)
       throw InputError(path + ": results format_version " + std::to_string(ver) +
                        " is not supported (this slipbench reads " + std::to_string(kFormatVersion) +
@@ -200,12 +286,16 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
     m.runs_planned = get_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64);
     m.shard = get_str_attr(f, "shard");
     m.complete = get_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT) != 0;
-    {
-      H5::DataSet s = f.openDataSet("study");
-      s.read(m.study_text, s.getStrType());
-    }
     if (!f.nameExists("runs") || !f.nameExists("study"))
       throw InputError(path + ": slipbench results file without /runs or /study (damaged)");
+    {
+      const H5::DataSet s = f.openDataSet("study");
+      m.study_text =
+          fixed_string(s, "/study", [&](const H5::StrType& t, char* p) { s.read(p, t); });
+    }
+    if (get_str_attr(f, "study_fnv1a") != study_checksum(m.study_text))
+      throw InputError(path + ": /study does not match its checksum (damaged file)");
+    if (m.runs_planned < 0) throw InputError(path + ": runs_planned < 0 (damaged file)");
     impl_->runs = std::make_unique<H5::DataSet>(f.openDataSet("runs"));
     impl_->schema = RowSchema::standard();
     // The file's compound must hold every field of ours, same names.
@@ -214,15 +304,32 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       throw InputError(path + ": /runs has " + std::to_string(ft.getNmembers()) +
                        " fields, this slipbench expects " +
                        std::to_string(impl_->schema.fields().size()));
-    for (const RowField& fd : impl_->schema.fields())
-      if (ft.getMemberIndex(fd.name) < 0)
-        throw InputError(path + ": /runs lacks field '" + fd.name + "'");
+    for (const RowField& fd : impl_->schema.fields()) {
+      const int mi = ft.getMemberIndex(fd.name);
+      if (mi < 0) throw InputError(path + ": /runs lacks field '" + fd.name + "'");
+      // Same class as ours, and no variable-length strings (their bytes
+      // would be read through the unchecksummed global heap).
+      const H5T_class_t want = fd.kind == RowField::Kind::kStr   ? H5T_STRING
+                               : fd.kind == RowField::Kind::kF64 ? H5T_FLOAT
+                                                                 : H5T_INTEGER;
+      if (ft.getMemberClass(static_cast<unsigned>(mi)) != want ||
+          (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).isVariableStr()))
+        throw InputError(path + ": /runs field '" + fd.name + "' has another type than ours");
+    }
     impl_->type = std::make_unique<H5::CompType>(compound(impl_->schema));
     hsize_t n = 0;
-    impl_->runs->getSpace().getSimpleExtentDims(&n);
+    const H5::DataSpace sp = impl_->runs->getSpace();
+    if (sp.getSimpleExtentNdims() != 1) throw InputError(path + ": /runs is not a table");
+    sp.getSimpleExtentDims(&n);
     impl_->n = static_cast<long>(n);
+    if (impl_->n > m.runs_planned)
+      throw InputError(path + ": /runs has " + std::to_string(impl_->n) +
+                       " rows but runs_planned = " + std::to_string(m.runs_planned) +
+                       " (damaged file)");
   } catch (const H5::Exception& e) {
     throw InputError(path + ": damaged or foreign results file: " + e.getDetailMsg());
+  } catch (const NotOurs& e) {
+    throw InputError(path + ": damaged or foreign results file: " + e.what());
   }
 }
 
@@ -249,6 +356,21 @@ void ResultsReader::read(long first, long count, std::vector<unsigned char>& buf
   } catch (const H5::Exception& e) {
     throw InputError(impl_->path + ": damaged /runs: " + e.getDetailMsg());
   }
+  // Rows are stored in strictly increasing index within [0, runs_planned):
+  // checked on every block, against the block before when read in order.
+  const RowSchema& s = impl_->schema;
+  long prev = first == impl_->next_row ? impl_->last_index : -1;
+  for (long j = 0; j < count; ++j) {
+    const long idx = s.index(buf.data() + j * s.row_size());
+    if (idx <= prev || idx >= impl_->meta.runs_planned)
+      throw InputError(impl_->path + ": /runs row " + std::to_string(first + j) + " has index " +
+                       std::to_string(idx) +
+                       (idx >= impl_->meta.runs_planned ? " >= runs_planned" : " out of order") +
+                       " (damaged file)");
+    prev = idx;
+  }
+  impl_->next_row = first + count;
+  impl_->last_index = prev;
 }
 
 std::vector<long> ResultsReader::trajectory_indices() const {

@@ -81,23 +81,32 @@ void write_trajectory_file(const std::string& path, const Trajectory& traj, cons
   check_writable(path);
   const std::string tmp = path + ".tmp." + std::to_string(getpid());
   H5::Exception::dontPrint();
+  std::unique_ptr<H5::H5File> file;
   try {
-    H5::H5File file(tmp, H5F_ACC_TRUNC);
+    file = std::make_unique<H5::H5File>(tmp, H5F_ACC_TRUNC);
     const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
     const H5::DataSpace scalar(H5S_SCALAR);
-    h5::put_str_attr(file, "format", "slipbench-trajectory");
-    h5::put_num_attr<int>(file, "format_version", H5::PredType::NATIVE_INT, 1);
-    h5::put_str_attr(file, "slipbench_version", SLIPBENCH_VERSION);
+    h5::put_str_attr(*file, "format", "slipbench-trajectory");
+    h5::put_num_attr<int>(*file, "format_version", H5::PredType::NATIVE_INT, 1);
+    h5::put_str_attr(*file, "slipbench_version", SLIPBENCH_VERSION);
     {
-      H5::DataSet s = file.createDataSet("study", str, scalar);
+      H5::DataSet s = file->createDataSet("study", str, scalar);
       s.write(study_text, str);
     }
-    H5::Group g = file.createGroup("trajectory");
-    write_trajectory_group(g, traj, fields);
-    file.close();
+    {
+      // Closed before the file, so that the file's close is the real one
+      // (and its flush errors reach us).
+      H5::Group g = file->createGroup("trajectory");
+      write_trajectory_group(g, traj, fields);
+    }
+    h5::close_once(file);
   } catch (const H5::Exception& e) {
+    try {
+      h5::close_once(file);
+    } catch (...) {
+    }
     std::remove(tmp.c_str());
-    throw IoError(path + ": HDF5 write failed: " + e.getDetailMsg());
+    throw IoError(path + ": HDF5 write failed (disk full?): " + e.getDetailMsg());
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -120,6 +121,8 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
     throw InputError(opt.out + (have_out ? ": exists" : ": an interrupted run's journal exists") +
                      "; use --force to overwrite it or --resume to continue it");
   check_writable(opt.out);
+  if (have_journal && journal_locked(journal))
+    throw InputError(journal + ": another slipbench run is writing " + opt.out + " right now");
   if (opt.force && !opt.resume && have_journal) fs::remove(journal, ec);
 
   std::vector<long> mine;
@@ -128,16 +131,61 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
   std::vector<bool> done(total, false);
   const std::uint64_t hash = study_hash(study, shard);
 
+  // An earlier results file to continue is read through once before anything
+  // is written: a damaged or foreign file is refused with the file and the
+  // directory exactly as they were (ResultsReader checks every row).
+  if (opt.resume && have_out) {
+    ResultsReader r(opt.out);
+    if (r.meta().study_text != study.text || r.meta().seed != study.seed || r.meta().shard != shard)
+      throw InputError(opt.out + ": --resume: the file holds a different study, seed or shard");
+    std::vector<unsigned char> buf;
+    std::vector<bool> in_file(total, false);
+    long failed = 0;
+    const int f_outcome = schema.find("outcome");
+    for (long first = 0; first < r.rows(); first += 4096) {
+      const long n = std::min<long>(4096, r.rows() - first);
+      r.read(first, n, buf);
+      for (long j = 0; j < n; ++j) {
+        const long idx = schema.index(buf.data() + j * rs);
+        if (idx < 0 || idx >= total)
+          throw InputError(opt.out + ": run index " + std::to_string(idx) +
+                           " is not a run of this study (damaged file)");
+        in_file[idx] = true;
+        failed += schema.text(buf.data() + j * rs, f_outcome) != "ok";
+      }
+    }
+    // Nothing left to do: the file stays exactly as it is.
+    if (!have_journal &&
+        std::all_of(mine.begin(), mine.end(), [&](long i) { return in_file[i]; })) {
+      sum.already = sum.planned;
+      sum.written = r.rows();
+      sum.failed = failed;
+      sum.wall_seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      return sum;
+    }
+  }
+
   // Existing work: the journal first, then rows of an earlier results file
   // (an interrupted run that was stopped cleanly) imported into it.
   auto jw = std::make_unique<JournalWriter>(journal, hash, rs);
+  // A journal this call created and never wrote a run to is removed again
+  // if the call fails, so a refused or failed start leaves nothing behind.
+  struct DropEmptyJournal {
+    std::unique_ptr<JournalWriter>& jw;
+    std::string path;
+    ~DropEmptyJournal() {
+      if (jw && jw->created() && jw->records() == 0) {
+        std::error_code e;
+        fs::remove(path, e);
+      }
+    }
+  } drop_guard{jw, journal};
   read_journal(journal, hash, rs, [&](long idx, const unsigned char*) {
     if (idx >= 0 && idx < total) done[idx] = true;
   });
   if (opt.resume && have_out) {
     ResultsReader r(opt.out);
-    if (r.meta().study_text != study.text || r.meta().seed != study.seed || r.meta().shard != shard)
-      throw InputError(opt.out + ": --resume: the file holds a different study, seed or shard");
     std::vector<unsigned char> buf;
     for (long first = 0; first < r.rows(); first += 4096) {
       const long n = std::min<long>(4096, r.rows() - first);
@@ -177,6 +225,10 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
       if (it.index < 0) break;
       if (writer_error) continue;  // keep draining so workers never block
       try {
+        if (jw->restore_if_unlinked())
+          sum.warnings.push_back(journal +
+                                 " was removed during the run (output directory deleted?); "
+                                 "re-created it with every finished run");
         jw->append(it.index, it.row.data());
       } catch (...) {
         writer_error = std::current_exception();
@@ -218,56 +270,71 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
   queue.push(Item{-1, {}});
   writer.join();
   if (opt.progress) std::fprintf(stderr, "\n");
-  jw.reset();
-  if (writer_error) std::rethrow_exception(writer_error);
+  const std::string keep_hint = "; the " + std::to_string(jw->records()) +
+                                " finished runs are kept in " + journal +
+                                ": fix the cause and continue with --resume";
+  if (writer_error) {
+    try {
+      std::rethrow_exception(writer_error);
+    } catch (const IoError& e) {
+      throw IoError(e.what() + keep_hint);
+    }
+  }
+  if (jw->restore_if_unlinked())
+    sum.warnings.push_back(journal + " was removed during the run; re-created it");
   sum.computed = computed.load();
   sum.interrupted = stop_requested().load();
 
   // Assemble the results file from the journal, sorted by index.
   std::vector<RowRef> refs;
-  {
-    long seq = 0;
-    std::vector<bool> seen(total, false);
-    read_journal(journal, hash, rs, [&](long idx, const unsigned char* row) {
-      if (idx >= 0 && idx < total && !seen[idx]) {
-        seen[idx] = true;
-        refs.push_back(ref_of(schema, idx, seq, row));
-      }
-      ++seq;
-    });
-  }
-  std::sort(refs.begin(), refs.end(),
-            [](const RowRef& a, const RowRef& b) { return a.index < b.index; });
-  ResultsMeta meta;
-  meta.study_text = study.text;
-  meta.seed = study.seed;
-  meta.runs_planned = total;
-  meta.shard = shard;
-  long in_shard = 0;
-  for (const RowRef& r : refs) in_shard += (r.index % opt.shard_n == opt.shard_i);
-  meta.complete = in_shard == sum.planned;
-  {
-    ResultsWriter w(opt.out, meta, schema);
-    std::ifstream in(journal, std::ios::binary);
-    std::vector<unsigned char> block;
-    std::vector<unsigned char> rec(rs + 16);
-    for (const RowRef& r : refs) {
-      in.seekg(24 + static_cast<std::streamoff>(r.seq) * static_cast<std::streamoff>(rs + 16));
-      in.read(reinterpret_cast<char*>(rec.data()), static_cast<std::streamsize>(rec.size()));
-      block.insert(block.end(), rec.begin() + 8, rec.begin() + 8 + rs);
-      if (!r.ok) ++sum.failed;
-      if (block.size() >= 256 * rs) {
-        w.append(block.data(), block.size() / rs);
-        block.clear();
-      }
+  try {
+    {
+      long seq = 0;
+      std::vector<bool> seen(total, false);
+      read_journal(journal, hash, rs, [&](long idx, const unsigned char* row) {
+        if (idx >= 0 && idx < total && !seen[idx]) {
+          seen[idx] = true;
+          refs.push_back(ref_of(schema, idx, seq, row));
+        }
+        ++seq;
+      });
     }
-    if (!in) throw IoError(journal + ": cannot read back the journal");
-    w.append(block.data(), block.size() / rs);
-    if (meta.complete) add_worst_trajectories(w, study, refs, opt.threads);
-    w.commit();
+    std::sort(refs.begin(), refs.end(),
+              [](const RowRef& a, const RowRef& b) { return a.index < b.index; });
+    ResultsMeta meta;
+    meta.study_text = study.text;
+    meta.seed = study.seed;
+    meta.runs_planned = total;
+    meta.shard = shard;
+    long in_shard = 0;
+    for (const RowRef& r : refs) in_shard += (r.index % opt.shard_n == opt.shard_i);
+    meta.complete = in_shard == sum.planned;
+    {
+      ResultsWriter w(opt.out, meta, schema);
+      std::ifstream in(journal, std::ios::binary);
+      std::vector<unsigned char> block;
+      std::vector<unsigned char> rec(rs + 16);
+      for (const RowRef& r : refs) {
+        in.seekg(24 + static_cast<std::streamoff>(r.seq) * static_cast<std::streamoff>(rs + 16));
+        in.read(reinterpret_cast<char*>(rec.data()), static_cast<std::streamsize>(rec.size()));
+        block.insert(block.end(), rec.begin() + 8, rec.begin() + 8 + rs);
+        if (!r.ok) ++sum.failed;
+        if (block.size() >= 256 * rs) {
+          w.append(block.data(), block.size() / rs);
+          block.clear();
+        }
+      }
+      if (!in) throw IoError(journal + ": cannot read back the journal");
+      w.append(block.data(), block.size() / rs);
+      if (meta.complete) add_worst_trajectories(w, study, refs, opt.threads);
+      w.commit();
+    }
+  } catch (const IoError& e) {
+    throw IoError(e.what() + keep_hint);
   }
   sum.written = static_cast<long>(refs.size());
   fs::remove(journal, ec);
+  jw.reset();
   sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;
 }
@@ -281,19 +348,43 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
   return s;
 }
 
-Outcome replay_run(const std::string& results, long k, const std::string& out) {
+ReplayResult replay_run(const std::string& results, long k, const std::string& out) {
   const ResultsReader r(results);
   const Study study = study_from_results(r, results);
   if (k < 0 || k >= study.total_runs())
     throw InputError(results + ": --run " + std::to_string(k) +
                      " is not a run of this study (0 to " + std::to_string(study.total_runs() - 1) +
                      ")");
+  // The stored row of run K, if the file has it; reading the whole table
+  // also checks it (a damaged file is refused before anything is written).
+  const RowSchema& schema = r.schema();
+  const std::size_t rs = schema.row_size();
+  std::vector<unsigned char> buf, stored;
+  for (long first = 0; first < r.rows(); first += 4096) {
+    const long n = std::min<long>(4096, r.rows() - first);
+    r.read(first, n, buf);
+    for (long j = 0; j < n; ++j)
+      if (schema.index(buf.data() + j * rs) == k)
+        stored.assign(buf.begin() + j * rs, buf.begin() + (j + 1) * rs);
+  }
   check_writable(out);
   Trajectory traj;
   const Scenario sc = scenario_for(study, k);
   const RunRecord rec = simulate(sc, &traj);
-  write_trajectory_file(out, traj, run_fields(k, sc, rec), study.text);
-  return rec.outcome;
+  const RunFields fields = run_fields(k, sc, rec);
+  write_trajectory_file(out, traj, fields, study.text);
+  ReplayResult res;
+  res.outcome = rec.outcome;
+  res.stored = !stored.empty();
+  if (res.stored) {
+    std::vector<unsigned char> now(rs);
+    schema.pack(fields, now.data());
+    for (const RowField& f : schema.fields())
+      if (!RowSchema::is_timing(f.name) &&
+          std::memcmp(now.data() + f.offset, stored.data() + f.offset, f.size) != 0)
+        res.differing.push_back(f.name);
+  }
+  return res;
 }
 
 long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force) {

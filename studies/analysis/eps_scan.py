@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 def main():
     path, figdir = sys.argv[1:3]
     with h5py.File(path, "r") as f:
-        if f.attrs["format"] != "slipbench-results":
+        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
             raise SystemExit(f"{path}: not a slipbench results file")
         r = f["runs"][:]
     eps = r["contact.eps"]

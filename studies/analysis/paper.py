@@ -22,7 +22,7 @@ SPEEDS = sorted(PAPER)
 
 def runs(path):
     with h5py.File(path, "r") as f:
-        if f.attrs["format"] != "slipbench-results":
+        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
             raise SystemExit(f"{path}: not a slipbench results file")
         r = f["runs"][:]
         trajs = {}

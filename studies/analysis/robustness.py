@@ -26,7 +26,7 @@ def family(r):
 def main():
     path, figdir = sys.argv[1:3]
     with h5py.File(path, "r") as f:
-        if f.attrs["format"] != "slipbench-results":
+        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
             raise SystemExit(f"{path}: not a slipbench results file")
         r = f["runs"][:]
     fam = family(r)

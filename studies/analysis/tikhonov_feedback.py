@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 def trajectories(path):
     with h5py.File(path, "r") as f:
-        if f.attrs["format"] != "slipbench-results":
+        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
             raise SystemExit(f"{path}: not a slipbench results file")
         runs = f["runs"][:]
         tr = {int(n[4:]): {k: g[k][:] for k in g} | {"attrs": dict(g.attrs)}

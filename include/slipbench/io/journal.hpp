@@ -6,6 +6,13 @@
 //
 // Layout: header "SLIPJNL1", u64 study hash, u64 row size; then records
 // { u64 index, row bytes, u64 FNV-1a checksum of index and row }.
+//
+// Hardening (issue "Hardening" 4): opening an existing journal cuts a torn
+// tail back to the last whole record, so later records stay aligned; the
+// writer holds an exclusive flock(2) on the file, so two runs can never feed
+// one journal; and if the file is unlinked under it (the output directory
+// removed mid-run) append() notices and writes the journal back from its
+// still-open descriptor, so no finished run is lost.
 #pragma once
 
 #include <cstdint>
@@ -19,21 +26,36 @@ std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h = 0xcbf29ce
 
 class JournalWriter {
  public:
-  /// Opens (creating with a header if absent) for appending. Throws IoError,
-  /// or InputError if an existing journal belongs to another study.
+  /// Opens (creating with a header if absent) for appending and locks it.
+  /// Throws IoError, or InputError if an existing journal belongs to another
+  /// study or another process holds it.
   JournalWriter(const std::string& path, std::uint64_t study_hash, std::size_t row_size);
   ~JournalWriter();
   JournalWriter(const JournalWriter&) = delete;
   JournalWriter& operator=(const JournalWriter&) = delete;
-  /// Appends one record. Throws IoError (disk full, directory gone).
+  /// Appends one record (restoring the file first if it was unlinked).
+  /// Throws IoError (disk full, directory gone and not re-creatable).
   void append(long index, const unsigned char* row);
+  /// If the journal's path no longer names the open file (removed, or its
+  /// directory removed), re-creates the directory and writes the records
+  /// back. Returns true if it had to. Throws IoError if it cannot.
+  bool restore_if_unlinked();
+  /// Records in the file (whole ones).
+  long records() const { return records_; }
+  /// True if the constructor created the file (no earlier journal).
+  bool created() const { return created_; }
 
  private:
   int fd_ = -1;
+  long records_ = 0;
+  bool created_ = false;
   std::string path_;
   std::size_t row_size_;
   unsigned char* buf_ = nullptr;
 };
+
+/// True if a live JournalWriter (of any process) holds the journal at path.
+bool journal_locked(const std::string& path);
 
 /// Reads every valid record in order; stops at the first torn or corrupt
 /// one. Returns false if the file does not exist. Throws InputError if it is

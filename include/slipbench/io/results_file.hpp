@@ -9,7 +9,10 @@
 // ResultsWriter streams rows into a temporary file beside the target and
 // renames it into place on commit(), so the target is always either the old
 // file or the complete new one. ResultsReader validates that a file is ours
-// and reads rows in blocks. Errors: IoError (missing, unreadable, unwritable:
+// and reads rows in blocks, checking them: /runs chunks carry Fletcher-32
+// checksums, headers are checksummed (HDF5 1.8 object formats), /study is
+// checked against the `study_fnv1a` attribute, and every row's index must
+// increase and stay below runs_planned. Errors: IoError (missing, unreadable, unwritable:
 // exit 3) and InputError (not HDF5, not a slipbench results file, wrong
 // version: exit 2).
 #pragma once
@@ -67,6 +70,14 @@ class ResultsReader {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// The `study_fnv1a` attribute: FNV-1a of the study text, 16 hex digits.
+std::string study_checksum(const std::string& text);
+
+/// True once an HDF5 file failed to close (a flush that hit a full disk).
+/// libhdf5 1.10 then crashes in its exit-time cleanup of that file, so a
+/// program should leave with _exit() after reporting the error.
+bool hdf5_close_failed();
 
 /// Current time as ISO 8601 UTC.
 std::string utc_now();

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -42,7 +43,12 @@ class RowSchema {
   void pack(const RunFields& f, unsigned char* row) const;
   double number(const unsigned char* row, int field) const;
   std::string text(const unsigned char* row, int field) const;
-  long index(const unsigned char* row) const { return static_cast<long>(number(row, 0)); }
+  /// Field 0, `index` (an int64: read as such, never through a double).
+  long index(const unsigned char* row) const {
+    std::int64_t v;
+    std::memcpy(&v, row + fields_[0].offset, 8);
+    return static_cast<long>(v);
+  }
 
   /// Names of timing fields, excluded when comparing runs for equality.
   static bool is_timing(const std::string& name) { return name == "cpu_seconds"; }

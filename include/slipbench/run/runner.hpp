@@ -41,6 +41,7 @@ struct RunSummary {
   long written = 0;   ///< rows in the output file
   bool interrupted = false;
   double wall_seconds = 0;
+  std::vector<std::string> warnings;  ///< e.g. the journal had to be re-created
 };
 
 /// Set by the SIGINT/SIGTERM handler: stop scheduling new runs.
@@ -52,9 +53,17 @@ RunSummary run_study(const Study& study, const RunOptions& opt);
 void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
                  Trajectory* traj = nullptr);
 
-/// Re-simulates run K of a results file into a trajectory file.
-/// Returns the run's outcome. Throws InputError (K not in the file) / IoError.
-Outcome replay_run(const std::string& results, long k, const std::string& out);
+struct ReplayResult {
+  Outcome outcome = Outcome::kOk;
+  bool stored = false;                 ///< the file holds run K's row
+  std::vector<std::string> differing;  ///< fields (timing excluded) that differ from it
+};
+/// Re-simulates run K of a results file into a trajectory file and compares
+/// its record with the stored row, if any (runs are pure functions of the
+/// study, so any difference is a reproducibility failure). Reads and checks
+/// the whole /runs table first. Throws InputError (K not a run of the study,
+/// damaged file) / IoError.
+ReplayResult replay_run(const std::string& results, long k, const std::string& out);
 
 /// Merges shard files into `out` (same study, seed; no index twice).
 long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force);
