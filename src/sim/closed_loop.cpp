@@ -14,8 +14,12 @@ ClosedLoop::ClosedLoop(const Plant& plant, const Controller& controller, const P
 void ClosedLoop::rhs(const State& y, State& f) {
   ++rhs_evals_;
   const ControlOutput c = controller_->evaluate(y, branch_, s_hint_, &sat_);
-  if (c.singular) singular_ = true;
+  // A NaN command at a finite state is a singularity of the law; at a
+  // non-finite stage state (the integrator trying a step on which the
+  // solution blew up) it is only that non-finiteness passed on.
+  if (c.singular && y.allFinite()) singular_ = true;
   plant_->rhs(y, Vec2(c.u1, c.u2), f);
+  if (fault_) fault_(y, f);
 }
 
 void ClosedLoop::jacobian(const State& y, const State& f, Mat& J) {

@@ -22,6 +22,11 @@
 //    (error-test or convergence failures, too much accuracy, an illegal
 //    t_limit ≤ t1) is kStepTooSmall. IDA's messages are suppressed: the
 //    status is the report.
+//  * The step size has Rosenbrock's floor h_min (1e-14 s, IDASetMinStep): a
+//    step that would need less fails. Without it IDA creeps on at 1e-15 s
+//    steps toward a singularity (cos α → 0) or into a region where the
+//    residual is non-finite, and burns all of sim.max_steps there
+//    (tests/sim/fault_test.cpp).
 //  * stats() sums IDA's counters over restarts: rejected = error-test
 //    failures + nonlinear-solver step failures, rhs_evals = residual
 //    evaluations outside the Jacobian (plus one per restart for ẏ),
@@ -208,6 +213,7 @@ class IdaStepper final : public Stepper {
     // order 1 with one rejection per step (circle, 80 s, rtol 1e-10, ε = 1e-6
     // or 0: 1.8e5 steps instead of 1.1e3, μ off in the 4th digit).
     check(IDASetNonlinConvCoef(mem_, 0.033), "IDASetNonlinConvCoef");
+    check(IDASetMinStep(mem_, Rosenbrock<kN>::Options().h_min), "IDASetMinStep");
   }
 
   static int residual(sunrealtype, N_Vector yy, N_Vector yp, N_Vector rr, void* user_data) {

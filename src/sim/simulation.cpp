@@ -169,6 +169,10 @@ class Metrics {
 }  // namespace
 
 RunRecord simulate(const Scenario& sc, Trajectory* traj) {
+  return simulate(sc, traj, RhsFault());
+}
+
+RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) {
   const double cpu0 = thread_cpu_seconds();
   RunRecord rec;
   std::string why;
@@ -185,6 +189,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
   const Plant plant(sc.robot, sc.contact);
   const Controller controller(cp, plant, path);
   ClosedLoop sys(plant, controller, path);
+  sys.set_rhs_fault(fault);
 
   double t_end = sc.sim.t_end;
   if (sc.sim.laps > 0 && path.closed()) t_end = sc.sim.laps * path.length() / cp.v_star;
@@ -278,6 +283,8 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj) {
         rec.outcome = Outcome::kSingularCommand;
       else if (st == StepStatus::kStepLimit)
         rec.outcome = Outcome::kStepLimit;
+      else if (st == StepStatus::kNonFinite)
+        rec.outcome = Outcome::kNonFinite;
       else
         rec.outcome = Outcome::kIntegratorFailure;
       rec.message = st == StepStatus::kStepLimit   ? "sim.max_steps reached"

@@ -12,12 +12,20 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
+#include <utility>
 
 #include "slipbench/model/controller.hpp"
 #include "slipbench/model/path.hpp"
 #include "slipbench/model/plant.hpp"
 
 namespace slipbench {
+
+/// Test seam for numerical faults that no study key can provoke (a plant
+/// whose right-hand side goes non-finite): called on f after every
+/// evaluation of ClosedLoop::rhs, which the Jacobian, both integrators and
+/// IDA's residual all go through. tests/sim/fault_test.cpp uses it.
+using RhsFault = std::function<void(const State& y, State& f)>;
 
 class ClosedLoop {
  public:
@@ -40,6 +48,8 @@ class ClosedLoop {
 
   /// f(y) of E ẏ = f(y) with u = controller(y) on the frozen branch.
   void rhs(const State& y, State& f);
+  /// Installs the test seam (empty: none, the default).
+  void set_rhs_fault(RhsFault fault) { fault_ = std::move(fault); }
   /// ∂f/∂y by forward differences (10 extra evaluations).
   void jacobian(const State& y, const State& f, Mat& J);
   /// Diagonal of E(ε).
@@ -66,7 +76,8 @@ class ClosedLoop {
   const Path& path() const { return *path_; }
 
   long rhs_evals() const { return rhs_evals_; }
-  /// True if some evaluation since the last clear produced a NaN command.
+  /// True if some evaluation at a finite state since the last clear produced
+  /// a NaN command.
   bool singular_seen() const { return singular_; }
   void clear_singular() { singular_ = false; }
 
@@ -84,6 +95,7 @@ class ClosedLoop {
   SatMode sat_;
   long rhs_evals_ = 0;
   bool singular_ = false;
+  RhsFault fault_;
   State ytmp_, ftmp_;
 };
 

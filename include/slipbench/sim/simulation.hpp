@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "slipbench/model/path.hpp"
+#include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/study/scenario.hpp"
 
 namespace slipbench {
@@ -90,5 +91,8 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why);
 /// failure becomes the record's outcome. `traj` (optional) receives the
 /// output-grid trajectory.
 RunRecord simulate(const Scenario& sc, Trajectory* traj = nullptr);
+/// The same with the test seam `fault` installed on the closed loop
+/// (closed_loop.hpp), for tests of the fault classification only.
+RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault);
 
 }  // namespace slipbench
