@@ -98,4 +98,10 @@ slipbench_test(boundary_test tests/run/boundary_test.cpp)
 slipbench_test(fuzz_test tests/study/fuzz_test.cpp)
 slipbench_test(hardening_test tests/run/hardening_test.cpp)
 add_dependencies(hardening_test slipbench)
+# Every command of the READMEs (not under the sanitizers: it re-runs the
+# default study, and the commands are covered there by the other tests).
+add_test(NAME readme
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/readme_test.py
+          ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(readme PROPERTIES LABELS readme)
 slipbench_test(fault_test tests/sim/fault_test.cpp)

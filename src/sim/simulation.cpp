@@ -196,6 +196,14 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   rec.t_end = t_end;
   rec.path_length = path.length();
   const double W = sc.sim.projection_window;
+  if (!(t_end / sc.sim.output_dt <= SimSpec::kMaxSamples)) {
+    // Laps set t_end; the study layer checks the t_end form (scenario.hpp).
+    rec.outcome = Outcome::kInvalidScenario;
+    rec.message = "t_end / output_dt = " + std::to_string(t_end / sc.sim.output_dt) +
+                  " output samples; at most 1e6 allowed";
+    rec.cpu_seconds = thread_cpu_seconds() - cpu0;
+    return rec;
+  }
 
   // Initial state (MODEL.md 4, "Start").
   const PathPoint p0 = path.at(0.0);
@@ -339,6 +347,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     }
     if (std::abs(y1[kVn]) > 10.0 * vn_lim || std::abs(y1[kOmega]) > 10.0 * om_lim) {
       rec.outcome = Outcome::kDiverged;
+      rec.message = "|vn| or |omega| beyond ten times its command limit";
       break;
     }
     if (switched) {

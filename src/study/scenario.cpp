@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <sstream>
@@ -168,6 +169,29 @@ const KeyDef* find_def(const std::string& name) {
   return nullptr;
 }
 
+}  // namespace
+
+std::string one_line_message(const std::string& m) {
+  std::string o;
+  o.reserve(m.size());
+  for (const char ch : m) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c < 0x20 || c == 0x7f) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02x", c);
+      o += b;
+    } else {
+      o += ch;
+    }
+  }
+  if (o.size() > 1000)
+    o = o.substr(0, 400) + " ... (" + std::to_string(o.size() - 800) + " bytes elided) ... " +
+        o.substr(o.size() - 400);
+  return o;
+}
+
+namespace {
+
 std::string prefix(const std::string& where) {
   return where.empty() ? "" : where + ": ";
 }
@@ -274,6 +298,13 @@ void finalize_scenario(Scenario& sc, const std::string& where) {
     sc.contact.eps = std::min(1.0 / sc.D, 1.0 / sc.G);
     sc.contact.D0 = sc.contact.eps * sc.D;
     sc.contact.G0 = sc.contact.eps * sc.G;
+  }
+  if (sc.sim.laps == 0 && !(sc.sim.t_end / sc.sim.output_dt <= SimSpec::kMaxSamples)) {
+    std::ostringstream os;
+    os << prefix(where) << "keys 'sim.t_end' = '" << sc.sim.t_end << "' and 'sim.output_dt' = '"
+       << sc.sim.output_dt << "': " << sc.sim.t_end / sc.sim.output_dt
+       << " output samples; at most " << SimSpec::kMaxSamples << " allowed";
+    throw InputError(os.str());
   }
   if (sc.path.kind == "line" && sc.sim.laps > 0)
     throw InputError(prefix(where) + "key 'sim.laps' = '" + std::to_string(sc.sim.laps) +

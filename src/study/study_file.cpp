@@ -133,6 +133,11 @@ void apply_override(StudyFile& f, const std::string& a) {
   const std::string value = unquote(trim(a.substr(eq + 1)));
   if (!find_key(key)) throw InputError("--set: unknown key '" + key + "'");
   if (value.empty()) throw InputError("--set: key '" + key + "' has no value");
+  // A value is one line of the study text (it becomes part of /study).
+  for (const char c : value)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+      throw InputError("--set: key '" + key + "' = '" + value +
+                       "': a value may not contain control characters (a newline?)");
   f.set(key, value, "--set");
 }
 

@@ -693,3 +693,95 @@ TEST(Faults, SecondRunOnTheSameOutputIsRefused) {
   ASSERT_TRUE(ran(c.wait())) << c.err();
   EXPECT_EQ(rows_lost_or_duplicated(out), 0);
 }
+
+// replay compares its record with the stored row: a row the model no longer
+// reproduces (here: a stored bound_ratio altered) is named, exit 1.
+TEST(Replay, ComparesWithTheStoredRow) {
+  const Reference& ref = reference();
+  const std::string d = dir_for("replay");
+  std::string out, err;
+  Exit e = run_child({"replay", ref.file, "--run", "3", "--out", d + "/a.h5"}, d, &out, &err);
+  EXPECT_TRUE(ran(e)) << err;
+  EXPECT_NE(out.find("(identical to the stored row)"), std::string::npos) << out;
+  e = run_child({"replay", ref.partial, "--run", "30", "--out", d + "/b.h5"}, d, &out, &err);
+  EXPECT_TRUE(ran(e)) << err;
+  EXPECT_NE(out.find("holds no row"), std::string::npos) << out;
+  // Alter run 3's stored bound_ratio and e_ult.
+  const ResultsReader good(ref.file);
+  std::vector<unsigned char> buf;
+  good.read(0, good.rows(), buf);
+  const RowSchema& s = good.schema();
+  for (const char* f : {"bound_ratio", "e_ult"}) {
+    const double v = 0.123456;
+    std::memcpy(buf.data() + 3 * s.row_size() + s.fields()[s.find(f)].offset, &v, 8);
+  }
+  {
+    ResultsWriter w(d + "/altered.h5", good.meta(), s);
+    w.append(buf.data(), static_cast<std::size_t>(good.rows()));
+    w.commit();
+  }
+  e = run_child({"replay", d + "/altered.h5", "--run", "3", "--out", d + "/c.h5"}, d, &out, &err);
+  EXPECT_TRUE(e.is(1)) << err;
+  EXPECT_NE(out.find("DIFFERS"), std::string::npos) << out;
+  EXPECT_TRUE(one_line_error(err));
+  EXPECT_NE(err.find("e_ult"), std::string::npos) << err;
+  EXPECT_NE(err.find("bound_ratio"), std::string::npos) << err;
+}
+
+// Issue "Hardening" 2 through the binary: mutated study files end in exit 0
+// or 1 (the study ran) or 2 with one line naming the file; never a crash,
+// a hang or another status.
+TEST(HostileStudies, MutatedStudyFilesThroughTheBinary) {
+  const std::string d = dir_for("studies");
+  const char* nasty[] = {"nan",      "inf",      "-1",       "1e308",        "1e-320",
+                         "uniform(", "choice()", "grid(1,2", "normal(0,-1)", "\"",
+                         "[",        "=",        "é",        "\xff",         "1e12"};
+  std::mt19937_64 g(4242);
+  const int n = kSanitized ? 40 : 150;
+  int ran_ok = 0, refused = 0;
+  for (int t = 0; t < n; ++t) {
+    std::string s = kStudy;
+    for (int k = 0, m = 1 + static_cast<int>(g() % 3); k < m; ++k) {
+      const std::size_t at = g() % s.size();
+      switch (g() % 4) {
+        case 0:
+          s[at] = static_cast<char>(g() % 256);
+          break;
+        case 1:
+          s.erase(at, 1 + g() % 30);
+          break;
+        case 2: {
+          const auto eq = s.find('=', at);
+          if (eq != std::string::npos) {
+            const auto nl = s.find('\n', eq);
+            const std::size_t len = (nl == std::string::npos ? s.size() : nl) - eq - 1;
+            s.replace(eq + 1, len, std::string(" ") + nasty[g() % (sizeof nasty / sizeof *nasty)]);
+          }
+          break;
+        }
+        default:
+          s.insert(at, g() % 2 ? "\n[bogus]\nx = 1\n" : "\nruns = 1e12\n");
+      }
+      if (s.empty()) s.push_back('x');
+    }
+    const std::string f = write_file(d + "/m.ini", s);
+    std::string err;
+    const Exit e = run_child({"run", f, "--runs", "2", "--threads", "1", "--quiet", "--force",
+                              "--set", "sim.max_steps=20000", "--out", d + "/m.h5"},
+                             d, nullptr, &err, -1, 120);
+    ASSERT_FALSE(e.timed_out) << "hung on:\n" << s;
+    ASSERT_TRUE(e.exited) << "signal " << e.signal << " on:\n" << s;
+    if (e.is(2)) {
+      ++refused;
+      EXPECT_TRUE(one_line_error(err)) << s;
+      EXPECT_TRUE(err.find(f) != std::string::npos || err.find("--set") != std::string::npos)
+          << "the message does not name the file: " << err;
+    } else {
+      EXPECT_TRUE(ran(e)) << "exit " << e.code << ": " << err << "\non:\n" << s;
+      ++ran_ok;
+    }
+  }
+  std::printf("[figures] mutated study files through the binary: %d (%d ran, %d exit 2)\n", n,
+              ran_ok, refused);
+  EXPECT_GT(refused, n / 4);
+}

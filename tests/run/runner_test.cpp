@@ -15,10 +15,12 @@
 #include <fstream>
 #include <thread>
 
+#include "../support/proc.hpp"
 #include "slipbench/io/results_file.hpp"
 
 extern char** environ;
 using namespace slipbench;
+using slipbench::test::rows_without_timing;
 namespace fs = std::filesystem;
 
 namespace {
@@ -67,22 +69,6 @@ std::string study_file() {
   const std::string p = tmp("small.ini");
   std::ofstream(p) << kStudy;
   return p;
-}
-
-/// All /runs bytes but the timing fields, in row order.
-std::vector<std::string> rows_without_timing(const std::string& path) {
-  ResultsReader r(path);
-  std::vector<unsigned char> buf;
-  r.read(0, r.rows(), buf);
-  const RowSchema& s = r.schema();
-  std::vector<std::string> out;
-  for (long i = 0; i < r.rows(); ++i) {
-    std::string row(reinterpret_cast<const char*>(buf.data() + i * s.row_size()), s.row_size());
-    for (const RowField& f : s.fields())
-      if (RowSchema::is_timing(f.name)) std::memset(row.data() + f.offset, 0, f.size);
-    out.push_back(row);
-  }
-  return out;
 }
 
 }  // namespace

@@ -147,3 +147,119 @@ TEST(Fuzz, MutatedStudyFilesEndInInputErrorOrAreValid) {
   EXPECT_GT(rejected, 5000);
   EXPECT_GT(accepted, 250);
 }
+
+// Deep --set chains: thousands of overrides applied one after another to one
+// study (random keys, nasty and ordinary values, malformed assignments),
+// validated every few steps. Each override and each validation either
+// succeeds or throws a one-line InputError.
+TEST(Fuzz, DeepSetChainsEndInInputErrorOrAreValid) {
+  const std::vector<KeyInfo>& keys = study_keys();
+  const char* kOrdinary[] = {"0.05",
+                             "1",
+                             "2",
+                             "0",
+                             "1e-6",
+                             "uniform(0.02, 0.08)",
+                             "choice(0, 1e-9)",
+                             "rhombus",
+                             "circle",
+                             "spline",
+                             "sundials",
+                             "true",
+                             "false",
+                             "300"};
+  const std::vector<std::string> kMalformed = {"",
+                                               "=",
+                                               "a",
+                                               "a.b",
+                                               "study.runs==3",
+                                               "..=..",
+                                               ".=1",
+                                               "contact.=1",
+                                               ".eps=1",
+                                               std::string(10000, 'k') + "=1",
+                                               "contact.eps=" + std::string(1 << 20, '9'),
+                                               "contact.eps=1\n[study]\nruns=5",
+                                               "[contact].eps=1"};
+  Stream g(777);
+  StudyFile f = parse_study_text(default_study_text(), "<default study>");
+  long applied = 0, refused = 0, valid = 0, invalid = 0;
+  auto one_line = [](const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_FALSE(m.empty());
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    EXPECT_LE(m.size(), 1100u) << m.substr(0, 200);
+  };
+  for (int i = 0; i < 20000; ++i) {
+    // Chains 400 deep, each from the default study (one long chain soon
+    // sets both stiffness forms and stays invalid for good).
+    if (i % 400 == 0) f = parse_study_text(default_study_text(), "<default study>");
+    std::string a;
+    if (g.next() % 10 == 0) {
+      a = kMalformed[g.next() % kMalformed.size()];
+    } else {
+      // contact.D/G rarely: either one makes the default study (which sets
+      // eps) invalid for the rest of the chain.
+      const KeyInfo* kp = &keys[g.next() % keys.size()];
+      while ((kp->name == "contact.D" || kp->name == "contact.G") && g.next() % 20 != 0)
+        kp = &keys[g.next() % keys.size()];
+      const KeyInfo& k = *kp;
+      a = k.name + "=" +
+          (g.next() % 3 == 0 ? kNasty[g.next() % (sizeof kNasty / sizeof *kNasty)]
+                             : kOrdinary[g.next() % (sizeof kOrdinary / sizeof *kOrdinary)]);
+    }
+    try {
+      apply_override(f, a);
+      ++applied;
+    } catch (const InputError& e) {
+      ++refused;
+      one_line(e);
+    }
+    if (i % 20 == 19) {
+      try {
+        const Study st = make_study(f);
+        ASSERT_LE(st.total_runs(), 1000000000L);
+        try {
+          (void)scenario_for(st, st.total_runs() - 1);
+        } catch (const InputError& e) {
+          one_line(e);
+        }
+        ++valid;
+      } catch (const InputError& e) {
+        ++invalid;
+        one_line(e);
+      }
+    }
+  }
+  std::printf(
+      "fuzz: --set chain of 20000 overrides: %ld applied, %ld refused; %ld validations: "
+      "%ld valid, %ld refused\n",
+      applied, refused, valid + invalid, valid, invalid);
+  EXPECT_GT(refused, 1000);
+  EXPECT_GT(applied, 10000);
+  EXPECT_GT(invalid, 500);
+  // An ordinary chain 10000 deep stays valid and the last value wins.
+  StudyFile h = parse_study_text(default_study_text(), "<default study>");
+  for (int i = 0; i < 10000; ++i) {
+    apply_override(h, "controller.v_star=" + std::to_string(0.02 + 1e-6 * i));
+    apply_override(h, "contact.eps=" + std::to_string(i % 7) + "e-9");
+  }
+  const Study st = make_study(h);
+  const Scenario sc = scenario_for(st, 0);
+  EXPECT_DOUBLE_EQ(sc.controller.v_star, 0.02 + 1e-6 * 9999);
+  EXPECT_DOUBLE_EQ(sc.contact.eps, 3e-9);  // 9999 mod 7 = 3
+}
+
+// The output grid is bounded: t_end / output_dt beyond 1e6 samples is
+// refused before anything runs (the unbounded trajectory of the fuzz
+// finding t_end = 1e308), and when laps set t_end the run is
+// invalid_scenario.
+TEST(Fuzz, OutputGridIsBounded) {
+  for (const char* set : {"sim.t_end=1e308", "sim.output_dt=1e-300", "sim.t_end=1e12"}) {
+    StudyFile f = parse_study_text("[sim]\nt_end = 60\n", "x.ini");
+    apply_override(f, set);
+    EXPECT_THROW((void)make_study(f), InputError) << set;
+  }
+  StudyFile ok = parse_study_text("[sim]\nt_end = 100000\noutput_dt = 0.1\n", "x.ini");
+  EXPECT_NO_THROW((void)make_study(ok));  // exactly 1e6 samples
+}

@@ -21,15 +21,20 @@
 
 namespace slipbench {
 
+/// An error message as one printable line: control characters (a newline
+/// in a --set value) become \xNN, and a message longer than 1000 bytes (a
+/// megabyte-long value quoted in it) keeps its first and last 400 bytes.
+std::string one_line_message(const std::string& m);
+
 /// Bad input (a study file, a --set, a value): exit status 2.
 class InputError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit InputError(const std::string& m) : std::runtime_error(one_line_message(m)) {}
 };
 /// An I/O failure (unwritable output, unreadable file): exit status 3.
 class IoError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit IoError(const std::string& m) : std::runtime_error(one_line_message(m)) {}
 };
 
 struct PathSpec {
@@ -47,6 +52,11 @@ struct InitialSpec {
 };
 
 struct SimSpec {
+  /// At most this many output-grid points t_k = k·output_dt per run (a
+  /// trajectory of 1e6 samples is 184 MB): bounds memory and the sampling
+  /// loop; t_end / output_dt beyond it is refused (InputError, or the
+  /// outcome invalid_scenario when laps set t_end).
+  static constexpr double kMaxSamples = 1e6;
   double t_end = 60.0;                    ///< [s]
   double laps = 0.0;                      ///< > 0: t_end = laps·length/v_star
   std::string integrator = "rosenbrock";  ///< rosenbrock, sundials
