@@ -22,6 +22,7 @@
 #include <sys/stat.h>
 
 #include <filesystem>
+#include <map>
 #include <random>
 #include <set>
 #include <sstream>
@@ -784,4 +785,76 @@ TEST(HostileStudies, MutatedStudyFilesThroughTheBinary) {
   std::printf("[figures] mutated study files through the binary: %d (%d ran, %d exit 2)\n", n,
               ran_ok, refused);
   EXPECT_GT(refused, n / 4);
+}
+
+// Issue "Hardening" 5 in one study: a grid whose points fail in different
+// ways, each classified as reasoned from its parameters (fault_test.cpp has
+// the single-run cases), and the file and report still complete.
+TEST(NumericalFaults, MixedFailuresInOneStudyAreClassified) {
+  const std::string d = dir_for("mixed");
+  const std::string f = write_file(d + "/mixed.ini", R"([study]
+name = mixed
+runs = 1
+sampler = grid
+trajectories = 2
+[contact]
+eps = grid(0, 1e-2)
+[controller]
+v_star = 0.09
+[path]
+kind = rhombus
+[initial]
+d0 = grid(0.05, 0.6)
+[sim]
+d_limit = 0.5
+max_steps = grid(5, 2000000)
+laps = 1
+)");
+  std::string out, err;
+  Exit e = run_child({"run", f, "--quiet", "--out", d + "/mixed.h5"}, d, &out, &err);
+  ASSERT_TRUE(e.is(1)) << "every run fails: exit 1; " << err;
+  const ResultsReader r(d + "/mixed.h5");
+  ASSERT_EQ(r.rows(), 8);
+  EXPECT_TRUE(r.meta().complete);
+  EXPECT_EQ(r.trajectory_indices().size(), 2u);
+  std::vector<unsigned char> buf;
+  r.read(0, 8, buf);
+  const RowSchema& s = r.schema();
+  std::map<std::string, int> count;
+  for (long i = 0; i < 8; ++i) {
+    const unsigned char* row = buf.data() + i * s.row_size();
+    const double eps = s.number(row, s.find("contact.eps"));
+    const double d0 = s.number(row, s.find("initial.d0"));
+    const double steps = s.number(row, s.find("sim.max_steps"));
+    const std::string oc = s.text(row, s.find("outcome"));
+    ++count[oc];
+    SCOPED_TRACE("eps " + std::to_string(eps) + " d0 " + std::to_string(d0) + " max_steps " +
+                 std::to_string(steps));
+    if (d0 > 0.5) {
+      // Starts beyond d_limit: out at the first accepted step.
+      EXPECT_EQ(oc, "left_tube");
+      EXPECT_LT(s.number(row, s.find("t_reached")), 0.01);
+    } else if (steps == 5) {
+      EXPECT_EQ(oc, "step_limit");
+    } else if (eps > 0) {
+      // Soft contact at 9 cm/s on a sharp corner: the slip dynamics blow
+      // the velocities up at the first vertex (one eighth of the lap).
+      EXPECT_EQ(oc, "diverged");
+      const double lap = s.number(row, s.find("path_length"));
+      EXPECT_NEAR(s.number(row, s.find("t_reached")), lap / 8 / 0.09, 0.02 * lap / 8 / 0.09);
+    } else {
+      // Rigid, sharp corner, k_v = 1: sliding along the vertex's bisector.
+      EXPECT_EQ(oc, "chattering");
+    }
+    EXPECT_NE(oc, "integrator_failure");
+  }
+  EXPECT_EQ(count["left_tube"], 4);
+  // The report of an all-failed study: every outcome counted, no headline.
+  e = run_child({"report", d + "/mixed.h5", "--json"}, d, &out, &err);
+  EXPECT_TRUE(e.is(0)) << err;
+  EXPECT_NE(out.find("\"outcomes\": {\"left_tube\": 4, \"diverged\": 1, \"step_limit\": 2, "
+                     "\"chattering\": 1}"),
+            std::string::npos)
+      << out.substr(0, 300);
+  EXPECT_NE(out.find("\"headline\": {\"inside\": 0, \"n\": 0"), std::string::npos);
 }
