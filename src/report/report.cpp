@@ -355,9 +355,15 @@ void keep_worst(std::vector<RunRank>& w, const RunRank& r) {
   if (w.size() > kWorst) w.pop_back();
 }
 
-bool smooth_path(const std::string& kind, double fillet) {
-  return kind == "circle" || kind == "spline" || kind == "line" ||
-         (kind == "rhombus" && fillet > 0);
+/// The headline's path classes. Circles, lines and the periodic C² splines
+/// have continuous curvature. A filleted rhombus is C¹ only: κ jumps 0 ↔ 1/r
+/// at every tangent point, so ω_c jumps and the velocity loop lags behind it
+/// (where every genuine counter-example of docs/RESULTS.md lives): counted
+/// apart. A sharp rhombus breaks the law's hypotheses (p = V) and is left out.
+enum class PathClass { kSmooth, kFilleted, kSharp };
+PathClass path_class(const std::string& kind, double fillet) {
+  if (kind == "rhombus") return fillet > 0 ? PathClass::kFilleted : PathClass::kSharp;
+  return PathClass::kSmooth;
 }
 
 struct Report {
@@ -367,8 +373,9 @@ struct Report {
   std::vector<long> outcome_totals;        // per display position
   std::vector<int> outcome_pos;            // outcome id → display position
   long total = 0;
-  long head_k = 0, head_n = 0;  // the headline: inside / tested
-  std::vector<Stratum> strata;  // sorted
+  long head_k = 0, head_n = 0;      // the headline (smooth paths): inside / tested
+  long fillet_k = 0, fillet_n = 0;  // the same on filleted rhombi
+  std::vector<Stratum> strata;      // sorted
 };
 
 Report build(const ResultsReader& in, const ReportOptions& opt) {
@@ -416,9 +423,15 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
               s.number(row, f_br),
               s.number(row, f_dult)};
       runs.push_back(run);
-      if (run.ok && run.a1 && smooth_path(s.text(row, f_kind), s.number(row, f_fillet))) {
-        ++rep.head_n;
-        if (run.bound_ratio <= 1) ++rep.head_k;
+      if (run.ok && run.a1) {
+        const PathClass pc = path_class(s.text(row, f_kind), s.number(row, f_fillet));
+        if (pc == PathClass::kSmooth) {
+          ++rep.head_n;
+          if (run.bound_ratio <= 1) ++rep.head_k;
+        } else if (pc == PathClass::kFilleted) {
+          ++rep.fillet_n;
+          if (run.bound_ratio <= 1) ++rep.fillet_k;
+        }
       }
       for (KeyColumn& k : rep.keys) {
         if (k.mode == Mode::kText) {
@@ -492,15 +505,22 @@ std::string worst_list(const std::vector<RunRank>& w, const char* sep) {
   return o;
 }
 
+std::string share(long k, long n) {
+  std::string h = std::to_string(k) + " of " + std::to_string(n) + " runs";
+  if (n == 0) return h;
+  const ClopperPearson ci = clopper_pearson(k, n);
+  const double p = 100.0 * static_cast<double>(k) / static_cast<double>(n);
+  return h + " (" + g4(p) + "%, 95% CI [" + g4(100 * ci.lo) + "%, " + g4(100 * ci.hi) + "%])";
+}
+
 std::string headline(const Report& rep) {
-  const std::string tail = " on smooth paths with Assumption 1 held and outcome ok";
-  std::string h = "Lemma 1 holds in " + std::to_string(rep.head_k) + " of " +
-                  std::to_string(rep.head_n) + " runs";
-  if (rep.head_n == 0) return h + tail + " (no such runs)";
-  const ClopperPearson ci = clopper_pearson(rep.head_k, rep.head_n);
-  const double p = 100.0 * static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n);
-  return h + " (" + g4(p) + "%, 95% CI [" + g4(100 * ci.lo) + "%, " + g4(100 * ci.hi) + "%])" +
-         tail;
+  std::string h = "Lemma 1 holds in " + share(rep.head_k, rep.head_n) +
+                  " on smooth paths (circle, spline, line) with Assumption 1 held and outcome ok";
+  if (rep.head_n == 0) h += " (no such runs)";
+  if (rep.fillet_n > 0)
+    h += "\n  and in " + share(rep.fillet_k, rep.fillet_n) +
+         " on filleted rhombi (curvature jumps at the tangent points)";
+  return h;
 }
 
 void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
@@ -572,13 +592,18 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
   const double frac =
       rep.head_n ? static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n) : kNaN;
   const ClopperPearson hci = clopper_pearson(rep.head_k, rep.head_n);
+  const double ffrac =
+      rep.fillet_n ? static_cast<double>(rep.fillet_k) / static_cast<double>(rep.fillet_n) : kNaN;
+  const ClopperPearson fci = clopper_pearson(rep.fillet_k, rep.fillet_n);
   os << "{\"runs\": " << rep.total << ", \"runs_planned\": " << meta.runs_planned
      << ", \"shard\": " << json_str(meta.shard)
      << ", \"complete\": " << (meta.complete ? "true" : "false")
      << ",\n \"outcomes\": " << json_outcomes(rep, rep.outcome_totals)
      << ",\n \"headline\": {\"inside\": " << rep.head_k << ", \"n\": " << rep.head_n
      << ", \"fraction\": " << json_num(frac) << ", \"ci\": [" << json_num(hci.lo) << ", "
-     << json_num(hci.hi) << "]},\n \"by\": [";
+     << json_num(hci.hi) << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k
+     << ", \"n\": " << rep.fillet_n << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": ["
+     << json_num(fci.lo) << ", " << json_num(fci.hi) << "]},\n \"by\": [";
   for (std::size_t j = 0; j < rep.by.size(); ++j) os << (j ? ", " : "") << json_str(rep.by[j]);
   os << "],\n \"strata\": [";
   for (std::size_t i = 0; i < rep.strata.size(); ++i) {

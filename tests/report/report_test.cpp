@@ -210,16 +210,21 @@ TEST(Report, DefaultStrataJson) {
   EXPECT_EQ(num(out, "integrator_failure"), 1);
   EXPECT_EQ(out.size(), 5u);  // only the outcomes that occur
 
-  // Headline: smooth = A (circle) and C (rhombus with fillet); B has no fillet.
-  // ok with Assumption 1 held: A 0,1,2,4,6,7 (6), C 8,9,11 (3) → n = 9;
-  // inside: A 0,1,4,6 and C 8,9,11 → k = 7.
+  // Headline: smooth = A (circle); C (rhombus with fillet, curvature jumps)
+  // apart; B (sharp) in neither.
+  // ok with Assumption 1 held: A 0,1,2,4,6,7 (6) of which inside 0,1,4,6 (4);
+  // C 8,9,11 (3), all inside.
   const ptree& h = at(t, "headline");
-  EXPECT_EQ(num(h, "inside"), 7);
-  EXPECT_EQ(num(h, "n"), 9);
-  EXPECT_DOUBLE_EQ(num(h, "fraction"), 7.0 / 9);
+  EXPECT_EQ(num(h, "inside"), 4);
+  EXPECT_EQ(num(h, "n"), 6);
+  EXPECT_DOUBLE_EQ(num(h, "fraction"), 4.0 / 6);
   const std::vector<std::string> hci = list(h, "ci");
-  EXPECT_NEAR(std::stod(hci[0]), clopper_pearson(7, 9).lo, 1e-12);
-  EXPECT_NEAR(std::stod(hci[1]), clopper_pearson(7, 9).hi, 1e-12);
+  EXPECT_NEAR(std::stod(hci[0]), clopper_pearson(4, 6).lo, 1e-12);
+  EXPECT_NEAR(std::stod(hci[1]), clopper_pearson(4, 6).hi, 1e-12);
+  const ptree& hf = at(t, "headline_filleted");
+  EXPECT_EQ(num(hf, "inside"), 3);
+  EXPECT_EQ(num(hf, "n"), 3);
+  EXPECT_NEAR(std::stod(list(hf, "ci")[0]), clopper_pearson(3, 3).lo, 1e-12);
 
   EXPECT_EQ(list(t, "by"), (std::vector<std::string>{"path.kind", "eps decade", "v_star bin"}));
   const auto s = strata(t);
@@ -389,12 +394,17 @@ TEST(Report, TextOutput) {
   write_rows(f.path(), kRows);
   const std::string s = report_of(f.path(), {}, false);
   std::istringstream is(s);
-  std::string first, second;
+  std::string first, fillet, second;
   std::getline(is, first);
+  std::getline(is, fillet);
   std::getline(is, second);
-  // 7/9 = 77.78%; CI bounds from the same interval as the JSON.
-  EXPECT_EQ(first.rfind("Lemma 1 holds in 7 of 9 runs (77.78%, 95% CI [", 0), 0u) << first;
-  EXPECT_NE(first.find("on smooth paths with Assumption 1 held and outcome ok"), std::string::npos);
+  // 4/6 = 66.67%; CI bounds from the same interval as the JSON.
+  EXPECT_EQ(first.rfind("Lemma 1 holds in 4 of 6 runs (66.67%, 95% CI [", 0), 0u) << first;
+  EXPECT_NE(
+      first.find("on smooth paths (circle, spline, line) with Assumption 1 held and outcome ok"),
+      std::string::npos);
+  EXPECT_EQ(fillet.rfind("  and in 3 of 3 runs (100%, 95% CI [", 0), 0u) << fillet;
+  EXPECT_NE(fillet.find("on filleted rhombi"), std::string::npos) << fillet;
   EXPECT_EQ(second,
             "20 runs (20 planned): ok 16, left_tube 1, diverged 1, nonfinite 1, "
             "integrator_failure 1");
