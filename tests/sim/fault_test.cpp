@@ -13,6 +13,7 @@
 #include <limits>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "slipbench/sim/simulation.hpp"
 
@@ -144,6 +145,33 @@ TEST(Fault, OmegaSaturatedForeverLeavesTheTube) {
     EXPECT_LT(r.t_reached, l / vs + 0.25 / vs);
     EXPECT_EQ(r.branch_switches, 0);  // a circle is one branch
   }
+}
+
+// The tube exit is located on the dense output, not taken at the end of the
+// step that crossed it: the same drive along the tangent (ω clamped to
+// 1e-6) leaves |d| = 5 m after l = sqrt(55) m of travel, at one time
+// whatever the integrator or tolerance, and no grid point beyond the exit
+// is sampled (d_max ≤ d_limit; ≥ d_limit − 5v*·output_dt, the most one grid
+// interval can travel). Before it was located, the last step (h up to
+// 0.25 m / v* = 5 s) overshot the exit and the integrators disagreed by it.
+TEST(Fault, TubeExitIsLocatedWhateverTheSteps) {
+  std::vector<double> t_exit;
+  for (const char* integ : kIntegrators)
+    for (const char* rtol : {"1e-6", "1e-9"}) {
+      SCOPED_TRACE(std::string(integ) + " rtol " + rtol);
+      const Scenario sc = make({{"path.kind", "circle"},
+                                {"controller.v_star", "0.05"},
+                                {"controller.omega_max", "1e-6"},
+                                {"sim.rtol", rtol},
+                                {"sim.t_end", "600"}},
+                               integ);
+      const RunRecord r = simulate(sc);
+      ASSERT_EQ(r.outcome, Outcome::kLeftTube) << outcome_name(r.outcome) << " " << r.message;
+      EXPECT_LE(r.d_max, sc.sim.d_limit + 1e-9);
+      EXPECT_GE(r.d_max, sc.sim.d_limit - 5 * 0.05 * sc.sim.output_dt);
+      t_exit.push_back(r.t_reached);
+    }
+  for (double t : t_exit) EXPECT_NEAR(t, t_exit[1], 1e-5 * t_exit[1]);
 }
 
 // Saturation that can never be left, vn: vn_max = 0.01 < v* c / cos α
