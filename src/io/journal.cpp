@@ -37,32 +37,64 @@ JournalWriter::JournalWriter(const std::string& path, std::uint64_t study_hash,
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
   if (fd_ < 0) throw IoError(path + ": cannot open journal: " + std::strerror(errno));
   buf_ = new unsigned char[row_size + 16];
+  try {
+    open_checked(study_hash);
+  } catch (...) {
+    // Nothing is left behind by a refused start: no descriptor, no lock,
+    // no empty journal of ours.
+    ::close(fd_);
+    fd_ = -1;
+    delete[] buf_;
+    buf_ = nullptr;
+    if (created_) ::unlink(path.c_str());
+    throw;
+  }
+}
+
+void JournalWriter::open_checked(std::uint64_t study_hash) {
   // Two runs appending to one journal would interleave two studies' work.
-  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0)
-    throw InputError(path + ": another slipbench run is writing this journal (locked)");
+  // Only EWOULDBLOCK means another holder; a file system without flock
+  // (ENOSYS, ENOLCK, EOPNOTSUPP: e.g. Lustre without -o flock) runs unlocked.
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK)
+    throw InputError(path_ + ": another slipbench run is writing this journal (locked)");
   struct stat st {};
-  if (::fstat(fd_, &st) != 0) throw IoError(path + ": cannot stat journal");
-  const std::size_t rec = row_size + 16;
+  if (::fstat(fd_, &st) != 0) throw IoError(path_ + ": cannot stat journal");
+  const std::size_t rec = row_size_ + 16;
   if (st.st_size >= static_cast<off_t>(kHeader)) {
     // Validates the header (throws on a foreign journal) and counts the whole
     // records; a torn tail (kill -9 or disk full mid-write) is cut off so
     // that the next record starts on a record boundary.
-    read_journal(path, study_hash, row_size, [&](long, const unsigned char*) { ++records_; });
+    read_journal(path_, study_hash, row_size_, [&](long, const unsigned char*) { ++records_; });
     const off_t keep = static_cast<off_t>(kHeader + records_ * rec);
     if (st.st_size != keep && ::ftruncate(fd_, keep) != 0)
-      throw IoError(path + ": cannot cut the journal's torn tail: " + std::strerror(errno));
+      throw IoError(path_ + ": cannot cut the journal's torn tail: " + std::strerror(errno));
   } else {
     // New, or killed before its header was whole.
     if (st.st_size != 0 && ::ftruncate(fd_, 0) != 0)
-      throw IoError(path + ": cannot reset journal: " + std::strerror(errno));
+      throw IoError(path_ + ": cannot reset journal: " + std::strerror(errno));
     unsigned char h[kHeader];
     std::memcpy(h, kMagic, 8);
-    const std::uint64_t rs = row_size;
+    const std::uint64_t rs = row_size_;
     std::memcpy(h + 8, &study_hash, 8);
     std::memcpy(h + 16, &rs, 8);
     if (::write(fd_, h, kHeader) != static_cast<ssize_t>(kHeader))
-      throw IoError(path + ": cannot write journal: " + std::strerror(errno));
+      throw IoError(path_ + ": cannot write journal: " + std::strerror(errno));
   }
+}
+
+bool JournalWriter::read_record(long seq, long& index, unsigned char* row) const {
+  const std::size_t n = row_size_ + 16;
+  const off_t off = static_cast<off_t>(kHeader + static_cast<std::size_t>(seq) * n);
+  if (seq < 0 || seq >= records_ || ::pread(fd_, buf_, n, off) != static_cast<ssize_t>(n))
+    return false;
+  std::uint64_t sum;
+  std::memcpy(&sum, buf_ + 8 + row_size_, 8);
+  if (sum != fnv1a(buf_, 8 + row_size_)) return false;
+  std::int64_t ix;
+  std::memcpy(&ix, buf_, 8);
+  index = static_cast<long>(ix);
+  std::memcpy(row, buf_ + 8, row_size_);
+  return true;
 }
 
 JournalWriter::~JournalWriter() {

@@ -162,7 +162,8 @@ ResultsWriter::ResultsWriter(const std::string& path, const ResultsMeta& meta,
     put_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64, meta.runs_planned);
     put_str_attr(f, "shard", meta.shard);
     put_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT, meta.complete ? 1 : 0);
-    // The study text lives in the global heap, which has no checksum.
+    // /study is stored in the object header when short, but contiguous data
+    // has no checksum of its own: this one covers it.
     put_str_attr(f, "study_fnv1a", study_checksum(meta.study_text));
     {
       const std::string& txt = meta.study_text;
@@ -318,6 +319,26 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
     }
     impl_->type = std::make_unique<H5::CompType>(compound(impl_->schema));
     hsize_t n = 0;
+    {
+      // Our layout exactly: chunks of kChunkRows rows (a forged chunk of
+      // millions of rows would be allocated whole by HDF5 on the first read)
+      // and a Fletcher-32 checksum on each.
+      const H5::DSetCreatPropList pl = impl_->runs->getCreatePlist();
+      hsize_t chunk = 0;
+      if (pl.getLayout() != H5D_CHUNKED || pl.getChunk(1, &chunk) != 1 || chunk != kChunkRows)
+        throw InputError(path + ": /runs is not stored in chunks of " + std::to_string(kChunkRows) +
+                         " rows (not written by this slipbench)");
+      bool fletcher = false;
+      for (int i = 0; i < pl.getNfilters(); ++i) {
+        unsigned flags = 0, cd[8];
+        size_t ncd = 8;
+        char name[64];
+        unsigned config = 0;
+        fletcher |=
+            pl.getFilter(i, flags, ncd, cd, sizeof name, name, config) == H5Z_FILTER_FLETCHER32;
+      }
+      if (!fletcher) throw InputError(path + ": /runs has no Fletcher-32 checksums");
+    }
     const H5::DataSpace sp = impl_->runs->getSpace();
     if (sp.getSimpleExtentNdims() != 1) throw InputError(path + ": /runs is not a table");
     sp.getSimpleExtentDims(&n);

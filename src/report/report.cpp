@@ -406,7 +406,8 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   std::unordered_map<std::string, int> outcome_id;
   std::vector<Run> runs;
   const long n = in.rows();
-  runs.reserve(static_cast<std::size_t>(n));
+  // n comes from the file: reserve no more than a million up front.
+  runs.reserve(static_cast<std::size_t>(std::min<long>(n, 1L << 20)));
   std::vector<unsigned char> buf;
   for (long first = 0; first < n; first += kBlock) {
     const long count = std::min(kBlock, n - first);

@@ -85,15 +85,32 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ro
   std::vector<long> pick;
   for (long j = 0; j < k; ++j) pick.push_back(refs[j].index);
   std::sort(pick.begin(), pick.end());
-  std::vector<Trajectory> trajs(pick.size());
-  std::vector<RunFields> fields(pick.size());
+  // In batches of the thread count: memory holds at most that many
+  // trajectories (each up to SimSpec::kMaxSamples rows), whatever
+  // study.trajectories is.
   tbb::task_arena arena(threads > 0 ? threads : tbb::this_task_arena::max_concurrency());
-  arena.execute([&] {
-    tbb::parallel_for(std::size_t{0}, pick.size(), [&](std::size_t j) {
-      fields[j] = compute_fields(study, pick[j], &trajs[j]);
+  const std::size_t batch = static_cast<std::size_t>(arena.max_concurrency());
+  for (std::size_t b = 0; b < pick.size(); b += batch) {
+    const std::size_t n = std::min(batch, pick.size() - b);
+    std::vector<Trajectory> trajs(n);
+    std::vector<RunFields> fields(n);
+    arena.execute([&] {
+      tbb::parallel_for(std::size_t{0}, n, [&](std::size_t j) {
+        fields[j] = compute_fields(study, pick[b + j], &trajs[j]);
+      });
     });
-  });
-  for (std::size_t j = 0; j < pick.size(); ++j) w.add_trajectory(pick[j], trajs[j], fields[j]);
+    for (std::size_t j = 0; j < n; ++j) w.add_trajectory(pick[b + j], trajs[j], fields[j]);
+  }
+}
+
+Outcome outcome_of(const RunFields& f) {
+  for (const auto& [k, v] : f.texts)
+    if (k == "outcome") {
+      const auto& names = outcome_names();
+      for (std::size_t i = 0; i < names.size(); ++i)
+        if (names[i] == v) return static_cast<Outcome>(i);
+    }
+  return Outcome::kIntegratorFailure;
 }
 
 std::string shard_text(const RunOptions& o) {
@@ -270,14 +287,23 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
   queue.push(Item{-1, {}});
   writer.join();
   if (opt.progress) std::fprintf(stderr, "\n");
-  const std::string keep_hint = "; the " + std::to_string(jw->records()) +
-                                " finished runs are kept in " + journal +
-                                ": fix the cause and continue with --resume";
+  // What an I/O failure from here on leaves: the journal, written back first
+  // if its directory was removed (the records are read through the open
+  // descriptor, so a removal during the assembly loses nothing either).
+  auto keep_hint = [&]() -> std::string {
+    try {
+      jw->restore_if_unlinked();
+    } catch (const std::exception&) {
+      return "; the journal " + journal + " is lost (removed and not re-creatable)";
+    }
+    return "; the " + std::to_string(jw->records()) + " finished runs are kept in " + journal +
+           ": fix the cause and continue with --resume";
+  };
   if (writer_error) {
     try {
       std::rethrow_exception(writer_error);
     } catch (const IoError& e) {
-      throw IoError(e.what() + keep_hint);
+      throw IoError(e.what() + keep_hint());
     }
   }
   if (jw->restore_if_unlinked())
@@ -288,16 +314,18 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
   // Assemble the results file from the journal, sorted by index.
   std::vector<RowRef> refs;
   try {
+    std::vector<unsigned char> row(rs);
     {
-      long seq = 0;
       std::vector<bool> seen(total, false);
-      read_journal(journal, hash, rs, [&](long idx, const unsigned char* row) {
+      long idx = 0;
+      for (long seq = 0; seq < jw->records(); ++seq) {
+        if (!jw->read_record(seq, idx, row.data()))
+          throw IoError(journal + ": cannot read back journal record " + std::to_string(seq));
         if (idx >= 0 && idx < total && !seen[idx]) {
           seen[idx] = true;
-          refs.push_back(ref_of(schema, idx, seq, row));
+          refs.push_back(ref_of(schema, idx, seq, row.data()));
         }
-        ++seq;
-      });
+      }
     }
     std::sort(refs.begin(), refs.end(),
               [](const RowRef& a, const RowRef& b) { return a.index < b.index; });
@@ -311,26 +339,24 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
     meta.complete = in_shard == sum.planned;
     {
       ResultsWriter w(opt.out, meta, schema);
-      std::ifstream in(journal, std::ios::binary);
       std::vector<unsigned char> block;
-      std::vector<unsigned char> rec(rs + 16);
       for (const RowRef& r : refs) {
-        in.seekg(24 + static_cast<std::streamoff>(r.seq) * static_cast<std::streamoff>(rs + 16));
-        in.read(reinterpret_cast<char*>(rec.data()), static_cast<std::streamsize>(rec.size()));
-        block.insert(block.end(), rec.begin() + 8, rec.begin() + 8 + rs);
+        long idx = 0;
+        if (!jw->read_record(r.seq, idx, row.data()) || idx != r.index)
+          throw IoError(journal + ": cannot read back journal record " + std::to_string(r.seq));
+        block.insert(block.end(), row.begin(), row.end());
         if (!r.ok) ++sum.failed;
         if (block.size() >= 256 * rs) {
           w.append(block.data(), block.size() / rs);
           block.clear();
         }
       }
-      if (!in) throw IoError(journal + ": cannot read back the journal");
       w.append(block.data(), block.size() / rs);
       if (meta.complete) add_worst_trajectories(w, study, refs, opt.threads);
       w.commit();
     }
   } catch (const IoError& e) {
-    throw IoError(e.what() + keep_hint);
+    throw IoError(e.what() + keep_hint());
   }
   sum.written = static_cast<long>(refs.size());
   fs::remove(journal, ec);
@@ -368,13 +394,15 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
         stored.assign(buf.begin() + j * rs, buf.begin() + (j + 1) * rs);
   }
   check_writable(out);
+  std::error_code ec;
+  if (fs::equivalent(results, out, ec))
+    throw InputError("replay: output " + out + " is the results file itself");
   Trajectory traj;
-  const Scenario sc = scenario_for(study, k);
-  const RunRecord rec = simulate(sc, &traj);
-  const RunFields fields = run_fields(k, sc, rec);
+  // As `run` computes it (an invalid_scenario run is replayed as such).
+  const RunFields fields = compute_fields(study, k, &traj);
   write_trajectory_file(out, traj, fields, study.text);
   ReplayResult res;
-  res.outcome = rec.outcome;
+  res.outcome = outcome_of(fields);
   res.stored = !stored.empty();
   if (res.stored) {
     std::vector<unsigned char> now(rs);

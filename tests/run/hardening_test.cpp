@@ -203,15 +203,15 @@ std::vector<std::pair<std::string, std::string>> foreign_files(const std::string
   }
   { add("format is an integer", (head(d + "/fmtint.h5", 1, true), d + "/fmtint.h5")); }
   { add("no format_version", (head(d + "/nover.h5", 0), d + "/nover.h5")); }
-  { add("format_version 2", (head(d + "/v2.h5", 2), d + "/v2.h5")); }
+  { add("format_version 3", (head(d + "/v3.h5", 3), d + "/v3.h5")); }
   {
-    auto f = head(d + "/noruns.h5", 1);
+    auto f = head(d + "/noruns.h5", 2);
     H5::StrType t(H5::PredType::C_S1, H5T_VARIABLE);
     f->createDataSet("study", t, H5::DataSpace(H5S_SCALAR)).write(m.study_text, t);
     add("no /runs", d + "/noruns.h5");
   }
   {
-    auto f = head(d + "/onefield.h5", 1);
+    auto f = head(d + "/onefield.h5", 2);
     H5::StrType t(H5::PredType::C_S1, H5T_VARIABLE);
     f->createDataSet("study", t, H5::DataSpace(H5S_SCALAR)).write(m.study_text, t);
     H5::CompType ct(std::size_t{8});
@@ -222,7 +222,7 @@ std::vector<std::pair<std::string, std::string>> foreign_files(const std::string
     add("/runs with one field", d + "/onefield.h5");
   }
   {
-    auto f = head(d + "/studyint.h5", 1);
+    auto f = head(d + "/studyint.h5", 2);
     const long x = 5;
     f->createDataSet("study", H5::PredType::NATIVE_LONG, H5::DataSpace(H5S_SCALAR))
         .write(&x, H5::PredType::NATIVE_LONG);
@@ -231,6 +231,21 @@ std::vector<std::pair<std::string, std::string>> foreign_files(const std::string
     f->createDataSet("runs", H5::PredType::NATIVE_DOUBLE, H5::DataSpace(1, &n))
         .write(r, H5::PredType::NATIVE_DOUBLE);
     add("/study is a number, /runs not a table", d + "/studyint.h5");
+  }
+  {
+    // Our attributes and /study, but /runs in chunks of 100000 rows and
+    // without checksums (a forged chunk size makes HDF5 allocate it whole).
+    auto f = head(d + "/bigchunk.h5", 2);
+    str_attr(*f, "study_fnv1a", study_checksum(m.study_text));
+    H5::StrType t(H5::PredType::C_S1, m.study_text.size());
+    f->createDataSet("study", t, H5::DataSpace(H5S_SCALAR)).write(m.study_text.data(), t);
+    H5::CompType ct(good.schema().row_size());
+    ct.insertMember("index", 0, H5::PredType::NATIVE_INT64);
+    const hsize_t n = 1, maxn = H5S_UNLIMITED, chunk = 100000;
+    H5::DSetCreatPropList pl;
+    pl.setChunk(1, &chunk);
+    f->createDataSet("runs", ct, H5::DataSpace(1, &n, &maxn), pl);
+    add("/runs in foreign chunks, no checksums", d + "/bigchunk.h5");
   }
   // Our own writer with rows that break the file's invariants.
   std::vector<unsigned char> buf;
@@ -554,7 +569,7 @@ TEST(Faults, DiskFullOnSmallTmpfs) {
 TEST(Faults, OutputDirectoryRemovedMidRun) {
   const Reference& ref = reference();
   long lost = 0;
-  int trials = 0;
+  int trials = 0, completed = 0;
   for (const long after : {1L, 10L, 30L}) {
     const std::string base = dir_for("rmdir" + std::to_string(after));
     const std::string d = base + "/out", out = d + "/out.h5";
@@ -569,17 +584,31 @@ TEST(Faults, OutputDirectoryRemovedMidRun) {
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     fs::remove_all(d);
     const Exit e = c.wait();
-    ASSERT_TRUE(ran(e)) << c.err();
     ++trials;
-    ASSERT_TRUE(fs::exists(out)) << "after " << after << " runs: " << c.err();
-    EXPECT_NE(c.err().find("re-created"), std::string::npos) << c.err();
-    const long bad = rows_lost_or_duplicated(out);
-    lost += bad;
-    EXPECT_EQ(bad, 0) << "removed after " << after << " runs";
-    EXPECT_FALSE(fs::exists(out + ".journal"));
+    if (ran(e)) {
+      // Removed while runs were being computed: the journal was written
+      // back and the study finished.
+      ++completed;
+      ASSERT_TRUE(fs::exists(out)) << "after " << after << " runs: " << c.err();
+      EXPECT_NE(c.err().find("re-created"), std::string::npos) << c.err();
+      const long bad = rows_lost_or_duplicated(out);
+      lost += bad;
+      EXPECT_EQ(bad, 0) << "removed after " << after << " runs";
+      EXPECT_FALSE(fs::exists(out + ".journal"));
+    } else {
+      // Removed during the final assembly (a loaded machine delayed this
+      // thread): exit 3 and the journal written back, then --resume.
+      ASSERT_TRUE(e.is(3)) << c.err();
+      EXPECT_NE(c.err().find("are kept in"), std::string::npos) << c.err();
+      ASSERT_TRUE(fs::exists(out + ".journal"));
+      finish_and_compare(d, out, &lost, "removed during assembly");
+    }
   }
-  std::printf("[figures] output directory removed mid-run: %d trials, runs lost %ld\n", trials,
-              lost);
+  std::printf(
+      "[figures] output directory removed mid-run: %d trials (%d completed in place), runs "
+      "lost %ld\n",
+      trials, completed, lost);
+  EXPECT_GE(completed, 1);
 }
 
 // kill -9 at uniformly random moments of a run (including its start-up and
@@ -652,7 +681,7 @@ TEST(Faults, SigintAndSigtermStopCleanlyAndResume) {
       std::error_code ec;
       while (
           c.running() &&
-          !(fs::file_size(out + ".journal", ec) >= static_cast<std::uintmax_t>(24 + 5 * rs) && !ec))
+          !(fs::file_size(out + ".journal", ec) >= static_cast<std::uintmax_t>(24 + 2 * rs) && !ec))
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
       ASSERT_TRUE(c.running()) << what << ": finished before the signal";
       c.signal(sig);
@@ -663,7 +692,7 @@ TEST(Faults, SigintAndSigtermStopCleanlyAndResume) {
         EXPECT_NE(c.out().find("--resume"), std::string::npos) << c.out();
         ResultsReader r(out);
         EXPECT_FALSE(r.meta().complete);
-        EXPECT_GE(r.rows(), 5);
+        EXPECT_GE(r.rows(), 2);
         EXPECT_LT(r.rows(), 40);
         EXPECT_FALSE(fs::exists(out + ".journal"));
       } else {
@@ -710,6 +739,32 @@ TEST(Replay, ComparesWithTheStoredRow) {
   e = run_child({"replay", ref.partial, "--run", "30", "--out", d + "/b.h5"}, d, &out, &err);
   EXPECT_TRUE(ran(e)) << err;
   EXPECT_NE(out.find("holds no row"), std::string::npos) << out;
+  // A run that is invalid_scenario (here t_end / output_dt beyond 1e6
+  // samples for half the runs) replays as such, identical to its row.
+  {
+    const std::string inv = write_file(d + "/inv.ini",
+                                       "[study]\nruns = 6\n[sim]\nt_end = 20\n"
+                                       "output_dt = choice(0.1, 1e-6)\n");
+    ASSERT_TRUE(ran(run_child({"run", inv, "--quiet", "--out", d + "/inv.h5"}, d)));
+    const ResultsReader ri(d + "/inv.h5");
+    std::vector<unsigned char> rb;
+    ri.read(0, ri.rows(), rb);
+    long k = -1;
+    for (long i = 0; i < ri.rows() && k < 0; ++i)
+      if (ri.schema().text(rb.data() + i * ri.schema().row_size(), ri.schema().find("outcome")) ==
+          "invalid_scenario")
+        k = i;
+    ASSERT_GE(k, 0) << "no invalid_scenario run in the study";
+    e = run_child({"replay", d + "/inv.h5", "--run", std::to_string(k), "--out", d + "/i.h5"}, d,
+                  &out, &err);
+    EXPECT_TRUE(e.is(1)) << err;
+    EXPECT_NE(out.find("invalid_scenario"), std::string::npos) << out;
+    EXPECT_NE(out.find("(identical to the stored row)"), std::string::npos) << out;
+    // Never over the results file itself.
+    e = run_child({"replay", d + "/inv.h5", "--run", "0", "--out", d + "/inv.h5"}, d, &out, &err);
+    EXPECT_TRUE(e.is(2)) << err;
+    EXPECT_EQ(ResultsReader(d + "/inv.h5").rows(), 6);
+  }
   // Alter run 3's stored bound_ratio and e_ult.
   const ResultsReader good(ref.file);
   std::vector<unsigned char> buf;

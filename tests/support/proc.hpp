@@ -8,10 +8,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -46,6 +48,7 @@ class Child {
     // async-signal-safe calls (the parent may have threads).
     const char* bin = a[0].c_str();
     pid_ = fork();
+    if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
     if (pid_ == 0) {
       if (fsize_limit >= 0) {
         rlimit rl{static_cast<rlim_t>(fsize_limit), static_cast<rlim_t>(fsize_limit)};
@@ -59,6 +62,16 @@ class Child {
       _exit(127);
     }
   }
+  /// A child still running (a test that failed early) is killed and reaped.
+  ~Child() {
+    if (running()) {
+      ::kill(pid_, SIGKILL);
+      int st = 0;
+      waitpid(pid_, &st, 0);
+    }
+  }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
   pid_t pid() const { return pid_; }
   /// True while the child has not ended (reaps it if it has).
   bool running() {

@@ -42,10 +42,14 @@ class JournalWriter {
   bool restore_if_unlinked();
   /// Records in the file (whole ones).
   long records() const { return records_; }
+  /// Reads record `seq` (0-based) through the open descriptor, so it works
+  /// even while the file is unlinked. False if absent or corrupt.
+  bool read_record(long seq, long& index, unsigned char* row) const;
   /// True if the constructor created the file (no earlier journal).
   bool created() const { return created_; }
 
  private:
+  void open_checked(std::uint64_t study_hash);
   int fd_ = -1;
   long records_ = 0;
   bool created_ = false;
