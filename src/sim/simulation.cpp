@@ -315,55 +315,40 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       return pp.branch != sys.branch() ||
              natural_mode(yy, sys.branch(), sys.s_hint()) != sys.sat_mode();
     };
-    bool switched = false;
-    if (mode_changed(y1, p1)) {
-      // Locate the first change on the dense output (bisection, warm-started
-      // at the last accepted s).
+    // The first time in (t, t1] at which `event` holds, by bisection on the
+    // dense output (projections warm-started at the last accepted s); the
+    // step is cut there. Returns true if it cut.
+    auto cut_at_first = [&](const auto& event) {
       double lo = t, hi = t1;
       State ym;
       for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, hi); ++it) {
         const double mid = 0.5 * (lo + hi);
         stepper->dense(mid, ym);
-        const Projection pm = path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W);
-        if (mode_changed(ym, pm))
+        if (event(ym, path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W)))
           hi = mid;
         else
           lo = mid;
       }
-      if (hi < t1) {
-        t1 = hi;
-        stepper->dense(t1, y1);
-      }
+      if (hi >= t1) return false;
+      t1 = hi;
+      stepper->dense(t1, y1);
       p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
+      return true;
+    };
+    bool switched = false;
+    if (mode_changed(y1, p1)) {
+      cut_at_first(mode_changed);
       switched = mode_changed(y1, p1);
     }
     // Leaving the tube (INTERFACE.md: |d| >= R or >= sim.d_limit) inside the
-    // step is located on the dense output like a mode change, and the step
-    // cut there: t_reached and the metrics then do not depend on how long
-    // the last step was (a 10 s step far from the path overshot d_limit by
-    // up to 0.8 m).
-    auto outside = [&](const Projection& pp) {
+    // step is located the same way: t_reached and the metrics then do not
+    // depend on how long the last step was (a 10 s step far from the path
+    // overshot d_limit by up to 0.8 m).
+    auto outside = [&](const State&, const Projection& pp) {
       return std::abs(pp.d) >= cp.R || std::abs(pp.d) >= sc.sim.d_limit;
     };
-    const bool left = outside(p1);
-    if (left) {
-      double lo = t, hi = t1;
-      State ym;
-      for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, hi); ++it) {
-        const double mid = 0.5 * (lo + hi);
-        stepper->dense(mid, ym);
-        if (outside(path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W)))
-          hi = mid;
-        else
-          lo = mid;
-      }
-      if (hi < t1) {
-        t1 = hi;
-        stepper->dense(t1, y1);
-        p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
-        switched = false;  // the exit comes first
-      }
-    }
+    const bool left = outside(y1, p1);
+    if (left && cut_at_first(outside)) switched = false;  // the exit comes first
     sample_until(t1, stepper.get(), y1, !switched);
     t = t1;
     // Outcome checks at the accepted point (INTERFACE.md).
