@@ -8,8 +8,9 @@ usage: eps_scan.py EPS_SCAN.h5 FIGDIR
 """
 import sys
 
-import h5py
 import matplotlib
+
+from slipbench_h5 import open_results
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -18,9 +19,7 @@ import numpy as np  # noqa: E402
 
 def main():
     path, figdir = sys.argv[1:3]
-    with h5py.File(path, "r") as f:
-        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
-            raise SystemExit(f"{path}: not a slipbench results file")
+    with open_results(path) as f:
         r = f["runs"][:]
     eps = r["contact.eps"]
     plot_eps = np.where(eps > 0, eps, 1e-17)  # rigid drawn at 1e-17

@@ -9,8 +9,9 @@ usage: paper.py TABLE1.h5 FILLET.h5 FIGDIR
 """
 import sys
 
-import h5py
 import matplotlib
+
+from slipbench_h5 import open_results
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -21,9 +22,7 @@ SPEEDS = sorted(PAPER)
 
 
 def runs(path):
-    with h5py.File(path, "r") as f:
-        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
-            raise SystemExit(f"{path}: not a slipbench results file")
+    with open_results(path) as f:
         r = f["runs"][:]
         trajs = {}
         if "trajectories" in f:

@@ -9,8 +9,9 @@ usage: robustness.py ROBUSTNESS.h5 FIGDIR
 """
 import sys
 
-import h5py
 import matplotlib
+
+from slipbench_h5 import open_results
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -25,9 +26,7 @@ def family(r):
 
 def main():
     path, figdir = sys.argv[1:3]
-    with h5py.File(path, "r") as f:
-        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
-            raise SystemExit(f"{path}: not a slipbench results file")
+    with open_results(path) as f:
         r = f["runs"][:]
     fam = family(r)
     out = r["outcome"].astype(str)

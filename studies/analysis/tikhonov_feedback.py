@@ -7,8 +7,9 @@ usage: tikhonov_feedback.py TIKHONOV.h5 FEEDBACK.h5 FIGDIR
 """
 import sys
 
-import h5py
 import matplotlib
+
+from slipbench_h5 import open_results
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -16,9 +17,7 @@ import numpy as np  # noqa: E402
 
 
 def trajectories(path):
-    with h5py.File(path, "r") as f:
-        if f.attrs["format"] not in ("slipbench-results", b"slipbench-results"):
-            raise SystemExit(f"{path}: not a slipbench results file")
+    with open_results(path) as f:
         runs = f["runs"][:]
         tr = {int(n[4:]): {k: g[k][:] for k in g} | {"attrs": dict(g.attrs)}
               for n, g in f["trajectories"].items()}
