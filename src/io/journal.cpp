@@ -146,8 +146,8 @@ bool JournalWriter::restore_if_unlinked() {
   return true;
 }
 
-void JournalWriter::append(long index, const unsigned char* row) {
-  restore_if_unlinked();
+bool JournalWriter::append(long index, const unsigned char* row) {
+  const bool restored = restore_if_unlinked();
   const std::int64_t ix = index;
   std::memcpy(buf_, &ix, 8);
   std::memcpy(buf_ + 8, row, row_size_);
@@ -161,6 +161,7 @@ void JournalWriter::append(long index, const unsigned char* row) {
     throw IoError(path_ +
                   ": cannot write journal (disk full?): " + std::strerror(w < 0 ? errno : ENOSPC));
   ++records_;
+  return restored;
 }
 
 bool read_journal(const std::string& path, std::uint64_t study_hash, std::size_t row_size,

@@ -242,11 +242,10 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
       if (it.index < 0) break;
       if (writer_error) continue;  // keep draining so workers never block
       try {
-        if (jw->restore_if_unlinked())
+        if (jw->append(it.index, it.row.data()))
           sum.warnings.push_back(journal +
                                  " was removed during the run (output directory deleted?); "
                                  "re-created it with every finished run");
-        jw->append(it.index, it.row.data());
       } catch (...) {
         writer_error = std::current_exception();
         stop_requested() = true;

@@ -33,9 +33,10 @@ class JournalWriter {
   ~JournalWriter();
   JournalWriter(const JournalWriter&) = delete;
   JournalWriter& operator=(const JournalWriter&) = delete;
-  /// Appends one record (restoring the file first if it was unlinked).
-  /// Throws IoError (disk full, directory gone and not re-creatable).
-  void append(long index, const unsigned char* row);
+  /// Appends one record, restoring the file first if it was unlinked;
+  /// returns true if it had to. Throws IoError (disk full, directory gone
+  /// and not re-creatable).
+  bool append(long index, const unsigned char* row);
   /// If the journal's path no longer names the open file (removed, or its
   /// directory removed), re-creates the directory and writes the records
   /// back. Returns true if it had to. Throws IoError if it cannot.
