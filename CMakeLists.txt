@@ -46,6 +46,7 @@ add_library(slipbench_core
   src/io/row_schema.cpp
   src/io/results_file.cpp
   src/io/journal.cpp
+  src/io/file_safety.cpp
   src/report/report.cpp
   src/run/runner.cpp
 )
@@ -105,3 +106,5 @@ add_test(NAME readme
           ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(readme PROPERTIES LABELS readme)
 slipbench_test(fault_test tests/sim/fault_test.cpp)
+slipbench_test(hardening2_test tests/run/hardening2_test.cpp)
+add_dependencies(hardening2_test slipbench)

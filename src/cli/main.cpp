@@ -1,7 +1,10 @@
 // slipbench command line: the only place that parses argv.
 //
-// Exit status (INTERFACE.md): 0 success; 1 the study ran but some runs
-// failed (recorded, never dropped); 2 bad usage or input; 3 I/O failure.
+// Exit status (INTERFACE.md, README "Exit status"): 0 success; 1 the study
+// ran but some runs failed (recorded, never dropped); 2 bad usage or input;
+// 3 I/O failure; 4 internal error (a bug of ours: the message says what, and
+// a study's finished runs are kept in its journal); 130 interrupted (SIGINT
+// or SIGTERM; the runs done are written).
 #include <signal.h>
 #include <unistd.h>
 
@@ -13,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "slipbench/io/file_safety.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/run/runner.hpp"
@@ -29,12 +33,12 @@ const char* kUsage =
     "usage: slipbench <command> [options]\n"
     "\n"
     "commands:\n"
-    "  simulate [STUDY.ini] [--set section.key=value ...] --out TRAJ.h5\n"
+    "  simulate [STUDY.ini] [--set section.key=value ...] --out TRAJ.h5 [--force]\n"
     "      one closed-loop run with every parameter fixed; writes its trajectory\n"
     "  run [STUDY.ini] [--runs N] [--seed S] [--threads T] [--out FILE.h5] [--shard I/N]\n"
     "      [--resume] [--force] [--set section.key=value ...] [--quiet]\n"
     "      a Monte Carlo study (no file: the embedded default study); prints its report\n"
-    "  replay RESULTS.h5 --run K --out TRAJ.h5     re-run run K bit for bit\n"
+    "  replay RESULTS.h5 --run K --out TRAJ.h5 [--force]   re-run run K bit for bit\n"
     "  report RESULTS.h5 [--by key,key,...] [--json]\n"
     "  merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
@@ -103,13 +107,14 @@ int cmd_simulate(const std::vector<std::string>& args) {
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)")("out,o", po::value<std::string>(&out),
                                                               "trajectory file to write (HDF5)")(
-      "quiet,q", "print nothing but errors");
+      "force", "replace an existing --out (a regular file only)")("quiet,q",
+                                                                  "print nothing but errors");
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
     std::cout << "usage: slipbench simulate [STUDY.ini] [--set section.key=value ...] --out "
-                 "TRAJ.h5\n\n"
+                 "TRAJ.h5 [--force]\n\n"
               << opts;
     return 0;
   }
@@ -117,10 +122,12 @@ int cmd_simulate(const std::vector<std::string>& args) {
   StudyFile f = study.empty() ? parse_study_text("", "<defaults>") : read_study_file(study);
   for (const auto& s : sets) apply_override(f, s);
   Scenario sc = fixed_scenario(f);
-  check_writable(out);  // fail before the run, not after
+  const bool force = vm.count("force") > 0;
+  // Fail before the run, not after; never onto the study file itself.
+  check_output(out, force, study.empty() ? std::vector<std::string>{} : std::vector{study});
   Trajectory traj;
   const RunRecord rec = simulate(sc, &traj);
-  write_trajectory_file(out, traj, run_fields(0, sc, rec), f.canonical_text());
+  write_trajectory_file(out, traj, run_fields(0, sc, rec), f.canonical_text(), force);
   if (!vm.count("quiet")) print_record(std::cout, f.source, sc, rec, out, traj.rows.size());
   return rec.outcome == Outcome::kOk ? 0 : 1;
 }
@@ -185,6 +192,7 @@ int cmd_run(const std::vector<std::string>& args) {
   const Study st = make_study(f);
   RunOptions o;
   o.out = out.empty() ? st.name + ".h5" : out;
+  if (!study.empty()) o.inputs.push_back(study);
   if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
   o.threads = threads;
   if (!shard.empty() && !parse_shard(shard, o.shard_i, o.shard_n))
@@ -240,17 +248,18 @@ int cmd_replay(const std::vector<std::string>& args) {
   std::string file, out;
   long k = -1;
   opts.add_options()("help,h", "show this help")("run", po::value<long>(&k), "run index K")(
-      "out,o", po::value<std::string>(&out), "trajectory file to write");
+      "out,o", po::value<std::string>(&out), "trajectory file to write")(
+      "force", "replace an existing --out (a regular file only)");
   po::options_description hidden;
   hidden.add_options()("file", po::value<std::string>(&file));
   const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5\n\n" << opts;
+    std::cout << "usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5 [--force]\n\n" << opts;
     return 0;
   }
   if (file.empty() || !vm.count("run") || out.empty())
     throw InputError("replay: usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5");
-  const ReplayResult rr = replay_run(file, k, out);
+  const ReplayResult rr = replay_run(file, k, out, vm.count("force") > 0);
   std::cout << "slipbench replay: run " << k << " of " << file << ": " << outcome_name(rr.outcome)
             << " -> " << out
             << (!rr.stored             ? " (the file holds no row for this run)"
@@ -361,7 +370,9 @@ int main(int argc, char** argv) {
     if (cmd == "replay") return cmd_replay(args);
     if (cmd == "merge") return cmd_merge(args);
     if (cmd == "boundary") return cmd_boundary(args);
-    std::cerr << "slipbench: unknown command '" << cmd << "'\n" << kUsage;
+    std::cerr << "slipbench: unknown command '" << one_line_message(cmd)
+              << "' (commands: simulate, run, replay, report, merge, boundary; see slipbench "
+                 "--help)\n";
     return 2;
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";

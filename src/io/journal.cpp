@@ -19,6 +19,25 @@ namespace slipbench {
 namespace {
 constexpr char kMagic[8] = {'S', 'L', 'I', 'P', 'J', 'N', 'L', '1'};
 constexpr std::size_t kHeader = 24;
+
+/// Refuses (InputError) an open journal that is not a regular file with one
+/// link: only such a file can be one this program created.
+void check_regular(int fd, const std::string& path) {
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw IoError(path + ": cannot stat journal: " + std::strerror(errno));
+  if (!S_ISREG(st.st_mode))
+    throw InputError(path + ": not a regular file; a journal must be a regular file (remove it)");
+  if (st.st_nlink != 1)
+    throw InputError(path + ": has " + std::to_string(st.st_nlink) +
+                     " hard links; a journal of slipbench has one (remove it)");
+}
+
+void header_bytes(unsigned char* h, std::uint64_t study_hash, std::size_t row_size) {
+  std::memcpy(h, kMagic, 8);
+  const std::uint64_t rs = row_size;
+  std::memcpy(h + 8, &study_hash, 8);
+  std::memcpy(h + 16, &rs, 8);
+}
 }  // namespace
 
 std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h) {
@@ -33,11 +52,22 @@ std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h) {
 JournalWriter::JournalWriter(const std::string& path, std::uint64_t study_hash,
                              std::size_t row_size)
     : path_(path), row_size_(row_size) {
-  created_ = access(path.c_str(), F_OK) != 0;
-  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw IoError(path + ": cannot open journal: " + std::strerror(errno));
+  // Never through a symbolic link (O_NOFOLLOW: a link planted at OUT.journal
+  // is refused, not written through) and only a regular file of ours: a
+  // FIFO, a device or a hard link to another file is refused before anything
+  // is written. A new journal is created exclusively.
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
+  created_ = fd_ >= 0;
+  if (fd_ < 0 && errno == EEXIST)
+    fd_ = ::open(path.c_str(), O_RDWR | O_APPEND | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+  if (fd_ < 0) {
+    if (errno == ELOOP)
+      throw InputError(path + ": is a symbolic link; a journal must be a regular file (remove it)");
+    throw IoError(path + ": cannot open journal: " + std::strerror(errno));
+  }
   buf_ = new unsigned char[row_size + 16];
   try {
+    check_regular(fd_, path_);
     open_checked(study_hash);
   } catch (...) {
     // Nothing is left behind by a refused start: no descriptor, no lock,
@@ -69,14 +99,19 @@ void JournalWriter::open_checked(std::uint64_t study_hash) {
     if (st.st_size != keep && ::ftruncate(fd_, keep) != 0)
       throw IoError(path_ + ": cannot cut the journal's torn tail: " + std::strerror(errno));
   } else {
-    // New, or killed before its header was whole.
-    if (st.st_size != 0 && ::ftruncate(fd_, 0) != 0)
-      throw IoError(path_ + ": cannot reset journal: " + std::strerror(errno));
+    // New, or killed before its header was whole: then what is there must
+    // be the start of our header (a short foreign file is never truncated).
     unsigned char h[kHeader];
-    std::memcpy(h, kMagic, 8);
-    const std::uint64_t rs = row_size_;
-    std::memcpy(h + 8, &study_hash, 8);
-    std::memcpy(h + 16, &rs, 8);
+    header_bytes(h, study_hash, row_size_);
+    if (st.st_size != 0) {
+      unsigned char have[kHeader];
+      const ssize_t n = ::pread(fd_, have, static_cast<std::size_t>(st.st_size), 0);
+      if (n != st.st_size || std::memcmp(have, h, static_cast<std::size_t>(n)) != 0)
+        throw InputError(path_ + ": not a slipbench journal of this study (" +
+                         std::to_string(st.st_size) + " bytes); remove it or use --force");
+      if (::ftruncate(fd_, 0) != 0)
+        throw IoError(path_ + ": cannot reset journal: " + std::strerror(errno));
+    }
     if (::write(fd_, h, kHeader) != static_cast<ssize_t>(kHeader))
       throw IoError(path_ + ": cannot write journal: " + std::strerror(errno));
   }
@@ -103,7 +138,7 @@ JournalWriter::~JournalWriter() {
 }
 
 bool journal_locked(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) return false;
   const bool locked = ::flock(fd, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK;
   ::close(fd);
@@ -114,7 +149,7 @@ bool JournalWriter::restore_if_unlinked() {
   struct stat mine {
   }, there{};
   if (::fstat(fd_, &mine) != 0) throw IoError(path_ + ": cannot stat journal");
-  if (::stat(path_.c_str(), &there) == 0) {
+  if (::lstat(path_.c_str(), &there) == 0) {
     if (there.st_dev == mine.st_dev && there.st_ino == mine.st_ino) return false;
     throw IoError(path_ + ": the journal was replaced by another file during the run");
   }
@@ -124,7 +159,8 @@ bool JournalWriter::restore_if_unlinked() {
   std::error_code ec;
   const fs::path dir = fs::path(path_).parent_path();
   if (!dir.empty()) fs::create_directories(dir, ec);
-  const int nfd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0644);
+  const int nfd =
+      ::open(path_.c_str(), O_RDWR | O_CREAT | O_EXCL | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (nfd < 0)
     throw IoError(path_ + ": the journal was removed during the run and cannot be re-created: " +
                   std::strerror(errno));
@@ -166,10 +202,32 @@ bool JournalWriter::append(long index, const unsigned char* row) {
 
 bool read_journal(const std::string& path, std::uint64_t study_hash, std::size_t row_size,
                   const std::function<void(long, const unsigned char*)>& f) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return false;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    if (errno == ENOENT) return false;
+    if (errno == ELOOP)
+      throw InputError(path + ": is a symbolic link; a journal must be a regular file (remove it)");
+    throw IoError(path + ": cannot read journal: " + std::strerror(errno));
+  }
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  check_regular(fd, path);
+  // Whole reads of exactly n bytes (or fewer at the end of the file).
+  auto read_full = [&](unsigned char* p, std::size_t n) -> std::size_t {
+    std::size_t got = 0;
+    while (got < n) {
+      const ssize_t r = ::read(fd, p + got, n - got);
+      if (r < 0 && errno == EINTR) continue;
+      if (r < 0) throw IoError(path + ": cannot read journal: " + std::strerror(errno));
+      if (r == 0) break;
+      got += static_cast<std::size_t>(r);
+    }
+    return got;
+  };
   unsigned char h[kHeader];
-  if (!in.read(reinterpret_cast<char*>(h), kHeader) || std::memcmp(h, kMagic, 8) != 0)
+  if (read_full(h, kHeader) != kHeader || std::memcmp(h, kMagic, 8) != 0)
     throw InputError(path + ": not a slipbench journal");
   std::uint64_t sh, rs;
   std::memcpy(&sh, h + 8, 8);
@@ -178,7 +236,7 @@ bool read_journal(const std::string& path, std::uint64_t study_hash, std::size_t
     throw InputError(path + ": journal of a different study (or seed); remove it or use --force");
   if (rs != row_size) throw InputError(path + ": journal of another slipbench version");
   std::vector<unsigned char> rec(row_size + 16);
-  while (in.read(reinterpret_cast<char*>(rec.data()), static_cast<std::streamsize>(rec.size()))) {
+  while (read_full(rec.data(), rec.size()) == rec.size()) {
     std::uint64_t sum;
     std::memcpy(&sum, rec.data() + 8 + row_size, 8);
     if (sum != fnv1a(rec.data(), 8 + row_size)) break;

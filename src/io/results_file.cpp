@@ -11,6 +11,7 @@
 #include <functional>
 
 #include "h5_attr.hpp"
+#include "slipbench/io/file_safety.hpp"
 #include "slipbench/io/journal.hpp"
 
 namespace slipbench {
@@ -26,27 +27,29 @@ constexpr int kFormatVersion = 2;
 constexpr std::size_t kCompactStudy = 60000;
 constexpr hsize_t kChunkRows = 256;
 
-H5::CompType compound(const RowSchema& s) {
-  H5::CompType ct(s.row_size());
-  for (const RowField& f : s.fields()) {
-    switch (f.kind) {
-      case RowField::Kind::kF64:
-        ct.insertMember(f.name, f.offset, H5::PredType::NATIVE_DOUBLE);
-        break;
-      case RowField::Kind::kI64:
-        ct.insertMember(f.name, f.offset, H5::PredType::NATIVE_INT64);
-        break;
-      case RowField::Kind::kI8:
-        ct.insertMember(f.name, f.offset, H5::PredType::NATIVE_INT8);
-        break;
-      case RowField::Kind::kStr: {
-        H5::StrType st(H5::PredType::C_S1, f.size);
-        st.setStrpad(H5T_STR_NULLPAD);
-        ct.insertMember(f.name, f.offset, st);
-        break;
-      }
+void insert_member(H5::CompType& ct, const RowField& f) {
+  switch (f.kind) {
+    case RowField::Kind::kF64:
+      ct.insertMember(f.name, f.offset, H5::PredType::NATIVE_DOUBLE);
+      break;
+    case RowField::Kind::kI64:
+      ct.insertMember(f.name, f.offset, H5::PredType::NATIVE_INT64);
+      break;
+    case RowField::Kind::kI8:
+      ct.insertMember(f.name, f.offset, H5::PredType::NATIVE_INT8);
+      break;
+    case RowField::Kind::kStr: {
+      H5::StrType st(H5::PredType::C_S1, f.size);
+      st.setStrpad(H5T_STR_NULLPAD);
+      ct.insertMember(f.name, f.offset, st);
+      break;
     }
   }
+}
+
+H5::CompType compound(const RowSchema& s) {
+  H5::CompType ct(s.row_size());
+  for (const RowField& f : s.fields()) insert_member(ct, f);
   return ct;
 }
 
@@ -126,6 +129,7 @@ std::string utc_now() {
 // deprecated (-Wdeprecated-copy).
 struct ResultsWriter::Impl {
   std::string path, tmp;
+  std::unique_ptr<AtomicOutput> out;
   RowSchema schema;
   std::unique_ptr<H5::H5File> file;
   std::unique_ptr<H5::DataSet> runs;
@@ -135,13 +139,11 @@ struct ResultsWriter::Impl {
 };
 
 ResultsWriter::ResultsWriter(const std::string& path, const ResultsMeta& meta,
-                             const RowSchema& schema)
+                             const RowSchema& schema, bool replace)
     : impl_(std::make_unique<Impl>()) {
-  check_writable(path);
   impl_->path = path;
-  // One fixed name: a run killed while writing leaves at most this file,
-  // which the next write of the same output truncates and renames.
-  impl_->tmp = path + ".tmp";
+  impl_->out = std::make_unique<AtomicOutput>(path, replace);
+  impl_->tmp = impl_->out->temp_path();
   impl_->schema = schema;
   H5::Exception::dontPrint();
   try {
@@ -185,7 +187,6 @@ ResultsWriter::ResultsWriter(const std::string& path, const ResultsMeta& meta,
     pl.setFletcher32();
     impl_->runs = std::make_unique<H5::DataSet>(f.createDataSet("runs", *impl_->type, sp, pl));
   } catch (const H5::Exception& e) {
-    std::remove(impl_->tmp.c_str());
     throw IoError(path + ": cannot create results file: " + e.getDetailMsg());
   }
 }
@@ -197,7 +198,7 @@ ResultsWriter::~ResultsWriter() {
       h5::close_once(impl_->file);
     } catch (...) {
     }
-    std::remove(impl_->tmp.c_str());
+    impl_->out.reset();  // removes the temporary
   }
 }
 
@@ -235,8 +236,7 @@ void ResultsWriter::commit() {
   } catch (const H5::Exception& e) {
     throw IoError(impl_->path + ": close failed (disk full?): " + e.getDetailMsg());
   }
-  if (std::rename(impl_->tmp.c_str(), impl_->path.c_str()) != 0)
-    throw IoError(impl_->path + ": cannot rename temporary file into place");
+  impl_->out->commit();
   impl_->committed = true;
 }
 
@@ -248,6 +248,7 @@ struct ResultsReader::Impl {
   std::unique_ptr<H5::DataSet> runs;
   std::unique_ptr<H5::CompType> type;
   long n = 0;
+  std::vector<int> missing;  // our fields the file lacks (written before they existed)
   // Where the last read ended and its last index (the order check).
   mutable long next_row = 0, last_index = -1;
 };
@@ -299,15 +300,25 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
     if (m.runs_planned < 0) throw InputError(path + ": runs_planned < 0 (damaged file)");
     impl_->runs = std::make_unique<H5::DataSet>(f.openDataSet("runs"));
     impl_->schema = RowSchema::standard();
-    // The file's compound must hold every field of ours, same names.
+    // Fields are matched by name (HDF5 converts compound members by name):
+    // the file must hold every field of ours but those added after 0.1.0
+    // (RowField::optional), which read as "not recorded"; fields we do not
+    // know (a later slipbench's) are not read.
     const H5::CompType ft = impl_->runs->getCompType();
-    if (static_cast<size_t>(ft.getNmembers()) != impl_->schema.fields().size())
-      throw InputError(path + ": /runs has " + std::to_string(ft.getNmembers()) +
-                       " fields, this slipbench expects " +
-                       std::to_string(impl_->schema.fields().size()));
-    for (const RowField& fd : impl_->schema.fields()) {
-      const int mi = ft.getMemberIndex(fd.name);
-      if (mi < 0) throw InputError(path + ": /runs lacks field '" + fd.name + "'");
+    H5::CompType mt(impl_->schema.row_size());
+    for (std::size_t i = 0; i < impl_->schema.fields().size(); ++i) {
+      const RowField& fd = impl_->schema.fields()[i];
+      int mi = -1;
+      try {
+        mi = ft.getMemberIndex(fd.name);
+      } catch (const H5::Exception&) {
+        mi = -1;
+      }
+      if (mi < 0) {
+        if (!fd.optional) throw InputError(path + ": /runs lacks field '" + fd.name + "'");
+        impl_->missing.push_back(static_cast<int>(i));
+        continue;
+      }
       // Same class as ours, and no variable-length strings (their bytes
       // would be read through the unchecksummed global heap).
       const H5T_class_t want = fd.kind == RowField::Kind::kStr   ? H5T_STRING
@@ -316,8 +327,13 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       if (ft.getMemberClass(static_cast<unsigned>(mi)) != want ||
           (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).isVariableStr()))
         throw InputError(path + ": /runs field '" + fd.name + "' has another type than ours");
+      // A wider string would be cut on conversion: a silently different value.
+      if (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).getSize() > fd.size)
+        throw InputError(path + ": /runs field '" + fd.name +
+                         "' is wider than this slipbench reads");
+      insert_member(mt, fd);
     }
-    impl_->type = std::make_unique<H5::CompType>(compound(impl_->schema));
+    impl_->type = std::make_unique<H5::CompType>(mt);
     hsize_t n = 0;
     {
       // Our layout exactly: chunks of kChunkRows rows (a forged chunk of
@@ -377,6 +393,9 @@ void ResultsReader::read(long first, long count, std::vector<unsigned char>& buf
   } catch (const H5::Exception& e) {
     throw InputError(impl_->path + ": damaged /runs: " + e.getDetailMsg());
   }
+  for (long j = 0; j < count; ++j)
+    for (const int f : impl_->missing)
+      impl_->schema.clear(buf.data() + j * impl_->schema.row_size(), f);
   // Rows are stored in strictly increasing index within [0, runs_planned):
   // checked on every block, against the block before when read in order.
   const RowSchema& s = impl_->schema;
@@ -392,6 +411,12 @@ void ResultsReader::read(long first, long count, std::vector<unsigned char>& buf
   }
   impl_->next_row = first + count;
   impl_->last_index = prev;
+}
+
+bool ResultsReader::has_field(const std::string& name) const {
+  const int i = impl_->schema.find(name);
+  return i >= 0 &&
+         std::find(impl_->missing.begin(), impl_->missing.end(), i) == impl_->missing.end();
 }
 
 std::vector<long> ResultsReader::trajectory_indices() const {

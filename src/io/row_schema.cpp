@@ -1,5 +1,6 @@
 #include "slipbench/io/row_schema.hpp"
 
+#include <cmath>
 #include <cstring>
 
 namespace slipbench {
@@ -32,7 +33,8 @@ RowSchema RowSchema::standard() {
       for (const auto& [tn, tv] : sample.texts) {
         (void)tv;
         if (tn == "outcome") continue;
-        v.push_back({tn, RowField::Kind::kStr, tn == "path.waypoints" ? 1024u : 32u, 0});
+        v.push_back(
+            {tn, RowField::Kind::kStr, tn == "path.waypoints" ? kMaxWaypointsChars + 1 : 32u, 0});
       }
       v.push_back({"outcome", RowField::Kind::kStr, 24, 0});
       continue;
@@ -44,7 +46,19 @@ RowSchema RowSchema::standard() {
     else
       v.push_back({name, RowField::Kind::kF64, 8, 0});
   }
+  // Fields added after 0.1.0 (results files written before lack them).
+  for (RowField& f : v)
+    if (f.name == "sim.max_cpu_seconds") f.optional = true;
   return RowSchema(std::move(v));
+}
+
+void RowSchema::clear(unsigned char* row, int i) const {
+  const RowField& fd = fields_[i];
+  std::memset(row + fd.offset, 0, fd.size);
+  if (fd.kind == RowField::Kind::kF64) {
+    const double nan = NAN;
+    std::memcpy(row + fd.offset, &nan, 8);
+  }
 }
 
 int RowSchema::find(const std::string& name) const {

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "h5_attr.hpp"
+#include "slipbench/io/file_safety.hpp"
 
 namespace slipbench {
 
@@ -51,18 +52,6 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
   return f;
 }
 
-void check_writable(const std::string& path) {
-  namespace fs = std::filesystem;
-  const fs::path p(path);
-  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec))
-    throw IoError(path + ": cannot write: directory '" + dir.string() + "' does not exist");
-  if (fs::is_directory(p, ec)) throw IoError(path + ": cannot write: is a directory");
-  if (access(dir.c_str(), W_OK) != 0)
-    throw IoError(path + ": cannot write: directory '" + dir.string() + "' is not writable");
-}
-
 void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields) {
   const hsize_t n = traj.rows.size();
   std::vector<double> col(n);
@@ -77,9 +66,9 @@ void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunField
 }
 
 void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
-                           const std::string& study_text) {
-  check_writable(path);
-  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+                           const std::string& study_text, bool replace) {
+  AtomicOutput out(path, replace);
+  const std::string& tmp = out.temp_path();
   H5::Exception::dontPrint();
   std::unique_ptr<H5::H5File> file;
   try {
@@ -105,13 +94,9 @@ void write_trajectory_file(const std::string& path, const Trajectory& traj, cons
       h5::close_once(file);
     } catch (...) {
     }
-    std::remove(tmp.c_str());
     throw IoError(path + ": HDF5 write failed (disk full?): " + e.getDetailMsg());
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw IoError(path + ": cannot rename temporary file into place");
-  }
+  out.commit();
 }
 
 }  // namespace slipbench

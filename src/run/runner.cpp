@@ -4,6 +4,7 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,8 +15,10 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
+#include "slipbench/io/file_safety.hpp"
 #include "slipbench/io/journal.hpp"
 #include "slipbench/sim/simulation.hpp"
 
@@ -132,32 +135,44 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
   const long total = study.total_runs();
   const std::string shard = shard_text(opt);
   const std::string journal = opt.out + ".journal";
+  // lstat: a symbolic link counts as present (and is refused below), never
+  // as the file it points to.
   std::error_code ec;
-  const bool have_out = fs::exists(opt.out, ec), have_journal = fs::exists(journal, ec);
+  const bool have_out = fs::exists(fs::symlink_status(opt.out, ec));
+  const bool have_journal = fs::exists(fs::symlink_status(journal, ec));
   if (!opt.resume && !opt.force && (have_out || have_journal))
     throw InputError(opt.out + (have_out ? ": exists" : ": an interrupted run's journal exists") +
                      "; use --force to overwrite it or --resume to continue it");
-  check_writable(opt.out);
+  check_output(opt.out, opt.force || opt.resume, opt.inputs);
+  for (const auto& in : opt.inputs)
+    if (same_file(journal, in))
+      throw InputError(journal + ": is also an input of this command (" + in + ")");
   if (have_journal && journal_locked(journal))
     throw InputError(journal + ": another slipbench run is writing " + opt.out + " right now");
-  if (opt.force && !opt.resume && have_journal) fs::remove(journal, ec);
+  if (opt.force && !opt.resume && have_journal) {
+    if (!fs::is_regular_file(fs::symlink_status(journal, ec)))
+      throw InputError(journal +
+                       ": not a regular file; a journal must be a regular file (remove it)");
+    fs::remove(journal, ec);
+  }
 
-  std::vector<long> mine;
-  for (long i = opt.shard_i; i < total; i += opt.shard_n) mine.push_back(i);
-  sum.planned = static_cast<long>(mine.size());
-  std::vector<bool> done(total, false);
+  // The plan is streamed, never stored: run p of this shard is index
+  // shard_i + p·shard_n. Memory holds only the work done (8 bytes per run
+  // found done), whatever study.runs is.
+  sum.planned = total > opt.shard_i ? (total - opt.shard_i + opt.shard_n - 1) / opt.shard_n : 0;
+  auto mine = [&](long i) { return i >= 0 && i < total && i % opt.shard_n == opt.shard_i; };
   const std::uint64_t hash = study_hash(study, shard);
 
   // An earlier results file to continue is read through once before anything
   // is written: a damaged or foreign file is refused with the file and the
   // directory exactly as they were (ResultsReader checks every row).
+  std::vector<long> in_file;  // its indices, increasing (the reader checks the order)
   if (opt.resume && have_out) {
     ResultsReader r(opt.out);
     if (r.meta().study_text != study.text || r.meta().seed != study.seed || r.meta().shard != shard)
       throw InputError(opt.out + ": --resume: the file holds a different study, seed or shard");
     std::vector<unsigned char> buf;
-    std::vector<bool> in_file(total, false);
-    long failed = 0;
+    long failed = 0, of_mine = 0;
     const int f_outcome = schema.find("outcome");
     for (long first = 0; first < r.rows(); first += 4096) {
       const long n = std::min<long>(4096, r.rows() - first);
@@ -167,13 +182,13 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
         if (idx < 0 || idx >= total)
           throw InputError(opt.out + ": run index " + std::to_string(idx) +
                            " is not a run of this study (damaged file)");
-        in_file[idx] = true;
+        in_file.push_back(idx);
+        of_mine += mine(idx);
         failed += schema.text(buf.data() + j * rs, f_outcome) != "ok";
       }
     }
     // Nothing left to do: the file stays exactly as it is.
-    if (!have_journal &&
-        std::all_of(mine.begin(), mine.end(), [&](long i) { return in_file[i]; })) {
+    if (!have_journal && of_mine == sum.planned) {
       sum.already = sum.planned;
       sum.written = r.rows();
       sum.failed = failed;
@@ -198,33 +213,39 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
       }
     }
   } drop_guard{jw, journal};
+  std::vector<long> done;  // indices done, sorted and unique after the import
   read_journal(journal, hash, rs, [&](long idx, const unsigned char*) {
-    if (idx >= 0 && idx < total) done[idx] = true;
+    if (mine(idx)) done.push_back(idx);
   });
+  std::sort(done.begin(), done.end());
+  done.erase(std::unique(done.begin(), done.end()), done.end());
   if (opt.resume && have_out) {
     ResultsReader r(opt.out);
     std::vector<unsigned char> buf;
+    std::vector<long> imported;
     for (long first = 0; first < r.rows(); first += 4096) {
       const long n = std::min<long>(4096, r.rows() - first);
       r.read(first, n, buf);
       for (long j = 0; j < n; ++j) {
         const unsigned char* row = buf.data() + j * rs;
         const long idx = schema.index(row);
-        if (idx >= 0 && idx < total && !done[idx]) {
+        if (mine(idx) && !std::binary_search(done.begin(), done.end(), idx)) {
           jw->append(idx, row);
-          done[idx] = true;
+          imported.push_back(idx);
         }
       }
     }
+    done.insert(done.end(), imported.begin(), imported.end());
+    std::sort(done.begin(), done.end());
   }
-  std::vector<long> todo;
-  for (long i : mine)
-    if (!done[i])
-      todo.push_back(i);
-    else
-      ++sum.already;
+  sum.already = static_cast<long>(done.size());
+  const long todo = sum.planned - sum.already;
 
-  // Workers compute rows; one writer thread journals them in completion order.
+  // Workers take the next run of the plan from one counter (dynamic
+  // dispatch: run costs are heavy-tailed); one writer thread journals the
+  // rows in completion order. No exception leaves a worker or the writer:
+  // the first one is kept, the pool stops, and it is reported after the
+  // pool with the journal kept for --resume.
   struct Item {
     long index;
     std::vector<unsigned char> row;
@@ -232,7 +253,11 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
   tbb::concurrent_bounded_queue<Item> queue;
   queue.set_capacity(512);
   std::atomic<long> computed{0}, failed{0};
+  std::atomic<bool> abort{false};
   std::exception_ptr writer_error;
+  std::mutex worker_error_mutex;
+  std::string worker_error;
+  long worker_error_run = -1;
   const int f_out = schema.find("outcome");
   std::thread writer([&] {
     auto last = std::chrono::steady_clock::now();
@@ -246,41 +271,63 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
           sum.warnings.push_back(journal +
                                  " was removed during the run (output directory deleted?); "
                                  "re-created it with every finished run");
+        if (schema.text(it.row.data(), f_out) != "ok") ++failed;
+        const long c = ++computed;
+        const auto now = std::chrono::steady_clock::now();
+        if (opt.progress && (now - last > std::chrono::milliseconds(250) || c == todo)) {
+          last = now;
+          const double el = std::chrono::duration<double>(now - t0).count();
+          const double rate = c / std::max(el, 1e-9);
+          const double eta = (static_cast<double>(todo) - c) / std::max(rate, 1e-9);
+          std::fprintf(stderr, "\r  %ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s   ",
+                       sum.already + c, sum.planned, failed.load(), rate, eta);
+          std::fflush(stderr);
+        }
       } catch (...) {
         writer_error = std::current_exception();
-        stop_requested() = true;
-        continue;
-      }
-      if (schema.text(it.row.data(), f_out) != "ok") ++failed;
-      const long c = ++computed;
-      const auto now = std::chrono::steady_clock::now();
-      if (opt.progress &&
-          (now - last > std::chrono::milliseconds(250) || c == static_cast<long>(todo.size()))) {
-        last = now;
-        const double el = std::chrono::duration<double>(now - t0).count();
-        const double rate = c / std::max(el, 1e-9);
-        const double eta = (static_cast<double>(todo.size()) - c) / std::max(rate, 1e-9);
-        std::fprintf(stderr, "\r  %ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s   ",
-                     sum.already + c, sum.planned, failed.load(), rate, eta);
-        std::fflush(stderr);
+        abort = true;
       }
     }
   });
   {
+    std::atomic<long> next{0};
+    auto work = [&] {
+      long current = -1;
+      try {
+        for (;;) {
+          if (stop_requested() || abort) return;
+          const long p = next.fetch_add(1);
+          if (p >= sum.planned) return;
+          const long i = opt.shard_i + p * opt.shard_n;
+          if (std::binary_search(done.begin(), done.end(), i)) continue;
+          current = i;
+          Item it{i, std::vector<unsigned char>(rs)};
+          if (opt.before_run) opt.before_run(i);
+          compute_row(study, i, schema, it.row.data());
+          queue.push(std::move(it));
+        }
+      } catch (const std::exception& e) {
+        const std::lock_guard<std::mutex> lock(worker_error_mutex);
+        if (worker_error.empty()) {
+          worker_error = e.what();
+          worker_error_run = current;
+        }
+        abort = true;
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(worker_error_mutex);
+        if (worker_error.empty()) {
+          worker_error = "unknown exception";
+          worker_error_run = current;
+        }
+        abort = true;
+      }
+    };
     const int nt = opt.threads > 0 ? opt.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(nt);
     arena.execute([&] {
-      tbb::parallel_for(
-          tbb::blocked_range<std::size_t>(0, todo.size(), 1),
-          [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t j = r.begin(); j != r.end(); ++j) {
-              if (stop_requested()) return;
-              Item it{todo[j], std::vector<unsigned char>(rs)};
-              compute_row(study, it.index, schema, it.row.data());
-              queue.push(std::move(it));
-            }
-          },
-          tbb::simple_partitioner());
+      tbb::task_group g;
+      for (int k = 0; k < nt; ++k) g.run(work);
+      g.wait();
     });
   }
   queue.push(Item{-1, {}});
@@ -303,41 +350,48 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
       std::rethrow_exception(writer_error);
     } catch (const IoError& e) {
       throw IoError(e.what() + keep_hint());
+    } catch (const std::exception& e) {
+      throw std::runtime_error(std::string("while journaling a run: ") + e.what() + keep_hint());
     }
   }
+  if (!worker_error.empty())
+    // A bug of ours (every failure of a simulation is an outcome): the study
+    // stops, exit 4 (internal error), and nothing finished is lost.
+    throw std::runtime_error("in a run" +
+                             (worker_error_run >= 0 ? " " + std::to_string(worker_error_run) : "") +
+                             ": " + worker_error + keep_hint());
   if (jw->restore_if_unlinked())
     sum.warnings.push_back(journal + " was removed during the run; re-created it");
   sum.computed = computed.load();
   sum.interrupted = stop_requested().load();
 
-  // Assemble the results file from the journal, sorted by index.
+  // Assemble the results file from the journal, sorted by index (the first
+  // record of an index wins; memory: one RowRef per record).
   std::vector<RowRef> refs;
   try {
     std::vector<unsigned char> row(rs);
     {
-      std::vector<bool> seen(total, false);
       long idx = 0;
       for (long seq = 0; seq < jw->records(); ++seq) {
         if (!jw->read_record(seq, idx, row.data()))
           throw IoError(journal + ": cannot read back journal record " + std::to_string(seq));
-        if (idx >= 0 && idx < total && !seen[idx]) {
-          seen[idx] = true;
-          refs.push_back(ref_of(schema, idx, seq, row.data()));
-        }
+        if (mine(idx)) refs.push_back(ref_of(schema, idx, seq, row.data()));
       }
     }
-    std::sort(refs.begin(), refs.end(),
-              [](const RowRef& a, const RowRef& b) { return a.index < b.index; });
+    std::sort(refs.begin(), refs.end(), [](const RowRef& a, const RowRef& b) {
+      return a.index != b.index ? a.index < b.index : a.seq < b.seq;
+    });
+    refs.erase(std::unique(refs.begin(), refs.end(),
+                           [](const RowRef& a, const RowRef& b) { return a.index == b.index; }),
+               refs.end());
     ResultsMeta meta;
     meta.study_text = study.text;
     meta.seed = study.seed;
     meta.runs_planned = total;
     meta.shard = shard;
-    long in_shard = 0;
-    for (const RowRef& r : refs) in_shard += (r.index % opt.shard_n == opt.shard_i);
-    meta.complete = in_shard == sum.planned;
+    meta.complete = static_cast<long>(refs.size()) == sum.planned;
     {
-      ResultsWriter w(opt.out, meta, schema);
+      ResultsWriter w(opt.out, meta, schema, opt.force || opt.resume);
       std::vector<unsigned char> block;
       for (const RowRef& r : refs) {
         long idx = 0;
@@ -356,6 +410,9 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
     }
   } catch (const IoError& e) {
     throw IoError(e.what() + keep_hint());
+  } catch (const InputError& e) {
+    // An output that appeared meanwhile, and the like: still nothing lost.
+    throw InputError(e.what() + keep_hint());
   }
   sum.written = static_cast<long>(refs.size());
   fs::remove(journal, ec);
@@ -373,7 +430,7 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
   return s;
 }
 
-ReplayResult replay_run(const std::string& results, long k, const std::string& out) {
+ReplayResult replay_run(const std::string& results, long k, const std::string& out, bool force) {
   const ResultsReader r(results);
   const Study study = study_from_results(r, results);
   if (k < 0 || k >= study.total_runs())
@@ -392,14 +449,11 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
       if (schema.index(buf.data() + j * rs) == k)
         stored.assign(buf.begin() + j * rs, buf.begin() + (j + 1) * rs);
   }
-  check_writable(out);
-  std::error_code ec;
-  if (fs::equivalent(results, out, ec))
-    throw InputError("replay: output " + out + " is the results file itself");
+  check_output(out, force, {results});
   Trajectory traj;
   // As `run` computes it (an invalid_scenario run is replayed as such).
   const RunFields fields = compute_fields(study, k, &traj);
-  write_trajectory_file(out, traj, fields, study.text);
+  write_trajectory_file(out, traj, fields, study.text, force);
   ReplayResult res;
   res.outcome = outcome_of(fields);
   res.stored = !stored.empty();
@@ -407,7 +461,7 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
     std::vector<unsigned char> now(rs);
     schema.pack(fields, now.data());
     for (const RowField& f : schema.fields())
-      if (!RowSchema::is_timing(f.name) &&
+      if (!RowSchema::is_timing(f.name) && r.has_field(f.name) &&
           std::memcmp(now.data() + f.offset, stored.data() + f.offset, f.size) != 0)
         res.differing.push_back(f.name);
   }
@@ -416,11 +470,7 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
 
 long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force) {
   if (shards.empty()) throw InputError("merge: give at least one shard file");
-  std::error_code ec;
-  if (!force && fs::exists(out, ec))
-    throw InputError(out + ": exists; use --force to overwrite it");
-  for (const auto& s : shards)
-    if (fs::equivalent(s, out, ec)) throw InputError("merge: output " + out + " is also an input");
+  check_output(out, force, shards);
   std::vector<std::unique_ptr<ResultsReader>> in;
   for (const auto& s : shards) in.push_back(std::make_unique<ResultsReader>(s));
   const ResultsMeta& m0 = in[0]->meta();
@@ -460,7 +510,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
   long total_rows = 0;
   for (auto& r : in) total_rows += r->rows();
   meta.complete = total_rows == m0.runs_planned;
-  ResultsWriter w(out, meta, schema);
+  ResultsWriter w(out, meta, schema, force);
   long last = -1;
   for (;;) {
     int best = -1;

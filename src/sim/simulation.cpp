@@ -14,8 +14,8 @@ namespace slipbench {
 
 const std::vector<std::string>& outcome_names() {
   static const std::vector<std::string> n = {
-      "ok",         "left_tube",        "diverged",         "nonfinite", "integrator_failure",
-      "step_limit", "singular_command", "invalid_scenario", "chattering"};
+      "ok",         "left_tube",        "diverged",         "nonfinite",  "integrator_failure",
+      "step_limit", "singular_command", "invalid_scenario", "chattering", "time_limit"};
   return n;
 }
 const char* outcome_name(Outcome o) {
@@ -274,7 +274,15 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   std::array<double, kZeno> switch_times{};
   long mode_switches = 0;
   const double zeno_span = 0.2 / cp.v_star;  // 20 cm of nominal travel
+  // sim.max_cpu_seconds: this thread's CPU time, read every 32 accepted
+  // steps (a clock read costs about a tenth of a step).
+  long cpu_checks = 0;
   while (t < t_end) {
+    if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds) {
+      rec.outcome = Outcome::kTimeLimit;
+      rec.message = "sim.max_cpu_seconds reached";
+      break;
+    }
     sys.clear_singular();
     const StepStatus st = stepper->step(t_end);
     if (st != StepStatus::kAccepted) {

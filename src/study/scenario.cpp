@@ -1,5 +1,6 @@
 #include "slipbench/study/scenario.hpp"
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -94,7 +95,9 @@ const std::vector<KeyDef>& defs() {
                  [](const Scenario&) { return NAN; },
                  nullptr,
                  nullptr});
-    v.push_back({{"study.name", KeyType::kWord, "study", "a name of letters, digits, _ - ."},
+    v.push_back({{"study.name", KeyType::kWord, "study",
+                  "up to 200 letters, digits, '_', '-' and '.', starting with a letter, digit or "
+                  "'_', no '..'"},
                  Check::kAny,
                  {},
                  nullptr,
@@ -154,6 +157,7 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("sim.atol", "1e-9", Check::kPositive, sim.atol));
     v.push_back(NUM("sim.output_dt", "0.1", Check::kPositive, sim.output_dt));
     v.push_back(INT("sim.max_steps", "2000000", Check::kAtLeast1, sim.max_steps));
+    v.push_back(NUM("sim.max_cpu_seconds", "60", Check::kPositive, sim.max_cpu_seconds));
     v.push_back(NUM("sim.ult_fraction", "0.5", Check::kUnitInterval, sim.ult_fraction));
     v.push_back(NUM("sim.d_limit", "5", Check::kPositive, sim.d_limit));
     v.push_back(NUM("sim.corner_window", "1", Check::kPositive, sim.corner_window));
@@ -238,12 +242,21 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
       for (const auto& w : d->words) ok = ok || w == text;
       if (!ok) bad(where, key, text, k.allowed);
     } else if (key == "study.name") {
-      bool ok = !text.empty() && text.size() <= 200;
+      // It names the default output file <name>.h5: no path, no hidden file,
+      // nothing a shell or a file system treats specially.
+      bool ok = !text.empty() && text.size() <= 200 &&
+                (std::isalnum(static_cast<unsigned char>(text[0])) || text[0] == '_');
       for (char c : text)
         ok =
             ok && (std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.');
+      ok = ok && text.find("..") == std::string::npos;
       if (!ok) bad(where, key, text, k.allowed);
     } else if (key == "path.waypoints") {
+      if (text.size() > kMaxWaypointsChars)
+        throw InputError(prefix(where) + "key 'path.waypoints' = '" + text.substr(0, 60) +
+                         "...' (" + std::to_string(text.size()) +
+                         " characters): expected at most " + std::to_string(kMaxWaypointsChars) +
+                         " characters, the /runs field's width (use fewer points or digits)");
       parse_waypoints(text, where);
     }
     d->set_text(sc, text);

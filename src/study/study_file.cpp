@@ -7,6 +7,8 @@
 #include <map>
 #include <sstream>
 
+#include "slipbench/io/file_safety.hpp"
+
 namespace slipbench {
 
 namespace po = boost::program_options;
@@ -119,11 +121,10 @@ StudyFile parse_study_text(const std::string& text, const std::string& source) {
 }
 
 StudyFile read_study_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path + ": cannot read study file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_study_text(ss.str(), path);
+  // A regular file of at most kMaxStudyFileBytes: a FIFO, a directory or
+  // /dev/zero is refused at once instead of blocking, reading as an empty
+  // study, or growing without limit.
+  return parse_study_text(read_regular_file(path, kMaxStudyFileBytes, "study file"), path);
 }
 
 void apply_override(StudyFile& f, const std::string& a) {

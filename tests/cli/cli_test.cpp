@@ -75,7 +75,7 @@ TEST(Cli, SimulateWritesReadableTrajectory) {
 TEST(Cli, SetOverridesAKey) {
   const std::string out = testing::TempDir() + "/t2.h5";
   const Result r =
-      run("simulate " + kStudies + "single_circle.ini --set contact.eps=1e-3 --out " + out);
+      run("simulate " + kStudies + "single_circle.ini --set contact.eps=1e-3 --force --out " + out);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("eps = 0.001"), std::string::npos) << r.out;
 }

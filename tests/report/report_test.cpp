@@ -102,7 +102,7 @@ void write_rows(const std::string& path, const std::vector<Row>& rows) {
     rec.assumption1_held = r.a1;
     schema.pack(run_fields(static_cast<long>(i), sc, rec), buf.data() + i * schema.row_size());
   }
-  ResultsWriter w(path, meta, schema);
+  ResultsWriter w(path, meta, schema, true);
   w.append(buf.data(), rows.size());
   w.commit();
 }

@@ -27,6 +27,7 @@
 #include <set>
 #include <sstream>
 
+#include "../support/files.hpp"
 #include "../support/proc.hpp"
 #include "slipbench/io/journal.hpp"
 #include "slipbench/report/report.hpp"
@@ -38,12 +39,6 @@ using namespace slipbench::test;
 namespace fs = std::filesystem;
 
 namespace {
-
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kSanitized = true;
-#else
-constexpr bool kSanitized = false;
-#endif
 
 // Short runs on every path kind with several outcomes; ~0.5 s on 2 cores.
 const char* kStudy = R"(
@@ -69,42 +64,7 @@ output_dt = 0.5
 )";
 
 std::string dir_for(const std::string& name) {
-  const std::string d = testing::TempDir() + "/hard_" + name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string write_file(const std::string& path, const std::string& text) {
-  std::ofstream(path, std::ios::binary) << text;
-  return path;
-}
-
-std::string bytes(const std::string& path) {
-  return Child::slurp(path);
-}
-
-bool ran(const Exit& e) {
-  return e.is(0) || e.is(1);
-}
-
-int lines(const std::string& s) {
-  int n = 0;
-  for (char c : s) n += c == '\n';
-  return n;
-}
-
-/// A one-line "slipbench: ..." message.
-::testing::AssertionResult one_line_error(const std::string& err) {
-  if (lines(err) == 1 && err.rfind("slipbench: ", 0) == 0) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "stderr is not one 'slipbench: ' line: [" << err << "]";
-}
-
-/// Files in a directory (names).
-std::set<std::string> listing(const std::string& dir) {
-  std::set<std::string> s;
-  for (const auto& e : fs::directory_iterator(dir)) s.insert(e.path().filename().string());
-  return s;
+  return fresh_dir("hard_", name);
 }
 
 /// The reference: the study run once, uninterrupted, plus its report.
@@ -134,7 +94,7 @@ const Reference& reference() {
     std::vector<unsigned char> buf;
     in.read(0, 15, buf);
     r.partial = d + "/partial.h5";
-    ResultsWriter w(r.partial, m, in.schema());
+    ResultsWriter w(r.partial, m, in.schema(), true);
     w.append(buf.data(), 15);
     w.commit();
     return r;
@@ -257,7 +217,7 @@ std::vector<std::pair<std::string, std::string>> foreign_files(const std::string
   };
   auto crafted = [&](const std::string& name, std::vector<unsigned char> b, ResultsMeta mm) {
     const std::string p = d + "/" + name + ".h5";
-    ResultsWriter w(p, mm, s);
+    ResultsWriter w(p, mm, s, true);
     w.append(b.data(), b.size() / rs);
     w.commit();
     return p;
@@ -775,7 +735,7 @@ TEST(Replay, ComparesWithTheStoredRow) {
     std::memcpy(buf.data() + 3 * s.row_size() + s.fields()[s.find(f)].offset, &v, 8);
   }
   {
-    ResultsWriter w(d + "/altered.h5", good.meta(), s);
+    ResultsWriter w(d + "/altered.h5", good.meta(), s, true);
     w.append(buf.data(), static_cast<std::size_t>(good.rows()));
     w.commit();
   }

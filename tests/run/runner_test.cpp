@@ -155,9 +155,9 @@ TEST(Runner, ReplayReproducesRowBitForBit) {
   r.read(0, r.rows(), buf);
   const RowSchema& s = r.schema();
   for (long k : {0L, 17L, 47L}) {
-    ASSERT_EQ(
-        run("replay " + tmp("r.h5") + " --run " + std::to_string(k) + " --out " + tmp("k.h5")) <= 1,
-        true);
+    ASSERT_EQ(run("replay " + tmp("r.h5") + " --run " + std::to_string(k) + " --force --out " +
+                  tmp("k.h5")) <= 1,
+              true);
     H5::H5File f(tmp("k.h5"), H5F_ACC_RDONLY);
     H5::Group g = f.openGroup("trajectory");
     const unsigned char* row = buf.data() + k * s.row_size();

@@ -10,6 +10,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -22,12 +23,22 @@
 
 namespace slipbench::test {
 
+/// The binary under test: SLIPBENCH_BINARY, or $SLIPBENCH_UNDER_TEST if set
+/// (to run the same tests against another build, e.g. an earlier commit's,
+/// and see which of them fail there).
+inline std::string binary_under_test() {
+  const char* e = std::getenv("SLIPBENCH_UNDER_TEST");
+  return e && *e ? e : SLIPBENCH_BINARY;
+}
+
 /// How a child ended.
 struct Exit {
   bool exited = false;  ///< exit() called (else killed by `signal`)
   int code = -1;
   int signal = 0;
   bool timed_out = false;
+  long max_rss_kb = 0;  ///< peak resident memory of the child (getrusage)
+  double seconds = 0;   ///< wall time from start to end
   bool is(int c) const { return exited && code == c; }
 };
 
@@ -36,10 +47,11 @@ class Child {
  public:
   /// Starts SLIPBENCH_BINARY with `args`. fsize_limit >= 0 sets RLIMIT_FSIZE
   /// (bytes) in the child: writes past it fail with EFBIG, as on a full disk.
+  /// `cwd`: the child's working directory ("" keeps the parent's).
   Child(const std::vector<std::string>& args, const std::string& out_file,
-        const std::string& err_file, long fsize_limit = -1)
+        const std::string& err_file, long fsize_limit = -1, const std::string& cwd = "")
       : out_(out_file), err_(err_file) {
-    std::vector<std::string> a = {SLIPBENCH_BINARY};
+    std::vector<std::string> a = {binary_under_test()};
     a.insert(a.end(), args.begin(), args.end());
     std::vector<char*> argv;
     for (auto& x : a) argv.push_back(x.data());
@@ -47,6 +59,7 @@ class Child {
     // Everything the child needs is prepared before fork: after it only
     // async-signal-safe calls (the parent may have threads).
     const char* bin = a[0].c_str();
+    start_ = std::chrono::steady_clock::now();
     pid_ = fork();
     if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
     if (pid_ == 0) {
@@ -54,6 +67,7 @@ class Child {
         rlimit rl{static_cast<rlim_t>(fsize_limit), static_cast<rlim_t>(fsize_limit)};
         setrlimit(RLIMIT_FSIZE, &rl);
       }
+      if (!cwd.empty() && chdir(cwd.c_str()) != 0) _exit(126);
       const int o = open(out_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       const int e = open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       dup2(o, 1);
@@ -77,8 +91,9 @@ class Child {
   bool running() {
     if (done_) return false;
     int st = 0;
-    if (waitpid(pid_, &st, WNOHANG) == pid_) {
-      record(st);
+    rusage ru{};
+    if (wait4(pid_, &st, WNOHANG, &ru) == pid_) {
+      record(st, ru);
       return false;
     }
     return true;
@@ -91,8 +106,9 @@ class Child {
       if (std::chrono::steady_clock::now() > end) {
         ::kill(pid_, SIGKILL);
         int st = 0;
-        waitpid(pid_, &st, 0);
-        record(st);
+        rusage ru{};
+        wait4(pid_, &st, 0, &ru);
+        record(st, ru);
         exit_.timed_out = true;
         break;
       }
@@ -108,13 +124,17 @@ class Child {
   }
 
  private:
-  void record(int st) {
+  void record(int st, const rusage& ru) {
     done_ = true;
+    exit_.max_rss_kb = ru.ru_maxrss;
+    exit_.seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     exit_.exited = WIFEXITED(st);
     exit_.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
     exit_.signal = WIFSIGNALED(st) ? WTERMSIG(st) : 0;
   }
   pid_t pid_ = -1;
+  std::chrono::steady_clock::time_point start_;
   bool done_ = false;
   Exit exit_;
   std::string out_, err_;
@@ -123,8 +143,8 @@ class Child {
 /// Runs to the end; returns how it ended, stdout and stderr.
 inline Exit run_child(const std::vector<std::string>& args, const std::string& dir,
                       std::string* out = nullptr, std::string* err = nullptr, long fsize_limit = -1,
-                      double timeout_s = 300) {
-  Child c(args, dir + "/child.out", dir + "/child.err", fsize_limit);
+                      double timeout_s = 300, const std::string& cwd = "") {
+  Child c(args, dir + "/child.out", dir + "/child.err", fsize_limit, cwd);
   const Exit e = c.wait(timeout_s);
   if (out) *out = c.out();
   if (err) *err = c.err();

@@ -6,9 +6,9 @@
 //                         completed run in increasing `index` (row_schema.hpp)
 //   /trajectories/run_K   trajectories of the study.trajectories worst runs
 //
-// ResultsWriter streams rows into a temporary file beside the target and
-// renames it into place on commit(), so the target is always either the old
-// file or the complete new one. ResultsReader validates that a file is ours
+// ResultsWriter streams rows into a private temporary file beside the target
+// and renames it into place on commit(), so the target is always either the
+// old file or the complete new one. ResultsReader validates that a file is ours
 // and reads rows in blocks, checking them: /runs chunks carry Fletcher-32
 // checksums, headers are checksummed (HDF5 1.8 object formats), /study is
 // checked against the `study_fnv1a` attribute, and every row's index must
@@ -38,7 +38,12 @@ struct ResultsMeta {
 
 class ResultsWriter {
  public:
-  ResultsWriter(const std::string& path, const ResultsMeta& meta, const RowSchema& schema);
+  /// Starts the file in a private temporary beside `path` (AtomicOutput,
+  /// file_safety.hpp). An existing `path` is replaced at commit() only if
+  /// `replace` (and only if it is a regular file). Throws IoError, or
+  /// InputError for an existing output without `replace`.
+  ResultsWriter(const std::string& path, const ResultsMeta& meta, const RowSchema& schema,
+                bool replace);
   ~ResultsWriter();  // removes the temporary file unless committed
   ResultsWriter(const ResultsWriter&) = delete;
   ResultsWriter& operator=(const ResultsWriter&) = delete;
@@ -59,10 +64,16 @@ class ResultsReader {
   explicit ResultsReader(const std::string& path);
   ~ResultsReader();
   const ResultsMeta& meta() const;
+  /// Always RowSchema::standard(): rows are read into this layout, whatever
+  /// the file's field order, by name.
   const RowSchema& schema() const;
   long rows() const;
   /// Reads rows [first, first+count) into buf (resized).
   void read(long first, long count, std::vector<unsigned char>& buf) const;
+  /// False for a field of schema() that the file lacks (written by a
+  /// slipbench before the field existed): read() gives it as "not recorded"
+  /// (NaN, 0 or "").
+  bool has_field(const std::string& name) const;
   /// Indices of stored trajectories.
   std::vector<long> trajectory_indices() const;
 

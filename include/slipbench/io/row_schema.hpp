@@ -21,6 +21,9 @@ struct RowField {
   Kind kind;
   std::size_t size;    ///< bytes
   std::size_t offset;  ///< within a row
+  /// Added after slipbench 0.1.0: a results file written before may lack it
+  /// (ResultsReader then reads it as NaN, 0 or "").
+  bool optional = false;
 };
 
 class RowSchema {
@@ -49,6 +52,11 @@ class RowSchema {
     std::memcpy(&v, row + fields_[0].offset, 8);
     return static_cast<long>(v);
   }
+
+  /// Writes the "not recorded" value of field i into `row`: NaN for a
+  /// float64, 0 for an integer, "" for a string (a field that a file
+  /// written by an earlier slipbench lacks).
+  void clear(unsigned char* row, int field) const;
 
   /// Names of timing fields, excluded when comparing runs for equality.
   static bool is_timing(const std::string& name) { return name == "cpu_seconds"; }

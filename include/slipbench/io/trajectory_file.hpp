@@ -4,8 +4,9 @@
 //   /study                         the study text as run
 //   /  attributes                  format = "slipbench-trajectory", format_version,
 //   slipbench_version
-// The file is written to a temporary name beside the target and renamed into
-// place, so a failure never leaves a partial file. Throws IoError.
+// The file is written through an AtomicOutput (file_safety.hpp): a private
+// temporary beside the target, renamed into place, so a failure never leaves
+// a partial file and nothing is written through a link or onto a device.
 #pragma once
 
 #include <string>
@@ -25,8 +26,11 @@ struct RunFields {
 /// index, every study key (section.key) and every metric of `rec`.
 RunFields run_fields(long index, const Scenario& sc, const RunRecord& rec);
 
+/// Writes a trajectory file. An existing `path` is replaced only if
+/// `replace` (and only if it is a regular file). Throws IoError, or
+/// InputError for an existing output without `replace`.
 void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
-                           const std::string& study_text);
+                           const std::string& study_text, bool replace);
 
 }  // namespace slipbench
 namespace H5 {
@@ -36,9 +40,5 @@ namespace slipbench {
 /// Writes the trajectory datasets and the record attributes into `g` (shared
 /// by trajectory files and /trajectories/run_K of results files).
 void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields);
-
-/// Fails early (IoError) if `path` cannot be created: the directory is
-/// missing or not writable. Leaves nothing behind.
-void check_writable(const std::string& path);
 
 }  // namespace slipbench

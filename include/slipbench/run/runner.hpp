@@ -16,6 +16,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -26,11 +27,18 @@ namespace slipbench {
 
 struct RunOptions {
   std::string out;
+  /// Files the command read (the study file): the output, its journal and
+  /// temporaries may never be one of them (file_safety.hpp).
+  std::vector<std::string> inputs;
   int threads = 0;  ///< 0: all cores
   int shard_i = 0, shard_n = 1;
   bool resume = false;
   bool force = false;
   bool progress = false;  ///< a live progress line on stderr
+  /// Test seam: called in the worker before run i is computed. An exception
+  /// from it stands for a bug of ours inside the pool: the study stops with
+  /// the message, the finished runs kept in the journal for --resume.
+  std::function<void(long)> before_run;
 };
 
 struct RunSummary {
@@ -47,6 +55,11 @@ struct RunSummary {
 /// Set by the SIGINT/SIGTERM handler: stop scheduling new runs.
 std::atomic<bool>& stop_requested();
 
+/// Runs the study into opt.out (algorithm above). Throws InputError (bad
+/// options, an existing output without force/resume, a foreign journal or
+/// results file), IoError (I/O; the finished runs are kept in the journal,
+/// the message says so) and std::runtime_error for a bug of ours inside the
+/// pool (the same guarantee; exit 4).
 RunSummary run_study(const Study& study, const RunOptions& opt);
 
 /// The run record fields and packed row of run i (pure function).
@@ -63,9 +76,12 @@ struct ReplayResult {
 /// study, so any difference is a reproducibility failure). Reads and checks
 /// the whole /runs table first. Throws InputError (K not a run of the study,
 /// damaged file) / IoError.
-ReplayResult replay_run(const std::string& results, long k, const std::string& out);
+/// An existing `out` is replaced only with `force`; never the results file.
+ReplayResult replay_run(const std::string& results, long k, const std::string& out,
+                        bool force = false);
 
-/// Merges shard files into `out` (same study, seed; no index twice).
+/// Merges shard files into `out` (same study, seed; no index twice). An
+/// existing `out` is replaced only with `force`; never one of the shards.
 long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force);
 
 /// Rebuilds a study from a results file's /study text.

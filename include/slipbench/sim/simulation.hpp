@@ -44,6 +44,12 @@ enum class Outcome {
   /// an event-driven integrator would switch without end (Zeno). Declared
   /// when 50 branch switches fall within 20 cm of nominal travel.
   kChattering,
+  /// The run used more than sim.max_cpu_seconds of its thread's CPU time (a
+  /// runaway corner of a study, e.g. a huge gain making every step tiny).
+  /// The one outcome that depends on the machine: such a run is stopped,
+  /// recorded, and not reproducible by replay (sim.max_steps is the
+  /// reproducible cap).
+  kTimeLimit,
 };
 const char* outcome_name(Outcome o);
 /// All outcome names in enum order.

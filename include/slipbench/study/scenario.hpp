@@ -37,6 +37,11 @@ class IoError : public std::runtime_error {
   explicit IoError(const std::string& m) : std::runtime_error(one_line_message(m)) {}
 };
 
+/// Longest `path.waypoints` text (characters): the fixed-length /runs field
+/// holds it whole (row_schema.cpp), so a longer value is refused when it is
+/// read (about 100 points at full precision), never cut or lost in a run.
+inline constexpr std::size_t kMaxWaypointsChars = 1023;
+
 struct PathSpec {
   std::string kind = "rhombus";                     ///< rhombus, circle, spline, line
   double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
@@ -63,6 +68,7 @@ struct SimSpec {
   double rtol = 1e-6, atol = 1e-9;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
   long max_steps = 2000000;
+  double max_cpu_seconds = 60.0;  ///< per run, the thread's CPU time [s] (outcome time_limit)
   double ult_fraction = 0.5;
   double d_limit = 5.0;            ///< [m]
   double corner_window = 1.0;      ///< [m]

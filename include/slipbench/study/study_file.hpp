@@ -37,7 +37,10 @@ struct StudyFile {
 /// Parses INI text. Throws InputError for a malformed line, an unknown
 /// section or key, or a duplicate key.
 StudyFile parse_study_text(const std::string& text, const std::string& source);
-/// Reads and parses a file. Throws IoError if it cannot be read.
+/// Reads and parses a file: a regular file (or a link to one) of at most
+/// kMaxStudyFileBytes (file_safety.hpp). Throws IoError if it does not exist
+/// or cannot be read, InputError if it is not a regular file, too large, or
+/// not a valid study.
 StudyFile read_study_file(const std::string& path);
 /// Applies one "--set section.key=value". Throws InputError.
 void apply_override(StudyFile& f, const std::string& assignment);

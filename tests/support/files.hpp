@@ -1,0 +1,65 @@
+// Test support for the hardening tests: scratch directories, small files and
+// the checks every refusal must pass (one "slipbench: " line on stderr).
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
+
+#include "proc.hpp"
+
+namespace slipbench::test {
+
+/// Built with AddressSanitizer (make test-sanitize): fewer trials, more memory.
+#if defined(__SANITIZE_ADDRESS__)
+inline constexpr bool kSanitized = true;
+#else
+inline constexpr bool kSanitized = false;
+#endif
+
+/// An empty directory `<TempDir>/<prefix><name>`, made afresh.
+inline std::string fresh_dir(const std::string& prefix, const std::string& name) {
+  const std::string d = testing::TempDir() + "/" + prefix + name;
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+inline std::string write_file(const std::string& path, const std::string& text) {
+  std::ofstream(path, std::ios::binary) << text;
+  return path;
+}
+
+inline std::string bytes(const std::string& path) {
+  return Child::slurp(path);
+}
+
+/// The command ran its runs (exit 1: some runs not ok).
+inline bool ran(const Exit& e) {
+  return e.is(0) || e.is(1);
+}
+
+inline int lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+/// A one-line "slipbench: ..." message.
+inline ::testing::AssertionResult one_line_error(const std::string& err) {
+  if (lines(err) == 1 && err.rfind("slipbench: ", 0) == 0) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "stderr is not one 'slipbench: ' line: [" << err << "]";
+}
+
+/// Files in a directory (names).
+inline std::set<std::string> listing(const std::string& dir) {
+  std::set<std::string> s;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    s.insert(e.path().filename().string());
+  return s;
+}
+
+}  // namespace slipbench::test
