@@ -49,6 +49,7 @@ add_library(slipbench_core
   src/io/file_safety.cpp
   src/report/report.cpp
   src/run/runner.cpp
+  src/run/engine.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options

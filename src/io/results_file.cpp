@@ -22,7 +22,10 @@ namespace {
 //    formats, Fletcher-32 on /runs, study_fnv1a. (1 had variable-length
 //    strings, which live in the unchecksummed global heap: a flipped bit there
 //    crashes libhdf5 on read.)
-constexpr int kFormatVersion = 2;
+// 3: /runs read by field name; adds the u.<key> coordinates of every run and
+//    a strategy's own columns, and the `strategy` attribute. Files of
+//    format 2 are still read (no u columns; strategy "sample").
+constexpr int kFormatVersion = 3;
 // Larger study texts than this are stored contiguously (not in the header).
 constexpr std::size_t kCompactStudy = 60000;
 constexpr hsize_t kChunkRows = 256;
@@ -163,6 +166,7 @@ ResultsWriter::ResultsWriter(const std::string& path, const ResultsMeta& meta,
     put_num_attr<std::uint64_t>(f, "seed", H5::PredType::NATIVE_UINT64, meta.seed);
     put_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64, meta.runs_planned);
     put_str_attr(f, "shard", meta.shard);
+    put_str_attr(f, "strategy", meta.strategy);
     put_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT, meta.complete ? 1 : 0);
     // /study is stored in the object header when short, but contiguous data
     // has no checksum of its own: this one covers it.
@@ -277,7 +281,7 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       throw InputError(path +
                        ": results format_version 1 (an earlier slipbench, unchecksummed "
                        "strings) is no longer read; re-run the study");
-    if (ver != kFormatVersion)
+    if (ver != kFormatVersion && ver != 2)
       throw InputError(path + ": results format_version " + std::to_string(ver) +
                        " is not supported (this slipbench reads " + std::to_string(kFormatVersion) +
                        ")");
@@ -287,6 +291,7 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
     m.seed = get_num_attr<std::uint64_t>(f, "seed", H5::PredType::NATIVE_UINT64);
     m.runs_planned = get_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64);
     m.shard = get_str_attr(f, "shard");
+    if (f.attrExists("strategy")) m.strategy = get_str_attr(f, "strategy");
     m.complete = get_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT) != 0;
     if (!f.nameExists("runs") || !f.nameExists("study"))
       throw InputError(path + ": slipbench results file without /runs or /study (damaged)");
@@ -305,9 +310,10 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
     // (RowField::optional), which read as "not recorded"; fields we do not
     // know (a later slipbench's) are not read.
     const H5::CompType ft = impl_->runs->getCompType();
-    H5::CompType mt(impl_->schema.row_size());
-    for (std::size_t i = 0; i < impl_->schema.fields().size(); ++i) {
-      const RowField& fd = impl_->schema.fields()[i];
+    std::vector<RowField> fields = impl_->schema.fields();
+    std::vector<bool> present(fields.size(), false);
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      const RowField& fd = fields[i];
       int mi = -1;
       try {
         mi = ft.getMemberIndex(fd.name);
@@ -331,8 +337,28 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       if (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).getSize() > fd.size)
         throw InputError(path + ": /runs field '" + fd.name +
                          "' is wider than this slipbench reads");
-      insert_member(mt, fd);
+      present[i] = true;
     }
+    // The file's other numeric fields (u.<key>, a strategy's columns), in
+    // file order; others (a later slipbench's strings) are not read.
+    for (int mi = 0; mi < ft.getNmembers(); ++mi) {
+      const std::string name = ft.getMemberName(static_cast<unsigned>(mi));
+      if (impl_->schema.find(name) >= 0) continue;
+      const H5T_class_t c = ft.getMemberClass(static_cast<unsigned>(mi));
+      if (fields.size() >= impl_->schema.fields().size() + 4096)
+        throw InputError(path + ": /runs has more than 4096 fields beyond ours (not ours)");
+      if (c == H5T_FLOAT)
+        fields.push_back({name, RowField::Kind::kF64, 8, 0});
+      else if (c == H5T_INTEGER)
+        fields.push_back({name, RowField::Kind::kI64, 8, 0});
+      else
+        continue;
+      present.push_back(true);
+    }
+    impl_->schema = RowSchema(std::move(fields));
+    H5::CompType mt(impl_->schema.row_size());
+    for (std::size_t i = 0; i < present.size(); ++i)
+      if (present[i]) insert_member(mt, impl_->schema.fields()[i]);
     impl_->type = std::make_unique<H5::CompType>(mt);
     hsize_t n = 0;
     {

@@ -52,6 +52,12 @@ RowSchema RowSchema::standard() {
   return RowSchema(std::move(v));
 }
 
+RowSchema RowSchema::with_columns(const std::vector<std::string>& extra) {
+  std::vector<RowField> v = standard().fields();
+  for (const auto& name : extra) v.push_back({name, RowField::Kind::kF64, 8, 0});
+  return RowSchema(std::move(v));
+}
+
 void RowSchema::clear(unsigned char* row, int i) const {
   const RowField& fd = fields_[i];
   std::memset(row + fd.offset, 0, fd.size);

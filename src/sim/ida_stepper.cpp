@@ -171,7 +171,7 @@ class IdaStepper final : public Stepper {
 
  private:
   [[noreturn]] static void fail(const char* what) {
-    throw std::runtime_error(std::string("IDA stepper: ") + what + " failed");
+    throw IntegratorError(std::string("IDA stepper: ") + what + " failed");
   }
   static void check(int flag, const char* what) {
     if (flag < 0) fail(what);

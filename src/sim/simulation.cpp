@@ -12,6 +12,13 @@
 
 namespace slipbench {
 
+Outcome outcome_from_name(const std::string& name) {
+  const auto& names = outcome_names();
+  for (std::size_t i = 0; i < names.size(); ++i)
+    if (names[i] == name) return static_cast<Outcome>(i);
+  throw std::invalid_argument("unknown outcome '" + name + "'");
+}
+
 const std::vector<std::string>& outcome_names() {
   static const std::vector<std::string> n = {
       "ok",         "left_tube",        "diverged",         "nonfinite",  "integrator_failure",

@@ -524,37 +524,57 @@ Study make_study(const StudyFile& file) {
   return st;
 }
 
-Scenario scenario_for(const Study& st, long i) {
-  if (i < 0 || i >= st.total_runs())
-    throw std::out_of_range("scenario_for: run " + std::to_string(i) + " outside [0, " +
-                            std::to_string(st.total_runs()) + ")");
-  std::size_t n_random = 0;
-  for (const Distribution& d : st.dists) n_random += is_random(d.kind) ? 1 : 0;
+std::size_t Study::dimensions() const {
+  std::size_t n = 0;
+  for (const Distribution& d : dists) n += is_random(d.kind) ? 1 : 0;
+  return n;
+}
 
-  // Quantiles of the random keys.
+std::vector<std::string> Study::random_keys() const {
+  std::vector<std::string> v;
+  for (std::size_t j = 0; j < keys.size(); ++j)
+    if (is_random(dists[j].kind)) v.push_back(keys[j]);
+  return v;
+}
+
+std::vector<double> sampler_point(const Study& st, long i) {
+  if (i < 0 || i >= st.total_runs())
+    throw std::out_of_range("sampler_point: run " + std::to_string(i) + " outside [0, " +
+                            std::to_string(st.total_runs()) + ")");
+  const std::size_t n_random = st.dimensions();
   std::vector<double> u(n_random, 0.0);
   if (st.sampler == "sobol") {
     if (st.sobol_shift.size() != n_random)
-      throw std::logic_error("scenario_for: study not prepared by make_study (sobol shifts)");
+      throw std::logic_error("sampler_point: study not prepared by make_study (sobol shifts)");
     sobol_point(i, st.sobol_shift, u);
-  } else {
-    Stream s(stream_seed(st.seed, static_cast<std::uint64_t>(i), 1));
-    for (std::size_t d = 0; d < n_random; ++d) {
-      const double v = s.uniform();
-      if (st.sampler == "lhs") {
-        const long stratum = st.lhs_perm.at(d).at(static_cast<std::size_t>(i % st.runs));
-        const double n = static_cast<double>(st.runs);
-        double x = (static_cast<double>(stratum) + v) / n;
-        // Rounding must not push x into the next stratum (or to 1).
-        while (x > 0 && (x >= 1 || static_cast<long>(std::floor(x * n)) > stratum))
-          x = std::nextafter(x, 0.0);
-        u[d] = x;
-      } else {
-        u[d] = v;  // random, grid
-      }
+    return u;
+  }
+  Stream s(stream_seed(st.seed, static_cast<std::uint64_t>(i), 1));
+  for (std::size_t d = 0; d < n_random; ++d) {
+    const double v = s.uniform();
+    if (st.sampler == "lhs") {
+      const long stratum = st.lhs_perm.at(d).at(static_cast<std::size_t>(i % st.runs));
+      const double n = static_cast<double>(st.runs);
+      double x = (static_cast<double>(stratum) + v) / n;
+      // Rounding must not push x into the next stratum (or to 1).
+      while (x > 0 && (x >= 1 || static_cast<long>(std::floor(x * n)) > stratum))
+        x = std::nextafter(x, 0.0);
+      u[d] = x;
+    } else {
+      u[d] = v;  // random, grid
     }
   }
+  return u;
+}
 
+Scenario scenario_for(const Study& st, long i) {
+  return scenario_at(st, i, sampler_point(st, i));
+}
+
+Scenario scenario_at(const Study& st, long i, const std::vector<double>& u) {
+  if (u.size() != st.dimensions())
+    throw std::logic_error("scenario_at: " + std::to_string(u.size()) + " coordinates for " +
+                           std::to_string(st.dimensions()) + " random keys");
   // Grid point p = i / runs, decoded in mixed radix over the grid keys in key
   // order, the last grid key varying fastest.
   std::vector<std::size_t> grid_index;

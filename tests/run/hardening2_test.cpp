@@ -619,6 +619,39 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
                             d, &out, &err)))
       << err;
   EXPECT_EQ(bytes(old), before);
+  // A partial file without u columns (rows 0-2 of it, as an interrupted run
+  // of that version left it): --resume imports its rows, giving each the
+  // sampler's point, and completes it as a fresh run of this version.
+  {
+    ResultsMeta pm = r.meta();
+    pm.complete = false;
+    ResultsWriter w(d + "/partial.h5", pm, r.schema(), false);
+    w.append(buf.data(), 3);
+    w.commit();
+    const std::string ini = std::string(SLIPBENCH_TEST_DATA) + "/results_format2_v010.ini";
+    EXPECT_TRUE(ran(
+        run_child({"run", ini, "--resume", "--quiet", "--out", d + "/partial.h5"}, d, &out, &err)))
+        << err;
+    EXPECT_TRUE(ran(run_child({"run", ini, "--quiet", "--out", d + "/fresh.h5"}, d, &out, &err)))
+        << err;
+    // Field by field; sim.max_cpu_seconds is "not recorded" in the 3 rows
+    // imported from the old file.
+    const ResultsReader p(d + "/partial.h5"), f(d + "/fresh.h5");
+    ASSERT_TRUE(p.schema().same_as(f.schema()));
+    EXPECT_GE(p.schema().find("u.controller.v_star"), 0);
+    std::vector<unsigned char> pb, fb;
+    p.read(0, 6, pb);
+    f.read(0, 6, fb);
+    const RowSchema& ps = p.schema();
+    for (long i = 0; i < 6; ++i)
+      for (const RowField& fd : ps.fields()) {
+        if (fd.name == "cpu_seconds" || (i < 3 && fd.name == "sim.max_cpu_seconds")) continue;
+        EXPECT_TRUE(std::memcmp(pb.data() + i * ps.row_size() + fd.offset,
+                                fb.data() + i * ps.row_size() + fd.offset, fd.size) == 0)
+            << "run " << i << " field " << fd.name;
+      }
+    EXPECT_TRUE(std::isnan(ps.number(pb.data(), ps.find("sim.max_cpu_seconds"))));
+  }
   EXPECT_TRUE(run_child({"merge", d + "/m.h5", old}, d, &out, &err).is(0)) << err;
   const ResultsReader m(d + "/m.h5");
   EXPECT_TRUE(m.has_field("sim.max_cpu_seconds"));

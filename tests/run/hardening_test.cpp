@@ -163,7 +163,7 @@ std::vector<std::pair<std::string, std::string>> foreign_files(const std::string
   }
   { add("format is an integer", (head(d + "/fmtint.h5", 1, true), d + "/fmtint.h5")); }
   { add("no format_version", (head(d + "/nover.h5", 0), d + "/nover.h5")); }
-  { add("format_version 3", (head(d + "/v3.h5", 3), d + "/v3.h5")); }
+  { add("format_version 4", (head(d + "/v4.h5", 4), d + "/v4.h5")); }
   {
     auto f = head(d + "/noruns.h5", 2);
     H5::StrType t(H5::PredType::C_S1, H5T_VARIABLE);

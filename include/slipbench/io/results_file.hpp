@@ -34,6 +34,10 @@ struct ResultsMeta {
   bool complete = false;  ///< every planned run (of this shard) is present
   std::string created;    ///< ISO 8601 UTC
   std::string version;    ///< slipbench version that wrote it
+  /// The strategy that made the evaluations: "sample" (run: the study's
+  /// sampler), or falsify's / estimate's description. Files written before
+  /// strategies existed read as "sample".
+  std::string strategy = "sample";
 };
 
 class ResultsWriter {
@@ -64,8 +68,9 @@ class ResultsReader {
   explicit ResultsReader(const std::string& path);
   ~ResultsReader();
   const ResultsMeta& meta() const;
-  /// Always RowSchema::standard(): rows are read into this layout, whatever
-  /// the file's field order, by name.
+  /// RowSchema::standard() followed by the file's other numeric fields (its
+  /// u.<key> coordinates and strategy columns) in file order: rows are read
+  /// into this layout by name, whatever the file's field order.
   const RowSchema& schema() const;
   long rows() const;
   /// Reads rows [first, first+count) into buf (resized).

@@ -30,6 +30,9 @@ class RowSchema {
  public:
   /// The schema of run_fields() rows.
   static RowSchema standard();
+  /// standard() followed by the float64 fields `extra` (a study's u.<key>
+  /// coordinates, a strategy's own columns).
+  static RowSchema with_columns(const std::vector<std::string>& extra);
   /// From fields read back from a file (for validation and reading).
   explicit RowSchema(std::vector<RowField> fields);
   RowSchema() = default;

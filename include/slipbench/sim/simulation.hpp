@@ -54,6 +54,8 @@ enum class Outcome {
 const char* outcome_name(Outcome o);
 /// All outcome names in enum order.
 const std::vector<std::string>& outcome_names();
+/// The outcome of a name (outcome_names()); throws std::invalid_argument.
+Outcome outcome_from_name(const std::string& name);
 
 /// The metrics of one run (INTERFACE.md "/runs fields"). NaN where undefined.
 struct RunRecord {

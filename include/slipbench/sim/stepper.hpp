@@ -6,12 +6,21 @@
 #pragma once
 
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/rosenbrock.hpp"
 
 namespace slipbench {
+
+/// An integrator's own failure that is not a step status (SUNDIALS refused
+/// a call): the run's outcome is integrator_failure. Any other exception
+/// from a simulation is a bug of ours and stops a study.
+class IntegratorError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 /// Tolerances and limits common to both integrators.
 struct StepperOptions {

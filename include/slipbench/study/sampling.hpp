@@ -68,6 +68,10 @@ struct Study {
   /// [j/2^m, (j+1)/2^m) of every coordinate, and no run sits at the origin (u = 0).
   std::vector<std::uint64_t> sobol_shift;
   long total_runs() const;  ///< runs × product of grid sizes
+  /// The random keys (uniform, loguniform, normal, truncnormal, choice), in
+  /// key order: the dimensions of the unit cube that scenario_at maps.
+  std::vector<std::string> random_keys() const;
+  std::size_t dimensions() const;
 };
 
 /// Validates and prepares a study (all distributions parsed; sampler/grid
@@ -75,10 +79,22 @@ struct Study {
 /// the fixed scenario part passes finalize_scenario). Throws InputError.
 Study make_study(const StudyFile& file);
 
-/// Scenario of run i (0 ≤ i < total_runs()). Pure function. Throws InputError
-/// only for values a distribution can produce but the key rejects (e.g. a
-/// normal() draw of a stiffness ≤ 0): the runner records those runs as
-/// invalid_scenario.
+/// The scenario map shared by every strategy: the point u of the unit cube
+/// [0, 1)^dimensions() (one coordinate per random key, in key order) gives
+/// each random key its value through the distribution's quantile function
+/// (Distribution::at: a choice key takes option floor(u·n), a continuous
+/// option of it the rescaled rest); fixed keys keep their value, grid keys
+/// take grid point i / runs; `i` also seeds the run's own stream (a random
+/// spline). Pure function. Throws InputError only for values a distribution
+/// can produce but the key rejects (e.g. a normal() draw of a stiffness ≤ 0):
+/// the runner records those runs as invalid_scenario.
+Scenario scenario_at(const Study& study, long i, const std::vector<double>& u);
+
+/// The fixed samplers' point of run i (0 ≤ i < total_runs()): random and
+/// grid draw u from run i's own stream, sobol and lhs as described above.
+std::vector<double> sampler_point(const Study& study, long i);
+
+/// scenario_at(study, i, sampler_point(study, i)): run i of a sampled study.
 Scenario scenario_for(const Study& study, long i);
 
 }  // namespace slipbench

@@ -1,0 +1,125 @@
+// The evaluation engine shared by every strategy (issue "Adaptive studies" 1):
+// `run` (the fixed samplers), `falsify` and `estimate`.
+//
+//   strategy ──proposals (index, u, its own columns)──▶ Engine::evaluate
+//       ▲                                                  │ oneTBB arena of T threads:
+//       └────────────── rows, in proposal order ◀──────────┤ scenario_at(study, index, u)
+//                                                          │ → simulate → row
+//                                                          └ one writer thread journals
+//                                                            each finished row
+//   Engine::finish: the journal's rows, sorted by index, into the results file
+//   (+ the worst runs' trajectories, re-simulated from their stored u, and the
+//   strategy's own datasets), renamed into place; the journal removed.
+//
+// Contract:
+//  * An evaluation is a pure function of (study text, seed, index, u): never
+//    of thread count, shard, resume or the order runs finish in.
+//  * Every finished evaluation is in the journal before evaluate() returns
+//    it, so a kill -9 loses at most the runs in flight. On --resume the
+//    journal (and an earlier results file of the same study and strategy)
+//    are read back: a proposal whose index is already done gets its stored
+//    row instead of a new run, after checking that the stored u is the one
+//    proposed bit for bit (else the journal belongs to another search and
+//    the run stops). A deterministic strategy therefore replays its past
+//    and continues identically.
+//  * A failure of a simulation is an outcome in its row. Anything else
+//    thrown inside the pool (a bug of ours) stops the evaluation: evaluate()
+//    throws std::runtime_error naming the run, the journal kept (exit 4).
+//  * SIGINT/SIGTERM (stop_requested) stop the scheduling of new runs;
+//    evaluate() returns false and finish() writes what is done.
+// Memory: the proposals of one evaluate() call and 16 bytes per finished run.
+// Not thread-safe: one thread drives an Engine.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/run/runner.hpp"
+#include "slipbench/study/sampling.hpp"
+
+namespace slipbench {
+
+/// One evaluation a strategy asks for.
+struct Proposal {
+  long index = 0;               ///< its row's `index`: unique, < the plan's size
+  std::vector<double> u;        ///< point of [0, 1)^study.dimensions()
+  std::vector<double> columns;  ///< the strategy's own columns (Engine's `columns`)
+};
+
+/// The fields of run `index` at point `u` (run_fields of the scenario and its
+/// record). A scenario the keys reject is the outcome invalid_scenario, an
+/// integrator's own failure (IntegratorError) integrator_failure; any other
+/// exception propagates (a bug, not a result).
+RunFields evaluate_fields(const Study& study, long index, const std::vector<double>& u,
+                          Trajectory* traj = nullptr);
+
+/// A run as the worst-run ranking sees it; `pos` locates its row (a journal
+/// record, a table row) for the caller.
+struct RunRef {
+  long index;
+  long pos;
+  bool ok;
+  double bound_ratio;
+};
+
+/// Adds the study.trajectories worst runs of `refs` (ranks_worse) to `w`,
+/// re-simulated from their points u_of(run) on `threads` threads (0: all
+/// cores), in index order.
+void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RunRef> refs,
+                            int threads,
+                            const std::function<std::vector<double>(const RunRef&)>& u_of);
+
+class Engine {
+ public:
+  /// Opens the evaluation of `study` into opt.out for the strategy named
+  /// `strategy` ("sample", or e.g. "falsify cmaes envelope_ratio max 300":
+  /// a study's journal and results file belong to one strategy text, and
+  /// --resume with another is refused), with the strategy's own float64
+  /// /runs columns `columns` after the standard fields and the u.<key>
+  /// coordinates. `planned` is the number of evaluations the strategy may
+  /// make (runs_planned; indices are below it). Checks the output (file
+  /// safety), reads back a journal and (--resume) an earlier results file.
+  /// Throws InputError / IoError.
+  Engine(const Study& study, const RunOptions& opt, const std::string& strategy,
+         const std::vector<std::string>& columns, long planned);
+  ~Engine();
+  Engine(const Engine&) = delete;
+  Engine& operator=(const Engine&) = delete;
+
+  const RowSchema& schema() const;
+  /// True once --resume found every planned run of this shard in the earlier
+  /// results file and no journal: nothing to do, and finish() leaves the
+  /// file exactly as it is.
+  bool complete_already() const;
+  /// Evaluations found done (journal and earlier file) when opened.
+  long already() const;
+  /// True if run `index` is done (in the journal).
+  bool done(long index) const;
+  /// Runs of this shard done so far (journal and earlier file).
+  long finished() const;
+
+  /// Evaluates positions k = 0, ..., n − 1: propose(k, p) fills p and returns
+  /// true, or returns false to skip k (the fixed samplers skip runs of
+  /// another shard or already done). Positions are taken in increasing order
+  /// by the workers (dynamic dispatch). If `rows` is given, it is resized to
+  /// n rows and row k receives position k's row (a skipped position: zeros).
+  /// Returns false if stopped by stop_requested() before every position was
+  /// evaluated. Throws as described above.
+  bool evaluate(long n, const std::function<bool(long, Proposal&)>& propose,
+                std::vector<unsigned char>* rows = nullptr);
+
+  /// Writes the results file: the journal's rows sorted by index, `complete`
+  /// as given, the worst runs' trajectories if complete, then `extra` (the
+  /// strategy's own datasets), and renames it into place. Returns the
+  /// summary. Throws IoError (the journal kept, the message says so).
+  RunSummary finish(bool complete, const std::function<void(ResultsWriter&)>& extra = nullptr);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace slipbench
