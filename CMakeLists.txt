@@ -25,6 +25,9 @@ find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(SUNDIALS REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
+# pagmo2: only the tests' oracle for our CMA-ES (search/cmaes.hpp says why
+# the library itself does not run the search).
+find_package(Pagmo REQUIRED)
 
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/studies/default.ini SLIPBENCH_DEFAULT_STUDY)
 configure_file(src/study/default_study.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_study.cpp @ONLY)
@@ -50,6 +53,7 @@ add_library(slipbench_core
   src/report/report.cpp
   src/run/runner.cpp
   src/run/engine.cpp
+  src/search/cmaes.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
@@ -108,4 +112,6 @@ add_test(NAME readme
 set_tests_properties(readme PROPERTIES LABELS readme)
 slipbench_test(fault_test tests/sim/fault_test.cpp)
 slipbench_test(hardening2_test tests/run/hardening2_test.cpp)
+slipbench_test(cmaes_test tests/search/cmaes_test.cpp)
+target_link_libraries(cmaes_test PRIVATE Pagmo::pagmo)
 add_dependencies(hardening2_test slipbench)
