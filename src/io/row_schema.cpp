@@ -1,5 +1,6 @@
 #include "slipbench/io/row_schema.hpp"
 
+#include <cctype>
 #include <cmath>
 #include <cstring>
 
@@ -41,14 +42,18 @@ RowSchema RowSchema::standard() {
     }
     if (is_integer_field(name))
       v.push_back({name, RowField::Kind::kI64, 8, 0});
-    else if (name == "assumption1_held" || name == "controller.rho_uses_slip")
+    else if (name == "assumption1_held" || name == "assumption4_held" ||
+             name == "controller.rho_uses_slip")
       v.push_back({name, RowField::Kind::kI8, 1, 0});
     else
       v.push_back({name, RowField::Kind::kF64, 8, 0});
   }
   // Fields added after 0.1.0 (results files written before lack them).
   for (RowField& f : v)
-    if (f.name == "sim.max_cpu_seconds") f.optional = true;
+    if (f.name == "sim.max_cpu_seconds" || f.name == "assumption4_held" ||
+        f.name == "path_kappa_max" || f.name == "transient_ratio" ||
+        (f.name.rfind("path.w", 0) == 0 && f.name.size() > 6 && std::isdigit(f.name[6])))
+      f.optional = true;
   return RowSchema(std::move(v));
 }
 

@@ -45,16 +45,28 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why) {
       // Random spline (MODEL.md 4): waypoints at angles 2πk/n with jittered
       // radii from the run's own stream, redrawn until |κ| ≤ kappa_max and
       // the curve is simple.
+      // A waypoint whose offset is a study key (path.wK) keeps it: only the
+      // others are redrawn, and a spline fully given by keys that breaks
+      // kappa_max or crosses itself is an invalid scenario, not redrawn.
       Stream rng(sc.stream_seed);
+      bool any_drawn = false;
       for (int attempt = 0; attempt < 1000; ++attempt) {
         std::vector<std::pair<double, double>> wp(p.spline_points);
         for (int k = 0; k < p.spline_points; ++k) {
           const double ang = 2.0 * kPi * k / p.spline_points;
-          const double rad = p.spline_radius * (1.0 + p.spline_jitter * rng.uniform(-1.0, 1.0));
+          const double drawn = rng.uniform(-1.0, 1.0);
+          const bool given = k < kSearchableWaypoints && !std::isnan(p.w[k]);
+          any_drawn = any_drawn || !given;
+          const double rad = p.spline_radius * (1.0 + p.spline_jitter * (given ? p.w[k] : drawn));
           wp[k] = {rad * std::cos(ang), rad * std::sin(ang)};
         }
         Path path = Path::spline(wp);
         if (path.max_abs_kappa(10000) <= p.kappa_max && !path.self_intersects()) return path;
+        if (!any_drawn) {
+          why = "the spline of path.w1..w" + std::to_string(p.spline_points) +
+                " has max |kappa| > path.kappa_max or crosses itself";
+          return std::nullopt;
+        }
       }
       why = "no random spline with max |kappa| <= path.kappa_max in 1000 draws";
       return std::nullopt;
@@ -64,6 +76,14 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why) {
     why = e.what();
   }
   return std::nullopt;
+}
+
+double path_max_kappa(const Scenario& sc, const Path& path) {
+  const PathSpec& p = sc.path;
+  if (p.kind == "line") return 0.0;
+  if (p.kind == "circle") return 1.0 / p.radius;
+  if (p.kind == "rhombus") return p.fillet > 0 ? 1.0 / p.fillet : INFINITY;
+  return path.max_abs_kappa(10000);
 }
 
 namespace {
@@ -159,6 +179,10 @@ class Metrics {
     r.slip_lat_max = slip_lat_;
     r.slip_max = slip_;
     r.assumption1_held = slip_lat_ <= c.xi;
+    // The envelope's transient term at the start of the ultimate window, in
+    // units of the ball ρδ1/c0: above 1 % the run's bound_ratio may be an
+    // unfinished transient rather than the ultimate bound.
+    r.transient_ratio = n_ ? V0_ * std::exp(-2.0 * c0_ * t_ult_) / (rho_delta_ / c0_) : NAN;
     r.sat_fraction = n_ ? static_cast<double>(n_sat_) / n_ : NAN;
     r.u_max = n_ ? u_max_ : NAN;
   }
@@ -193,6 +217,10 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     return rec;
   }
   const Path& path = *maybe_path;
+  // Assumption 4 (MODEL.md 5): |κ| < 1/R on the whole path; a sharp vertex
+  // (a zero-radius arc) breaks it.
+  rec.path_kappa_max = path_max_kappa(sc, path);
+  rec.assumption4_held = rec.path_kappa_max * cp.R < 1.0;
   const Plant plant(sc.robot, sc.contact);
   const Controller controller(cp, plant, path);
   ClosedLoop sys(plant, controller, path);

@@ -12,7 +12,15 @@ namespace slipbench {
 
 namespace {
 
-enum class Check { kAny, kPositive, kNonNegative, kUnitInterval, kAtLeast1, kAtLeast3 };
+enum class Check {
+  kAny,
+  kPositive,
+  kNonNegative,
+  kUnitInterval,
+  kAtLeast1,
+  kAtLeast3,
+  kPlusMinus1
+};
 
 struct KeyDef {
   KeyInfo info;
@@ -39,6 +47,8 @@ std::string allowed_text(Check c, KeyType t) {
       return std::string(kind) + " >= 1";
     case Check::kAtLeast3:
       return std::string(kind) + " >= 3";
+    case Check::kPlusMinus1:
+      return std::string(kind) + " in [-1, 1]";
   }
   return kind;
 }
@@ -148,6 +158,18 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("path.spline_radius", "3", Check::kPositive, path.spline_radius));
     v.push_back(NUM("path.spline_jitter", "0.2", Check::kUnitInterval, path.spline_jitter));
     v.push_back(NUM("path.kappa_max", "2", Check::kPositive, path.kappa_max));
+    v.push_back(NUM("path.w1", "", Check::kPlusMinus1, path.w[0]));
+    v.push_back(NUM("path.w2", "", Check::kPlusMinus1, path.w[1]));
+    v.push_back(NUM("path.w3", "", Check::kPlusMinus1, path.w[2]));
+    v.push_back(NUM("path.w4", "", Check::kPlusMinus1, path.w[3]));
+    v.push_back(NUM("path.w5", "", Check::kPlusMinus1, path.w[4]));
+    v.push_back(NUM("path.w6", "", Check::kPlusMinus1, path.w[5]));
+    v.push_back(NUM("path.w7", "", Check::kPlusMinus1, path.w[6]));
+    v.push_back(NUM("path.w8", "", Check::kPlusMinus1, path.w[7]));
+    v.push_back(NUM("path.w9", "", Check::kPlusMinus1, path.w[8]));
+    v.push_back(NUM("path.w10", "", Check::kPlusMinus1, path.w[9]));
+    v.push_back(NUM("path.w11", "", Check::kPlusMinus1, path.w[10]));
+    v.push_back(NUM("path.w12", "", Check::kPlusMinus1, path.w[11]));
     v.push_back(NUM("initial.d0", "0", Check::kAny, initial.d0));
     v.push_back(NUM("initial.alpha0", "0", Check::kAny, initial.alpha0));
     v.push_back(NUM("sim.t_end", "60", Check::kPositive, sim.t_end));
@@ -294,6 +316,9 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
       break;
     case Check::kAtLeast3:
       ok = v >= 3;
+      break;
+    case Check::kPlusMinus1:
+      ok = v >= -1 && v <= 1;
       break;
   }
   if (!ok) bad(where, key, text, k.allowed);

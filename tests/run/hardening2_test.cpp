@@ -634,8 +634,8 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
         << err;
     EXPECT_TRUE(ran(run_child({"run", ini, "--quiet", "--out", d + "/fresh.h5"}, d, &out, &err)))
         << err;
-    // Field by field; sim.max_cpu_seconds is "not recorded" in the 3 rows
-    // imported from the old file.
+    // Field by field; the fields added since 0.1.0 are "not recorded" in the
+    // 3 rows imported from the old file.
     const ResultsReader p(d + "/partial.h5"), f(d + "/fresh.h5");
     ASSERT_TRUE(p.schema().same_as(f.schema()));
     EXPECT_GE(p.schema().find("u.controller.v_star"), 0);
@@ -645,7 +645,7 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
     const RowSchema& ps = p.schema();
     for (long i = 0; i < 6; ++i)
       for (const RowField& fd : ps.fields()) {
-        if (fd.name == "cpu_seconds" || (i < 3 && fd.name == "sim.max_cpu_seconds")) continue;
+        if (fd.name == "cpu_seconds" || (i < 3 && !r.has_field(fd.name))) continue;
         EXPECT_TRUE(std::memcmp(pb.data() + i * ps.row_size() + fd.offset,
                                 fb.data() + i * ps.row_size() + fd.offset, fd.size) == 0)
             << "run " << i << " field " << fd.name;

@@ -237,3 +237,51 @@ TEST(Simulation, TightToleranceTinyEpsSurvivesBranchSwitches) {
     EXPECT_EQ(r.branch_switches, 8);
   }
 }
+
+// path.w1..w12 (issue "Adaptive studies" 2, "paths must be searchable"): a
+// spline whose waypoint offsets are all keys is that spline for every run
+// (no stream involved), equal to the explicit spline through the waypoints
+// the offsets define; a partly given one keeps its given waypoints.
+TEST(SearchableSpline, OffsetKeysFixTheWaypoints) {
+  Scenario sc;
+  sc.path.kind = "spline";
+  sc.path.spline_points = 6;
+  sc.path.spline_radius = 3;
+  sc.path.spline_jitter = 0.2;
+  const double w[6] = {0.5, -1, 0.25, 1, 0, -0.5};
+  for (int k = 0; k < 6; ++k) sc.path.w[k] = w[k];
+  std::vector<std::pair<double, double>> wp;
+  for (int k = 0; k < 6; ++k) {
+    const double ang = 2 * M_PI * k / 6, rad = 3 * (1 + 0.2 * w[k]);
+    wp.push_back({rad * std::cos(ang), rad * std::sin(ang)});
+  }
+  const Path ref = Path::spline(wp);
+  std::string why;
+  for (std::uint64_t seed : {1ULL, 2ULL, 99ULL}) {
+    sc.stream_seed = seed;
+    const std::optional<Path> p = build_path(sc, why);
+    ASSERT_TRUE(p) << why;
+    EXPECT_DOUBLE_EQ(p->length(), ref.length());
+    for (double s : {0.0, 1.0, 7.5, 13.0}) {
+      EXPECT_DOUBLE_EQ(p->at(s).x, ref.at(s).x) << s;
+      EXPECT_DOUBLE_EQ(p->at(s).y, ref.at(s).y) << s;
+    }
+  }
+  // Only w1 given: other waypoints from the stream, the first one kept
+  // (s = 0 is at the first waypoint, angle 0).
+  Scenario part = sc;
+  for (int k = 1; k < kSearchableWaypoints; ++k) part.path.w[k] = NAN;
+  part.stream_seed = 1;
+  const auto a = build_path(part, why);
+  part.stream_seed = 2;
+  const auto b = build_path(part, why);
+  ASSERT_TRUE(a && b) << why;
+  EXPECT_NE(a->length(), b->length());
+  EXPECT_NEAR(a->at(0).x, 3 * (1 + 0.2 * 0.5), 1e-12);
+  EXPECT_NEAR(b->at(0).x, 3 * (1 + 0.2 * 0.5), 1e-12);
+  // Fully given and too curved for kappa_max: invalid, not redrawn.
+  Scenario tight = sc;
+  tight.path.kappa_max = 0.3;
+  EXPECT_FALSE(build_path(tight, why));
+  EXPECT_NE(why.find("path.w1..w6"), std::string::npos) << why;
+}

@@ -68,6 +68,11 @@ struct RunRecord {
   double corner_dev = NAN;
   double slip_lat_max = NAN, slip_max = NAN;
   bool assumption1_held = false;
+  bool assumption4_held = false;  ///< |κ| < 1/R on the whole path (MODEL.md 5)
+  double path_kappa_max = NAN;    ///< max |κ| of the path (∞ with a sharp vertex)
+  /// V(0)e^(−2c0 t_ult) / (ρδ1/c0): the envelope's transient term at the start
+  /// of the ultimate window, relative to the ball (> 0.01: unconverged).
+  double transient_ratio = NAN;
   double sat_fraction = NAN, u_max = NAN;
   double t_end = NAN;  ///< the horizon actually used (from sim.laps if set)
   double path_length = NAN;
@@ -94,6 +99,10 @@ double lemma1_rho();
 /// stream (Scenario::stream_seed); returns std::nullopt with `why` set when
 /// no valid spline exists after 1000 draws (outcome invalid_scenario).
 std::optional<Path> build_path(const Scenario& sc, std::string& why);
+
+/// Max |κ| of the scenario's path: 1/radius, 1/fillet (∞ for a sharp
+/// rhombus), 0 for a line, sampled for a spline.
+double path_max_kappa(const Scenario& sc, const Path& path);
 
 /// Runs one closed-loop simulation. Never throws for numerical trouble: every
 /// failure becomes the record's outcome. `traj` (optional) receives the

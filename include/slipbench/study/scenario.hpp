@@ -8,6 +8,8 @@
 // key, the value given and what is allowed.
 #pragma once
 
+#include <array>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <stdexcept>
@@ -42,6 +44,10 @@ class IoError : public std::runtime_error {
 /// read (about 100 points at full precision), never cut or lost in a run.
 inline constexpr std::size_t kMaxWaypointsChars = 1023;
 
+/// Random-spline waypoints whose radial offsets may be study keys
+/// (path.w1 ... path.w12).
+inline constexpr int kSearchableWaypoints = 12;
+
 struct PathSpec {
   std::string kind = "rhombus";                     ///< rhombus, circle, spline, line
   double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
@@ -49,6 +55,12 @@ struct PathSpec {
   std::string waypoints;                            ///< "x y; x y; ..." (spline); empty: random
   int spline_points = 8;
   double spline_radius = 3.0, spline_jitter = 0.2, kappa_max = 2.0;
+  /// path.wK: waypoint K's radial offset in units of spline_jitter, in
+  /// [−1, 1] (radius spline_radius·(1 + spline_jitter·wK)); NaN (unset): drawn
+  /// from the run's stream. With them a spline's shape is a point of the
+  /// study's parameter space, so search and sampling share it.
+  std::array<double, kSearchableWaypoints> w{NAN, NAN, NAN, NAN, NAN, NAN,
+                                             NAN, NAN, NAN, NAN, NAN, NAN};
 };
 
 struct InitialSpec {
