@@ -53,6 +53,7 @@ add_library(slipbench_core
   src/report/report.cpp
   src/run/runner.cpp
   src/run/engine.cpp
+  src/run/falsify.cpp
   src/search/cmaes.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -112,6 +113,9 @@ add_test(NAME readme
 set_tests_properties(readme PROPERTIES LABELS readme)
 slipbench_test(fault_test tests/sim/fault_test.cpp)
 slipbench_test(hardening2_test tests/run/hardening2_test.cpp)
+slipbench_test(falsify_test tests/run/falsify_test.cpp)
+add_dependencies(falsify_test slipbench)
+target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(cmaes_test tests/search/cmaes_test.cpp)
 target_link_libraries(cmaes_test PRIVATE Pagmo::pagmo)
 add_dependencies(hardening2_test slipbench)

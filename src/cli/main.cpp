@@ -19,6 +19,7 @@
 #include "slipbench/io/file_safety.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
+#include "slipbench/run/falsify.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/default_study.hpp"
@@ -41,6 +42,10 @@ const char* kUsage =
     "  replay RESULTS.h5 --run K --out TRAJ.h5 [--force]   re-run run K bit for bit\n"
     "  report RESULTS.h5 [--by key,key,...] [--json]\n"
     "  merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]\n"
+    "  falsify STUDY.ini [--objective METRIC] [--minimize] [--require lemma1|none]\n"
+    "      [--budget N] [--method cmaes|random] [--threshold X] [--seed S] [--threads T]\n"
+    "      [--out F.h5] [--resume] [--force] [--set ...] [--json]\n"
+    "      search the study's distributions for the worst value of a /runs metric\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
     "\n"
@@ -83,6 +88,8 @@ void print_record(std::ostream& os, const std::string& source, const Scenario& s
      << " branch switches, " << fmt(1e3 * r.cpu_seconds, "%.1f") << " ms CPU\n";
   if (!out.empty()) os << "  wrote       " << out << " (" << samples << " samples)\n";
 }
+
+ReportOptions report_options_for(const ResultsReader& r, bool json);
 
 /// Parses a command's arguments: named options plus positional ones.
 po::variables_map parse_args(const std::vector<std::string>& args,
@@ -232,13 +239,12 @@ int cmd_report(const std::vector<std::string>& args) {
     return 0;
   }
   if (file.empty()) throw InputError("report: give a results file");
-  ReportOptions ro;
-  ro.json = vm.count("json") > 0;
+  const ResultsReader r(file);
+  ReportOptions ro = report_options_for(r, vm.count("json") > 0);
   std::stringstream ss(by);
   std::string item;
   while (std::getline(ss, item, ','))
     if (!item.empty()) ro.by.push_back(item);
-  const ResultsReader r(file);
   write_report(std::cout, r, ro);
   return 0;
 }
@@ -342,6 +348,140 @@ int cmd_merge(const std::vector<std::string>& args) {
   return 0;
 }
 
+std::string falsify_line(const FalsifySummary& f) {
+  std::ostringstream os;
+  const char* dir = f.minimize ? "min " : "max ";
+  if (f.best_index < 0) {
+    os << "no evaluation kept the requirements (" << (f.require_lemma1 ? "lemma1" : "none")
+       << ") in " << f.evaluations << " evaluations: no " << dir << f.objective;
+    return os.str();
+  }
+  os << dir << f.objective << " = " << fmt(f.best_value, "%.6g") << " at run " << f.best_index
+     << " (replay it) after " << f.evaluations << " evaluations; "
+     << (f.require_lemma1 ? "requirements held" : "no requirements");
+  if (!std::isnan(f.threshold)) {
+    os << "\n"
+       << f.counterexamples << " counter-examples (" << f.objective << (f.minimize ? " < " : " > ")
+       << fmt(f.threshold) << " with the requirements held)";
+    if (f.first_counterexample > 0)
+      os << ", the first after " << f.first_counterexample << " evaluations";
+    if (f.counterexamples > 0)
+      os << "; " << f.unconverged << " of them unconverged (envelope transient > 1% of the ball)";
+  }
+  if (f.best_unconverged) os << "\nthe best run is unconverged: its transient had not decayed";
+  return os.str();
+}
+
+std::string falsify_json(const FalsifySummary& f) {
+  auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  std::ostringstream os;
+  os << "\"falsify\": {\"objective\": \"" << f.objective << "\", \"direction\": \""
+     << (f.minimize ? "min" : "max") << "\", \"require\": \""
+     << (f.require_lemma1 ? "lemma1" : "none") << "\", \"method\": \"" << f.method
+     << "\", \"budget\": " << f.budget << ", \"evaluations\": " << f.evaluations
+     << ", \"best\": " << num(f.best_value)
+     << ", \"run\": " << (f.best_index >= 0 ? std::to_string(f.best_index) : "null")
+     << ", \"requirements_held\": " << (f.best_index >= 0 ? "true" : "false")
+     << ", \"threshold\": " << num(f.threshold) << ", \"counterexamples\": " << f.counterexamples
+     << ", \"first_counterexample\": "
+     << (f.first_counterexample > 0 ? std::to_string(f.first_counterexample) : "null")
+     << ", \"unconverged\": " << f.unconverged
+     << ", \"best_unconverged\": " << (f.best_unconverged ? "true" : "false") << "}";
+  return os.str();
+}
+
+/// Report options for a results file: a falsification's result first.
+ReportOptions report_options_for(const ResultsReader& r, bool json) {
+  ReportOptions ro;
+  ro.json = json;
+  if (r.meta().strategy.rfind("falsify", 0) == 0) {
+    const FalsifySummary f = summarize_falsify(r);
+    ro.preface.push_back("falsify (" + f.method + "): " + falsify_line(f));
+    ro.json_extra = falsify_json(f);
+  }
+  return ro;
+}
+
+int cmd_falsify(const std::vector<std::string>& args) {
+  po::options_description opts("falsify options");
+  std::vector<std::string> sets;
+  std::string out, study, require = "lemma1";
+  FalsifyOptions fo;
+  long long seed = -1;
+  int threads = 0;
+  double threshold = NAN;
+  opts.add_options()("help,h", "show this help")(
+      "objective", po::value<std::string>(&fo.objective)->default_value("envelope_ratio"),
+      "the /runs metric to drive to its worst value")("minimize", "search for its minimum")(
+      "require", po::value<std::string>(&require)->default_value("lemma1"),
+      "lemma1: rank evaluations breaking Lemma 1's hypotheses last; none")(
+      "budget", po::value<long>(&fo.budget)->default_value(300), "total simulations")(
+      "method", po::value<std::string>(&fo.method)->default_value("cmaes"), "cmaes or random")(
+      "threshold", po::value<double>(&threshold),
+      "counter-example beyond this value (default 1 for a maximized *_ratio)")(
+      "seed", po::value<long long>(&seed), "override study.seed (the search's seed)")(
+      "threads", po::value<int>(&threads), "worker threads (default: all cores)")(
+      "out,o", po::value<std::string>(&out), "results file (default: <study.name>.falsify.h5)")(
+      "resume", "continue an interrupted search into --out")("force", "replace an existing --out")(
+      "set", po::value<std::vector<std::string>>(&sets)->composing(),
+      "override a study key: section.key=value (repeatable)")("json", "print JSON")(
+      "quiet,q", "no progress line");
+  po::options_description hidden;
+  hidden.add_options()("study", po::value<std::string>(&study));
+  const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench falsify STUDY.ini [options]\n\n" << opts;
+    return 0;
+  }
+  if (study.empty())
+    throw InputError("falsify: give a study file (its distributions are searched)");
+  if (require != "lemma1" && require != "none")
+    throw InputError("--require '" + require + "': expected lemma1 or none");
+  fo.require_lemma1 = require == "lemma1";
+  fo.minimize = vm.count("minimize") > 0;
+  if (vm.count("threshold")) {
+    if (!std::isfinite(threshold)) throw InputError("--threshold: expected a finite number");
+    fo.threshold = threshold;
+  }
+  StudyFile f = read_study_file(study);
+  if (vm.count("seed")) {
+    if (seed < 0) throw InputError("--seed " + std::to_string(seed) + ": expected an integer >= 0");
+    f.set("study.seed", std::to_string(seed), "--seed");
+  }
+  for (const auto& s : sets) apply_override(f, s);
+  const Study st = make_study(f);
+  check_falsify(st, fo);
+  RunOptions o;
+  o.out = out.empty() ? st.name + ".falsify.h5" : out;
+  o.inputs.push_back(study);
+  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
+  o.threads = threads;
+  o.resume = vm.count("resume") > 0;
+  o.force = vm.count("force") > 0;
+  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
+  RunSummary sum;
+  const FalsifySummary fs = falsify(st, fo, o, &sum);
+  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
+  if (vm.count("json")) {
+    std::cout << "{" << falsify_json(fs) << ", \"out\": \"" << o.out
+              << "\", \"interrupted\": " << (sum.interrupted ? "true" : "false")
+              << ", \"wall_seconds\": " << fmt(sum.wall_seconds, "%.3f") << "}\n";
+  } else {
+    std::cout << "slipbench falsify: " << f.source << " -> " << o.out << ": " << sum.written
+              << " evaluations (" << sum.computed << " now, " << sum.already << " from before), "
+              << fmt(sum.wall_seconds, "%.1f") << " s wall\n";
+    std::cout << falsify_line(fs) << "\n";
+  }
+  if (sum.interrupted) {
+    std::cerr << "interrupted: continue with  slipbench falsify ... --out " << o.out
+              << " --resume\n";
+    return 130;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -370,9 +510,11 @@ int main(int argc, char** argv) {
     if (cmd == "replay") return cmd_replay(args);
     if (cmd == "merge") return cmd_merge(args);
     if (cmd == "boundary") return cmd_boundary(args);
-    std::cerr << "slipbench: unknown command '" << one_line_message(cmd)
-              << "' (commands: simulate, run, replay, report, merge, boundary; see slipbench "
-                 "--help)\n";
+    if (cmd == "falsify") return cmd_falsify(args);
+    std::cerr
+        << "slipbench: unknown command '" << one_line_message(cmd)
+        << "' (commands: simulate, run, replay, report, merge, boundary, falsify; see slipbench "
+           "--help)\n";
     return 2;
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";

@@ -232,6 +232,29 @@ void ResultsWriter::add_trajectory(long index, const Trajectory& traj, const Run
   }
 }
 
+void ResultsWriter::add_table(const std::string& name, const std::vector<std::string>& columns,
+                              const std::vector<double>& values,
+                              const std::vector<std::pair<std::string, std::string>>& attrs) {
+  const std::size_t nc = columns.size();
+  if (nc == 0 || values.size() % nc != 0)
+    throw std::logic_error("ResultsWriter::add_table: values do not fill the columns");
+  try {
+    H5::CompType ct(8 * nc);
+    for (std::size_t c = 0; c < nc; ++c)
+      ct.insertMember(columns[c], 8 * c, H5::PredType::NATIVE_DOUBLE);
+    const hsize_t n = values.size() / nc, maxn = H5S_UNLIMITED;
+    H5::DSetCreatPropList pl;
+    pl.setChunk(1, &kChunkRows);
+    pl.setDeflate(4);
+    pl.setFletcher32();
+    H5::DataSet ds = impl_->file->createDataSet(name, ct, H5::DataSpace(1, &n, &maxn), pl);
+    if (n) ds.write(values.data(), ct);
+    for (const auto& [k, v] : attrs) put_str_attr(ds, k, v);
+  } catch (const H5::Exception& e) {
+    throw IoError(impl_->path + ": write failed: " + e.getDetailMsg());
+  }
+}
+
 void ResultsWriter::commit() {
   try {
     impl_->runs->close();

@@ -375,7 +375,12 @@ struct Report {
   long total = 0;
   long head_k = 0, head_n = 0;      // the headline (smooth paths): inside / tested
   long fillet_k = 0, fillet_n = 0;  // the same on filleted rhombi
-  std::vector<Stratum> strata;      // sorted
+  // Lemma 1's envelope (envelope_ratio <= 1) on the same runs, and the runs
+  // outside the ball whose envelope transient at the ultimate window's start
+  // is above 1 % of the ball (unconverged: bound_ratio may not be ultimate).
+  long head_env = 0, fillet_env = 0, unconverged = 0;
+  bool has_transient = false;
+  std::vector<Stratum> strata;  // sorted
 };
 
 Report build(const ResultsReader& in, const ReportOptions& opt) {
@@ -387,9 +392,11 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   };
   const int f_index = need("index"), f_outcome = need("outcome"), f_br = need("bound_ratio"),
             f_dult = need("d_ult"), f_a1 = need("assumption1_held"), f_kind = need("path.kind"),
-            f_fillet = need("path.fillet");
+            f_fillet = need("path.fillet"), f_env = need("envelope_ratio");
+  const int f_tr = in.has_field("transient_ratio") ? s.find("transient_ratio") : -1;
 
   Report rep;
+  rep.has_transient = f_tr >= 0;
   rep.by = opt.by;
   rep.by.erase(std::remove_if(rep.by.begin(), rep.by.end(),
                               [](const std::string& b) {
@@ -426,13 +433,19 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
       runs.push_back(run);
       if (run.ok && run.a1) {
         const PathClass pc = path_class(s.text(row, f_kind), s.number(row, f_fillet));
+        const bool env = s.number(row, f_env) <= 1;
         if (pc == PathClass::kSmooth) {
           ++rep.head_n;
           if (run.bound_ratio <= 1) ++rep.head_k;
+          rep.head_env += env;
         } else if (pc == PathClass::kFilleted) {
           ++rep.fillet_n;
           if (run.bound_ratio <= 1) ++rep.fillet_k;
+          rep.fillet_env += env;
         }
+        if (pc != PathClass::kSharp && !(run.bound_ratio <= 1) && f_tr >= 0 &&
+            s.number(row, f_tr) > 0.01)
+          ++rep.unconverged;
       }
       for (KeyColumn& k : rep.keys) {
         if (k.mode == Mode::kText) {
@@ -524,7 +537,9 @@ std::string headline(const Report& rep) {
   return h;
 }
 
-void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
+void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta,
+                const std::vector<std::string>& preface) {
+  for (const std::string& l : preface) os << l << "\n";
   os << headline(rep) << "\n";
   os << rep.total << " runs";
   if (meta.runs_planned > 0 || !meta.shard.empty()) {
@@ -533,6 +548,17 @@ void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
     os << (meta.complete ? "" : ", incomplete") << ")";
   }
   os << ": " << outcome_list(rep.outcome_names, rep.outcome_totals) << "\n";
+  // The ball is the limit; the envelope is Lemma 1's statement at every t.
+  if (rep.head_n + rep.fillet_n > 0) {
+    os << "Lemma 1's envelope (envelope_ratio <= 1) is kept in " << share(rep.head_env, rep.head_n)
+       << "\n  on smooth paths";
+    if (rep.fillet_n > 0)
+      os << ", and in " << share(rep.fillet_env, rep.fillet_n) << " on filleted rhombi";
+    os << "\n";
+    if (rep.has_transient)
+      os << "Unconverged: " << rep.unconverged
+         << " of the runs outside the ball (envelope transient > 1% of the ball at t_ult)\n";
+  }
   if (rep.strata.empty()) return;
 
   os << "\nPer stratum, among ok runs: inside = share with bound_ratio <= 1 (95% Clopper-Pearson\n"
@@ -589,7 +615,8 @@ std::string json_outcomes(const Report& rep, const std::vector<long>& counts) {
   return o + "}";
 }
 
-void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
+void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta,
+                const std::string& opt_json_extra) {
   const double frac =
       rep.head_n ? static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n) : kNaN;
   const ClopperPearson hci = clopper_pearson(rep.head_k, rep.head_n);
@@ -604,7 +631,12 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
      << ", \"fraction\": " << json_num(frac) << ", \"ci\": [" << json_num(hci.lo) << ", "
      << json_num(hci.hi) << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k
      << ", \"n\": " << rep.fillet_n << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": ["
-     << json_num(fci.lo) << ", " << json_num(fci.hi) << "]},\n \"by\": [";
+     << json_num(fci.lo) << ", " << json_num(fci.hi)
+     << "]},\n \"headline_envelope\": {\"kept\": " << rep.head_env << ", \"n\": " << rep.head_n
+     << "}, \"headline_filleted_envelope\": {\"kept\": " << rep.fillet_env
+     << ", \"n\": " << rep.fillet_n << "}, \"unconverged_outside\": "
+     << (rep.has_transient ? std::to_string(rep.unconverged) : std::string("null"))
+     << (opt_json_extra.empty() ? "" : ",\n " + opt_json_extra) << ",\n \"by\": [";
   for (std::size_t j = 0; j < rep.by.size(); ++j) os << (j ? ", " : "") << json_str(rep.by[j]);
   os << "],\n \"strata\": [";
   for (std::size_t i = 0; i < rep.strata.size(); ++i) {
@@ -632,9 +664,9 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta) {
 void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt) {
   const Report rep = build(in, opt);
   if (opt.json)
-    write_json(os, rep, in.meta());
+    write_json(os, rep, in.meta(), opt.json_extra);
   else
-    write_text(os, rep, in.meta());
+    write_text(os, rep, in.meta(), opt.preface);
 }
 
 }  // namespace slipbench

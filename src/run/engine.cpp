@@ -38,8 +38,10 @@ std::string shard_text(const RunOptions& o) {
 
 void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RunRef> refs,
                             int threads,
-                            const std::function<std::vector<double>(const RunRef&)>& u_of) {
-  const long k = std::min<long>(study.trajectories, static_cast<long>(refs.size()));
+                            const std::function<std::vector<double>(const RunRef&)>& u_of,
+                            long count) {
+  const long k =
+      std::min<long>(count >= 0 ? count : study.trajectories, static_cast<long>(refs.size()));
   if (k <= 0) return;
   std::partial_sort(refs.begin(), refs.begin() + k, refs.end(), worse);
   std::vector<RunRef> pick(refs.begin(), refs.begin() + k);
@@ -165,14 +167,17 @@ struct Engine::Impl {
            ": fix the cause and continue with --resume";
   }
 
-  void add_worst(ResultsWriter& w, const std::vector<RunRef>& refs) {
+  void add_worst(ResultsWriter& w, const std::vector<RunRef>& refs, long count = -1) {
     std::vector<unsigned char> row(rs);
-    add_worst_trajectories(w, study, refs, opt.threads, [&](const RunRef& r) {
-      long idx = 0;
-      if (!jw->read_record(r.pos, idx, row.data()))
-        throw IoError(journal + ": cannot read back journal record " + std::to_string(r.pos));
-      return u_of(row.data());
-    });
+    add_worst_trajectories(
+        w, study, refs, opt.threads,
+        [&](const RunRef& r) {
+          long idx = 0;
+          if (!jw->read_record(r.pos, idx, row.data()))
+            throw IoError(journal + ": cannot read back journal record " + std::to_string(r.pos));
+          return u_of(row.data());
+        },
+        count);
   }
 };
 
@@ -493,7 +498,8 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   return taken.load() >= n && !stop_requested();
 }
 
-RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&)>& extra) {
+RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&)>& extra,
+                          const std::vector<long>* keep) {
   Impl& m = *impl_;
   RunSummary sum;
   auto mine = [&](long i) { return i >= 0 && i < m.planned && i % m.opt.shard_n == m.opt.shard_i; };
@@ -552,7 +558,18 @@ RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&
         }
       }
       w.append(block.data(), block.size() / m.rs);
-      if (complete) m.add_worst(w, refs);
+      if (complete && keep) {
+        // The runs the strategy names, ranked first in the order given.
+        std::vector<RunRef> chosen;
+        for (const RunRef& r : refs)
+          if (std::find(keep->begin(), keep->end(), r.index) != keep->end()) chosen.push_back(r);
+        for (RunRef& r : chosen) {
+          r.ok = false;  // ranks_worse orders runs that are not ok by index
+        }
+        m.add_worst(w, chosen, static_cast<long>(chosen.size()));
+      } else if (complete) {
+        m.add_worst(w, refs);
+      }
       if (extra) extra(w);
       w.commit();
     }

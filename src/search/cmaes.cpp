@@ -51,6 +51,8 @@ void Cmaes::start(bool random_mean) {
   cmu_ = std::min(1 - c1_, 2 * (mueff_ - 2 + 1 / mueff_) / ((n + 2) * (n + 2) + mueff_));
   chin_ = std::sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n * n));
   mean_ = Eigen::VectorXd::Constant(n_, 0.5);
+  if (!random_mean && static_cast<int>(opt_.mean0.size()) == n_)
+    for (int i = 0; i < n_; ++i) mean_[i] = opt_.mean0[i];
   if (random_mean)
     for (int i = 0; i < n_; ++i) mean_[i] = rng_.uniform();
   sigma_ = opt_.sigma0;

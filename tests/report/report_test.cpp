@@ -110,7 +110,10 @@ void write_rows(const std::string& path, const std::vector<Row>& rows) {
 std::string report_of(const std::string& path, std::vector<std::string> by, bool json) {
   const ResultsReader in(path);
   std::ostringstream os;
-  write_report(os, in, ReportOptions{std::move(by), json});
+  ReportOptions ro;
+  ro.by = std::move(by);
+  ro.json = json;
+  write_report(os, in, ro);
   return os.str();
 }
 
@@ -408,6 +411,12 @@ TEST(Report, TextOutput) {
   EXPECT_EQ(second,
             "20 runs (20 planned): ok 16, left_tube 1, diverged 1, nonfinite 1, "
             "integrator_failure 1");
+  // The envelope after the counts (these rows have no envelope_ratio: NaN
+  // counts as not kept, as a NaN bound_ratio counts as outside).
+  std::string env;
+  std::getline(is, env);
+  EXPECT_EQ(env.rfind("Lemma 1's envelope (envelope_ratio <= 1) is kept in 0 of 6 runs", 0), 0u)
+      << env;
   EXPECT_NE(s.find("[0.035, 0.04]"), std::string::npos);
   EXPECT_NE(s.find("5, 7, 2"), std::string::npos);  // A's worst runs
   std::string line;

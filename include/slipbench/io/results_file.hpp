@@ -55,6 +55,12 @@ class ResultsWriter {
   /// Appends n rows (n·row_size bytes), indices increasing.
   void append(const unsigned char* rows, std::size_t n);
   void add_trajectory(long index, const Trajectory& traj, const RunFields& fields);
+  /// Adds the dataset `name`: a table of float64 `columns` (`values` row
+  /// after row), chunked with Fletcher-32 like /runs, with fixed-length
+  /// string attributes `attrs` (a strategy's own output, e.g. /search).
+  void add_table(const std::string& name, const std::vector<std::string>& columns,
+                 const std::vector<double>& values,
+                 const std::vector<std::pair<std::string, std::string>>& attrs = {});
   /// Closes and renames into place.
   void commit();
 

@@ -21,6 +21,12 @@
 //     by key, numerically for numbers, bins and decades ("rigid" first).
 //   - An unknown key throws InputError naming it; a file lacking a field the
 //     report needs throws InputError.
+//   - Then Lemma 1's envelope on the same runs: how many kept
+//     envelope_ratio ≤ 1 (the lemma's statement at every t, where the ball is
+//     only its limit), and how many runs outside the ball are unconverged
+//     (transient_ratio > 0.01: the envelope's transient term was above 1 % of
+//     the ball when the ultimate window began, so bound_ratio may not be
+//     ultimate; n/a for files without transient_ratio).
 //   - json = true prints the same as one JSON object (NaN and ±inf as null).
 // Rows are read in blocks; a few numbers per run are kept in memory.
 #pragma once
@@ -50,11 +56,13 @@ ClopperPearson clopper_pearson(long k, long n, double conf = 0.95);
 /// std::invalid_argument unless 0 ≤ p ≤ 1.
 double quantile(std::vector<double> v, double p);
 
-/// What the worst-run ranking needs of a run.
-
 struct ReportOptions {
   std::vector<std::string> by;  ///< stratum keys; empty: the default three
   bool json = false;
+  /// Lines printed before the headline (a strategy's own result, e.g.
+  /// falsify's best run), and a member `"name": value` added to the JSON.
+  std::vector<std::string> preface;
+  std::string json_extra;
 };
 
 /// Writes the report of `in` to `os` (see the contract above).

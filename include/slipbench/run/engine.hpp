@@ -65,12 +65,13 @@ struct RunRef {
   double bound_ratio;
 };
 
-/// Adds the study.trajectories worst runs of `refs` (ranks_worse) to `w`,
-/// re-simulated from their points u_of(run) on `threads` threads (0: all
-/// cores), in index order.
+/// Adds the `count` (−1: study.trajectories) worst runs of `refs`
+/// (ranks_worse) to `w`, re-simulated from their points u_of(run) on
+/// `threads` threads (0: all cores), in index order.
 void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RunRef> refs,
                             int threads,
-                            const std::function<std::vector<double>(const RunRef&)>& u_of);
+                            const std::function<std::vector<double>(const RunRef&)>& u_of,
+                            long count = -1);
 
 class Engine {
  public:
@@ -112,10 +113,12 @@ class Engine {
                 std::vector<unsigned char>* rows = nullptr);
 
   /// Writes the results file: the journal's rows sorted by index, `complete`
-  /// as given, the worst runs' trajectories if complete, then `extra` (the
-  /// strategy's own datasets), and renames it into place. Returns the
-  /// summary. Throws IoError (the journal kept, the message says so).
-  RunSummary finish(bool complete, const std::function<void(ResultsWriter&)>& extra = nullptr);
+  /// as given, the worst runs' trajectories if complete (or, if `keep` is
+  /// given, those of the runs it lists), then `extra` (the strategy's own
+  /// datasets), and renames it into place. Returns the summary. Throws
+  /// IoError (the journal kept, the message says so).
+  RunSummary finish(bool complete, const std::function<void(ResultsWriter&)>& extra = nullptr,
+                    const std::vector<long>* keep = nullptr);
 
  private:
   struct Impl;

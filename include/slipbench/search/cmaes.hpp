@@ -37,15 +37,16 @@ double reflect_unit(double x);
 class Cmaes {
  public:
   struct Options {
-    double sigma0 = 0.3;      ///< initial step, in units of the cube's side
-    int lambda0 = 0;          ///< first population size (0: 4 + ⌊3 ln n⌋)
-    double tol_x = 1e-7;      ///< stop a run when σ·max√C_ii falls below (cube units)
-    double tol_fun = 1e-12;   ///< ... or the generation's value range over 10 + 30n/λ
-                              ///< generations falls below (absolute)
-    int max_restarts = 1000;  ///< IPOP restarts, each doubling λ
+    double sigma0 = 0.3;        ///< initial step, in units of the cube's side
+    int lambda0 = 0;            ///< first population size (0: 4 + ⌊3 ln n⌋)
+    double tol_x = 1e-7;        ///< stop a run when σ·max√C_ii falls below (cube units)
+    double tol_fun = 1e-12;     ///< ... or the generation's value range over 10 + 30n/λ
+                                ///< generations falls below (absolute)
+    int max_restarts = 1000;    ///< IPOP restarts, each doubling λ
+    std::vector<double> mean0;  ///< first mean (a point of the cube); empty: the centre
   };
 
-  /// n ≥ 1 dimensions; the first mean is the cube's centre (then random).
+  /// n ≥ 1 dimensions; the first mean is Options::mean0 (then random).
   Cmaes(int n, std::uint64_t seed, const Options& opt);
   Cmaes(int n, std::uint64_t seed) : Cmaes(n, seed, Options{}) {}
 
