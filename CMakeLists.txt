@@ -55,6 +55,7 @@ add_library(slipbench_core
   src/run/engine.cpp
   src/run/falsify.cpp
   src/search/cmaes.cpp
+  src/search/subset.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
@@ -118,4 +119,5 @@ add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(cmaes_test tests/search/cmaes_test.cpp)
 target_link_libraries(cmaes_test PRIVATE Pagmo::pagmo)
+slipbench_test(subset_test tests/search/subset_test.cpp)
 add_dependencies(hardening2_test slipbench)

@@ -1,0 +1,228 @@
+#include "slipbench/search/subset.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "slipbench/study/rng.hpp"
+
+namespace slipbench {
+
+namespace {
+
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+
+double clean(double g) {
+  return std::isnan(g) ? kNegInf : g;
+}
+
+/// n standard normals from point k's own stream (Box-Muller, written out).
+std::vector<double> normals(std::uint64_t seed, std::uint64_t salt, long k, int n) {
+  Stream s(stream_seed(seed, static_cast<std::uint64_t>(k), salt));
+  std::vector<double> z(n);
+  for (int i = 0; i < n; i += 2) {
+    double u1 = s.uniform();
+    while (u1 <= 0) u1 = s.uniform();
+    const double u2 = s.uniform();
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    z[i] = r * std::cos(2.0 * M_PI * u2);
+    if (i + 1 < n) z[i + 1] = r * std::sin(2.0 * M_PI * u2);
+  }
+  return z;
+}
+
+}  // namespace
+
+SubsetSimulation::SubsetSimulation(int dim, std::uint64_t seed, const Options& opt)
+    : dim_(dim), seed_(seed), opt_(opt) {
+  if (dim < 1) throw std::invalid_argument("SubsetSimulation: dim < 1");
+  if (!(opt.p0 > 0 && opt.p0 <= 0.5))
+    throw std::invalid_argument("SubsetSimulation: p0 outside (0, 0.5]");
+  if (opt.n < 2 || opt.n * opt.p0 < 1) throw std::invalid_argument("SubsetSimulation: n·p0 < 1");
+}
+
+const std::vector<std::vector<double>>& SubsetSimulation::ask() {
+  asked_.clear();
+  asked_chain_.clear();
+  while (!done_) {
+    if (levels_.empty() && chains_.empty()) {
+      // Level 0: N independent points.
+      for (long k = 0; k < opt_.n; ++k) {
+        asked_.push_back(normals(seed_, 1, k, dim_));
+        asked_chain_.push_back(-1);
+      }
+      asked_count_ += opt_.n;
+      return asked_;
+    }
+    // One step of every chain that still has states to make.
+    candidates_.assign(chains_.size(), {});
+    for (std::size_t c = 0; c < chains_.size(); ++c) {
+      Chain& ch = chains_[c];
+      if (ch.length <= step_) continue;
+      // Modified Metropolis: coordinate by coordinate against φ.
+      Stream s(stream_seed(
+          seed_,
+          static_cast<std::uint64_t>(levels_.size()) * 1000003ULL + static_cast<std::uint64_t>(c),
+          static_cast<std::uint64_t>(step_) * 7 + 2));
+      std::vector<double> xi = ch.z;
+      bool moved = false;
+      for (int i = 0; i < dim_; ++i) {
+        const double cand = ch.z[i] + opt_.proposal * (2.0 * s.uniform() - 1.0);
+        const double ratio = std::exp(0.5 * (ch.z[i] * ch.z[i] - cand * cand));
+        if (s.uniform() < ratio) {
+          xi[i] = cand;
+          moved = moved || cand != ch.z[i];
+        }
+      }
+      candidates_[c] = xi;
+      if (moved) {
+        asked_.push_back(xi);
+        asked_chain_.push_back(static_cast<long>(c));
+      }
+    }
+    if (!asked_.empty()) {
+      asked_count_ += static_cast<long>(asked_.size());
+      return asked_;
+    }
+    tell({});  // no chain moved: the step repeats every state
+  }
+  return asked_;
+}
+
+void SubsetSimulation::tell(const std::vector<double>& g) {
+  if (done_) return;
+  if (levels_.empty() && chains_.empty()) {
+    if (static_cast<long>(g.size()) != opt_.n)
+      throw std::invalid_argument("SubsetSimulation::tell: level 0 needs n values");
+    zs_ = asked_;
+    gs_.assign(g.begin(), g.end());
+    for (double& x : gs_) x = clean(x);
+    finish_level();
+    return;
+  }
+  if (g.size() != asked_.size())
+    throw std::invalid_argument("SubsetSimulation::tell: one value per asked point");
+  const double b = levels_.back().threshold;
+  std::size_t a = 0;
+  long longest = 0;
+  for (std::size_t c = 0; c < chains_.size(); ++c) {
+    Chain& ch = chains_[c];
+    longest = std::max(longest, ch.length);
+    if (ch.length <= step_) continue;
+    if (a < asked_chain_.size() && asked_chain_[a] == static_cast<long>(c)) {
+      const double gc = clean(g[a]);
+      ++a;
+      if (gc > b) {
+        ch.z = candidates_[c];
+        ch.g = gc;
+      }
+    }
+    ch.zs.push_back(ch.z);
+    ch.states.push_back(ch.g);
+  }
+  ++step_;
+  if (step_ >= longest) {
+    // The level's N points: every chain's states, chain after chain.
+    zs_.clear();
+    gs_.clear();
+    for (const Chain& ch : chains_) {
+      zs_.insert(zs_.end(), ch.zs.begin(), ch.zs.end());
+      gs_.insert(gs_.end(), ch.states.begin(), ch.states.end());
+    }
+    finish_level();
+  }
+}
+
+void SubsetSimulation::finish_level() {
+  const long n = static_cast<long>(gs_.size());
+  const long nc = std::max<long>(1, std::lround(opt_.p0 * static_cast<double>(n)));
+  std::vector<double> sorted = gs_;
+  std::sort(sorted.begin(), sorted.end(), std::greater<double>());
+  const double gn = sorted[static_cast<std::size_t>(nc - 1)];
+  const double gn1 = nc < n ? sorted[static_cast<std::size_t>(nc)] : kNegInf;
+  // The level's threshold: the event's b once N·p0 points exceed it, else
+  // the midpoint below the N·p0-th largest value.
+  double bj = (std::isfinite(gn) && std::isfinite(gn1) && gn > gn1) ? 0.5 * (gn + gn1) : gn;
+  const bool last = gn > opt_.threshold || bj >= opt_.threshold;
+  if (last) bj = opt_.threshold;
+  long above = 0;
+  for (double x : gs_) above += x > bj;
+  const double pj = static_cast<double>(above) / static_cast<double>(n);
+  // Chain correlation of the indicator g > b_j (Au & Beck eq. 29); level 0
+  // is independent.
+  double gamma = 0;
+  if (!chains_.empty() && pj > 0 && pj < 1) {
+    long longest = 0;
+    for (const Chain& ch : chains_) longest = std::max(longest, ch.length);
+    for (long tau = 1; tau < longest; ++tau) {
+      double sum = 0;
+      long pairs = 0;
+      for (const Chain& ch : chains_)
+        for (long l = 0; l + tau < static_cast<long>(ch.states.size()); ++l) {
+          sum += (ch.states[l] > bj) && (ch.states[l + tau] > bj);
+          ++pairs;
+        }
+      if (pairs == 0) break;
+      const double rho = (sum / static_cast<double>(pairs) - pj * pj) / (pj * (1 - pj));
+      gamma += 2.0 * static_cast<double>(pairs) / static_cast<double>(n) * rho;
+    }
+  }
+  const double cov = pj > 0 ? std::sqrt((1 - pj) / (static_cast<double>(n) * pj) * (1 + gamma)) : 0;
+  levels_.push_back({bj, pj, above, gamma, cov});
+  if (last || above == 0 || static_cast<int>(levels_.size()) >= opt_.max_levels) {
+    done_ = true;
+    reached_ = last && above > 0;
+    if (!reached_) {
+      // Π of the levels before, times: the last region's probability (an
+      // upper bound, the event lies inside it) or, with no point above it,
+      // the one-sided 95 % bound 1 − 0.05^(1/N) on 0 of N.
+      double before = 1;
+      for (std::size_t j = 0; j + 1 < levels_.size(); ++j) before *= levels_[j].p;
+      upper_ =
+          before * (above > 0 && !last ? pj : 1 - std::pow(0.05, 1.0 / static_cast<double>(n)));
+    }
+    return;
+  }
+  // Seeds: the points above b_j, in level order; their chains make N points.
+  std::vector<Chain> next;
+  for (long k = 0; k < n; ++k)
+    if (gs_[k] > bj) next.push_back({zs_[k], gs_[k], 0, {gs_[k]}, {zs_[k]}});
+  const long m = static_cast<long>(next.size());
+  for (long c = 0; c < m; ++c) next[c].length = n / m + (c < n % m ? 1 : 0);
+  chains_ = std::move(next);
+  step_ = 1;
+  // Chains of length 1 (every point above b_j): the level is already made.
+  long longest = 0;
+  for (const Chain& ch : chains_) longest = std::max(longest, ch.length);
+  if (longest <= 1) {
+    zs_.clear();
+    gs_.clear();
+    for (const Chain& ch : chains_) {
+      zs_.insert(zs_.end(), ch.zs.begin(), ch.zs.end());
+      gs_.insert(gs_.end(), ch.states.begin(), ch.states.end());
+    }
+    finish_level();
+  }
+}
+
+SubsetSimulation::Result SubsetSimulation::result() const {
+  Result r;
+  r.levels = levels_;
+  r.simulations = asked_count_;
+  r.reached = reached_;
+  if (reached_) {
+    r.p = 1;
+    double var = 0;
+    for (const Level& l : levels_) {
+      r.p *= l.p;
+      var += l.cov * l.cov;
+    }
+    r.cov = std::sqrt(var);
+  }
+  r.upper = upper_;
+  return r;
+}
+
+}  // namespace slipbench
