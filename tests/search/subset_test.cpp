@@ -60,8 +60,12 @@ double phi_upper(double beta) {
 std::pair<double, double> openturns(const std::string& formula, int dim, double b, long n,
                                     int seed) {
   std::string vars;
-  for (int i = 1; i <= dim; ++i)
-    vars += (i > 1 ? "," : "") + std::string("'x") + std::to_string(i) + "'";
+  for (int i = 1; i <= dim; ++i) {
+    if (i > 1) vars += ',';
+    vars += "'x";
+    vars += std::to_string(i);
+    vars += '\'';
+  }
   const std::string py =
       "import openturns as ot\n"
       "ot.RandomGenerator.SetSeed(" +
