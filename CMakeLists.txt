@@ -54,6 +54,7 @@ add_library(slipbench_core
   src/run/runner.cpp
   src/run/engine.cpp
   src/run/falsify.cpp
+  src/run/estimate.cpp
   src/search/cmaes.cpp
   src/search/subset.cpp
 )
@@ -117,6 +118,8 @@ slipbench_test(hardening2_test tests/run/hardening2_test.cpp)
 slipbench_test(falsify_test tests/run/falsify_test.cpp)
 add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
+slipbench_test(estimate_test tests/run/estimate_test.cpp)
+add_dependencies(estimate_test slipbench)
 slipbench_test(cmaes_test tests/search/cmaes_test.cpp)
 target_link_libraries(cmaes_test PRIVATE Pagmo::pagmo)
 slipbench_test(subset_test tests/search/subset_test.cpp)

@@ -19,6 +19,7 @@
 #include "slipbench/io/file_safety.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
+#include "slipbench/run/estimate.hpp"
 #include "slipbench/run/falsify.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/simulation.hpp"
@@ -46,6 +47,9 @@ const char* kUsage =
     "      [--budget N] [--method cmaes|random] [--threshold X] [--seed S] [--threads T]\n"
     "      [--out F.h5] [--resume] [--force] [--set ...] [--json]\n"
     "      search the study's distributions for the worst value of a /runs metric\n"
+    "  estimate STUDY.ini --event 'METRIC > X' [--require lemma1|none] [--method subset|crude]\n"
+    "      [--p0 0.1] [--per-level N] [--seed S] [--threads T] [--out F.h5] [--resume] [--json]\n"
+    "      the probability of a rare event of a /runs metric (subset simulation)\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
     "\n"
@@ -482,6 +486,137 @@ int cmd_falsify(const std::vector<std::string>& args) {
   return 0;
 }
 
+std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out) {
+  auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  std::ostringstream os;
+  os << "{\"event\": \"" << r.options.metric << (r.options.greater ? " > " : " < ")
+     << fmt(r.options.threshold, "%.17g") << "\", \"require\": \""
+     << (r.options.require_lemma1 ? "lemma1" : "none") << "\", \"method\": \"" << r.options.method
+     << "\", \"reached\": " << (r.reached ? "true" : "false")
+     << ", \"p\": " << (r.reached ? num(r.p) : std::string("null"))
+     << ", \"cov\": " << (r.reached ? num(r.cov) : std::string("null"))
+     << ", \"upper\": " << num(r.upper) << ", \"simulations\": " << r.simulations;
+  if (r.options.method == "crude")
+    os << ", \"ci\": [" << num(r.ci_lo) << ", " << num(r.ci_hi) << "]";
+  os << ", \"strata\": [";
+  for (std::size_t i = 0; i < r.strata.size(); ++i) {
+    const EstimateStratum& st = r.strata[i];
+    os << (i ? ", " : "") << "{\"stratum\": \"" << st.label << "\", \"weight\": " << num(st.weight)
+       << ", \"reached\": " << (st.reached ? "true" : "false") << ", \"p\": " << num(st.p)
+       << ", \"cov\": " << num(st.cov) << ", \"upper\": " << num(st.upper)
+       << ", \"levels\": " << st.levels << ", \"stalled\": " << (st.stalled ? "true" : "false")
+       << ", \"simulations\": " << st.simulations << "}";
+  }
+  os << "], \"out\": \"" << out << "\", \"interrupted\": " << (sum.interrupted ? "true" : "false")
+     << ", \"wall_seconds\": " << fmt(sum.wall_seconds, "%.3f") << "}";
+  return os.str();
+}
+
+int cmd_estimate(const std::vector<std::string>& args) {
+  po::options_description opts("estimate options");
+  std::vector<std::string> sets;
+  std::string out, study, require = "lemma1";
+  EstimateOptions eo;
+  long long seed = -1;
+  int threads = 0;
+  opts.add_options()("help,h", "show this help")("event", po::value<std::string>(&eo.event),
+                                                 "'METRIC > X' or 'METRIC < X'")(
+      "require", po::value<std::string>(&require)->default_value("lemma1"),
+      "lemma1: the event needs Lemma 1's hypotheses held; none")(
+      "method", po::value<std::string>(&eo.method)->default_value("subset"), "subset or crude")(
+      "p0", po::value<double>(&eo.p0)->default_value(0.1), "conditional probability per level")(
+      "per-level", po::value<long>(&eo.per_level)->default_value(1000),
+      "simulations per level (crude: in all)")("seed", po::value<long long>(&seed),
+                                               "override study.seed")(
+      "threads", po::value<int>(&threads), "worker threads (default: all cores)")(
+      "out,o", po::value<std::string>(&out), "results file (default: <study.name>.estimate.h5)")(
+      "resume", "continue an interrupted estimation into --out")(
+      "force", "replace an existing --out")("set",
+                                            po::value<std::vector<std::string>>(&sets)->composing(),
+                                            "override a study key: section.key=value (repeatable)")(
+      "json", "print JSON")("quiet,q", "no progress line");
+  po::options_description hidden;
+  hidden.add_options()("study", po::value<std::string>(&study));
+  const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
+  if (vm.count("help")) {
+    std::cout << "usage: slipbench estimate STUDY.ini --event 'METRIC > X' [options]\n\n" << opts;
+    return 0;
+  }
+  if (study.empty())
+    throw InputError("estimate: give a study file (its distributions are integrated over)");
+  if (eo.event.empty()) throw InputError("estimate: --event 'METRIC > X' is required");
+  if (require != "lemma1" && require != "none")
+    throw InputError("--require '" + require + "': expected lemma1 or none");
+  eo.require_lemma1 = require == "lemma1";
+  StudyFile f = read_study_file(study);
+  if (vm.count("seed")) {
+    if (seed < 0) throw InputError("--seed " + std::to_string(seed) + ": expected an integer >= 0");
+    f.set("study.seed", std::to_string(seed), "--seed");
+  }
+  for (const auto& s : sets) apply_override(f, s);
+  const Study st = make_study(f);
+  check_estimate(st, eo);
+  RunOptions o;
+  o.out = out.empty() ? st.name + ".estimate.h5" : out;
+  o.inputs.push_back(study);
+  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
+  o.threads = threads;
+  o.resume = vm.count("resume") > 0;
+  o.force = vm.count("force") > 0;
+  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
+  RunSummary sum;
+  const EstimateResult r = estimate(st, eo, o, &sum);
+  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
+  if (sum.interrupted) {
+    std::cout << "slipbench estimate: " << f.source << " -> " << o.out << ": interrupted after "
+              << sum.written << " simulations\n";
+    std::cerr << "interrupted: continue with  slipbench estimate ... --out " << o.out
+              << " --resume\n";
+    return 130;
+  }
+  if (vm.count("json")) {
+    std::cout << estimate_json(r, sum, o.out) << "\n";
+    return 0;
+  }
+  const std::string ev = "P(" + r.options.metric + (r.options.greater ? " > " : " < ") +
+                         fmt(r.options.threshold) +
+                         (r.options.require_lemma1 ? " and Lemma 1's requirements held)" : ")");
+  std::cout << "slipbench estimate: " << f.source << " -> " << o.out << ": " << r.simulations
+            << " simulations (" << sum.computed << " now), " << fmt(sum.wall_seconds, "%.1f")
+            << " s wall\n";
+  if (r.reached) {
+    std::cout << ev << " = " << fmt(r.p, "%.4g") << ", CoV " << fmt(r.cov, "%.3f") << " ("
+              << (r.options.method == "crude" ? "crude Monte Carlo" : "subset simulation");
+    if (r.options.method == "crude")
+      std::cout << ", 95% CI [" << fmt(r.ci_lo, "%.4g") << ", " << fmt(r.ci_hi, "%.4g") << "]";
+    std::cout << ")\n";
+    if (r.options.method == "subset" && r.cov > 0)
+      std::cout << "  crude Monte Carlo would need (1 - p)/(p CoV^2) = "
+                << fmt((1 - r.p) / (r.p * r.cov * r.cov), "%.3g") << " simulations for this CoV\n";
+  } else if (r.p > 0) {
+    std::cout << ev << ": " << fmt(r.p, "%.4g")
+              << " from the strata that reached the event; some did not, so p < "
+              << fmt(r.upper, "%.3g") << " (approximate 95% bound)\n";
+  } else {
+    std::cout << ev << ": no sample reached the event; p < " << fmt(r.upper, "%.3g")
+              << " (approximate 95% bound), not an estimate\n";
+    for (const EstimateStratum& stt : r.strata)
+      if (stt.stalled)
+        std::cout << "  " << (r.strata.size() > 1 ? stt.label + ": " : "")
+                  << "the levels' thresholds stalled (largest " << r.options.metric << " seen "
+                  << fmt(stt.max_value) << "): the event looks out of reach\n";
+  }
+  if (r.strata.size() > 1)
+    for (const EstimateStratum& stt : r.strata)
+      std::cout << "  " << stt.label << " (weight " << fmt(stt.weight, "%.3g") << "): "
+                << (stt.reached ? fmt(stt.p, "%.4g") + ", CoV " + fmt(stt.cov, "%.3f")
+                                : "not reached, p < " + fmt(stt.upper, "%.3g"))
+                << ", " << stt.simulations << " simulations\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -511,10 +646,11 @@ int main(int argc, char** argv) {
     if (cmd == "merge") return cmd_merge(args);
     if (cmd == "boundary") return cmd_boundary(args);
     if (cmd == "falsify") return cmd_falsify(args);
-    std::cerr
-        << "slipbench: unknown command '" << one_line_message(cmd)
-        << "' (commands: simulate, run, replay, report, merge, boundary, falsify; see slipbench "
-           "--help)\n";
+    if (cmd == "estimate") return cmd_estimate(args);
+    std::cerr << "slipbench: unknown command '" << one_line_message(cmd)
+              << "' (commands: simulate, run, replay, report, merge, boundary, falsify, estimate; "
+                 "see slipbench "
+                 "--help)\n";
     return 2;
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";

@@ -259,8 +259,10 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
         m.complete_failed += fs.text(row, m.f_outcome) != "ok";
       }
     }
-    // Nothing left to do: the file stays exactly as it is.
-    if (!have_journal && of_mine == of_shard) {
+    // Nothing left to do: the file stays exactly as it is. (An adaptive
+    // strategy's plan is an upper bound on its evaluations: its file says
+    // whether it finished.)
+    if (!have_journal && r.meta().complete && (strategy != "sample" || of_mine == of_shard)) {
       m.complete_already = true;
       m.already = of_shard;
       m.complete_rows = r.rows();

@@ -171,7 +171,17 @@ void SubsetSimulation::finish_level() {
   }
   const double cov = pj > 0 ? std::sqrt((1 - pj) / (static_cast<double>(n) * pj) * (1 + gamma)) : 0;
   levels_.push_back({bj, pj, above, gamma, cov});
-  if (last || above == 0 || static_cast<int>(levels_.size()) >= opt_.max_levels) {
+  for (double x : gs_) max_g_ = std::max(max_g_, x);
+  // Thresholds that stall (two levels in a row rising by less than 1e-4 of
+  // their size) close in on sup g below b: the event is not reached.
+  const std::size_t L = levels_.size();
+  const auto tiny = [&](double hi, double lo) {
+    return hi - lo <= 1e-4 * std::max(1.0, std::abs(hi));
+  };
+  const bool stalled = !last && L >= 3 &&
+                       tiny(levels_[L - 1].threshold, levels_[L - 2].threshold) &&
+                       tiny(levels_[L - 2].threshold, levels_[L - 3].threshold);
+  if (last || above == 0 || stalled || static_cast<int>(L) >= opt_.max_levels) {
     done_ = true;
     reached_ = last && above > 0;
     if (!reached_) {
@@ -182,6 +192,7 @@ void SubsetSimulation::finish_level() {
       for (std::size_t j = 0; j + 1 < levels_.size(); ++j) before *= levels_[j].p;
       upper_ =
           before * (above > 0 && !last ? pj : 1 - std::pow(0.05, 1.0 / static_cast<double>(n)));
+      stalled_ = stalled || (above == 0 && !last);  // ties at the top: no level above
     }
     return;
   }
@@ -222,6 +233,8 @@ SubsetSimulation::Result SubsetSimulation::result() const {
     r.cov = std::sqrt(var);
   }
   r.upper = upper_;
+  r.stalled = stalled_;
+  r.max_g = max_g_;
   return r;
 }
 

@@ -205,4 +205,6 @@ TEST(Subset, UnreachableEventGivesAnUpperBound) {
   EXPECT_EQ(r.p, 0);
   EXPECT_GT(r.upper, 0);
   EXPECT_LT(r.upper, 1e-3);
+  EXPECT_TRUE(r.stalled);  // the thresholds close in on sup g = 1, below 2
+  EXPECT_LT(r.levels.size(), 20u);
 }

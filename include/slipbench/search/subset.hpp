@@ -15,8 +15,11 @@
 //     g(ξ) > b_j, else the chain repeats its state) that together give the
 //     next level's N points;
 //   until at least N·p0 points exceed b (then the last p_j is their
-//   fraction), or a level has no point above its threshold (the event is not
-//   reached: result().reached = false and an upper bound), or max_levels.
+//   fraction), or a level has no point above its threshold, or the
+//   thresholds stall (two levels in a row rising by less than 1e-4 of their
+//   size: they close in on the supremum of g, below b), or max_levels; in
+//   those the event is not reached: result().reached = false, with an upper
+//   bound (the last region's probability, which holds the event).
 // p = Π p_j; its coefficient of variation is Au & Beck's (eqs. 26-29): per
 // level δ_j² = (1 − p_j)/(N p_j)·(1 + γ_j), γ_j = 2 Σ_τ (n_τ/N) ρ_j(τ) from
 // the chains' indicator autocorrelation ρ_j at lag τ (n_τ pairs), γ_0 = 0,
@@ -56,6 +59,10 @@ class SubsetSimulation {
     double cov = 0;        ///< its coefficient of variation
     double upper = 0;      ///< not reached: approximate 95 % upper bound on p
     long simulations = 0;  ///< evaluations asked
+    /// Not reached because the thresholds stalled (two levels in a row rose
+    /// by less than 1e-4 of their size): they close in on sup g < b.
+    bool stalled = false;
+    double max_g = 0;  ///< the largest value seen
     std::vector<Level> levels;
   };
 
@@ -97,8 +104,8 @@ class SubsetSimulation {
   std::vector<std::vector<double>> asked_;
   std::vector<std::vector<double>> candidates_;  // per chain (this step)
   std::vector<Level> levels_;
-  bool reached_ = false;
-  double upper_ = 0;
+  bool reached_ = false, stalled_ = false;
+  double upper_ = 0, max_g_ = -1e308;
 };
 
 }  // namespace slipbench

@@ -1,0 +1,81 @@
+// `slipbench estimate`: the probability of a rare event of a /runs metric
+// (issue "Adaptive studies" 3).
+//
+//   p = P(METRIC > THRESHOLD and, with --require lemma1, Lemma 1's
+//         requirements held)               (or METRIC < THRESHOLD)
+// over the study's distributions.
+//
+// Methods:
+//   subset  subset simulation (search/subset.hpp) in the standard normal
+//           space of the study's random keys: u_d = Φ(z_d) is a key's
+//           quantile (the scenario map of sampling.hpp). Choice keys are
+//           strata: every combination of their options runs its own subset
+//           simulation (a choice key's coordinate then draws inside its
+//           option, e.g. the log-uniform of choice(0, loguniform(...))), and
+//           p = Σ P(stratum)·p_stratum, Var = Σ P(stratum)²·Var_stratum.
+//   crude   plain Monte Carlo: --per-level N uniform points; p = k/N with its
+//           Clopper-Pearson interval.
+// Where no sample reaches the event (a stratum, or all of it), the result is
+// an approximate 95 % upper bound, never a number that looks like an
+// estimate.
+//
+// Output (strategy "estimate ..."): every simulation in /runs with columns
+// stratum, level, chain; /levels: per stratum and level the threshold, the
+// conditional probability, the points above it, γ and the level's CoV.
+// Reproducible and resumable as every strategy (engine.hpp).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/run/runner.hpp"
+#include "slipbench/study/sampling.hpp"
+
+namespace slipbench {
+
+struct EstimateOptions {
+  std::string event;  ///< as given: "METRIC > X" (also >=, <, <=)
+  std::string metric;
+  bool greater = true;
+  double threshold = 0;
+  bool require_lemma1 = true;
+  std::string method = "subset";
+  double p0 = 0.1;
+  long per_level = 1000;
+};
+
+struct EstimateStratum {
+  std::string label;  ///< e.g. "path.kind=circle, contact.eps=0"
+  double weight = 1;  ///< its probability
+  bool reached = false;
+  double p = 0, cov = 0, upper = 0;
+  long simulations = 0;
+  int levels = 0;
+  bool stalled = false;  ///< not reached: the thresholds stalled below the event's
+  double max_value = 0;  ///< the largest metric value seen (event direction)
+};
+
+struct EstimateResult {
+  EstimateOptions options;
+  bool reached = false;  ///< every stratum reached the event
+  double p = 0;          ///< Σ over reached strata
+  double cov = 0;
+  double upper = 0;             ///< approximate 95 % upper bound (strata not reached added)
+  double ci_lo = 0, ci_hi = 0;  ///< crude: Clopper-Pearson 95 %
+  long simulations = 0;
+  std::vector<EstimateStratum> strata;
+};
+
+/// Parses --event into o.metric / o.greater / o.threshold and checks the
+/// options against the study. Throws InputError naming the option.
+void check_estimate(const Study& study, EstimateOptions& o);
+
+/// The strategy text (the file's `strategy` attribute).
+std::string estimate_strategy(const EstimateOptions& o);
+
+/// Runs the estimation into ro.out. Throws as run_study.
+EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions& ro,
+                        RunSummary* run_summary = nullptr);
+
+}  // namespace slipbench
