@@ -368,7 +368,8 @@ std::string falsify_line(const FalsifySummary& f) {
        << f.counterexamples << " counter-examples (" << f.objective << (f.minimize ? " < " : " > ")
        << fmt(f.threshold) << " with the requirements held)";
     if (f.first_counterexample > 0)
-      os << ", the first after " << f.first_counterexample << " evaluations";
+      os << ", the first after " << f.first_counterexample
+         << (f.first_counterexample == 1 ? " evaluation" : " evaluations");
     if (f.counterexamples > 0)
       os << "; " << f.unconverged << " of them unconverged (envelope transient > 1% of the ball)";
   }
