@@ -102,5 +102,13 @@ TXT
   echo
   $PY studies/analysis/robustness.py "$RES/robustness.h5" "$FIG"
   $PY studies/analysis/tikhonov_feedback.py "$RES/tikhonov.h5" "$RES/velocity_feedback.h5" "$FIG"
+  echo
+  echo "## 6. Adaptive studies: falsification and rare events (slipbench falsify, slipbench estimate)"
+  echo
+  echo "Command: \`studies/analysis/adaptive.py build/slipbench results docs/figures$([ $QUICK = 1 ] && echo ' --quick')\`"
+  echo "(it runs \`slipbench run\`, \`falsify\` and \`estimate\` on \`studies/falsify_example.ini\`,"
+  echo "\`studies/estimate_example.ini\` and a smooth-path space it writes)."
+  echo
+  $PY studies/analysis/adaptive.py "$SB" "$RES" "$FIG" $([ $QUICK = 1 ] && echo --quick)
 } > "$DOCS/RESULTS.md"
 echo "wrote $DOCS/RESULTS.md and $FIG/"
