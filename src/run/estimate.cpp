@@ -143,7 +143,7 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
     for (const ChoiceDim& c : choices) n_strata *= static_cast<long>(c.options);
   const long planned =
       o.method == "crude" ? o.per_level : n_strata * o.per_level * static_cast<long>(kMaxLevels);
-  Engine engine(study, ro, estimate_strategy(o), {"stratum", "level", "chain"}, planned);
+  Engine engine(study, ro, estimate_strategy(o), {"stratum", "level", "chain", "weight"}, planned);
   const RowSchema& schema = engine.schema();
   const std::size_t rs = schema.row_size();
   const int f_metric = schema.find(o.metric);
@@ -202,7 +202,7 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
             Stream s(stream_seed(study.seed, static_cast<std::uint64_t>(p.index), 16));
             p.u.assign(dim, 0);
             for (double& x : p.u) x = s.uniform();
-            p.columns = {0, 0, -1};
+            p.columns = {0, 0, -1, 1.0 / static_cast<double>(o.per_level)};
             return true;
           },
           rows);
@@ -252,6 +252,9 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
         if (ss.done()) break;
         const double level = ss.level();
         const std::vector<long> chains = ss.asked_chains();
+        // The probability a point of this level stands for.
+        double weight = st.weight / static_cast<double>(o.per_level);
+        for (const auto& l : ss.result().levels) weight *= l.p;
         const long n = static_cast<long>(pts.size());
         if (!evaluate(
                 n,
@@ -267,7 +270,8 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
                       u = std::nextafter(u, 0.0);
                     p.u[choices[c].dim] = u;
                   }
-                  p.columns = {static_cast<double>(s), level, static_cast<double>(chains[k])};
+                  p.columns = {static_cast<double>(s), level, static_cast<double>(chains[k]),
+                               weight};
                   return true;
                 },
                 rows)) {

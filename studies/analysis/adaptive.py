@@ -145,7 +145,7 @@ def estimate(event, method, n, out, threads=None):
     return json.loads(o), wall
 
 
-E1, E2 = "envelope_ratio > 0.845", "envelope_ratio > 0.853"
+E1, E2 = "envelope_ratio > 0.845", "envelope_ratio > 0.8535"
 crude1, crude_wall = estimate(E1, "crude", N_CRUDE, os.path.join(RES, "adaptive_c_crude.h5"))
 sub1, sub_wall = estimate(E1, "subset", N_LEVEL, os.path.join(RES, "adaptive_c_subset1.h5"))
 sub2, _ = estimate(E2, "subset", N_LEVEL, os.path.join(RES, "adaptive_c_subset2.h5"))

@@ -89,6 +89,21 @@ TEST(Estimate, SameOnOneAndTwoThreadsAndAfterKillNine) {
   }
   EXPECT_GE(kills, 1);
   EXPECT_TRUE(rows_without_timing(out) == rows_without_timing(d + "/1.h5"));
+  // SIGINT: exit 130 with the simulations done written, then --resume
+  // completes the identical estimation.
+  {
+    const std::string si = d + "/si.h5";
+    Child c(with({"--threads", "1", "--out", si}), d + "/o", d + "/e");
+    std::error_code ec;
+    while (c.running() && !(fs::file_size(si + ".journal", ec) > 100000 && !ec))
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    ASSERT_TRUE(c.running()) << "finished before the signal";
+    c.signal(SIGINT);
+    ASSERT_TRUE(c.wait().is(130)) << c.err();
+    EXPECT_FALSE(ResultsReader(si).meta().complete);
+    EXPECT_EQ(json_of(with({"--resume", "--out", si}), d), one);
+    EXPECT_TRUE(rows_without_timing(si) == rows_without_timing(d + "/1.h5"));
+  }
   // The finished file: --resume replays it to the same result, unchanged.
   const std::string before = bytes(out);
   EXPECT_EQ(json_of(with({"--resume", "--out", out}), d), one);

@@ -20,9 +20,11 @@
 // estimate.
 //
 // Output (strategy "estimate ..."): every simulation in /runs with columns
-// stratum, level, chain; /levels: per stratum and level the threshold, the
-// conditional probability, the points above it, γ and the level's CoV.
-// Reproducible and resumable as every strategy (engine.hpp).
+// stratum, level, chain (−1: level 0) and weight, the probability a point of
+// its level stands for (P(stratum)·Π_{i<level} p_i / N; a level's seeds are
+// rows of the level before, so level 0's weights sum to 1); /levels: per stratum and level the
+// threshold, the conditional probability, the points above it, γ and the level's CoV. Reproducible
+// and resumable as every strategy (engine.hpp).
 #pragma once
 
 #include <string>
