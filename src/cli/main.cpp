@@ -352,6 +352,43 @@ int cmd_merge(const std::vector<std::string>& args) {
   return 0;
 }
 
+/// --require: true for lemma1, false for none.
+bool parse_require(const std::string& require) {
+  if (require != "lemma1" && require != "none")
+    throw InputError("--require '" + require + "': expected lemma1 or none");
+  return require == "lemma1";
+}
+
+/// The study file of falsify or estimate, with --seed (if given) and --set applied.
+StudyFile study_with_overrides(const std::string& path, const po::variables_map& vm, long long seed,
+                               const std::vector<std::string>& sets) {
+  StudyFile f = read_study_file(path);
+  if (vm.count("seed")) {
+    if (seed < 0) throw InputError("--seed " + std::to_string(seed) + ": expected an integer >= 0");
+    f.set("study.seed", std::to_string(seed), "--seed");
+  }
+  for (const auto& s : sets) apply_override(f, s);
+  return f;
+}
+
+/// The engine options of falsify and estimate (--threads, --resume, --force,
+/// --quiet) writing `out` from the study file `study`; catches SIGINT and
+/// SIGTERM for a clean stop.
+RunOptions writer_options(const po::variables_map& vm, const std::string& out,
+                          const std::string& study, int threads) {
+  RunOptions o;
+  o.out = out;
+  o.inputs.push_back(study);
+  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
+  o.threads = threads;
+  o.resume = vm.count("resume") > 0;
+  o.force = vm.count("force") > 0;
+  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
+  return o;
+}
+
 std::string falsify_line(const FalsifySummary& f) {
   std::ostringstream os;
   const char* dir = f.minimize ? "min " : "max ";
@@ -440,32 +477,17 @@ int cmd_falsify(const std::vector<std::string>& args) {
   }
   if (study.empty())
     throw InputError("falsify: give a study file (its distributions are searched)");
-  if (require != "lemma1" && require != "none")
-    throw InputError("--require '" + require + "': expected lemma1 or none");
-  fo.require_lemma1 = require == "lemma1";
+  fo.require_lemma1 = parse_require(require);
   fo.minimize = vm.count("minimize") > 0;
   if (vm.count("threshold")) {
     if (!std::isfinite(threshold)) throw InputError("--threshold: expected a finite number");
     fo.threshold = threshold;
   }
-  StudyFile f = read_study_file(study);
-  if (vm.count("seed")) {
-    if (seed < 0) throw InputError("--seed " + std::to_string(seed) + ": expected an integer >= 0");
-    f.set("study.seed", std::to_string(seed), "--seed");
-  }
-  for (const auto& s : sets) apply_override(f, s);
+  const StudyFile f = study_with_overrides(study, vm, seed, sets);
   const Study st = make_study(f);
   check_falsify(st, fo);
-  RunOptions o;
-  o.out = out.empty() ? st.name + ".falsify.h5" : out;
-  o.inputs.push_back(study);
-  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
-  o.threads = threads;
-  o.resume = vm.count("resume") > 0;
-  o.force = vm.count("force") > 0;
-  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
-  signal(SIGINT, on_signal);
-  signal(SIGTERM, on_signal);
+  const RunOptions o =
+      writer_options(vm, out.empty() ? st.name + ".falsify.h5" : out, study, threads);
   RunSummary sum;
   const FalsifySummary fs = falsify(st, fo, o, &sum);
   for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
@@ -546,27 +568,12 @@ int cmd_estimate(const std::vector<std::string>& args) {
   if (study.empty())
     throw InputError("estimate: give a study file (its distributions are integrated over)");
   if (eo.event.empty()) throw InputError("estimate: --event 'METRIC > X' is required");
-  if (require != "lemma1" && require != "none")
-    throw InputError("--require '" + require + "': expected lemma1 or none");
-  eo.require_lemma1 = require == "lemma1";
-  StudyFile f = read_study_file(study);
-  if (vm.count("seed")) {
-    if (seed < 0) throw InputError("--seed " + std::to_string(seed) + ": expected an integer >= 0");
-    f.set("study.seed", std::to_string(seed), "--seed");
-  }
-  for (const auto& s : sets) apply_override(f, s);
+  eo.require_lemma1 = parse_require(require);
+  const StudyFile f = study_with_overrides(study, vm, seed, sets);
   const Study st = make_study(f);
   check_estimate(st, eo);
-  RunOptions o;
-  o.out = out.empty() ? st.name + ".estimate.h5" : out;
-  o.inputs.push_back(study);
-  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
-  o.threads = threads;
-  o.resume = vm.count("resume") > 0;
-  o.force = vm.count("force") > 0;
-  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
-  signal(SIGINT, on_signal);
-  signal(SIGTERM, on_signal);
+  const RunOptions o =
+      writer_options(vm, out.empty() ? st.name + ".estimate.h5" : out, study, threads);
   RunSummary sum;
   const EstimateResult r = estimate(st, eo, o, &sum);
   for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";

@@ -124,14 +124,18 @@ void SubsetSimulation::tell(const std::vector<double>& g) {
   }
   ++step_;
   if (step_ >= longest) {
-    // The level's N points: every chain's states, chain after chain.
-    zs_.clear();
-    gs_.clear();
-    for (const Chain& ch : chains_) {
-      zs_.insert(zs_.end(), ch.zs.begin(), ch.zs.end());
-      gs_.insert(gs_.end(), ch.states.begin(), ch.states.end());
-    }
+    gather_level();
     finish_level();
+  }
+}
+
+void SubsetSimulation::gather_level() {
+  // The level's N points: every chain's states, chain after chain.
+  zs_.clear();
+  gs_.clear();
+  for (const Chain& ch : chains_) {
+    zs_.insert(zs_.end(), ch.zs.begin(), ch.zs.end());
+    gs_.insert(gs_.end(), ch.states.begin(), ch.states.end());
   }
 }
 
@@ -208,12 +212,7 @@ void SubsetSimulation::finish_level() {
   long longest = 0;
   for (const Chain& ch : chains_) longest = std::max(longest, ch.length);
   if (longest <= 1) {
-    zs_.clear();
-    gs_.clear();
-    for (const Chain& ch : chains_) {
-      zs_.insert(zs_.end(), ch.zs.begin(), ch.zs.end());
-      gs_.insert(gs_.end(), ch.states.begin(), ch.states.end());
-    }
+    gather_level();
     finish_level();
   }
 }

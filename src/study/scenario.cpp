@@ -158,18 +158,15 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("path.spline_radius", "3", Check::kPositive, path.spline_radius));
     v.push_back(NUM("path.spline_jitter", "0.2", Check::kUnitInterval, path.spline_jitter));
     v.push_back(NUM("path.kappa_max", "2", Check::kPositive, path.kappa_max));
-    v.push_back(NUM("path.w1", "", Check::kPlusMinus1, path.w[0]));
-    v.push_back(NUM("path.w2", "", Check::kPlusMinus1, path.w[1]));
-    v.push_back(NUM("path.w3", "", Check::kPlusMinus1, path.w[2]));
-    v.push_back(NUM("path.w4", "", Check::kPlusMinus1, path.w[3]));
-    v.push_back(NUM("path.w5", "", Check::kPlusMinus1, path.w[4]));
-    v.push_back(NUM("path.w6", "", Check::kPlusMinus1, path.w[5]));
-    v.push_back(NUM("path.w7", "", Check::kPlusMinus1, path.w[6]));
-    v.push_back(NUM("path.w8", "", Check::kPlusMinus1, path.w[7]));
-    v.push_back(NUM("path.w9", "", Check::kPlusMinus1, path.w[8]));
-    v.push_back(NUM("path.w10", "", Check::kPlusMinus1, path.w[9]));
-    v.push_back(NUM("path.w11", "", Check::kPlusMinus1, path.w[10]));
-    v.push_back(NUM("path.w12", "", Check::kPlusMinus1, path.w[11]));
+    for (int k = 0; k < kSearchableWaypoints; ++k)
+      v.push_back({{"path.w" + std::to_string(k + 1), KeyType::kReal, "",
+                    allowed_text(Check::kPlusMinus1, KeyType::kReal)},
+                   Check::kPlusMinus1,
+                   {},
+                   [k](Scenario& s, double x) { s.path.w[k] = x; },
+                   [k](const Scenario& s) { return s.path.w[k]; },
+                   nullptr,
+                   nullptr});
     v.push_back(NUM("initial.d0", "0", Check::kAny, initial.d0));
     v.push_back(NUM("initial.alpha0", "0", Check::kAny, initial.alpha0));
     v.push_back(NUM("sim.t_end", "60", Check::kPositive, sim.t_end));

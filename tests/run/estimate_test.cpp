@@ -67,26 +67,8 @@ TEST(Estimate, SameOnOneAndTwoThreadsAndAfterKillNine) {
   EXPECT_TRUE(rows_without_timing(d + "/1.h5") == rows_without_timing(d + "/2.h5"));
   // kill -9 at random moments, then --resume: the identical estimation.
   std::mt19937_64 g(9);
-  int kills = 0;
   const std::string out = d + "/k.h5";
-  for (int attempt = 0;; ++attempt) {
-    ASSERT_LT(attempt, 40);
-    std::vector<std::string> a = with({"--resume", "--out", out});
-    Child c(a, d + "/o", d + "/e");
-    const double at = std::uniform_real_distribution<double>(0, 0.7 * wall)(g);
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(at);
-    while (c.running() && std::chrono::steady_clock::now() < until)
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-    if (c.running()) {
-      c.signal(SIGKILL);
-      if (c.wait().signal == SIGKILL) {
-        ++kills;
-        continue;
-      }
-    }
-    ASSERT_TRUE(c.wait().is(0)) << c.err();
-    break;
-  }
+  const int kills = kill_until_done(with({"--resume", "--out", out}), d, 0.7 * wall, g);
   EXPECT_GE(kills, 1);
   EXPECT_TRUE(rows_without_timing(out) == rows_without_timing(d + "/1.h5"));
   // SIGINT: exit 130 with the simulations done written, then --resume

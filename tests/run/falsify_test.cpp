@@ -98,24 +98,8 @@ TEST(Falsify, KillNineAndResumeGiveTheIdenticalSearch) {
   for (int t = 0; t < trials; ++t) {
     fs::remove(out);
     fs::remove(out + ".journal");
-    for (int attempt = 0;; ++attempt) {
-      ASSERT_LT(attempt, 40);
-      Child c({"falsify", study, "--budget", "120", "--resume", "--quiet", "--out", out}, d + "/o",
-              d + "/e");
-      const double at = std::uniform_real_distribution<double>(0, wall)(g);
-      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(at);
-      while (c.running() && std::chrono::steady_clock::now() < until)
-        std::this_thread::sleep_for(std::chrono::microseconds(200));
-      if (c.running()) {
-        c.signal(SIGKILL);
-        if (c.wait().signal == SIGKILL) {
-          ++kills;
-          continue;
-        }
-      }
-      ASSERT_TRUE(c.wait().is(0)) << c.err();
-      break;
-    }
+    kills += kill_until_done(
+        {"falsify", study, "--budget", "120", "--resume", "--quiet", "--out", out}, d, wall, g);
     EXPECT_TRUE(rows_without_timing(out) == want) << "trial " << t;
     EXPECT_TRUE(search_table(out) == want_search) << "trial " << t;
   }

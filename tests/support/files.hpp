@@ -4,10 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <set>
 #include <string>
+#include <thread>
 
 #include "proc.hpp"
 
@@ -60,6 +63,37 @@ inline std::set<std::string> listing(const std::string& dir) {
   for (const auto& e : std::filesystem::directory_iterator(dir))
     s.insert(e.path().filename().string());
   return s;
+}
+
+/// Starts `args` (a command with --resume) again and again, each time killing
+/// it with SIGKILL at a uniform random moment of [0, window) seconds, until
+/// one start completes (exit 0). Returns the number of kills survived; a
+/// completion with another status or more than `max_starts` starts fails
+/// the calling test.
+inline int kill_until_done(const std::vector<std::string>& args, const std::string& dir,
+                           double window, std::mt19937_64& g, int max_starts = 40) {
+  int kills = 0;
+  for (int start = 0;; ++start) {
+    if (start >= max_starts) {
+      ADD_FAILURE() << "never completed in " << max_starts << " starts";
+      return kills;
+    }
+    Child c(args, dir + "/o", dir + "/e");
+    const double at = std::uniform_real_distribution<double>(0, window)(g);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(at);
+    while (c.running() && std::chrono::steady_clock::now() < until)
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    if (c.running()) {
+      c.signal(SIGKILL);
+      if (c.wait().signal == SIGKILL) {
+        ++kills;
+        continue;
+      }
+    }
+    const Exit e = c.wait();
+    EXPECT_TRUE(e.is(0)) << "exit " << e.code << ": " << c.err();
+    return kills;
+  }
 }
 
 }  // namespace slipbench::test

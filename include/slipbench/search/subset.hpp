@@ -87,6 +87,7 @@ class SubsetSimulation {
     std::vector<std::vector<double>> zs;
   };
   void finish_level();
+  void gather_level();
 
   int dim_;
   std::uint64_t seed_;
