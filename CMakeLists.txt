@@ -120,7 +120,11 @@ add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(estimate_test tests/run/estimate_test.cpp)
 add_dependencies(estimate_test slipbench)
-slipbench_test(cmaes_test tests/search/cmaes_test.cpp)
+slipbench_test(cmaes_test tests/search/cmaes_test.cpp tests/search/pagmo_oracle.cpp)
 target_link_libraries(cmaes_test PRIVATE Pagmo::pagmo)
+# pagmo's objects are made and destroyed with Eigen configured as libpagmo
+# was built (tests/search/pagmo_oracle.cpp says why).
+set_source_files_properties(tests/search/pagmo_oracle.cpp PROPERTIES
+  COMPILE_DEFINITIONS EIGEN_MALLOC_ALREADY_ALIGNED=1)
 slipbench_test(subset_test tests/search/subset_test.cpp)
 add_dependencies(hardening2_test slipbench)

@@ -7,9 +7,8 @@
 #include <cmath>
 #include <functional>
 #include <limits>
-#include <pagmo/algorithms/cmaes.hpp>
-#include <pagmo/population.hpp>
-#include <pagmo/problem.hpp>
+
+#include "pagmo_oracle.hpp"
 
 using namespace slipbench;
 
@@ -36,26 +35,10 @@ double ours(const Fn& f, int n, long budget, std::uint64_t seed) {
   return best;
 }
 
-/// The same function as a pagmo problem on the unit cube.
-struct Udp {
-  Fn f;
-  int n = 2;
-  pagmo::vector_double fitness(const pagmo::vector_double& x) const { return {f(x)}; }
-  std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
-    return {pagmo::vector_double(n, 0.0), pagmo::vector_double(n, 1.0)};
-  }
-};
-
 /// Best value pagmo's cmaes finds within about `budget` evaluations
-/// (population 4 + 3 ln n, generations budget / population; no restarts).
+/// (pagmo_oracle.cpp: its own translation unit, see there).
 double theirs(const Fn& f, int n, long budget, unsigned seed) {
-  const int lambda = 4 + static_cast<int>(std::floor(3.0 * std::log(n)));
-  pagmo::problem prob{Udp{f, n}};
-  pagmo::population pop{prob, static_cast<pagmo::population::size_type>(lambda), seed};
-  pagmo::cmaes algo(static_cast<unsigned>(budget / lambda - 1), -1, -1, -1, -1, 0.3, 1e-14, 1e-14,
-                    false, true, seed);
-  pop = algo.evolve(pop);
-  return pop.champion_f()[0];
+  return pagmo_cmaes_best(f, n, budget, seed);
 }
 
 // Optima away from the cube's centre (where the first mean starts).
