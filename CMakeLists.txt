@@ -102,7 +102,8 @@ target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmar
 add_test(NAME studies_quick
   COMMAND sh -c "scripts/make_studies.sh --quick --out '${CMAKE_BINARY_DIR}/studies_quick' && test -s '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig4.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig5.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fillet.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/tikhonov.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/eps_scan.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/robustness_map.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/robustness_hist.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/velocity_feedback.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/adaptive_search.png' && grep -q 'ARCH\\|Filleted rhombi' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && grep -q 'slope' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && grep -q 'Table 1' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md'"
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>")
+set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>"
+  LABELS studies)
 slipbench_test(boundary_test tests/run/boundary_test.cpp)
 slipbench_test(fuzz_test tests/study/fuzz_test.cpp)
 slipbench_test(hardening_test tests/run/hardening_test.cpp)
