@@ -1,25 +1,11 @@
 #include "slipbench/run/runner.hpp"
 
-#include <tbb/concurrent_queue.h>
-#include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-#include <tbb/task_group.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <exception>
-#include <filesystem>
-#include <fstream>
-#include <mutex>
-#include <thread>
 
 #include "slipbench/io/file_safety.hpp"
-#include "slipbench/io/journal.hpp"
 #include "slipbench/run/engine.hpp"
 #include "slipbench/sim/simulation.hpp"
 
@@ -29,12 +15,6 @@ std::atomic<bool>& stop_requested() {
   static std::atomic<bool> flag{false};
   return flag;
 }
-
-namespace {
-
-namespace fs = std::filesystem;
-
-}  // namespace
 
 void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
                  Trajectory* traj) {
