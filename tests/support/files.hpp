@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -66,10 +67,13 @@ inline std::set<std::string> listing(const std::string& dir) {
 }
 
 /// Starts `args` (a command with --resume) again and again, each time killing
-/// it with SIGKILL at a uniform random moment of [0, window) seconds, until
-/// one start completes (exit 0). Returns the number of kills survived; a
-/// completion with another status or more than `max_starts` starts fails
-/// the calling test.
+/// it with SIGKILL at a uniform random moment of [0, w) seconds, until one
+/// start completes (exit 0). w starts at `window` and grows by 15 % per start:
+/// a start must finish its fixed costs (start-up, replay, final assembly)
+/// before the kill, and on a loaded machine those can exceed a window
+/// measured on an idle one (CI ran 40 starts of a falsify chain without one
+/// completing). Returns the number of kills survived; a completion with
+/// another status or more than `max_starts` starts fails the calling test.
 inline int kill_until_done(const std::vector<std::string>& args, const std::string& dir,
                            double window, std::mt19937_64& g, int max_starts = 40) {
   int kills = 0;
@@ -79,7 +83,8 @@ inline int kill_until_done(const std::vector<std::string>& args, const std::stri
       return kills;
     }
     Child c(args, dir + "/o", dir + "/e");
-    const double at = std::uniform_real_distribution<double>(0, window)(g);
+    const double w = window * std::pow(1.15, start);
+    const double at = std::uniform_real_distribution<double>(0, w)(g);
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(at);
     while (c.running() && std::chrono::steady_clock::now() < until)
       std::this_thread::sleep_for(std::chrono::microseconds(200));
