@@ -38,6 +38,10 @@ add_library(slipbench_core
   src/model/plant.cpp
   src/model/path.cpp
   src/model/controller.cpp
+  src/model/laws/registry.cpp
+  src/model/laws/pena2014.cpp
+  src/model/laws/samson.cpp
+  src/model/laws/kanayama.cpp
   src/study/scenario.cpp
   src/study/study_file.cpp
   src/study/sampling.cpp
@@ -51,6 +55,7 @@ add_library(slipbench_core
   src/io/journal.cpp
   src/io/file_safety.cpp
   src/report/report.cpp
+  src/report/paired_stats.cpp
   src/run/runner.cpp
   src/run/engine.cpp
   src/run/falsify.cpp
@@ -79,6 +84,7 @@ endfunction()
 slipbench_test(plant_test tests/model/plant_test.cpp)
 slipbench_test(path_test tests/model/path_test.cpp)
 slipbench_test(controller_test tests/model/controller_test.cpp)
+slipbench_test(law_test tests/model/law_test.cpp)
 slipbench_test(rosenbrock_test tests/sim/rosenbrock_test.cpp)
 slipbench_test(ida_test tests/sim/ida_test.cpp)
 
@@ -94,6 +100,7 @@ slipbench_test(sampling_test tests/study/sampling_test.cpp)
 slipbench_test(runner_test tests/run/runner_test.cpp)
 add_dependencies(runner_test slipbench)
 slipbench_test(report_test tests/report/report_test.cpp)
+slipbench_test(paired_stats_test tests/report/paired_stats_test.cpp)
 
 add_executable(slipbench_bench benchmarks/bench.cpp)
 target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)

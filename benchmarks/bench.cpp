@@ -130,10 +130,10 @@ void BM_ClosedLoopJacobian(benchmark::State& st) {
   ClosedLoop sys(f.plant, f.ctl, f.path);
   sys.set_branch(f.pr.branch, f.pr.s);
   State fy;
-  sys.rhs(f.y, fy);
+  sys.rhs(0.0, f.y, fy);
   ClosedLoop::Mat J;
   for (auto _ : st) {
-    sys.jacobian(f.y, fy, J);
+    sys.jacobian(0.0, f.y, fy, J);
     benchmark::DoNotOptimize(J);
   }
 }
@@ -146,7 +146,7 @@ void BM_RosenbrockStep(benchmark::State& st) {
   Rosenbrock<10>::Options o;
   Rosenbrock<10> rb(o);
   // Start on the slow manifold with the step size the controller settles to.
-  State y0 = sys.consistent(f.y);
+  State y0 = sys.consistent(0.0, f.y);
   double t = 0, h = rb.initial_step(sys, y0, 1.0);
   for (int i = 0; i < 50; ++i) {
     rb.step(sys, t, y0, h);
@@ -214,10 +214,11 @@ void time_lap(benchmark::State& st, const Scenario& sc, bool show_rtol) {
       std::hypot(tr.rows.back()[1] - ref.first, tr.rows.back()[2] - ref.second);
   char label[80];
   if (show_rtol)
-    std::snprintf(label, sizeof label, "%s rtol=%g eps=%g", sc.sim.integrator.c_str(), sc.sim.rtol,
-                  sc.contact.eps);
+    std::snprintf(label, sizeof label, "%s rtol=%g eps=%g", integrator_name(sc.sim.integrator),
+                  sc.sim.rtol, sc.contact.eps);
   else
-    std::snprintf(label, sizeof label, "%s eps=%g", sc.sim.integrator.c_str(), sc.contact.eps);
+    std::snprintf(label, sizeof label, "%s eps=%g", integrator_name(sc.sim.integrator),
+                  sc.contact.eps);
   st.SetLabel(label);
 }
 

@@ -65,10 +65,11 @@ std::string fmt(double v, const char* f = "%.6g") {
 void print_record(std::ostream& os, const std::string& source, const Scenario& sc,
                   const RunRecord& r, const std::string& out, size_t samples) {
   os << "slipbench simulate: " << source << "\n";
-  os << "  scenario    path " << sc.path.kind << " (lap " << fmt(r.path_length, "%.4g")
-     << " m), eps = " << fmt(sc.contact.eps) << (sc.contact.eps == 0 ? " (rigid)" : "")
-     << ", v_star = " << fmt(sc.controller.v_star) << " m/s, kv = " << fmt(sc.controller.kv)
-     << " 1/s, integrator " << sc.sim.integrator << "\n";
+  os << "  scenario    path " << path_kind_name(sc.path.kind) << " (lap "
+     << fmt(r.path_length, "%.4g") << " m), eps = " << fmt(sc.contact.eps)
+     << (sc.contact.eps == 0 ? " (rigid)" : "") << ", v_star = " << fmt(sc.controller.v_star)
+     << " m/s, kv = " << fmt(sc.controller.kv) << " 1/s, law " << law(sc.controller.law).name()
+     << ", integrator " << integrator_name(sc.sim.integrator) << "\n";
   os << "  outcome     " << outcome_name(r.outcome) << "   t_reached = " << fmt(r.t_reached)
      << " s of " << fmt(r.t_end) << " s" << (r.message.empty() ? "" : "   (" + r.message + ")")
      << "\n";

@@ -8,8 +8,8 @@ namespace slipbench {
 
 namespace {
 bool is_integer_field(const std::string& n) {
-  return n == "index" || n == "steps" || n == "rejected_steps" || n == "rhs_evals" ||
-         n == "jac_evals" || n == "branch_switches";
+  return n == "index" || n == "replicate" || n == "steps" || n == "rejected_steps" ||
+         n == "rhs_evals" || n == "jac_evals" || n == "branch_switches" || n == "time_events";
 }
 }  // namespace
 
@@ -28,8 +28,10 @@ RowSchema RowSchema::standard() {
   std::vector<RowField> v;
   for (const auto& [name, value] : sample.numbers) {
     (void)value;
+    if (name == "replicate") continue;  // placed right after index
     if (name == "index") {
       v.push_back({name, RowField::Kind::kI64, 8, 0});
+      v.push_back({"replicate", RowField::Kind::kI64, 8, 0});
       // Texts follow index so that the row reads like the study file.
       for (const auto& [tn, tv] : sample.texts) {
         (void)tv;
@@ -52,6 +54,10 @@ RowSchema RowSchema::standard() {
   for (RowField& f : v)
     if (f.name == "sim.max_cpu_seconds" || f.name == "assumption4_held" ||
         f.name == "path_kappa_max" || f.name == "transient_ratio" ||
+        // 0.3: the controller benchmark (MODEL.md 5b).
+        f.name == "replicate" || f.name == "path_smoothness" || f.name == "d_bound_ratio" ||
+        f.name == "time_events" || f.name == "controller.law" ||
+        f.name.rfind("controller.k_", 0) == 0 ||
         (f.name.rfind("path.w", 0) == 0 && f.name.size() > 6 && std::isdigit(f.name[6])))
       f.optional = true;
   return RowSchema(std::move(v));

@@ -14,6 +14,7 @@ namespace slipbench {
 RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
   RunFields f;
   f.numbers.emplace_back("index", static_cast<double>(index));
+  f.numbers.emplace_back("replicate", static_cast<double>(sc.replicate));
   for (const KeyInfo& k : study_keys()) {
     if (k.name.rfind("study.", 0) == 0) continue;
     if (k.type == KeyType::kWord)
@@ -21,6 +22,7 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
     else
       f.numbers.emplace_back(k.name, scenario_number(sc, k.name));
   }
+  f.texts.emplace_back("path_smoothness", smoothness_name(r.path_smoothness));
   f.texts.emplace_back("outcome", outcome_name(r.outcome));
   const std::pair<const char*, double> m[] = {
       {"r_star", r.r_star},
@@ -30,6 +32,7 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
       {"envelope_ratio", r.envelope_ratio},
       {"d_max", r.d_max},
       {"d_ult", r.d_ult},
+      {"d_bound_ratio", r.d_bound_ratio},
       {"alpha_ult", r.alpha_ult},
       {"speed_err_ult", r.speed_err_ult},
       {"corner_dev", r.corner_dev},
@@ -49,6 +52,7 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
       {"rhs_evals", static_cast<double>(r.rhs_evals)},
       {"jac_evals", static_cast<double>(r.jac_evals)},
       {"branch_switches", static_cast<double>(r.branch_switches)},
+      {"time_events", static_cast<double>(r.time_events)},
       {"cpu_seconds", r.cpu_seconds},
   };
   for (const auto& [k, v] : m) f.numbers.emplace_back(k, v);

@@ -8,31 +8,34 @@ Dual apply_sat(const Dual& raw, double lim, signed char mode) {
 }
 }  // namespace
 
-ControlOutput Controller::evaluate(const State& y, int branch, double s_hint,
-                                   const SatMode* frozen) const {
+ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const SatMode* frozen,
+                                   bool metrics) const {
   ControlOutput out;
   const RobotParams& rb = plant_->robot();
   const double th = y[kTheta];
   const Eigen::Vector2d v = y.segment<2>(kVn);
-  // The direction along which d/dt v_c is taken (32).
+  // The direction along which d/dt v_c is taken (32); time's own tangent is 1.
   const Mat52 S = matrix_S(th, rb);
   Vec5 qd = S * v;
   if (p_.rho_uses_slip && plant_->eps() != 0.0)
     qd += plant_->eps() * (matrix_A(th, rb) * y.segment<3>(kMu1));
 
-  const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]);
-  const Foot<Dual> f = path_->foot<Dual>(branch, x1, x2, s_hint);
+  const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]), t(at.t, 1.0);
+  const Foot<Dual> f = path_->foot<Dual>(at.branch, x1, x2, at.s_hint);
   // α = wrap(ψ − γ), ψ = θ + π/2; wrapping shifts by a constant, so the
   // tangent part is untouched.
-  const Dual raw = theta + 0.5 * kPi - f.gamma;
+  const Dual psi = theta + 0.5 * kPi;
+  const Dual raw = psi - f.gamma;
   const Dual alpha = raw + (wrap_angle(raw.v) - raw.v);
-  const KinematicTerms<Dual> k = kinematic_law<Dual>(p_, f.d, alpha, f.kappa, f.dkappa);
+  LawInput<Dual> in{t, x1, x2, psi, f.s, f.d, alpha, f.kappa, f.dkappa};
+  if (law_->moving_reference())
+    in.ref = path_->point_on<Dual>(at.ref_branch, kRefS0 + p_.v_star * t);
+  const Command<Dual> k = law_->command(p_, in);
 
-  out.natural = {saturation_sign(k.vn_c.v, p_.vn_limit()),
-                 saturation_sign(k.omega_c.v, p_.omega_max)};
+  out.natural = {saturation_sign(k.vn.v, p_.vn_limit()), saturation_sign(k.omega.v, p_.omega_max)};
   const SatMode mode = frozen ? *frozen : out.natural;
-  const Dual vn_c = apply_sat(k.vn_c, p_.vn_limit(), mode.v);
-  const Dual om_c = apply_sat(k.omega_c, p_.omega_max, mode.w);
+  const Dual vn_c = apply_sat(k.vn, p_.vn_limit(), mode.v);
+  const Dual om_c = apply_sat(k.omega, p_.omega_max, mode.w);
   out.sat_v = mode.v != 0;
   out.sat_omega = mode.w != 0;
   out.singular = std::isnan(vn_c.v) || std::isnan(om_c.v);
@@ -41,9 +44,17 @@ ControlOutput Controller::evaluate(const State& y, int branch, double s_hint,
   out.d = f.d.v;
   out.alpha = alpha.v;
   out.kappa = f.kappa.v;
-  out.e2 = k.e2.v;
-  out.e3 = k.e3.v;
-  out.V = 0.5 * (out.e2 * out.e2 + out.e3 * out.e3);
+  if (metrics) {
+    // The paper's errors for every law (MODEL.md 5b), from the same state.
+    const KinematicTerms<double> e =
+        kinematic_law<double>(p_, f.d.v, alpha.v, f.kappa.v, f.dkappa.v);
+    const double V = 0.5 * (e.e2 * e.e2 + e.e3 * e.e3);
+    if (std::isfinite(e.e2) && std::isfinite(e.e3) && std::isfinite(V)) {
+      out.e2 = e.e2;
+      out.e3 = e.e3;
+      out.V = V;
+    }
+  }
   out.vn_c = vn_c.v;
   out.omega_c = om_c.v;
   out.dvn_c = vn_c.d;

@@ -13,9 +13,112 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTieTol = 1e-12;
 }  // namespace
 
+const char* path_kind_name(PathKind k) {
+  switch (k) {
+    case PathKind::kRhombus:
+      return "rhombus";
+    case PathKind::kCircle:
+      return "circle";
+    case PathKind::kSpline:
+      return "spline";
+    case PathKind::kLine:
+      return "line";
+  }
+  return "?";
+}
+
+const char* smoothness_name(Smoothness s) {
+  switch (s) {
+    case Smoothness::kSmooth:
+      return "smooth";
+    case Smoothness::kKappaJumps:
+      return "kappa_jumps";
+    case Smoothness::kSharp:
+      return "sharp";
+  }
+  return "?";
+}
+
+Smoothness smoothness_from_name(const std::string& name) {
+  for (Smoothness s : {Smoothness::kSmooth, Smoothness::kKappaJumps})
+    if (name == smoothness_name(s)) return s;
+  return Smoothness::kSharp;
+}
+
+void Path::classify() {
+  // From the pieces alone: a zero-radius arc is a sharp corner; otherwise κ
+  // at each joint (end of a piece vs start of the next) decides.
+  auto kappa_at = [](const Piece& pc, bool end) {
+    switch (pc.kind) {
+      case Piece::Kind::kSegment:
+        return 0.0;
+      case Piece::Kind::kArc:
+        return pc.radius > 0 ? 1.0 / pc.radius : 0.0;
+      case Piece::Kind::kCubic: {
+        double px, py, dx, dy, ddx, ddy, d3x, d3y;
+        detail::cubic_eval<double>(pc, end ? pc.h : 0.0, px, py, dx, dy, ddx, ddy, d3x, d3y);
+        const double sp = std::hypot(dx, dy);
+        return (dx * ddy - dy * ddx) / (sp * sp * sp);
+      }
+    }
+    return 0.0;
+  };
+  smoothness_ = Smoothness::kSmooth;
+  const int n = piece_count();
+  for (int i = 0; i < n; ++i) {
+    const Piece& a = pieces_[i];
+    if (a.kind == Piece::Kind::kArc && a.radius == 0) {
+      smoothness_ = Smoothness::kSharp;
+      return;
+    }
+    if (!closed_ && i + 1 == n) break;
+    const Piece& b = pieces_[(i + 1) % n];
+    if (n == 1 && std::isinf(a.sweep)) break;  // a full circle has no joint
+    const double ka = kappa_at(a, true), kb = kappa_at(b, false);
+    if (std::abs(ka - kb) > 1e-9 * std::max({1.0, std::abs(ka), std::abs(kb)}))
+      smoothness_ = Smoothness::kKappaJumps;
+  }
+}
+
+int Path::branch_at(double s) const {
+  const int n = piece_count();
+  if (n == 1) return 0;
+  const double s_begin = pieces_.front().s0;
+  const double lapf = std::floor((s - s_begin) / length_);
+  const double sl = s - lapf * length_;
+  int piece = n - 1;
+  for (int i = 0; i < n; ++i) {
+    const Piece& q = pieces_[i];
+    if (q.len > 0 && sl >= q.s0 && sl < q.s0 + q.len) {
+      piece = i;
+      break;
+    }
+  }
+  return static_cast<int>(lapf) * n + piece;
+}
+
+std::vector<double> Path::piece_starts() const {
+  std::vector<double> v;
+  for (const Piece& q : pieces_) v.push_back(q.s0);
+  return v;
+}
+
+double Path::cubic_param_at(const Piece& pc, double ds) {
+  // Newton on s(t) = ds (s' = |P'| > 0); the start is the linear guess.
+  double t = pc.h * ds / pc.len;
+  for (int it = 0; it < 50; ++it) {
+    double px, py, dx, dy, ddx, ddy, d3x, d3y;
+    detail::cubic_eval<double>(pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
+    const double step = (cubic_arclength(pc, t) - ds) / std::hypot(dx, dy);
+    t -= step;
+    if (std::abs(step) < 1e-15 * (1.0 + pc.h)) break;
+  }
+  return t;
+}
+
 Path Path::line() {
   Path p;
-  p.kind_ = "line";
+  p.kind_ = PathKind::kLine;
   p.closed_ = false;
   p.length_ = kInf;
   Piece pc;
@@ -29,7 +132,7 @@ Path Path::line() {
 Path Path::circle(double Rc) {
   if (!(Rc > 0) || !std::isfinite(Rc)) throw std::invalid_argument("circle radius must be > 0");
   Path p;
-  p.kind_ = "circle";
+  p.kind_ = PathKind::kCircle;
   p.length_ = 2.0 * kPi * Rc;
   Piece pc;
   pc.kind = Piece::Kind::kArc;
@@ -66,7 +169,7 @@ Path Path::rhombus(double diag1, double diag2, double fillet) {
       throw std::invalid_argument("rhombus fillet radius too large for its sides");
   }
   Path p;
-  p.kind_ = "rhombus";
+  p.kind_ = PathKind::kRhombus;
   double s = -0.5 * straight[0];
   for (int k = 0; k < 4; ++k) {
     const int n = (k + 1) % 4;
@@ -96,6 +199,7 @@ Path Path::rhombus(double diag1, double diag2, double fillet) {
     s += arc.len;
   }
   p.length_ = s + 0.5 * straight[0];
+  p.classify();
   return p;
 }
 
@@ -127,7 +231,7 @@ Path Path::spline(const std::vector<std::pair<double, double>>& wp) {
   }
   const Eigen::MatrixXd Msec = Amat.partialPivLu().solve(rhs);
   Path p;
-  p.kind_ = "spline";
+  p.kind_ = PathKind::kSpline;
   double s = 0;
   for (int k = 0; k < n; ++k) {
     const int kp = (k + 1) % n;
@@ -150,6 +254,7 @@ Path Path::spline(const std::vector<std::pair<double, double>>& wp) {
     p.pieces_.push_back(pc);
   }
   p.length_ = s;
+  p.classify();
   return p;
 }
 
@@ -220,7 +325,7 @@ double Path::lap_offset(int branch) const {
 }
 
 PathPoint Path::at(double s) const {
-  if (kind_ == "line") return {s, 0.0, 0.0, 0.0};
+  if (kind_ == PathKind::kLine) return {s, 0.0, 0.0, 0.0};
   const double s_begin = pieces_.front().s0;
   const double lap = std::floor((s - s_begin) / length_);
   const double sl = s - lap * length_;
@@ -240,15 +345,7 @@ PathPoint Path::at(double s) const {
               phi + 0.5 * kPi, pc->radius > 0 ? 1.0 / pc->radius : 0.0};
     }
     case Piece::Kind::kCubic: {
-      // Invert s(t) by Newton (s' = |P'| > 0).
-      double t = pc->h * ds / pc->len;
-      for (int it = 0; it < 50; ++it) {
-        double px, py, dx, dy, ddx, ddy, d3x, d3y;
-        detail::cubic_eval<double>(*pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
-        const double step = (cubic_arclength(*pc, t) - ds) / std::hypot(dx, dy);
-        t -= step;
-        if (std::abs(step) < 1e-15 * (1.0 + pc->h)) break;
-      }
+      const double t = cubic_param_at(*pc, ds);
       double px, py, dx, dy, ddx, ddy, d3x, d3y;
       detail::cubic_eval<double>(*pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
       const double sp = std::hypot(dx, dy);
@@ -337,7 +434,7 @@ Projection Path::project(double x, double y, double s_prev, int branch_prev, dou
 }
 
 double Path::max_abs_kappa(int n) const {
-  if (kind_ == "line") return 0.0;
+  if (kind_ == PathKind::kLine) return 0.0;
   double m = 0;
   for (int i = 0; i < n; ++i) m = std::max(m, std::abs(at(length_ * i / n).kappa));
   return m;

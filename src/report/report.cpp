@@ -355,15 +355,32 @@ void keep_worst(std::vector<RunRank>& w, const RunRank& r) {
   if (w.size() > kWorst) w.pop_back();
 }
 
-/// The headline's path classes. Circles, lines and the periodic C² splines
-/// have continuous curvature. A filleted rhombus is C¹ only: κ jumps 0 ↔ 1/r
-/// at every tangent point, so ω_c jumps and the velocity loop lags behind it
-/// (where every genuine counter-example of docs/RESULTS.md lives): counted
-/// apart. A sharp rhombus breaks the law's hypotheses (p = V) and is left out.
+/// The headline's path classes, from the path's own curvature class (the
+/// /runs field path_smoothness, which Path::smoothness decides): κ
+/// continuous (circles, lines, the periodic C² splines) enters the
+/// headline; κ jumps (a filleted rhombus is C¹ only: ω_c jumps at every
+/// tangent point and the velocity loop lags behind it, where every genuine
+/// counter-example of docs/RESULTS.md lives) are counted apart; a sharp
+/// corner breaks the law's hypotheses (p = V) and is left out.
 enum class PathClass { kSmooth, kFilleted, kSharp };
-PathClass path_class(const std::string& kind, double fillet) {
+PathClass path_class(Smoothness s) {
+  switch (s) {
+    case Smoothness::kSmooth:
+      return PathClass::kSmooth;
+    case Smoothness::kKappaJumps:
+      return PathClass::kFilleted;
+    case Smoothness::kSharp:
+      return PathClass::kSharp;
+  }
+  return PathClass::kSharp;
+}
+/// Files written before path_smoothness (format 3 and older) knew only the
+/// four built-in kinds, whose classes these are; an unknown kind in such a
+/// file is left out of both counts, never guessed into the headline.
+PathClass legacy_path_class(const std::string& kind, double fillet) {
   if (kind == "rhombus") return fillet > 0 ? PathClass::kFilleted : PathClass::kSharp;
-  return PathClass::kSmooth;
+  if (kind == "circle" || kind == "spline" || kind == "line") return PathClass::kSmooth;
+  return PathClass::kSharp;
 }
 
 struct Report {
@@ -393,6 +410,7 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   const int f_index = need("index"), f_outcome = need("outcome"), f_br = need("bound_ratio"),
             f_dult = need("d_ult"), f_a1 = need("assumption1_held"), f_kind = need("path.kind"),
             f_fillet = need("path.fillet"), f_env = need("envelope_ratio");
+  const int f_smooth = in.has_field("path_smoothness") ? s.find("path_smoothness") : -1;
   const int f_tr = in.has_field("transient_ratio") ? s.find("transient_ratio") : -1;
 
   Report rep;
@@ -432,7 +450,9 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
               s.number(row, f_dult)};
       runs.push_back(run);
       if (run.ok && run.a1) {
-        const PathClass pc = path_class(s.text(row, f_kind), s.number(row, f_fillet));
+        const PathClass pc = f_smooth >= 0
+                                 ? path_class(smoothness_from_name(s.text(row, f_smooth)))
+                                 : legacy_path_class(s.text(row, f_kind), s.number(row, f_fillet));
         const bool env = s.number(row, f_env) <= 1;
         if (pc == PathClass::kSmooth) {
           ++rep.head_n;

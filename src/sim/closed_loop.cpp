@@ -6,14 +6,18 @@
 namespace slipbench {
 
 ClosedLoop::ClosedLoop(const Plant& plant, const Controller& controller, const Path& path)
-    : plant_(&plant), controller_(&controller), path_(&path), mass_(plant.mass_diagonal()) {
+    : plant_(&plant),
+      controller_(&controller),
+      path_(&path),
+      mass_(plant.mass_diagonal()),
+      time_dependent_(controller.tracking_law().time_dependent()) {
   // Poses are O(1 m, 1 rad), speeds O(0.01–0.1), slips μ O(1e-3).
   fd_scale_ << 1, 1, 1, 1, 1, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3;
 }
 
-void ClosedLoop::rhs(const State& y, State& f) {
+void ClosedLoop::rhs(double t, const State& y, State& f) {
   ++rhs_evals_;
-  const ControlOutput c = controller_->evaluate(y, branch_, s_hint_, &sat_);
+  const ControlOutput c = controller_->evaluate(y, at(t), &sat_, false);
   // A NaN command at a finite state is a singularity of the law; at a
   // non-finite stage state (the integrator trying a step on which the
   // solution blew up) it is only that non-finiteness passed on.
@@ -22,7 +26,7 @@ void ClosedLoop::rhs(const State& y, State& f) {
   if (fault_) fault_(y, f);
 }
 
-void ClosedLoop::jacobian(const State& y, const State& f, Mat& J) {
+void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
   constexpr double kSqrtEps = 1.4901161193847656e-08;
   ytmp_ = y;
   for (int j = 0; j < N; ++j) {
@@ -35,27 +39,42 @@ void ClosedLoop::jacobian(const State& y, const State& f, Mat& J) {
     const double h = kSqrtEps * std::max(std::abs(y[j]), fd_scale_[j]);
     ytmp_[j] = y[j] + h;
     const double hj = ytmp_[j] - y[j];  // the increment actually representable
-    rhs(ytmp_, ftmp_);
+    rhs(t, ytmp_, ftmp_);
     J.col(j) = (ftmp_ - f) / hj;
     ytmp_[j] = y[j];
   }
 }
 
-ControlOutput ClosedLoop::control(const State& y) const {
-  return controller_->evaluate(y, branch_, s_hint_, &sat_);
+bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {
+  if (!time_dependent_) return false;
+  constexpr double kSqrtEps = 1.4901161193847656e-08;
+  // Time scales of the reference are path lengths / v*: seconds at least.
+  const double t1 = t + kSqrtEps * std::max(std::abs(t), 1.0);
+  rhs(t1, y, ftmp_);
+  ft = (ftmp_ - f) / (t1 - t);
+  return true;
 }
 
-State ClosedLoop::on_slow_manifold(const State& y) const {
+ControlOutput ClosedLoop::control(double t, const State& y) const {
+  return controller_->evaluate(y, at(t), &sat_);
+}
+
+SatMode ClosedLoop::natural_mode(double t, const State& y, int branch, double s_hint) const {
+  return controller_->evaluate(y, EvalPoint{t, branch, s_hint, ref_branch_}, nullptr, false)
+      .natural;
+}
+
+State ClosedLoop::on_slow_manifold(double t, const State& y) const {
   // μ̄ for the torque at y; at ε = 0 the command does not depend on μ
   // (q̇ = S v), so this is exact, and for ε > 0 it is the O(ε) slow manifold.
-  const ControlOutput c = control(y);
+  const ControlOutput c = controller_->evaluate(y, at(t), &sat_, false);
   State z = y;
   z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
   return z;
 }
 
-State ClosedLoop::consistent(const State& y) const {
-  return plant_->eps() == 0.0 ? on_slow_manifold(y) : y;
+State ClosedLoop::consistent(double t, const State& y) const {
+  return plant_->eps() == 0.0 ? on_slow_manifold(t, y) : y;
 }
 
 }  // namespace slipbench
@@ -77,8 +96,8 @@ double ClosedLoop::fast_time_constant(const State& y) const {
   return eps * (plant_->contact().delta + plant_->wheel_speed(y)) / lmin;
 }
 
-State ClosedLoop::restart_state(const State& y) const {
-  if (plant_->eps() == 0.0 || fast_time_constant(y) < kLayerSnap) return on_slow_manifold(y);
+State ClosedLoop::restart_state(double t, const State& y) const {
+  if (plant_->eps() == 0.0 || fast_time_constant(y) < kLayerSnap) return on_slow_manifold(t, y);
   return y;
 }
 

@@ -90,7 +90,7 @@ class IdaStepper final : public Stepper {
 
   void restart(double t, const State& y) override {
     State f;
-    sys_.rhs(y, f);
+    sys_.rhs(t, y, f);
     ++base_.rhs_evals;  // as Rosenbrock's initial_step counts its f(y0)
     State yp;
     for (int i = 0; i < kN; ++i) yp[i] = mass_[i] != 0.0 ? f[i] / mass_[i] : 0.0;
@@ -216,12 +216,12 @@ class IdaStepper final : public Stepper {
     check(IDASetMinStep(mem_, Rosenbrock<kN>::Options().h_min), "IDASetMinStep");
   }
 
-  static int residual(sunrealtype, N_Vector yy, N_Vector yp, N_Vector rr, void* user_data) {
+  static int residual(sunrealtype t, N_Vector yy, N_Vector yp, N_Vector rr, void* user_data) {
     auto* self = static_cast<IdaStepper*>(user_data);
     try {
       State y, f;
       copy_out(yy, y);
-      self->sys_.rhs(y, f);
+      self->sys_.rhs(t, y, f);
       const double* ypv = N_VGetArrayPointer(yp);
       double* r = N_VGetArrayPointer(rr);
       bool finite = true;

@@ -37,10 +37,17 @@ double lemma1_rho() {
 std::optional<Path> build_path(const Scenario& sc, std::string& why) {
   const PathSpec& p = sc.path;
   try {
-    if (p.kind == "line") return Path::line();
-    if (p.kind == "circle") return Path::circle(p.radius);
-    if (p.kind == "rhombus") return Path::rhombus(p.diag1, p.diag2, p.fillet);
-    if (p.kind == "spline") {
+    switch (p.kind) {
+      case PathKind::kLine:
+        return Path::line();
+      case PathKind::kCircle:
+        return Path::circle(p.radius);
+      case PathKind::kRhombus:
+        return Path::rhombus(p.diag1, p.diag2, p.fillet);
+      case PathKind::kSpline:
+        break;
+    }
+    {
       if (!p.waypoints.empty()) return Path::spline(parse_waypoints(p.waypoints, ""));
       // Random spline (MODEL.md 4): waypoints at angles 2πk/n with jittered
       // radii from the run's own stream, redrawn until |κ| ≤ kappa_max and
@@ -71,7 +78,6 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why) {
       why = "no random spline with max |kappa| <= path.kappa_max in 1000 draws";
       return std::nullopt;
     }
-    why = "unknown path.kind '" + p.kind + "'";
   } catch (const std::exception& e) {
     why = e.what();
   }
@@ -80,9 +86,16 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why) {
 
 double path_max_kappa(const Scenario& sc, const Path& path) {
   const PathSpec& p = sc.path;
-  if (p.kind == "line") return 0.0;
-  if (p.kind == "circle") return 1.0 / p.radius;
-  if (p.kind == "rhombus") return p.fillet > 0 ? 1.0 / p.fillet : INFINITY;
+  switch (p.kind) {
+    case PathKind::kLine:
+      return 0.0;
+    case PathKind::kCircle:
+      return 1.0 / p.radius;
+    case PathKind::kRhombus:
+      return p.fillet > 0 ? 1.0 / p.fillet : INFINITY;
+    case PathKind::kSpline:
+      break;
+  }
   return path.max_abs_kappa(10000);
 }
 
@@ -92,6 +105,13 @@ double thread_cpu_seconds() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/// max over samples that keeps a NaN: a maximum over samples where the
+/// paper's errors are undefined (MODEL.md 5b: NaN under another law) is
+/// undefined, not the maximum of the rest.
+void max_keep_nan(double& acc, double x) {
+  acc = (std::isnan(acc) || std::isnan(x)) ? NAN : std::max(acc, x);
 }
 
 /// Running metrics over the output grid.
@@ -117,11 +137,11 @@ class Metrics {
       // Lemma 1 envelope from t = 0: V0 e^(−2c0 t) + (ρδ1/c0)(1 − e^(−2c0 t)).
       const double ex = std::exp(-2.0 * c0_ * t);
       const double env = V0_ * ex + (rho_delta_ / c0_) * (1.0 - ex);
-      env_ratio_ = std::max(env_ratio_, c.V / env);
+      max_keep_nan(env_ratio_, c.V / env);
     }
     if (t >= t_ult_ - 1e-9 * std::max(1.0, t_end_)) {
       ++n_ult_;
-      e_ult_ = std::max(e_ult_, e);
+      max_keep_nan(e_ult_, e);
       d_ult_ = std::max(d_ult_, std::abs(c.d));
       alpha_ult_ = std::max(alpha_ult_, std::abs(c.alpha));
       speed_ult_ = std::max(speed_ult_, std::abs(y[kVn] - sc_.controller.v_star));
@@ -173,6 +193,7 @@ class Metrics {
     r.envelope_ratio = n_ > 1 ? env_ratio_ : NAN;
     r.d_max = n_ ? d_max_ : NAN;
     r.d_ult = n_ult_ ? d_ult_ : NAN;
+    r.d_bound_ratio = r.d_ult / r.d_star;
     r.alpha_ult = n_ult_ ? alpha_ult_ : NAN;
     r.speed_err_ult = n_ult_ ? speed_ult_ : NAN;
     r.corner_dev = (!std::isnan(s_corner_) && corner_ >= 0) ? corner_ : NAN;
@@ -195,6 +216,164 @@ class Metrics {
   long n_ = 0, n_ult_ = 0, n_sat_ = 0;
   double d_max_ = 0, env_ratio_ = 0, e_ult_ = 0, d_ult_ = 0, alpha_ult_ = 0, speed_ult_ = 0;
   double corner_ = -1, slip_lat_ = 0, slip_ = 0, u_max_ = 0;
+};
+
+/// Scheduled events (MODEL.md 5b): for a law with a moving reference, the
+/// times t = (s_k + n·length − s(0))/v* at which the reference crosses a
+/// piece start s_k (every curvature jump is one), and the reference's branch
+/// on each interval between two of them: the piece containing s_r at the
+/// interval's midpoint, never at its ends, which rounding can put on the
+/// neighbouring piece. Inactive (no events) for other laws.
+class ScheduledEvents {
+ public:
+  ScheduledEvents(const Path& path, const Controller& ctl)
+      : path_(path), ctl_(ctl), active_(ctl.tracking_law().moving_reference()) {
+    if (!active_) return;
+    starts_ = path.piece_starts();
+    lap_ = path.closed() ? path.length() : INFINITY;
+    // The first candidate after t = 0 ends the first interval.
+    end_ = candidate_after(0.0);
+    branch_ = interval_branch(0.0, end_);
+  }
+  bool active() const { return active_; }
+  /// The end of the current interval (∞: none, or no moving reference).
+  double next() const { return end_; }
+  /// The reference's branch on the current interval.
+  int ref_branch() const { return branch_; }
+  /// Enters the interval that starts at next().
+  void advance() {
+    const double t0 = end_;
+    end_ = candidate_after(t0);
+    branch_ = interval_branch(t0, end_);
+  }
+
+ private:
+  double time_of(long n, std::size_t k) const {
+    return (starts_[k] + static_cast<double>(n) * lap_ - Controller::kRefS0) / ctl_.params().v_star;
+  }
+  /// The smallest candidate time > t; advances the cursor (candidates are
+  /// visited in increasing order, so the cursor never goes back).
+  double candidate_after(double t) {
+    for (;;) {
+      if (n_ > 0 && !std::isfinite(lap_)) return INFINITY;  // an open path: one pass
+      const double tc = time_of(n_, k_);
+      if (++k_ == starts_.size()) {
+        k_ = 0;
+        ++n_;
+      }
+      if (tc > t) return tc;
+    }
+  }
+  int interval_branch(double t0, double t1) const {
+    const double mid = std::isfinite(t1) ? 0.5 * (t0 + t1) : t0 + 1.0;
+    return path_.branch_at(ctl_.ref_s(mid));
+  }
+
+  const Path& path_;
+  const Controller& ctl_;
+  bool active_;
+  std::vector<double> starts_;
+  double lap_ = INFINITY;
+  long n_ = 0;
+  std::size_t k_ = 0;
+  double end_ = INFINITY;
+  int branch_ = 0;
+};
+
+/// Samples the output grid t_k = k·output_dt into the metrics (and the
+/// trajectory) as the run commits time.
+class OutputGrid {
+ public:
+  OutputGrid(double dt, double t_end, ClosedLoop& sys, Metrics& metrics, Trajectory* traj)
+      : dt_(dt),
+        t_end_(t_end),
+        k_last_(static_cast<long>(std::floor(t_end / dt + 1e-9))),
+        sys_(sys),
+        metrics_(metrics),
+        traj_(traj) {}
+  /// The grid points t_k ≤ t_hi (< t_hi unless inclusive), interpolated on
+  /// the stepper's last step (the point y_end itself at t_hi).
+  void sample_until(double t_hi, const Stepper* st, const State& y_end, bool inclusive) {
+    while (k_next_ <= k_last_) {
+      const double tk = std::min(k_next_ * dt_, t_end_);
+      if (tk > t_hi || (!inclusive && tk == t_hi)) break;
+      State yk;
+      if (st)
+        st->dense(tk, yk);
+      else
+        yk = y_end;
+      if (tk == t_hi) yk = y_end;
+      metrics_.add(tk, yk, sys_.control(tk, yk), traj_);
+      ++k_next_;
+    }
+  }
+
+ private:
+  double dt_, t_end_;
+  long k_last_, k_next_ = 0;
+  ClosedLoop& sys_;
+  Metrics& metrics_;
+  Trajectory* traj_;
+};
+
+/// The monitors' verdict at an accepted point: the run's outcome if it
+/// ends there.
+struct Verdict {
+  Outcome outcome = Outcome::kOk;
+  std::string message;
+  bool ends() const { return outcome != Outcome::kOk; }
+};
+
+/// The outcome of a failed step (a monitor of the integrator): a failure at
+/// one of the law's singularities (MODEL.md 5: cos α → 0, c = 1 − κd → 0,
+/// |d| → R) is reported as such, not as a numerical one.
+Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper,
+                    const ControllerParams& cp, double t) {
+  const ControlOutput cl = sys.control(t, stepper.y1());
+  // Another law is singular only where its command is NaN (singular_seen).
+  const char* singular = cp.law != kPena2014 ? nullptr
+                         : (sys.path().is_vertex(sys.branch()) && std::abs(cl.d) < 1e-6)
+                             ? "p = V at a sharp vertex (gamma undefined)"
+                         : std::abs(std::cos(cl.alpha)) < 1e-3 ? "cos(alpha) -> 0"
+                         : (1.0 - cl.kappa * cl.d) < 1e-3      ? "c = 1 - kappa d -> 0"
+                         : std::abs(cl.d) > 0.99 * cp.R        ? "|d| -> R"
+                                                               : nullptr;
+  Verdict v;
+  if (sys.singular_seen() || (singular && st != StepStatus::kStepLimit))
+    v.outcome = Outcome::kSingularCommand;
+  else if (st == StepStatus::kStepLimit)
+    v.outcome = Outcome::kStepLimit;
+  else if (st == StepStatus::kNonFinite)
+    v.outcome = Outcome::kNonFinite;
+  else
+    v.outcome = Outcome::kIntegratorFailure;
+  v.message = st == StepStatus::kStepLimit   ? "sim.max_steps reached"
+              : st == StepStatus::kNonFinite ? "non-finite solution at minimal step"
+                                             : "step size underflow";
+  if (v.outcome == Outcome::kSingularCommand && singular)
+    v.message += std::string(" at the singularity ") + singular;
+  return v;
+}
+
+/// Zeno detection (outcome chattering): the times of the last kZeno mode
+/// switches; 50 within 20 cm of nominal travel is sliding on a switching
+/// surface.
+class ZenoMonitor {
+ public:
+  explicit ZenoMonitor(double v_star) : span_(0.2 / v_star) {}
+  /// Records a switch at t; true if it completes a Zeno burst.
+  bool record(double t) {
+    const double t_50_ago = times_[count_ % kZeno];
+    times_[count_ % kZeno] = t;
+    ++count_;
+    return count_ > kZeno && t - t_50_ago < span_;
+  }
+
+ private:
+  static constexpr int kZeno = 50;
+  std::array<double, kZeno> times_{};
+  long count_ = 0;
+  double span_;
 };
 
 }  // namespace
@@ -221,6 +400,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   // (a zero-radius arc) breaks it.
   rec.path_kappa_max = path_max_kappa(sc, path);
   rec.assumption4_held = rec.path_kappa_max * cp.R < 1.0;
+  rec.path_smoothness = path.smoothness();
   const Plant plant(sc.robot, sc.contact);
   const Controller controller(cp, plant, path);
   ClosedLoop sys(plant, controller, path);
@@ -240,6 +420,12 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     return rec;
   }
 
+  // Event sources (MODEL.md 6a, 5b): the state events (projection branch,
+  // saturation mode) are located on the dense output; the scheduled ones
+  // end a step.
+  ScheduledEvents scheduled(path, controller);
+  sys.set_ref_branch(scheduled.ref_branch());
+
   // Initial state (MODEL.md 4, "Start").
   const PathPoint p0 = path.at(0.0);
   State y = State::Zero();
@@ -249,12 +435,9 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   Projection pr = path.project(y[kX1], y[kX2], 0.0, 0, W);
   sys.set_branch(pr.branch, pr.s);
   // The saturation mode at the start: as the raw commands call for.
-  auto natural_mode = [&](const State& yy, int branch, double s_hint) {
-    return controller.evaluate(yy, branch, s_hint).natural;
-  };
-  sys.set_sat_mode(natural_mode(y, pr.branch, pr.s));
+  sys.set_sat_mode(sys.natural_mode(0.0, y, pr.branch, pr.s));
   {
-    const ControlOutput c = sys.control(y);
+    const ControlOutput c = sys.control(0.0, y);
     y[kVn] = c.vn_c;
     y[kOmega] = c.omega_c;
     if (c.singular) {
@@ -262,35 +445,16 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       rec.message = "NaN command at the initial state";
     }
   }
-  y = sys.consistent(y);
+  y = sys.consistent(0.0, y);
 
   Metrics metrics(sc, plant, path, t_end);
-  const double dt = sc.sim.output_dt;
-  const long k_last = static_cast<long>(std::floor(t_end / dt + 1e-9));
-  long k_next = 0;
-  auto sample_until = [&](double t_hi, const Stepper* st, const State& y_end, bool inclusive) {
-    // Grid points t_k ≤ t_hi (or < t_hi), interpolated on the current step.
-    while (k_next <= k_last) {
-      const double tk = std::min(k_next * dt, t_end);
-      if (tk > t_hi || (!inclusive && tk == t_hi)) break;
-      State yk;
-      if (st)
-        st->dense(tk, yk);
-      else
-        yk = y_end;
-      if (tk == t_hi) yk = y_end;
-      const ControlOutput c = sys.control(yk);
-      metrics.add(tk, yk, c, traj);
-      ++k_next;
-    }
-  };
+  OutputGrid grid(sc.sim.output_dt, t_end, sys, metrics, traj);
+  grid.sample_until(0.0, nullptr, y, true);
   if (rec.outcome != Outcome::kOk) {
-    sample_until(0.0, nullptr, y, true);
     metrics.finish(rec);
     rec.cpu_seconds = thread_cpu_seconds() - cpu0;
     return rec;
   }
-  sample_until(0.0, nullptr, y, true);
 
   StepperOptions so;
   so.rtol = sc.sim.rtol;
@@ -298,65 +462,50 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   so.max_steps = sc.sim.max_steps;
   // A step should not cross more than a fraction of a projection window,
   // so that a branch switch is never stepped over and back.
-  so.h_max = std::max(0.25 * W / cp.v_star, dt);
+  so.h_max = std::max(0.25 * W / cp.v_star, sc.sim.output_dt);
   std::unique_ptr<Stepper> stepper = make_stepper(sc.sim.integrator, sys, so);
   stepper->restart(0.0, y);
 
+  // Switches to the modes at (t1, y1) and restarts the integrator there
+  // (MODEL.md 6a): the stepper never integrates across a jump of f.
+  auto restart_at = [&](double t1, State& y1, const Projection& p1) {
+    sys.set_branch(p1.branch, p1.s);
+    sys.set_sat_mode(sys.natural_mode(t1, y1, p1.branch, p1.s));
+    y1 = sys.restart_state(t1, y1);
+    stepper->restart(t1, y1);
+  };
+
   double t = 0.0;
   const double vn_lim = cp.vn_limit(), om_lim = cp.omega_max;
-  // Zeno detection: the times of the last kZeno switches.
-  constexpr int kZeno = 50;
-  std::array<double, kZeno> switch_times{};
-  long mode_switches = 0;
-  const double zeno_span = 0.2 / cp.v_star;  // 20 cm of nominal travel
+  ZenoMonitor zeno(cp.v_star);
   // sim.max_cpu_seconds: this thread's CPU time, read every 32 accepted
   // steps (a clock read costs about a tenth of a step).
   long cpu_checks = 0;
+  Verdict verdict;
   while (t < t_end) {
     if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds) {
-      rec.outcome = Outcome::kTimeLimit;
-      rec.message = "sim.max_cpu_seconds reached";
+      verdict = {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
       break;
     }
     sys.clear_singular();
-    const StepStatus st = stepper->step(t_end);
+    const double t_stop = std::min(t_end, scheduled.next());
+    const StepStatus st = stepper->step(t_stop);
     if (st != StepStatus::kAccepted) {
-      // A failure at one of the law's singularities (MODEL.md 5: cos α → 0,
-      // c = 1 − κd → 0, |d| → R) is reported as such, not as a numerical one.
-      const ControlOutput cl = sys.control(stepper->y1());
-      const char* singular = (path.is_vertex(sys.branch()) && std::abs(cl.d) < 1e-6)
-                                 ? "p = V at a sharp vertex (gamma undefined)"
-                             : std::abs(std::cos(cl.alpha)) < 1e-3 ? "cos(alpha) -> 0"
-                             : (1.0 - cl.kappa * cl.d) < 1e-3      ? "c = 1 - kappa d -> 0"
-                             : std::abs(cl.d) > 0.99 * cp.R        ? "|d| -> R"
-                                                                   : nullptr;
-      if (sys.singular_seen() || (singular && st != StepStatus::kStepLimit))
-        rec.outcome = Outcome::kSingularCommand;
-      else if (st == StepStatus::kStepLimit)
-        rec.outcome = Outcome::kStepLimit;
-      else if (st == StepStatus::kNonFinite)
-        rec.outcome = Outcome::kNonFinite;
-      else
-        rec.outcome = Outcome::kIntegratorFailure;
-      rec.message = st == StepStatus::kStepLimit   ? "sim.max_steps reached"
-                    : st == StepStatus::kNonFinite ? "non-finite solution at minimal step"
-                                                   : "step size underflow";
-      if (rec.outcome == Outcome::kSingularCommand && singular)
-        rec.message += std::string(" at the singularity ") + singular;
+      verdict = failed_step(st, sys, *stepper, cp, t);
       break;
     }
     double t1 = stepper->t1();
     State y1 = stepper->y1();
     if (!y1.allFinite()) {
-      rec.outcome = Outcome::kNonFinite;
+      verdict.outcome = Outcome::kNonFinite;
       break;
     }
     Projection p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
-    // A mode change: the projection branch or the saturation of a command
-    // (both jump the right-hand side, MODEL.md 6a).
-    auto mode_changed = [&](const State& yy, const Projection& pp) {
+    // State events: the projection branch or the saturation of a command
+    // changes (both jump the right-hand side, MODEL.md 6a).
+    auto mode_changed = [&](double tt, const State& yy, const Projection& pp) {
       return pp.branch != sys.branch() ||
-             natural_mode(yy, sys.branch(), sys.s_hint()) != sys.sat_mode();
+             sys.natural_mode(tt, yy, sys.branch(), sys.s_hint()) != sys.sat_mode();
     };
     // The first time in (t, t1] at which `event` holds, by bisection on the
     // dense output (projections warm-started at the last accepted s); the
@@ -367,7 +516,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, hi); ++it) {
         const double mid = 0.5 * (lo + hi);
         stepper->dense(mid, ym);
-        if (event(ym, path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W)))
+        if (event(mid, ym, path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W)))
           hi = mid;
         else
           lo = mid;
@@ -379,62 +528,64 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       return true;
     };
     bool switched = false;
-    if (mode_changed(y1, p1)) {
+    if (mode_changed(t1, y1, p1)) {
       cut_at_first(mode_changed);
-      switched = mode_changed(y1, p1);
+      switched = mode_changed(t1, y1, p1);
     }
-    // Leaving the tube (INTERFACE.md: |d| >= R or >= sim.d_limit) inside the
-    // step is located the same way: t_reached and the metrics then do not
-    // depend on how long the last step was (a 10 s step far from the path
-    // overshot d_limit by up to 0.8 m).
-    auto outside = [&](const State&, const Projection& pp) {
+    // Monitor: leaving the tube (INTERFACE.md: |d| >= R or >= sim.d_limit)
+    // inside the step is located like an event: t_reached and the metrics
+    // then do not depend on how long the last step was (a 10 s step far from
+    // the path overshot d_limit by up to 0.8 m).
+    auto outside = [&](double, const State&, const Projection& pp) {
       return std::abs(pp.d) >= cp.R || std::abs(pp.d) >= sc.sim.d_limit;
     };
-    const bool left = outside(y1, p1);
+    const bool left = outside(t1, y1, p1);
     if (left && cut_at_first(outside)) switched = false;  // the exit comes first
-    sample_until(t1, stepper.get(), y1, !switched);
+    // A step that reached the scheduled time uncut ends its interval there.
+    const bool scheduled_event = !switched && !left && t1 == scheduled.next() && t1 < t_end;
+    // The grid point at a state switch belongs to the new mode; at a
+    // scheduled time it records the left limit (MODEL.md 5b).
+    grid.sample_until(t1, stepper.get(), y1, !switched);
     t = t1;
-    // Outcome checks at the accepted point (INTERFACE.md).
+    // Monitors at the accepted point (INTERFACE.md).
     if (left) {
-      rec.outcome = Outcome::kLeftTube;
+      verdict.outcome = Outcome::kLeftTube;
       break;
     }
     if (std::abs(y1[kVn]) > 10.0 * vn_lim || std::abs(y1[kOmega]) > 10.0 * om_lim) {
-      rec.outcome = Outcome::kDiverged;
-      rec.message = "|vn| or |omega| beyond ten times its command limit";
+      verdict = {Outcome::kDiverged, "|vn| or |omega| beyond ten times its command limit"};
       break;
     }
     if (switched) {
-      const double t_50_ago = switch_times[mode_switches % kZeno];
-      switch_times[mode_switches % kZeno] = t1;
-      ++mode_switches;
       if (p1.branch != sys.branch()) ++rec.branch_switches;
-      if (mode_switches > kZeno && t1 - t_50_ago < zeno_span) {
-        rec.outcome = Outcome::kChattering;
-        rec.message = "sliding mode: 50 mode switches within 20 cm of travel";
+      if (zeno.record(t1)) {
+        verdict = {Outcome::kChattering, "sliding mode: 50 mode switches within 20 cm of travel"};
         break;
       }
-      sys.set_branch(p1.branch, p1.s);
-      sys.set_sat_mode(natural_mode(y1, p1.branch, p1.s));
-      y1 = sys.restart_state(y1);
-      // The grid point at the switch time (if any) belongs to the new branch.
-      sample_until(t1, nullptr, y1, true);
-      stepper->restart(t1, y1);
+      restart_at(t1, y1, p1);
+      grid.sample_until(t1, nullptr, y1, true);
+    } else if (scheduled_event) {
+      ++rec.time_events;
+      scheduled.advance();
+      sys.set_ref_branch(scheduled.ref_branch());
+      restart_at(t1, y1, p1);
     } else {
       sys.set_branch(p1.branch, p1.s);
     }
-    if (sys.control(y1).singular) {
-      rec.outcome = Outcome::kSingularCommand;
+    if (sys.control(t1, y1).singular) {
+      verdict.outcome = Outcome::kSingularCommand;
       break;
     }
   }
+  rec.outcome = verdict.outcome;
+  rec.message = verdict.message;
   rec.t_reached = t;
   metrics.finish(rec);
   const IntegratorStats is = stepper->stats();
   rec.steps = is.steps;
   rec.rejected_steps = is.rejected;
   rec.jac_evals = is.jac_evals;
-  rec.rhs_evals = sc.sim.integrator == "rosenbrock" ? sys.rhs_evals() : is.rhs_evals;
+  rec.rhs_evals = sc.sim.integrator == Integrator::kRosenbrock ? sys.rhs_evals() : is.rhs_evals;
   rec.cpu_seconds = thread_cpu_seconds() - cpu0;
   return rec;
 }

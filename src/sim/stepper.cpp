@@ -21,7 +21,7 @@ class RosenbrockStepper final : public Stepper {
     // heuristic's estimate from the new right-hand side): restarting from a
     // tiny step at every switch makes sliding along a corner's switching
     // surface cost tens of thousands of steps.
-    const double h0 = rb_.initial_step(sys_, y_, h_max_);
+    const double h0 = rb_.initial_step(sys_, y_, h_max_, t_);
     h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
   }
 
@@ -59,11 +59,9 @@ class RosenbrockStepper final : public Stepper {
 
 }  // namespace
 
-std::unique_ptr<Stepper> make_stepper(const std::string& kind, ClosedLoop& sys,
-                                      const StepperOptions& opt) {
-  if (kind == "rosenbrock") return std::make_unique<RosenbrockStepper>(sys, opt);
-  if (kind == "sundials") return make_ida_stepper(sys, opt);
-  throw InputError("key 'sim.integrator' = '" + kind + "': expected one of: rosenbrock, sundials");
+std::unique_ptr<Stepper> make_stepper(Integrator kind, ClosedLoop& sys, const StepperOptions& opt) {
+  if (kind == Integrator::kSundials) return make_ida_stepper(sys, opt);
+  return std::make_unique<RosenbrockStepper>(sys, opt);
 }
 
 }  // namespace slipbench

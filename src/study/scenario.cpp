@@ -65,12 +65,6 @@ std::string allowed_text(Check c, KeyType t) {
         [](Scenario& s, double v) { s.field = static_cast<decltype(s.field)>(v); },      \
         [](const Scenario& s) { return static_cast<double>(s.field); }, nullptr, nullptr \
   }
-#define WORD(key, def, field, ...)                                                            \
-  KeyDef {                                                                                    \
-    {key, KeyType::kWord, def, "one of: " #__VA_ARGS__}, Check::kAny, {__VA_ARGS__}, nullptr, \
-        nullptr, [](Scenario& s, const std::string& v) { s.field = v; },                      \
-        [](const Scenario& s) { return s.field; }                                             \
-  }
 
 const std::vector<KeyDef>& defs() {
   static const std::vector<KeyDef> d = [] {
@@ -142,7 +136,31 @@ const std::vector<KeyDef>& defs() {
                  [](const Scenario& s) { return s.controller.rho_uses_slip ? 1.0 : 0.0; },
                  nullptr,
                  nullptr});
-    v.push_back(WORD("path.kind", "rhombus", path.kind, "rhombus", "circle", "spline", "line"));
+    // The registered laws (law.hpp); the allowed list is read when a value
+    // is refused, so that a law registered by a test is listed too.
+    v.push_back({{"controller.law", KeyType::kWord, "pena2014", "one of the registered laws"},
+                 Check::kAny,
+                 {},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) { s.controller.law = find_law(t); },
+                 [](const Scenario& s) { return std::string(law(s.controller.law).name()); }});
+    v.push_back(NUM("controller.k_d", "1", Check::kPositive, controller.k_d));
+    v.push_back(NUM("controller.k_alpha", "2", Check::kPositive, controller.k_alpha));
+    v.push_back(NUM("controller.k_x", "1", Check::kPositive, controller.k_x));
+    v.push_back(NUM("controller.k_y", "1", Check::kPositive, controller.k_y));
+    v.push_back(NUM("controller.k_psi", "2", Check::kPositive, controller.k_psi));
+    v.push_back({{"path.kind", KeyType::kWord, "rhombus", "one of: rhombus, circle, spline, line"},
+                 Check::kAny,
+                 {"rhombus", "circle", "spline", "line"},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) {
+                   for (PathKind k :
+                        {PathKind::kRhombus, PathKind::kCircle, PathKind::kSpline, PathKind::kLine})
+                     if (t == path_kind_name(k)) s.path.kind = k;
+                 },
+                 [](const Scenario& s) { return std::string(path_kind_name(s.path.kind)); }});
     v.push_back(NUM("path.diag1", "6.28", Check::kPositive, path.diag1));
     v.push_back(NUM("path.diag2", "6.28", Check::kPositive, path.diag2));
     v.push_back(NUM("path.fillet", "0", Check::kNonNegative, path.fillet));
@@ -171,7 +189,16 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("initial.alpha0", "0", Check::kAny, initial.alpha0));
     v.push_back(NUM("sim.t_end", "60", Check::kPositive, sim.t_end));
     v.push_back(NUM("sim.laps", "0", Check::kNonNegative, sim.laps));
-    v.push_back(WORD("sim.integrator", "rosenbrock", sim.integrator, "rosenbrock", "sundials"));
+    v.push_back({{"sim.integrator", KeyType::kWord, "rosenbrock", "one of: rosenbrock, sundials"},
+                 Check::kAny,
+                 {"rosenbrock", "sundials"},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) {
+                   s.sim.integrator =
+                       t == "sundials" ? Integrator::kSundials : Integrator::kRosenbrock;
+                 },
+                 [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(NUM("sim.rtol", "1e-6", Check::kPositive, sim.rtol));
     v.push_back(NUM("sim.atol", "1e-9", Check::kPositive, sim.atol));
     v.push_back(NUM("sim.output_dt", "0.1", Check::kPositive, sim.output_dt));
@@ -193,6 +220,10 @@ const KeyDef* find_def(const std::string& name) {
 }
 
 }  // namespace
+
+const char* integrator_name(Integrator i) {
+  return i == Integrator::kSundials ? "sundials" : "rosenbrock";
+}
 
 std::string one_line_message(const std::string& m) {
   std::string o;
@@ -270,6 +301,8 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
             ok && (std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.');
       ok = ok && text.find("..") == std::string::npos;
       if (!ok) bad(where, key, text, k.allowed);
+    } else if (key == "controller.law") {
+      if (find_law(text) < 0) bad(where, key, text, "one of: " + law_list());
     } else if (key == "path.waypoints") {
       if (text.size() > kMaxWaypointsChars)
         throw InputError(prefix(where) + "key 'path.waypoints' = '" + text.substr(0, 60) +
@@ -341,12 +374,12 @@ void finalize_scenario(Scenario& sc, const std::string& where) {
        << " output samples; at most " << SimSpec::kMaxSamples << " allowed";
     throw InputError(os.str());
   }
-  if (sc.path.kind == "line" && sc.sim.laps > 0)
+  if (sc.path.kind == PathKind::kLine && sc.sim.laps > 0)
     throw InputError(prefix(where) + "key 'sim.laps' = '" + std::to_string(sc.sim.laps) +
                      "': laps are not defined for path.kind = line");
-  if (sc.path.kind == "spline" && !sc.path.waypoints.empty())
+  if (sc.path.kind == PathKind::kSpline && !sc.path.waypoints.empty())
     parse_waypoints(sc.path.waypoints, where);
-  if (sc.path.kind == "rhombus") {
+  if (sc.path.kind == PathKind::kRhombus) {
     try {
       (void)Path::rhombus(sc.path.diag1, sc.path.diag2, sc.path.fillet);
     } catch (const std::invalid_argument&) {

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "../test_util.hpp"
+#include "slipbench/sim/simulation.hpp"
 
 using namespace slipbench;
 
@@ -131,8 +132,8 @@ TEST(Controller, ADRateEqualsFiniteDifferenceAlongMotion) {
     apply_key(sc, "contact.eps", "1e-3");
     apply_key(sc, "controller.v_star", "0.05");
     apply_key(sc, "controller.R", "0.4");
-    const Path path = sc.path.kind == "circle" ? Path::circle(3)
-                      : sc.path.kind == "rhombus"
+    const Path path = sc.path.kind == PathKind::kCircle ? Path::circle(3)
+                      : sc.path.kind == PathKind::kRhombus
                           ? Path::rhombus(6.28, 6.28, 0.5)
                           : Path::spline(parse_waypoints(sc.path.waypoints, ""));
     const Plant plant(sc.robot, sc.contact);
@@ -166,11 +167,8 @@ TEST(Controller, ReproducesReferenceVectors) {
   for (const auto& item : root.get_child("vectors")) {
     const auto& v = item.second;
     Scenario sc = test::scenario_from_keys(v.get_child("keys"));
-    Path path = Path::line();
-    if (sc.path.kind == "circle") path = Path::circle(sc.path.radius);
-    if (sc.path.kind == "rhombus")
-      path = Path::rhombus(sc.path.diag1, sc.path.diag2, sc.path.fillet);
-    if (sc.path.kind == "spline") path = Path::spline(parse_waypoints(sc.path.waypoints, ""));
+    std::string why;
+    const Path path = *build_path(sc, why);
     const Plant plant(sc.robot, sc.contact);
     const Controller ctl(sc.controller, plant, path);
     State y;
@@ -180,7 +178,7 @@ TEST(Controller, ReproducesReferenceVectors) {
     const double s_exp = ex.get<double>("s");
     const Projection pr = path.project(y[kX1], y[kX2], s_exp + 0.3, 0, 1.0);
     const ControlOutput c = ctl.evaluate(y, pr.branch, pr.s);
-    const std::string tag = sc.path.kind + " #" + std::to_string(n);
+    const std::string tag = std::string(path_kind_name(sc.path.kind)) + " #" + std::to_string(n);
     auto near = [&](const char* key, double got, double rel) {
       const double e = ex.get<double>(key);
       EXPECT_NEAR(got, e, rel * std::max(1.0, std::abs(e))) << tag << " " << key;

@@ -196,12 +196,13 @@ TEST(Path, ProjectionEqualsBruteForce) {
       const Projection pr = p.project(x, y, s_prev, 0, 1.0);
       // Distance equals the brute-force minimum (to 1e-12 m on smooth paths).
       EXPECT_NEAR(std::abs(pr.d), dist_bf, c.smooth ? 1e-12 : 1e-10)
-          << p.kind() << " i=" << i << " x=" << x << " y=" << y << " s_prev=" << s_prev
-          << " s=" << pr.s << " s_bf=" << s_bf << " br=" << pr.branch << " fb=" << pr.fallback;
+          << path_kind_name(p.kind()) << " i=" << i << " x=" << x << " y=" << y
+          << " s_prev=" << s_prev << " s=" << pr.s << " s_bf=" << s_bf << " br=" << pr.branch
+          << " fb=" << pr.fallback;
       // Unique nearest point: same s (the sharp rhombus's vertex wedge maps
       // a whole wedge to one s, so compare positions there).
       const PathPoint f = p.at(pr.s);
-      EXPECT_LT(std::hypot(f.x - b.x, f.y - b.y), 1e-6) << p.kind() << " i=" << i;
+      EXPECT_LT(std::hypot(f.x - b.x, f.y - b.y), 1e-6) << path_kind_name(p.kind()) << " i=" << i;
       // d is signed: positive to the left of the direction of travel.
       EXPECT_NEAR(pr.d, (x - f.x) * -std::sin(f.gamma) + (y - f.y) * std::cos(f.gamma),
                   c.smooth ? 1e-9 : 1e-6);
@@ -259,4 +260,64 @@ TEST(Path, RejectsBadGeometry) {
   EXPECT_THROW(Path::rhombus(6.28, 6.28, 3.0), std::invalid_argument);
   EXPECT_THROW(Path::spline({{0, 0}, {1, 1}}), std::invalid_argument);
   EXPECT_THROW(Path::spline({{0, 0}, {0, 0}, {1, 1}}), std::invalid_argument);
+}
+
+// Path::smoothness comes from the pieces: κ continuous (circle, line, C²
+// spline), κ jumping (fillet tangent points), a zero-radius corner.
+TEST(PathSmoothness, ClassesFollowThePieces) {
+  EXPECT_EQ(Path::circle(2).smoothness(), Smoothness::kSmooth);
+  EXPECT_EQ(Path::line().smoothness(), Smoothness::kSmooth);
+  EXPECT_EQ(
+      Path::spline({{2.5, 0}, {0.8, 2.1}, {-1.9, 1.7}, {-2.4, -0.6}, {-0.5, -2.3}, {1.9, -1.6}})
+          .smoothness(),
+      Smoothness::kSmooth);
+  EXPECT_EQ(Path::rhombus(6.28, 6.28, 0.5).smoothness(), Smoothness::kKappaJumps);
+  EXPECT_EQ(Path::rhombus(6.28, 6.28, 0).smoothness(), Smoothness::kSharp);
+  for (Smoothness s : {Smoothness::kSmooth, Smoothness::kKappaJumps, Smoothness::kSharp})
+    EXPECT_EQ(smoothness_from_name(smoothness_name(s)), s);
+  EXPECT_EQ(smoothness_from_name("hexagon"), Smoothness::kSharp);
+}
+
+// point_on: on its own piece it is Path::at; beyond the piece's ends it is
+// the smooth extension (segment straight on, arc on its circle, cubic as the
+// same polynomial), and its Dual tangent is the derivative along s.
+TEST(PathPointOn, EqualsAtInsideExtendsSmoothlyAndDifferentiates) {
+  const std::vector<Path> paths = {
+      Path::rhombus(6.28, 6.28, 0.5), Path::circle(2.5),
+      Path::spline({{2.5, 0}, {0.8, 2.1}, {-1.9, 1.7}, {-2.4, -0.6}, {-0.5, -2.3}, {1.9, -1.6}})};
+  for (const Path& p : paths) {
+    for (int i = 0; i < p.piece_count(); ++i) {
+      const Piece& pc = p.pieces()[i];
+      if (pc.len == 0) continue;
+      for (double f : {0.1, 0.5, 0.9}) {
+        const double s = pc.s0 + f * pc.len;
+        const int b = p.branch_at(s);
+        EXPECT_EQ(b, i) << path_kind_name(p.kind()) << " piece " << i;
+        const PathPoint a = p.at(s);
+        const PathPointT<double> q = p.point_on(b, s);
+        EXPECT_NEAR(q.x, a.x, 1e-9);
+        EXPECT_NEAR(q.y, a.y, 1e-9);
+        EXPECT_NEAR(wrap_angle(q.gamma - a.gamma), 0.0, 1e-9);
+        EXPECT_NEAR(q.kappa, a.kappa, 1e-9);
+        // A later lap of the same piece is the same point.
+        if (p.closed()) {
+          const PathPointT<double> q2 = p.point_on(p.branch_at(s + p.length()), s + p.length());
+          EXPECT_NEAR(q2.x, a.x, 1e-9);
+          EXPECT_NEAR(q2.y, a.y, 1e-9);
+        }
+      }
+      // 0.3 m beyond the end: still this piece's curve, |dP/ds| = 1, and the
+      // Dual derivative equals a central difference.
+      const double se = pc.s0 + (std::isinf(pc.len) ? 1.0 : pc.len) + 0.3;
+      const PathPointT<Dual> q = p.point_on(i, Dual(se, 1.0));
+      const double h = 1e-6;
+      const PathPointT<double> qp = p.point_on(i, se + h), qm = p.point_on(i, se - h);
+      EXPECT_NEAR(q.x.d, (qp.x - qm.x) / (2 * h), 1e-7);
+      EXPECT_NEAR(q.y.d, (qp.y - qm.y) / (2 * h), 1e-7);
+      EXPECT_NEAR(q.gamma.d, (qp.gamma - qm.gamma) / (2 * h), 1e-6);
+      EXPECT_NEAR(q.kappa.d, (qp.kappa - qm.kappa) / (2 * h), 1e-5);
+      EXPECT_NEAR(std::hypot(q.x.d, q.y.d), 1.0, 1e-9);
+      EXPECT_NEAR(q.gamma.d, q.kappa.v, 1e-7);  // γ' = κ on the extension too
+    }
+  }
 }

@@ -91,7 +91,11 @@ void write_rows(const std::string& path, const std::vector<Row>& rows) {
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
     Scenario sc;
-    sc.path.kind = r.kind;
+    // A kind the key table does not know (the JSON escaping test) is written
+    // into the row's text directly, as a foreign file might hold it.
+    const bool known = find_key("path.kind") && (r.kind == "rhombus" || r.kind == "circle" ||
+                                                 r.kind == "spline" || r.kind == "line");
+    if (known) apply_key(sc, "path.kind", r.kind);
     sc.path.fillet = r.fillet;
     sc.contact.eps = r.eps;
     sc.controller.v_star = r.v_star;
@@ -100,7 +104,15 @@ void write_rows(const std::string& path, const std::vector<Row>& rows) {
     rec.bound_ratio = r.bound_ratio;
     rec.d_ult = r.d_ult;
     rec.assumption1_held = r.a1;
-    schema.pack(run_fields(static_cast<long>(i), sc, rec), buf.data() + i * schema.row_size());
+    // The smoothness class is the Path's own (simulate records it).
+    if (known && r.kind != "spline") {
+      std::string why;
+      rec.path_smoothness = build_path(sc, why)->smoothness();
+    }
+    RunFields f = run_fields(static_cast<long>(i), sc, rec);
+    for (auto& [name, text] : f.texts)
+      if (name == "path.kind") text = r.kind;
+    schema.pack(f, buf.data() + i * schema.row_size());
   }
   ResultsWriter w(path, meta, schema, true);
   w.append(buf.data(), rows.size());

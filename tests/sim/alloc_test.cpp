@@ -50,9 +50,9 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
       y[kVn] = 0.05;
       const Projection pr = path.project(y[kX1], y[kX2], 0.3, 0, 1.0);
       sys.set_branch(pr.branch, pr.s);
-      y = sys.consistent(y);
+      y = sys.consistent(0.0, y);
       StepperOptions so;
-      auto st = make_stepper("rosenbrock", sys, so);
+      auto st = make_stepper(Integrator::kRosenbrock, sys, so);
       st->restart(0.0, y);
       ASSERT_EQ(st->step(100.0), StepStatus::kAccepted);  // warm-up
       State out;
@@ -62,7 +62,7 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
         st->dense(st->t1(), out);
         (void)path.project(out[kX1], out[kX2], pr.s, pr.branch, 1.0);
       }
-      EXPECT_EQ(g_allocs.load() - before, 0) << path.kind() << " eps=" << eps;
+      EXPECT_EQ(g_allocs.load() - before, 0) << path_kind_name(path.kind()) << " eps=" << eps;
     }
   }
 }

@@ -61,7 +61,7 @@ struct CircleLoop {
     y[kX2] = a.y + d0 * std::cos(a.gamma);
     y[kTheta] = a.gamma + alpha0 - 0.5 * kPi;
     y[kVn] = 0.06;
-    return sys.consistent(y);
+    return sys.consistent(0.0, y);
   }
 };
 
@@ -103,13 +103,13 @@ void compare_integrators(double eps) {
   const double t_end = 20.0;
 
   auto t0 = std::chrono::steady_clock::now();
-  auto rb = make_stepper("rosenbrock", cl.sys, tight());
+  auto rb = make_stepper(Integrator::kRosenbrock, cl.sys, tight());
   rb->restart(0.0, y0);
   run_to(*rb, t_end);
   const double t_rb = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  auto ida = make_stepper("sundials", cl.sys, tight());
+  auto ida = make_stepper(Integrator::kSundials, cl.sys, tight());
   EXPECT_EQ(ida->name(), "sundials");
   ida->restart(0.0, y0);
   const double t_last = run_to(*ida, t_end);  // IDA's last step is [t_last, t_end]
@@ -137,7 +137,7 @@ void compare_integrators(double eps) {
   State out;
   ida->dense(t_end, out);
   EXPECT_LT((out - ida->y1()).cwiseAbs().maxCoeff(), 1e-12);
-  auto ref = make_stepper("rosenbrock", cl.sys, tight(1e-12, 1e-14));
+  auto ref = make_stepper(Integrator::kRosenbrock, cl.sys, tight(1e-12, 1e-14));
   ref->restart(0.0, y0);
   const IntegratorStats s_before = ida->stats();
   for (double th : {0.0, 0.25, 0.5, 0.75}) {
@@ -161,11 +161,11 @@ TEST(IdaStepper, AgreesWithRosenbrockOnCircleAsRigidDae) {
   compare_integrators(0.0);
   // The algebraic slip stays on its constraint: μ = μ̄(q, v) at the end.
   CircleLoop cl(0.0);
-  auto ida = make_stepper("sundials", cl.sys, tight());
+  auto ida = make_stepper(Integrator::kSundials, cl.sys, tight());
   ida->restart(0.0, cl.start());
   const double t_last = run_to(*ida, 20.0);
   const State y = ida->y1();
-  const State z = cl.sys.consistent(y);
+  const State z = cl.sys.consistent(0.0, y);
   const Vec3 mu = y.segment<3>(kMu1), mubar = z.segment<3>(kMu1);
   ASSERT_GT(mubar.norm(), 0.0);
   EXPECT_LT((mu - mubar).norm(), 1e-6 * mubar.norm())
@@ -173,7 +173,7 @@ TEST(IdaStepper, AgreesWithRosenbrockOnCircleAsRigidDae) {
   // And inside the last step the interpolated slip is consistent too.
   State out;
   ida->dense(0.5 * (t_last + 20.0), out);
-  const State zo = cl.sys.consistent(out);
+  const State zo = cl.sys.consistent(0.0, out);
   EXPECT_LT((out.segment<3>(kMu1) - zo.segment<3>(kMu1)).norm(), 1e-5 * mubar.norm());
 }
 
@@ -181,7 +181,7 @@ TEST(IdaStepper, StepLimitIsAClassifiedFailure) {
   CircleLoop cl(1e-3);
   StepperOptions o = tight();
   o.max_steps = 5;
-  auto ida = make_stepper("sundials", cl.sys, o);
+  auto ida = make_stepper(Integrator::kSundials, cl.sys, o);
   ida->restart(0.0, cl.start());
   const auto t0 = std::chrono::steady_clock::now();
   StepStatus st = StepStatus::kAccepted;
@@ -205,11 +205,11 @@ TEST(IdaStepper, RestartMidwayGivesTheSameEndState) {
   for (double eps : {1e-3, 0.0}) {
     CircleLoop cl(eps);
     const State y0 = cl.start();
-    auto whole = make_stepper("sundials", cl.sys, tight());
+    auto whole = make_stepper(Integrator::kSundials, cl.sys, tight());
     whole->restart(0.0, y0);
     run_to(*whole, 20.0);
 
-    auto split = make_stepper("sundials", cl.sys, tight());
+    auto split = make_stepper(Integrator::kSundials, cl.sys, tight());
     split->restart(0.0, y0);
     run_to(*split, 5.0);
     const IntegratorStats s5 = split->stats();
@@ -238,7 +238,7 @@ TEST(IdaStepper, NonFiniteStateFailsQuietly) {
   CircleLoop cl(1e-3);
   State y = cl.start();
   y[kVn] = std::numeric_limits<double>::quiet_NaN();
-  auto ida = make_stepper("sundials", cl.sys, tight());
+  auto ida = make_stepper(Integrator::kSundials, cl.sys, tight());
   testing::internal::CaptureStderr();
   ida->restart(0.0, y);
   const StepStatus st = ida->step(1.0);
@@ -249,7 +249,7 @@ TEST(IdaStepper, NonFiniteStateFailsQuietly) {
 
 TEST(IdaStepper, StepLimitAtOrBehindT1IsTooSmall) {
   CircleLoop cl(1e-3);
-  auto ida = make_stepper("sundials", cl.sys, tight());
+  auto ida = make_stepper(Integrator::kSundials, cl.sys, tight());
   ida->restart(1.0, cl.start());
   EXPECT_EQ(ida->step(1.0), StepStatus::kStepTooSmall);
   EXPECT_EQ(ida->step(0.5), StepStatus::kStepTooSmall);
@@ -270,10 +270,10 @@ TEST(IdaStepper, NoOrderOneLockAtStiffSlip) {
   for (double eps : {1e-6, 0.0}) {
     CircleLoop cl(eps, p);
     const State y0 = cl.start(-0.1, 0.1);
-    auto ida = make_stepper("sundials", cl.sys, tight(1e-10, 1e-12));
+    auto ida = make_stepper(Integrator::kSundials, cl.sys, tight(1e-10, 1e-12));
     ida->restart(0.0, y0);
     run_to(*ida, 80.0);
-    auto rb = make_stepper("rosenbrock", cl.sys, tight(1e-10, 1e-12));
+    auto rb = make_stepper(Integrator::kRosenbrock, cl.sys, tight(1e-10, 1e-12));
     rb->restart(0.0, y0);
     run_to(*rb, 80.0);
     EXPECT_LT(ida->stats().steps, 5000) << "eps = " << eps;

@@ -253,3 +253,73 @@ TEST(Rosenbrock, NonFiniteRightHandSideFailsCleanly) {
   Rosenbrock<1> rb(o);
   EXPECT_EQ(rb.step_to(sys, 0.0, Blowup::Vec(1.0), 0.1, 1.0), StepStatus::kNonFinite);
 }
+
+namespace {
+// SmoothProblem without its clock state: t enters f explicitly, with ∂f/∂t
+// (Rosenbrock's non-autonomous form).
+struct SmoothProblemNonAutonomous {
+  static constexpr int N = 3;
+  using Vec = Eigen::Matrix<double, N, 1>;
+  using Mat = Eigen::Matrix<double, N, N>;
+  double lambda = -50;
+  bool give_ft = true;
+  Vec E = Vec::Ones();
+  void rhs(double t, const Vec& y, Vec& f) {
+    f << -y[0] * y[0], y[0] * y[1], lambda * (y[2] - std::sin(t)) + std::cos(t);
+  }
+  void jacobian(double, const Vec& y, const Vec&, Mat& J) {
+    J.setZero();
+    J(0, 0) = -2 * y[0];
+    J(1, 0) = y[1];
+    J(1, 1) = y[0];
+    J(2, 2) = lambda;
+  }
+  bool time_derivative(double t, const Vec&, const Vec&, Vec& ft) {
+    if (!give_ft) return false;
+    ft << 0, 0, -lambda * std::cos(t) - std::sin(t);
+    return true;
+  }
+  const Vec& mass() const { return E; }
+};
+}  // namespace
+
+// α_i and γ_i of the tableaux are the row sums of the original form's α_ij
+// and γ_ij, recovered from the transformed coefficients: Γ⁻¹ = diag(1/γ) − C,
+// α = A·Γ (Hairer & Wanner VI.7, (7.3)); for RODAS4 they are rodas.f's
+// C2..C4, D1..D4.
+TEST(Rosenbrock, StageTimesAndTimeDerivativeWeightsFollowFromTheTableau) {
+  for (const RodasTableau* tab : {&rodas4_tableau(), &rodas4p_tableau()}) {
+    Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero(), Ginv = A;
+    for (int i = 0; i < 6; ++i) {
+      Ginv(i, i) = 1.0 / tab->gamma;
+      for (int j = 0; j < i; ++j) {
+        A(i, j) = tab->a[i][j];
+        Ginv(i, j) = -tab->c[i][j];
+      }
+    }
+    const Eigen::Matrix<double, 6, 6> G = Ginv.inverse();
+    const Eigen::Matrix<double, 6, 1> alpha = (A * G).rowwise().sum(), gam = G.rowwise().sum();
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_NEAR(tab->alpha[i], alpha[i], 1e-12) << tab->name << " alpha " << i;
+      EXPECT_NEAR(tab->gam[i], gam[i], 1e-12) << tab->name << " gamma " << i;
+    }
+  }
+}
+
+// The non-autonomous form is the method applied to the autonomized system
+// (Hairer & Wanner (7.4')): with the same fixed steps it gives the same
+// solution as SmoothProblem with its clock state, to rounding. Without ∂f/∂t
+// it does not (an O(h) error per step in the stiff component).
+TEST(Rosenbrock, NonAutonomousFormEqualsTheAutonomizedSystem) {
+  for (const RodasTableau* tab : {&rodas4_tableau(), &rodas4p_tableau()}) {
+    SmoothProblem aut;
+    SmoothProblemNonAutonomous non;
+    const SmoothProblem::Vec ya = fixed_steps(aut, SmoothProblem::exact(0), 2.0, 40, tab);
+    const SmoothProblemNonAutonomous::Vec y0(1, 1, 0);
+    const SmoothProblemNonAutonomous::Vec yn = fixed_steps(non, y0, 2.0, 40, tab);
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(yn[i], ya[i], 1e-13) << tab->name << " " << i;
+    non.give_ft = false;
+    const SmoothProblemNonAutonomous::Vec yw = fixed_steps(non, y0, 2.0, 40, tab);
+    EXPECT_GT(std::abs(yw[2] - ya[2]), 1e3 * std::abs(yn[2] - ya[2]) + 1e-9) << tab->name;
+  }
+}

@@ -173,9 +173,9 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
       sc.sim.rtol = 1e-10;
       sc.sim.atol = 1e-12;
       Trajectory a, b;
-      sc.sim.integrator = "rosenbrock";
+      sc.sim.integrator = Integrator::kRosenbrock;
       const RunRecord ra = simulate(sc, &a);
-      sc.sim.integrator = "sundials";
+      sc.sim.integrator = Integrator::kSundials;
       const RunRecord rb = simulate(sc, &b);
       ASSERT_EQ(ra.outcome, Outcome::kOk) << kind << " " << eps;
       ASSERT_EQ(rb.outcome, Outcome::kOk) << kind << " " << eps;
@@ -244,7 +244,7 @@ TEST(Simulation, TightToleranceTinyEpsSurvivesBranchSwitches) {
 // the offsets define; a partly given one keeps its given waypoints.
 TEST(SearchableSpline, OffsetKeysFixTheWaypoints) {
   Scenario sc;
-  sc.path.kind = "spline";
+  sc.path.kind = PathKind::kSpline;
   sc.path.spline_points = 6;
   sc.path.spline_radius = 3;
   sc.path.spline_jitter = 0.2;

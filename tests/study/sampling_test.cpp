@@ -249,7 +249,7 @@ TEST(SamplingMarginals, RandomSamplerMatchesTheDistributions) {
     k2.push_back(sc.controller.k2);
     d0.push_back(sc.initial.d0);
     a0.push_back(sc.initial.alpha0);
-    ++kinds[sc.path.kind];
+    ++kinds[path_kind_name(sc.path.kind)];
   }
   const double d_crit = 1.95 / std::sqrt(static_cast<double>(n));  // α = 0.001
   EXPECT_LT(ks_statistic(v, [](double x) { return (x - 0.01) / 0.04; }), d_crit);
@@ -450,7 +450,7 @@ TEST(SamplingGrid, EveryCombinationAppearsRunsTimes) {
   std::set<double> k3;
   for (long i = 0; i < st.total_runs(); ++i) {
     const Scenario sc = scenario_for(st, i);
-    ++count[{sc.controller.k2, sc.path.kind}];
+    ++count[{sc.controller.k2, path_kind_name(sc.path.kind)}];
     k3.insert(sc.controller.k3);
     EXPECT_TRUE(sc.controller.k3 >= 1 && sc.controller.k3 <= 2);
   }
@@ -462,7 +462,7 @@ TEST(SamplingGrid, EveryCombinationAppearsRunsTimes) {
     const Scenario sc = scenario_for(st, i);
     const long p = i / 3;
     EXPECT_EQ(sc.controller.k2, k2s[p / 2]) << i;
-    EXPECT_EQ(sc.path.kind, kinds[p % 2]) << i;
+    EXPECT_STREQ(path_kind_name(sc.path.kind), kinds[p % 2]) << i;
   }
   ASSERT_EQ(count.size(), 6u);
   for (double k2 : {1.0, 2.0, 3.0})
@@ -541,7 +541,7 @@ TEST(SamplingReproducibility, StudyKeysAndText) {
   EXPECT_EQ(st.keys, (std::vector<std::string>{"path.kind", "path.radius"}));
   EXPECT_EQ(st.text, st.file.canonical_text());
   const Scenario sc = scenario_for(st, 5);
-  EXPECT_EQ(sc.path.kind, "circle");
+  EXPECT_EQ(sc.path.kind, PathKind::kCircle);
   EXPECT_EQ(sc.path.radius, 2.0);
   EXPECT_EQ(sc.controller.v_star, 0.0234);  // unset keys keep their defaults
   EXPECT_EQ(sc.name, "my-study");

@@ -2,8 +2,12 @@
 // Lemma 1) and the computed-torque dynamic controller (MODEL.md section 6).
 //
 // `kinematic_law<T>` is the closed-form law of section 5 over any scalar T:
-// with T = Dual it also yields the exact rate of the command along the
-// motion, which `Controller::evaluate` uses for d/dt v_c in (31)–(32).
+// the command of controller.law = pena2014, and for every law the paper's
+// errors e2, e3 and V that the metrics measure against Lemma 1's ball
+// (MODEL.md 5b). The command itself comes from the scenario's TrackingLaw
+// (law.hpp); with T = Dual it also yields the exact rate of the command
+// along the motion, which `Controller::evaluate` uses for d/dt v_c in
+// (31)–(32).
 // Thread-safety: Controller is immutable after construction; evaluate() is
 // const and reentrant.
 #pragma once
@@ -12,27 +16,11 @@
 #include <limits>
 
 #include "slipbench/model/dual.hpp"
+#include "slipbench/model/law.hpp"
 #include "slipbench/model/path.hpp"
 #include "slipbench/model/plant.hpp"
 
 namespace slipbench {
-
-/// Design parameters of the kinematic and dynamic controllers (MODEL.md
-/// sections 5 and 6; paper values as defaults).
-struct ControllerParams {
-  double v_star = 0.0234;  ///< desired speed v* [m/s], > 0
-  double k2 = 1.0;         ///< lateral gain [1/m]
-  double k3 = 1.0;         ///< heading gain [1/m]
-  double delta1 = 0.01;    ///< robustness smoothing δ1
-  double R = 1e5;          ///< |κ| < 1/R, |d| < R (Assumption 4) [m]
-  double xi = 1e-3;        ///< bound ξ on the lateral slip |σ1| (Assumption 1) [m/s]
-  double kv = 1.0;         ///< velocity-error feedback k_v [1/s]; the paper: 0
-  double vn_max = std::numeric_limits<double>::quiet_NaN();  ///< |vn_c| limit; NaN: 5·v*
-  double omega_max = 2.0;                                    ///< |ω_c| limit [rad/s]
-  bool rho_uses_slip = true;  ///< d/dt v_c along the actual q̇ (true) or along S v (false)
-
-  double vn_limit() const { return std::isnan(vn_max) ? 5.0 * v_star : vn_max; }
-};
 
 /// The terms of the kinematic law at one point (before saturation).
 template <class T>
@@ -105,37 +93,61 @@ struct SatMode {
 /// the run metrics.
 struct ControlOutput {
   double s = 0, d = 0, alpha = 0, kappa = 0;  ///< projection on the active branch
-  double e2 = 0, e3 = 0, V = 0;               ///< errors and Lyapunov function ½(e2²+e3²)
-  double vn_c = 0, omega_c = 0;               ///< saturated commands v_c
-  double dvn_c = 0, domega_c = 0;             ///< d/dt v_c along the motion
-  double u1 = 0, u2 = 0;                      ///< wheel torques [N·m]
-  bool sat_v = false, sat_omega = false;      ///< command saturated (as applied)
-  SatMode natural;                            ///< the saturation the raw commands call for
-  bool singular = false;                      ///< a command is NaN
+  /// The paper's errors and V = ½(e2²+e3²) (MODEL.md 5) for every law; NaN
+  /// where non-finite (e.g. cos α = 0 under samson), and NaN when the
+  /// evaluation was asked for the plant only (metrics = false).
+  double e2 = NAN, e3 = NAN, V = NAN;
+  double vn_c = 0, omega_c = 0;           ///< saturated commands v_c
+  double dvn_c = 0, domega_c = 0;         ///< d/dt v_c along the motion (+ ∂/∂t)
+  double u1 = 0, u2 = 0;                  ///< wheel torques [N·m]
+  bool sat_v = false, sat_omega = false;  ///< command saturated (as applied)
+  SatMode natural;                        ///< the saturation the raw commands call for
+  bool singular = false;                  ///< a command is NaN
 };
 
-/// The computed-torque law (30)–(32) on top of the kinematic law.
+/// Where and when the controller is evaluated: the modes a step holds fixed
+/// (MODEL.md 6a, 5b).
+struct EvalPoint {
+  double t = 0;        ///< time [s]
+  int branch = 0;      ///< projection branch (Path::project)
+  double s_hint = 0;   ///< the last accepted s (MODEL.md 4)
+  int ref_branch = 0;  ///< branch of the moving reference's interval (moving-reference laws)
+};
+
+/// The computed-torque law (30)–(32) on top of the scenario's kinematic law.
+/// Keeps pointers to `plant` and `path`, which must outlive it.
 class Controller {
  public:
+  /// Throws std::out_of_range if params.law is not a registered law.
   Controller(const ControllerParams& params, const Plant& plant, const Path& path)
-      : p_(params), plant_(&plant), path_(&path) {}
+      : p_(params), plant_(&plant), path_(&path), law_(&law(params.law)) {}
 
   const ControllerParams& params() const { return p_; }
+  const TrackingLaw& tracking_law() const { return *law_; }
+  /// s(0) of a moving reference: the start point's arc length, 0 (MODEL.md 5b).
+  static constexpr double kRefS0 = 0.0;
+  /// The moving reference's arc length s_r(t) = s(0) + v*·t.
+  double ref_s(double t) const { return kRefS0 + p_.v_star * t; }
 
-  /// Evaluates the controller at state y on a fixed projection branch.
-  /// `s_hint` is the last accepted s (MODEL.md section 4). The command rate
-  /// is taken along the actual q̇ (slip included) if rho_uses_slip, else along
-  /// S(θ) v.
-  /// With `frozen`, the commands are clamped as that mode says (an
-  /// unclamped command may pass its limit until the mode is switched);
-  /// without it, as the raw values call for.
+  /// Evaluates the controller at state y and the modes of `at`. The command
+  /// rate is taken along the actual q̇ (slip included) if rho_uses_slip, else
+  /// along S(θ) v, plus ∂/∂t for a time-dependent law. With `frozen`, the
+  /// commands are clamped as that mode says (an unclamped command may pass
+  /// its limit until the mode is switched); without it, as the raw values
+  /// call for. `metrics` = false skips e2, e3, V (the plant needs only u).
+  ControlOutput evaluate(const State& y, const EvalPoint& at, const SatMode* frozen = nullptr,
+                         bool metrics = true) const;
+  /// At t = 0 on `branch` (the reference on its start interval).
   ControlOutput evaluate(const State& y, int branch, double s_hint,
-                         const SatMode* frozen = nullptr) const;
+                         const SatMode* frozen = nullptr) const {
+    return evaluate(y, EvalPoint{0.0, branch, s_hint, path_->branch_at(kRefS0)}, frozen);
+  }
 
  private:
   ControllerParams p_;
   const Plant* plant_;
   const Path* path_;
+  const TrackingLaw* law_;
 };
 
 }  // namespace slipbench

@@ -80,6 +80,35 @@ struct PathPoint {
   double x, y, gamma, kappa;
 };
 
+/// The same over a scalar T (Dual: differentiated along s's tangent), for a
+/// reference point moving along the path (MODEL.md 5b, `kanayama`).
+template <class T>
+struct PathPointT {
+  T x, y, gamma, kappa;
+};
+
+/// The path shapes of MODEL.md section 4 (the study key path.kind, parsed
+/// once into this enum: nothing downstream compares kind strings).
+enum class PathKind { kRhombus, kCircle, kSpline, kLine };
+/// "rhombus", "circle", "spline", "line".
+const char* path_kind_name(PathKind k);
+
+/// How smooth a path's curvature is, a property of its pieces (Path
+/// computes it; nothing else decides it). It decides which Lemma 1
+/// statistics a run enters (report.cpp): Lemma 1 assumes a continuous κ
+/// (Assumptions 4 and 6); where κ jumps, ω_c jumps and the velocity loop
+/// must absorb it (MODEL.md 6); a sharp vertex breaks the law's hypotheses.
+enum class Smoothness {
+  kSmooth,      ///< κ continuous (circle, line, periodic C² spline: κ' may jump)
+  kKappaJumps,  ///< κ jumps between pieces (a filleted rhombus's tangent points)
+  kSharp,       ///< a zero-radius corner (κ is a Dirac there)
+};
+/// "smooth", "kappa_jumps", "sharp" (the /runs field path_smoothness).
+const char* smoothness_name(Smoothness s);
+/// The inverse of smoothness_name, decoding a stored field; an unknown name
+/// is kSharp (left out of every Lemma 1 statistic, never guessed smooth).
+Smoothness smoothness_from_name(const std::string& name);
+
 class Path {
  public:
   /// The x1 axis, κ = 0 (for tests).
@@ -96,7 +125,9 @@ class Path {
   /// std::invalid_argument for fewer than 3 points or coincident neighbours.
   static Path spline(const std::vector<std::pair<double, double>>& waypoints);
 
-  std::string kind() const { return kind_; }
+  PathKind kind() const { return kind_; }
+  /// The smoothness class of the curvature (see Smoothness), from the pieces.
+  Smoothness smoothness() const { return smoothness_; }
   bool closed() const { return closed_; }
   /// Length of one lap (∞ for the line).
   double length() const { return length_; }
@@ -109,6 +140,20 @@ class Path {
   /// Position, γ and κ at arc length s (any lap).
   PathPoint at(double s) const;
 
+  /// Position, γ (unwrapped on the piece) and κ at arc length s on one fixed
+  /// branch, the piece extended smoothly beyond its ends (a segment
+  /// continued straight, an arc as its circle, a spline piece's cubic as the
+  /// same polynomial): MODEL.md 5b's moving reference, which must not
+  /// straddle a curvature jump within an interval. κ = 0 on a vertex. For
+  /// T = Dual the tangent parts are the exact derivatives along s's tangent.
+  template <class T>
+  PathPointT<T> point_on(int branch, const T& s) const;
+  /// The branch (lap · piece_count + piece) of a positive-length piece that
+  /// contains s; on a joint, the piece that starts there.
+  int branch_at(double s) const;
+  /// Arc lengths of the pieces' starts on the first lap (every curvature
+  /// jump is one; vertices included), ascending, in [s_begin, s_begin + length).
+  std::vector<double> piece_starts() const;
   /// Projection rules of MODEL.md section 4.
   Projection project(double x, double y, double s_prev, int branch_prev, double window) const;
 
@@ -142,8 +187,12 @@ class Path {
   template <class T>
   Foot<T> piece_foot(const Piece& pc, const T& x, const T& y, double s_hint) const;
   double cubic_newton(const Piece& pc, double x, double y, double t0) const;
+  /// The cubic's parameter t at arc length `ds` from its start (any real ds).
+  static double cubic_param_at(const Piece& pc, double ds);
+  void classify();
 
-  std::string kind_;
+  PathKind kind_ = PathKind::kLine;
+  Smoothness smoothness_ = Smoothness::kSmooth;
   bool closed_ = true;
   double length_ = 0;
   double first_corner_s_ = std::numeric_limits<double>::quiet_NaN();
@@ -258,6 +307,43 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
     }
   }
   return f;
+}
+
+template <class T>
+PathPointT<T> Path::point_on(int branch, const T& s) const {
+  using std::atan2;
+  using std::cos;
+  using std::sin;
+  using std::sqrt;
+  const Piece& pc = pieces_[piece_of(branch)];
+  const T ds = s - (lap_offset(branch) + pc.s0);
+  switch (pc.kind) {
+    case Piece::Kind::kSegment: {
+      const double c = std::cos(pc.gamma), sn = std::sin(pc.gamma);
+      return {pc.px + ds * c, pc.py + ds * sn, T(pc.gamma), T(0.0)};
+    }
+    case Piece::Kind::kArc: {
+      if (pc.radius == 0) return {T(pc.cx), T(pc.cy), T(pc.phi0 + 0.5 * kPi), T(0.0)};
+      const T phi = pc.phi0 + ds / pc.radius;
+      return {pc.cx + pc.radius * cos(phi), pc.cy + pc.radius * sin(phi), phi + 0.5 * kPi,
+              T(1.0 / pc.radius)};
+    }
+    case Piece::Kind::kCubic: {
+      const double tv = cubic_param_at(pc, value(ds));
+      T t(tv);
+      if constexpr (!std::is_same_v<T, double>) {
+        // One Newton step in T at the root: dt/ds = 1/|P'(t)|.
+        double px, py, dx, dy, ddx, ddy, d3x, d3y;
+        detail::cubic_eval<double>(pc, tv, px, py, dx, dy, ddx, ddy, d3x, d3y);
+        t = T(tv) + (ds - value(ds)) / std::hypot(dx, dy);
+      }
+      T px, py, dx, dy, ddx, ddy, d3x, d3y;
+      detail::cubic_eval<T>(pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
+      const T sp2 = dx * dx + dy * dy;
+      return {px, py, atan2(dy, dx), (dx * ddy - dy * ddx) / (sp2 * sqrt(sp2))};
+    }
+  }
+  return {T(0.0), T(0.0), T(0.0), T(0.0)};
 }
 
 template <class T>

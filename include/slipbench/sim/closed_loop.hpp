@@ -1,12 +1,15 @@
 // The closed loop: plant (MODEL.md 3) driven by the computed-torque
 // controller (MODEL.md 6) on a *frozen* projection branch, as the system an
-// integrator sees: E ẏ = f(y), y ∈ R^10.
+// integrator sees: E ẏ = f(t, y), y ∈ R^10 (t enters only through a
+// moving-reference law, MODEL.md 5b).
 //
 // The closed-loop right-hand side is only piecewise smooth (MODEL.md 6a): it
 // jumps where the projection changes branch. The branch is therefore a mode
 // held fixed during a step (all stages use the same, smoothly extended
 // piece); the simulation driver detects a change of branch after each
-// accepted step, locates it on the dense output and restarts there.
+// accepted step, locates it on the dense output and restarts there. The
+// moving reference's piece (ref_branch) is a mode of the same kind, switched
+// at scheduled times.
 //
 // Not thread-safe (it counts evaluations and records flags); use one per run.
 #pragma once
@@ -45,27 +48,38 @@ class ClosedLoop {
   void set_sat_mode(const SatMode& m) { sat_ = m; }
   const SatMode& sat_mode() const { return sat_; }
   double s_hint() const { return s_hint_; }
+  /// Freezes the moving reference's branch (MODEL.md 5b intervals).
+  void set_ref_branch(int b) { ref_branch_ = b; }
+  int ref_branch() const { return ref_branch_; }
+  /// True if f depends on t (a moving-reference law).
+  bool time_dependent() const { return time_dependent_; }
 
-  /// f(y) of E ẏ = f(y) with u = controller(y) on the frozen branch.
-  void rhs(const State& y, State& f);
+  /// f(t, y) of E ẏ = f(t, y) with u = controller(t, y) on the frozen modes.
+  void rhs(double t, const State& y, State& f);
   /// Installs the test seam (empty: none, the default).
   void set_rhs_fault(RhsFault fault) { fault_ = std::move(fault); }
-  /// ∂f/∂y by forward differences (10 extra evaluations).
-  void jacobian(const State& y, const State& f, Mat& J);
+  /// ∂f/∂y by forward differences (8 extra evaluations).
+  void jacobian(double t, const State& y, const State& f, Mat& J);
+  /// ∂f/∂t by a forward difference (1 extra evaluation) for a time-dependent
+  /// law; false (ft untouched) otherwise. The Rosenbrock stages need it.
+  bool time_derivative(double t, const State& y, const State& f, State& ft);
   /// Diagonal of E(ε).
   const State& mass() const { return mass_; }
 
-  /// The controller's view of y on the frozen branch (for metrics).
-  ControlOutput control(const State& y) const;
+  /// The controller's view of (t, y) on the frozen modes (for metrics).
+  ControlOutput control(double t, const State& y) const;
+  /// The same with the saturation the raw commands call for at (t, y) on
+  /// another branch (the mode a restart there starts with).
+  SatMode natural_mode(double t, const State& y, int branch, double s_hint) const;
   /// At ε = 0: y with μ replaced by the quasi-steady slip μ̄ (a consistent
   /// initial value of the DAE); otherwise y unchanged.
-  State consistent(const State& y) const;
+  State consistent(double t, const State& y) const;
   /// The state to restart from after a branch switch: consistent() at ε = 0,
   /// and also for ε > 0 when the slip's boundary layer is shorter than
   /// kLayerSnap seconds (see fast_time_constant): such a layer is invisible
   /// at any output resolution, jumping it changes the slow state by O(ε)
   /// (Tikhonov), and resolving it would force steps of its own length.
-  State restart_state(const State& y) const;
+  State restart_state(double t, const State& y) const;
   /// Slowest time constant of the boundary layer at y: 1/|λ| for the fast
   /// eigenvalue of least magnitude of −(AᵀM⁻¹A)K0(AᵀA)/(ε(δ+V_w)) (MODEL.md 3,
   /// Condition 2). ∞ at ε = 0 is not used (the layer is then instantaneous).
@@ -82,8 +96,9 @@ class ClosedLoop {
   void clear_singular() { singular_ = false; }
 
  private:
-  /// y with μ replaced by the quasi-steady slip μ̄ for the torque at y.
-  State on_slow_manifold(const State& y) const;
+  /// y with μ replaced by the quasi-steady slip μ̄ for the torque at (t, y).
+  State on_slow_manifold(double t, const State& y) const;
+  EvalPoint at(double t) const { return {t, branch_, s_hint_, ref_branch_}; }
 
   const Plant* plant_;
   const Controller* controller_;
@@ -92,6 +107,8 @@ class ClosedLoop {
   State fd_scale_;  // typical magnitudes for the finite-difference increments
   int branch_ = 0;
   double s_hint_ = 0;
+  int ref_branch_ = 0;
+  bool time_dependent_ = false;
   SatMode sat_;
   long rhs_evals_ = 0;
   bool singular_ = false;

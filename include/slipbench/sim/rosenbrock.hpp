@@ -7,9 +7,13 @@
 // solution and a continuous (dense) output; coefficient tables RODAS4
 // (Hairer & Wanner) and RODAS4P (Steinebach 1995, no order reduction on the
 // Prothero–Robinson problem and index-1 DAEs), in the transformed form
-//   (E/(hγ) − J) u_i = f(y + Σ_j a_ij u_j) + E Σ_j (c_ij/h) u_j,
+//   (E/(hγ) − J) u_i = f(t₀ + α_i h, y + Σ_j a_ij u_j) + E Σ_j (c_ij/h) u_j
+//                      + γ_i h ∂f/∂t,
 //   y₁ = y₀ + Σ_j m_j u_j,  err = u₆,
-// with J the exact (or finite-difference) Jacobian at y₀. Both methods are
+// with J the exact (or finite-difference) Jacobian at (t₀, y₀), and α_i, γ_i
+// the row sums of the original form's α_ij and γ_ij (Hairer & Wanner (7.4'):
+// the non-autonomous form equals the method applied to the system with t
+// appended as a state). Both methods are
 // L-stable and stiffly accurate, so the fast slip of the plant (eigenvalues
 // ∝ −1/ε) is damped in one step whatever ε ≥ 0, and the cost does not grow
 // as ε → 0.
@@ -20,8 +24,10 @@
 //   void rhs(const Vec& y, Vec& f);                         // f(y)
 //   void jacobian(const Vec& y, const Vec& f, Mat& J);      // ∂f/∂y at y
 //   const Vec& mass() const;                                // diagonal of E
-// The system is autonomous. All storage is fixed-size Eigen: no heap
-// allocation inside a step (tests/sim/alloc_test.cpp counts them).
+// or, for a non-autonomous system, rhs(t, y, f), jacobian(t, y, f, J) and
+//   bool time_derivative(double t, const Vec& y, const Vec& f, Vec& ft);
+// (∂f/∂t at (t, y); false: f does not depend on t here, ft untouched). All storage is fixed-size
+// Eigen: no heap allocation inside a step (tests/sim/alloc_test.cpp counts them).
 //
 // One call of `step` tries steps from (t, y) until one is accepted or the
 // step size underflows, and leaves the accepted step's dense output; the
@@ -40,9 +46,11 @@ namespace slipbench {
 struct RodasTableau {
   const char* name;
   double gamma;
-  double a[6][5];  ///< a_ij for stages 2..6 (row i uses j < i); row 5 (stage 6) = m for u₁..u₅
-  double c[6][5];  ///< c_ij
-  double h[2][5];  ///< dense output: rd1 = Σ h[0][j] u_j, rd2 = Σ h[1][j] u_j
+  double a[6][5];   ///< a_ij for stages 2..6 (row i uses j < i); row 5 (stage 6) = m for u₁..u₅
+  double c[6][5];   ///< c_ij
+  double h[2][5];   ///< dense output: rd1 = Σ h[0][j] u_j, rd2 = Σ h[1][j] u_j
+  double alpha[6];  ///< stage times t₀ + α_i h (row sums of the original α_ij)
+  double gam[6];    ///< γ_i, the row sums of the original γ_ij (γ₁ = γ): the ∂f/∂t terms
 };
 
 /// RODAS4 (Hairer & Wanner, rodas.f).
@@ -66,7 +74,9 @@ inline const RodasTableau& rodas4_tableau() {
       {{10.12623508344586, -7.487995877610167, -34.80091861555747, -7.992771707568823,
         1.025137723295662},
        {-0.6762803392801253, 6.087714651680015, 16.43084320892478, 24.76722511418386,
-        -6.594389125716872}}};
+        -6.594389125716872}},
+      {0.0, 0.386, 0.21, 0.63, 1.0, 1.0},
+      {0.25, -0.1043, 0.1035, -0.3620000000000023e-01, 0.0, 0.0}};
   return t;
 }
 
@@ -90,7 +100,9 @@ inline const RodasTableau& rodas4p_tableau() {
         -5.714285714285717}},
       {{25.09876703708589, 11.62013104361867, 28.49148307714626, -5.664021568594133, 0},
        {1.638054557396973, -0.7373619806678748, 8.477918219238990, 15.99253148779520,
-        -1.882352941176471}}};
+        -1.882352941176471}},
+      {0.0, 0.75, 0.21, 0.63, 1.0, 1.0},
+      {0.25, -0.5, -0.023504, -0.0362, 0.0, 0.0}};
   return t;
 }
 
@@ -134,9 +146,9 @@ class Rosenbrock {
   /// A starting step size for (y, f(y)) (Hairer & Wanner's heuristic, with
   /// algebraic rows — zero mass — left out).
   template <class Sys>
-  double initial_step(Sys& sys, const Vec& y, double span) {
+  double initial_step(Sys& sys, const Vec& y, double span, double t = 0.0) {
     Vec f;
-    sys.rhs(y, f);
+    eval_rhs(sys, t, y, f);
     ++stats_.rhs_evals;
     double d0 = 0, d1 = 0;
     int n = 0;
@@ -165,10 +177,16 @@ class Rosenbrock {
   template <class Sys>
   StepStatus step_to(Sys& sys, double t, const Vec& y, double h, double t_limit) {
     const RodasTableau& tb = tab_;
-    sys.rhs(y, f0_);
+    eval_rhs(sys, t, y, f0_);
     ++stats_.rhs_evals;
-    sys.jacobian(y, f0_, J_);
+    if constexpr (requires { sys.jacobian(t, y, f0_, J_); })
+      sys.jacobian(t, y, f0_, J_);
+    else
+      sys.jacobian(y, f0_, J_);
     ++stats_.jac_evals;
+    bool has_ft = false;
+    if constexpr (requires { sys.time_derivative(t, y, f0_, ft_); })
+      has_ft = sys.time_derivative(t, y, f0_, ft_);
     const Vec& E = sys.mass();
     bool last_rejected = false;
     h = std::min(h, opt_.h_max);
@@ -186,7 +204,12 @@ class Rosenbrock {
       ++stats_.decompositions;
 
       // Stage 1.
-      u_[0] = lu_.solve(f0_);
+      if (has_ft) {
+        ftmp_ = f0_ + (h * tb.gam[0]) * ft_;
+        u_[0] = lu_.solve(ftmp_);
+      } else {
+        u_[0] = lu_.solve(f0_);
+      }
       // Stages 2..6.
       for (int i = 1; i < 6; ++i) {
         ytmp_ = y;
@@ -195,9 +218,10 @@ class Rosenbrock {
           ytmp_ += tb.a[i][j] * u_[j];
           ctmp_ += (tb.c[i][j] / h) * u_[j];
         }
-        sys.rhs(ytmp_, ftmp_);
+        eval_rhs(sys, t + tb.alpha[i] * h, ytmp_, ftmp_);
         ++stats_.rhs_evals;
         ftmp_ += E.cwiseProduct(ctmp_);
+        if (has_ft && tb.gam[i] != 0.0) ftmp_ += (h * tb.gam[i]) * ft_;
         u_[i] = lu_.solve(ftmp_);
       }
       // Stage-6 argument (= embedded solution) + u₆ is the solution.
@@ -255,11 +279,19 @@ class Rosenbrock {
   }
 
  private:
+  template <class Sys>
+  static void eval_rhs(Sys& sys, double t, const Vec& y, Vec& f) {
+    if constexpr (requires { sys.rhs(t, y, f); })
+      sys.rhs(t, y, f);
+    else
+      sys.rhs(y, f);
+  }
+
   Options opt_;
   const RodasTableau& tab_;
   IntegratorStats stats_;
   // Work arrays, members so that a step allocates nothing.
-  Vec f0_, ytmp_, ftmp_, ctmp_, y0_, y1_;
+  Vec f0_, ft_, ytmp_, ftmp_, ctmp_, y0_, y1_;
   Vec u_[6];
   Vec rd_[2];
   Mat J_, W_;

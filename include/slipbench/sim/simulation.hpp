@@ -1,15 +1,22 @@
 // One closed-loop run: scenario → run record (+ optional trajectory).
 //
-// Algorithm (MODEL.md 4–6a, INTERFACE.md "/runs fields"):
+// Algorithm (MODEL.md 4–6a, 5b, INTERFACE.md "/runs fields"):
 //   build the path (random splines from the run's own stream);
 //   start at P(0) + d0 N(0), ψ0 = γ(0) + alpha0, v(0) = v_c(q(0)),
 //     μ(0) = 0 (ε > 0) or μ̄ (ε = 0);
-//   repeat: one accepted integrator step on the frozen projection branch;
-//     if the projection at the step's end is on another branch, locate the
-//     first switch on the dense output by bisection, cut the step there,
-//     switch branch and restart the integrator (no step straddles a
-//     discontinuity); sample the output grid t_k = k·output_dt inside the
-//     committed part from dense output; check the outcome conditions;
+//   repeat (the driver loop): one accepted integrator step on the frozen
+//     modes, never past the next scheduled event;
+//     event sources: if the projection branch or a saturation mode at the
+//     step's end differs (state events), locate the first change on the
+//     dense output by bisection and cut the step there; a step that ends at
+//     a scheduled time (the moving reference of a law such as kanayama
+//     crossing a piece start) ends its interval there; either way switch
+//     the mode and restart the integrator (no step straddles a
+//     discontinuity);
+//     sample the output grid t_k = k·output_dt inside the committed part
+//     from dense output;
+//     monitors: tube exit (located like an event), divergence, singular
+//     command, chattering, and the step and CPU budgets end the run;
 //   until t_end or an outcome other than ok.
 // Metrics are computed on the output grid only, so they do not depend on the
 // integrator's step sequence.
@@ -65,11 +72,16 @@ struct RunRecord {
   double d_star = NAN;  ///< (2R/π) atan(π r*/(2R)): |d| bound inside the ball
   double e_ult = NAN, bound_ratio = NAN, envelope_ratio = NAN;
   double d_max = NAN, d_ult = NAN, alpha_ult = NAN, speed_err_ult = NAN;
+  /// d_ult / d_star (MODEL.md 5b): the law-neutral lateral bound ratio.
+  double d_bound_ratio = NAN;
   double corner_dev = NAN;
   double slip_lat_max = NAN, slip_max = NAN;
   bool assumption1_held = false;
   bool assumption4_held = false;  ///< |κ| < 1/R on the whole path (MODEL.md 5)
   double path_kappa_max = NAN;    ///< max |κ| of the path (∞ with a sharp vertex)
+  /// The path's curvature class (Path::smoothness): which Lemma 1 statistics
+  /// the run enters in a report.
+  Smoothness path_smoothness = Smoothness::kSmooth;
   /// V(0)e^(−2c0 t_ult) / (ρδ1/c0): the envelope's transient term at the start
   /// of the ultimate window, relative to the ball (> 0.01: unconverged).
   double transient_ratio = NAN;
@@ -79,6 +91,7 @@ struct RunRecord {
   double t_reached = 0;
   long steps = 0, rejected_steps = 0, rhs_evals = 0, jac_evals = 0;
   long branch_switches = 0;  ///< restarts at projection-branch changes
+  long time_events = 0;      ///< restarts at scheduled times (MODEL.md 5b reference pieces)
   double cpu_seconds = 0;
 };
 

@@ -11,6 +11,7 @@
 
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/rosenbrock.hpp"
+#include "slipbench/study/scenario.hpp"
 
 namespace slipbench {
 
@@ -46,11 +47,8 @@ class Stepper {
   virtual std::string name() const = 0;
 };
 
-/// Makes the stepper named by `kind` ("rosenbrock" or "sundials") for the
-/// closed loop `sys` (which must outlive it). Throws InputError on an
-/// unknown name.
-std::unique_ptr<Stepper> make_stepper(const std::string& kind, ClosedLoop& sys,
-                                      const StepperOptions& opt);
+/// Makes the stepper `kind` for the closed loop `sys` (which must outlive it).
+std::unique_ptr<Stepper> make_stepper(Integrator kind, ClosedLoop& sys, const StepperOptions& opt);
 
 /// SUNDIALS IDA stepper (src/sim/ida_stepper.cpp).
 std::unique_ptr<Stepper> make_ida_stepper(ClosedLoop& sys, const StepperOptions& opt);

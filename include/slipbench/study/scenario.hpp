@@ -49,7 +49,7 @@ inline constexpr std::size_t kMaxWaypointsChars = 1023;
 inline constexpr int kSearchableWaypoints = 12;
 
 struct PathSpec {
-  std::string kind = "rhombus";                     ///< rhombus, circle, spline, line
+  PathKind kind = PathKind::kRhombus;               ///< path.kind (rhombus, circle, spline, line)
   double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
   double radius = 3.0;                              ///< circle [m]
   std::string waypoints;                            ///< "x y; x y; ..." (spline); empty: random
@@ -68,15 +68,20 @@ struct InitialSpec {
   double alpha0 = 0.0;  ///< initial heading error [rad]
 };
 
+/// The integrators (sim.integrator), parsed once.
+enum class Integrator { kRosenbrock, kSundials };
+/// "rosenbrock", "sundials".
+const char* integrator_name(Integrator i);
+
 struct SimSpec {
   /// At most this many output-grid points t_k = k·output_dt per run (a
   /// trajectory of 1e6 samples is 184 MB): bounds memory and the sampling
   /// loop; t_end / output_dt beyond it is refused (InputError, or the
   /// outcome invalid_scenario when laps set t_end).
   static constexpr double kMaxSamples = 1e6;
-  double t_end = 60.0;                    ///< [s]
-  double laps = 0.0;                      ///< > 0: t_end = laps·length/v_star
-  std::string integrator = "rosenbrock";  ///< rosenbrock, sundials
+  double t_end = 60.0;                              ///< [s]
+  double laps = 0.0;                                ///< > 0: t_end = laps·length/v_star
+  Integrator integrator = Integrator::kRosenbrock;  ///< sim.integrator
   double rtol = 1e-6, atol = 1e-9;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
   long max_steps = 2000000;
@@ -99,6 +104,10 @@ struct Scenario {
   bool physical_stiffness = false;  ///< contact.D/G were given (Assumption 2 normalization)
   double D = 0, G = 0;              ///< physical stiffnesses when given [N]
   std::uint64_t stream_seed = 0;    ///< seed of this run's own random stream (random spline)
+  /// The replicate of a grid point (sampler = grid: run index mod
+  /// study.runs; every grid point's replicate j sees the same values of the
+  /// non-grid keys); the run index for the other samplers.
+  long replicate = 0;
 };
 
 enum class KeyType { kReal, kInt, kBool, kWord };

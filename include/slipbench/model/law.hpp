@@ -1,0 +1,147 @@
+// The tracking-law seam (MODEL.md 5b): the kinematic command (vn_c, ω_c)
+// may come from any registered law; everything after it is shared by every
+// law: saturation (MODEL.md 5), the computed torque with the AD derivative
+// d/dt v_c and k_v (MODEL.md 6), the plant, the events and the metrics.
+//
+// A law is a struct with
+//   static constexpr const char* kName;          // the controller.law value
+//   static constexpr bool kMovingReference;      // see TrackingLaw
+//   static constexpr bool kTimeDependent;        // the command reads LawInput::t
+//   template <class T>
+//   static Command<T> command(const ControllerParams&, const LawInput<T>&);
+// over any scalar T (double, or Dual whose tangent is d/dt along the motion,
+// MODEL.md 6), and is registered once: built-in laws by one line in
+// src/model/laws/registry.cpp, others (a test's own law) with
+// SLIPBENCH_REGISTER_LAW(Law) at namespace scope. Adding a law is one file
+// and that line.
+//
+// Laws are parsed once into a LawId (an index into the registry): nothing in
+// the simulation compares law names.
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "slipbench/model/dual.hpp"
+#include "slipbench/model/path.hpp"
+
+namespace slipbench {
+
+/// Index of a registered law (law_names() order; pena2014 is 0).
+using LawId = int;
+/// The paper's law (MODEL.md 5), the default: its singularities (cos α → 0,
+/// |d| → R) name a failed step's outcome (simulation.cpp).
+inline constexpr LawId kPena2014 = 0;
+
+/// Design parameters of the kinematic and dynamic controllers (MODEL.md
+/// sections 5, 5b and 6; paper values as defaults).
+struct ControllerParams {
+  LawId law = 0;           ///< controller.law (default pena2014)
+  double v_star = 0.0234;  ///< desired speed v* [m/s], > 0
+  double k2 = 1.0;         ///< lateral gain [1/m]
+  double k3 = 1.0;         ///< heading gain [1/m]
+  double delta1 = 0.01;    ///< robustness smoothing δ1
+  double R = 1e5;          ///< |κ| < 1/R, |d| < R (Assumption 4) [m]
+  double xi = 1e-3;        ///< bound ξ on the lateral slip |σ1| (Assumption 1) [m/s]
+  double kv = 1.0;         ///< velocity-error feedback k_v [1/s]; the paper: 0
+  double vn_max = std::numeric_limits<double>::quiet_NaN();  ///< |vn_c| limit; NaN: 5·v*
+  double omega_max = 2.0;                                    ///< |ω_c| limit [rad/s]
+  bool rho_uses_slip = true;  ///< d/dt v_c along the actual q̇ (true) or along S v (false)
+  // samson (MODEL.md 5b).
+  double k_d = 1.0;      ///< lateral gain [1/m²]
+  double k_alpha = 2.0;  ///< heading gain [1/m]
+  // kanayama (MODEL.md 5b).
+  double k_x = 1.0;    ///< longitudinal gain [1/s]
+  double k_y = 1.0;    ///< lateral gain [1/m²]
+  double k_psi = 2.0;  ///< heading gain [1/m]
+
+  double vn_limit() const { return std::isnan(vn_max) ? 5.0 * v_star : vn_max; }
+};
+
+/// What a law may read at one evaluation, all in the scalar T.
+template <class T>
+struct LawInput {
+  T t;              ///< time [s]
+  T x1, x2;         ///< axle midpoint p [m]
+  T psi;            ///< heading ψ = θ + π/2 [rad] (not wrapped)
+  T s, d, alpha;    ///< projection on the active branch (MODEL.md 4), α = wrap(ψ − γ)
+  T kappa, dkappa;  ///< κ, κ' there as the controller uses them (κ = 0 on a vertex)
+  /// The moving reference P(s_r(t)), s_r = s(0) + v*·t, on its interval's
+  /// piece (MODEL.md 5b); set only for a law with kMovingReference.
+  PathPointT<T> ref{};
+};
+
+/// The unsaturated kinematic command.
+template <class T>
+struct Command {
+  T vn, omega;  ///< forward speed [m/s] and yaw rate [rad/s]
+};
+
+/// The run-time face of a registered law. Implementations are stateless and
+/// immutable: command() is const and reentrant.
+class TrackingLaw {
+ public:
+  virtual ~TrackingLaw() = default;
+  virtual const char* name() const = 0;
+  /// True if the law tracks a reference point moving along the path at v*
+  /// from s(0): the controller then fills LawInput::ref, the command depends
+  /// on time (d/dt v_c gains ∂v_c/∂t, the integrators ∂f/∂t), and the
+  /// simulator restarts where the reference crosses a piece start (MODEL.md
+  /// 5b's scheduled events).
+  virtual bool moving_reference() const = 0;
+  /// True if the command depends on time explicitly (a moving reference
+  /// implies it): the integrators then take ∂f/∂t into account.
+  virtual bool time_dependent() const = 0;
+  virtual Command<double> command(const ControllerParams& p, const LawInput<double>& in) const = 0;
+  virtual Command<Dual> command(const ControllerParams& p, const LawInput<Dual>& in) const = 0;
+};
+
+/// Wraps a law struct (see the top of this file) as a TrackingLaw.
+template <class Law>
+class LawAdapter final : public TrackingLaw {
+ public:
+  const char* name() const override { return Law::kName; }
+  bool moving_reference() const override { return Law::kMovingReference; }
+  bool time_dependent() const override { return Law::kTimeDependent || Law::kMovingReference; }
+  Command<double> command(const ControllerParams& p, const LawInput<double>& in) const override {
+    return Law::template command<double>(p, in);
+  }
+  Command<Dual> command(const ControllerParams& p, const LawInput<Dual>& in) const override {
+    return Law::template command<Dual>(p, in);
+  }
+};
+
+/// The registered laws' names, in LawId order.
+std::vector<std::string> law_names();
+/// "pena2014, samson, kanayama" (for messages).
+std::string law_list();
+/// The LawId of a name, or −1.
+LawId find_law(const std::string& name);
+/// The law of an id; throws std::out_of_range for an unregistered id.
+const TrackingLaw& law(LawId id);
+/// Registers a law (static initialization only, before any study runs: the
+/// registry is not locked). Returns its id; throws std::logic_error if the
+/// name is taken.
+LawId register_law(const TrackingLaw& law);
+
+/// sin α / α, with value 1 and derivative 0 at 0 (MODEL.md 5b): the series
+/// below |α| < 1e-4, whose truncation error (α⁶/5040) is below rounding.
+template <class T>
+T sinc(const T& a) {
+  using std::sin;
+  if (std::abs(value(a)) < 1e-4) {
+    const T a2 = a * a;
+    return 1.0 - a2 * (1.0 / 6.0) + a2 * a2 * (1.0 / 120.0);
+  }
+  return sin(a) / a;
+}
+
+}  // namespace slipbench
+
+/// Registers the law struct `Law` at static initialization (for laws outside
+/// the library, e.g. a test's own law).
+#define SLIPBENCH_REGISTER_LAW(Law)                                                   \
+  static const ::slipbench::LawId slipbench_law_id_##Law = ::slipbench::register_law( \
+      *new ::slipbench::LawAdapter<Law>())  // NOLINT: lives for the whole program
