@@ -25,7 +25,7 @@ namespace {
 // 3: /runs read by field name; adds the u.<key> coordinates of every run and
 //    a strategy's own columns, and the `strategy` attribute. Files of
 //    format 2 are still read (no u columns; strategy "sample").
-constexpr int kFormatVersion = 3;
+constexpr int kFormatVersion = 4;
 // Larger study texts than this are stored contiguously (not in the header).
 constexpr std::size_t kCompactStudy = 60000;
 constexpr hsize_t kChunkRows = 256;
@@ -304,11 +304,12 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       throw InputError(path +
                        ": results format_version 1 (an earlier slipbench, unchecksummed "
                        "strings) is no longer read; re-run the study");
-    if (ver != kFormatVersion && ver != 2)
+    if (ver != kFormatVersion && ver != 3 && ver != 2)
       throw InputError(path + ": results format_version " + std::to_string(ver) +
-                       " is not supported (this slipbench reads " + std::to_string(kFormatVersion) +
-                       ")");
+                       " is not supported (this slipbench reads 2 to " +
+                       std::to_string(kFormatVersion) + ")");
     ResultsMeta& m = impl_->meta;
+    m.format_version = ver;
     m.version = get_str_attr(f, "slipbench_version");
     m.created = get_str_attr(f, "created");
     m.seed = get_num_attr<std::uint64_t>(f, "seed", H5::PredType::NATIVE_UINT64);

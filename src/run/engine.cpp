@@ -236,6 +236,12 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
     if (r.meta().study_text != study.text || r.meta().seed != study.seed ||
         r.meta().shard != m.shard)
       throw InputError(opt.out + ": --resume: the file holds a different study, seed or shard");
+    if (r.meta().format_version < 4 && study.sampler == "grid")
+      throw InputError(opt.out + ": --resume: results format " +
+                       std::to_string(r.meta().format_version) +
+                       " (an earlier slipbench) drew a grid study's random keys by run index; "
+                       "this one gives every grid point the same replicates (format 4): run "
+                       "the study again with --force");
     if (r.meta().strategy != strategy)
       throw InputError(opt.out + ": --resume: the file holds the results of '" + r.meta().strategy +
                        "', not of '" + strategy + "'");

@@ -43,6 +43,8 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
 Study study_from_results(const ResultsReader& r, const std::string& path) {
   const StudyFile f = parse_study_text(r.meta().study_text, path + ":/study");
   Study s = make_study(f);
+  // Grid runs of results format 3 and older drew by run index (sampling.hpp).
+  s.paired_grid = r.meta().format_version >= 4;
   if (s.seed != r.meta().seed)
     throw InputError(path + ": /study seed " + std::to_string(s.seed) +
                      " differs from the file's seed attribute " + std::to_string(r.meta().seed));
@@ -123,6 +125,13 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
                        shards[0] + " (study text, seed, size or fields differ)");
   }
   const Study study = study_from_results(*in[0], shards[0]);
+  // The merged file is written in the current format, whose grid runs pair
+  // their replicates: older grid shards cannot become one.
+  if (in[0]->meta().format_version < 4 && study.sampler == "grid")
+    throw InputError("merge: " + shards[0] + ": results format " +
+                     std::to_string(in[0]->meta().format_version) +
+                     " (an earlier slipbench) drew a grid study's random keys by run index; "
+                     "run the shards again to merge them");
   const RowSchema schema = in[0]->schema();
   const int f_out = schema.find("outcome"), f_br = schema.find("bound_ratio");
   const std::size_t rs = schema.row_size();

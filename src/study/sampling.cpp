@@ -418,6 +418,14 @@ Study make_study(const StudyFile& file) {
   if (const StudyEntry* e = study_value("study.seed"))
     st.seed = static_cast<std::uint64_t>(std::strtod(trim(e->value).c_str(), nullptr));
   if (const StudyEntry* e = study_value("study.sampler")) st.sampler = e->value;
+  if (const StudyEntry* e = study_value("study.grid_sampler")) {
+    st.grid_sampler = e->value;
+    if (st.sampler != "grid")
+      fail(e->where, "study.grid_sampler", e->value,
+           "needs study.sampler = grid (it draws the replicates of every grid point; the "
+           "sampler is '" +
+               st.sampler + "')");
+  }
   if (const StudyEntry* e = study_value("study.trajectories"))
     st.trajectories = static_cast<long>(std::strtod(trim(e->value).c_str(), nullptr));
   if (const StudyEntry* e = study_value("study.name")) st.name = e->value;
@@ -493,7 +501,7 @@ Study make_study(const StudyFile& file) {
   finalize_scenario(rep, file.source);
 
   // Sobol digital shifts, one per random key.
-  if (st.sampler == "sobol") {
+  if (st.point_sampler() == "sobol") {
     std::uint64_t d = 0;
     for (const Distribution& dist : st.dists)
       if (is_random(dist.kind))
@@ -501,12 +509,12 @@ Study make_study(const StudyFile& file) {
   }
 
   // Latin hypercube permutations, one per random key (8 bytes per run each).
-  if (st.sampler == "lhs" && st.runs > 10000000) {
+  if (st.point_sampler() == "lhs" && st.runs > 10000000) {
     const StudyEntry* e = file.find("study.runs");
     fail(e ? e->where : file.source, "study.runs", e ? e->value : std::to_string(st.runs),
          "at most 1e7 runs with sampler = lhs (its permutations are kept in memory)");
   }
-  if (st.sampler == "lhs") {
+  if (st.point_sampler() == "lhs") {
     std::uint64_t d = 0;
     for (const Distribution& dist : st.dists) {
       if (!is_random(dist.kind)) continue;
@@ -537,23 +545,31 @@ std::vector<std::string> Study::random_keys() const {
   return v;
 }
 
+long Study::replicate_of(long i) const {
+  return sampler == "grid" && paired_grid ? i % runs : i;
+}
+
 std::vector<double> sampler_point(const Study& st, long i) {
   if (i < 0 || i >= st.total_runs())
     throw std::out_of_range("sampler_point: run " + std::to_string(i) + " outside [0, " +
                             std::to_string(st.total_runs()) + ")");
+  // A grid point's replicate j takes point j of the replicate sampler, so
+  // every grid point sees the same draws (common random numbers).
+  const long j = st.replicate_of(i);
+  const std::string& sampler = st.paired_grid ? st.point_sampler() : st.sampler;
   const std::size_t n_random = st.dimensions();
   std::vector<double> u(n_random, 0.0);
-  if (st.sampler == "sobol") {
+  if (sampler == "sobol") {
     if (st.sobol_shift.size() != n_random)
       throw std::logic_error("sampler_point: study not prepared by make_study (sobol shifts)");
-    sobol_point(i, st.sobol_shift, u);
+    sobol_point(j, st.sobol_shift, u);
     return u;
   }
-  Stream s(stream_seed(st.seed, static_cast<std::uint64_t>(i), 1));
+  Stream s(stream_seed(st.seed, static_cast<std::uint64_t>(j), 1));
   for (std::size_t d = 0; d < n_random; ++d) {
     const double v = s.uniform();
-    if (st.sampler == "lhs") {
-      const long stratum = st.lhs_perm.at(d).at(static_cast<std::size_t>(i % st.runs));
+    if (sampler == "lhs") {
+      const long stratum = st.lhs_perm.at(d).at(static_cast<std::size_t>(j % st.runs));
       const double n = static_cast<double>(st.runs);
       double x = (static_cast<double>(stratum) + v) / n;
       // Rounding must not push x into the next stratum (or to 1).
@@ -561,7 +577,7 @@ std::vector<double> sampler_point(const Study& st, long i) {
         x = std::nextafter(x, 0.0);
       u[d] = x;
     } else {
-      u[d] = v;  // random, grid
+      u[d] = v;  // random, grid (unpaired, format <= 3)
     }
   }
   return u;
@@ -605,7 +621,9 @@ Scenario scenario_at(const Study& st, long i, const std::vector<double>& u) {
       value = dist.at(u[d++]);
     apply_key(sc, st.keys[j], value, where_of(st, st.keys[j]));
   }
-  sc.stream_seed = stream_seed(st.seed, static_cast<std::uint64_t>(i), 3);
+  // The run's own stream (a random spline) is the replicate's too.
+  sc.replicate = st.replicate_of(i);
+  sc.stream_seed = stream_seed(st.seed, static_cast<std::uint64_t>(sc.replicate), 3);
   finalize_scenario(sc, st.file.source);
   return sc;
 }

@@ -92,6 +92,13 @@ const std::vector<KeyDef>& defs() {
                  nullptr,
                  [](Scenario&, const std::string&) {},
                  [](const Scenario&) { return ""; }});
+    v.push_back({{"study.grid_sampler", KeyType::kWord, "random", "one of: random, sobol, lhs"},
+                 Check::kAny,
+                 {"random", "sobol", "lhs"},
+                 nullptr,
+                 nullptr,
+                 [](Scenario&, const std::string&) {},
+                 [](const Scenario&) { return ""; }});
     v.push_back({{"study.trajectories", KeyType::kInt, "0", "an integer >= 0"},
                  Check::kNonNegative,
                  {},

@@ -467,7 +467,7 @@ TEST(SamplingGrid, EveryCombinationAppearsRunsTimes) {
   ASSERT_EQ(count.size(), 6u);
   for (double k2 : {1.0, 2.0, 3.0})
     for (const char* kind : {"rhombus", "circle"}) EXPECT_EQ((count[{k2, kind}]), 3);
-  EXPECT_EQ(k3.size(), 18u);  // random keys sampled afresh for every run
+  EXPECT_EQ(k3.size(), 3u);  // one draw per replicate, shared by the 6 grid points
   EXPECT_THROW(scenario_for(st, st.total_runs()), std::out_of_range);
   // A single grid key with 4 options and runs = 1.
   const Study one = study_from("[study]\nruns = 1\nsampler = grid\n[sim]\nt_end = grid(1,2,3,4)\n");
@@ -655,4 +655,81 @@ TEST(SamplingMixture, NestedErrors) {
   expect_value_error("controller.k2", "grid(1, uniform(1, 2))", "[study]\nsampler = grid\n");
   expect_value_error("controller.k2", "uniform(1, uniform(1, 2))");
   EXPECT_NO_THROW(study_from("[contact]\neps = choice(normal(-5, 1), 1e-6)\n"));
+}
+
+// Common random numbers (issue: paired studies): replicate j of every grid
+// point sees the same values of every non-grid key and the same own stream
+// (a random spline); the replicate is stored. A study read from a results
+// file of format 3 or older keeps the old per-index draws.
+TEST(SamplingGrid, ReplicatesArePairedAcrossGridPoints) {
+  const Study st = study_from(
+      "[study]\nruns = 5\nsampler = grid\n"
+      "[controller]\nlaw = grid(pena2014, samson, kanayama)\nkv = grid(0, 1)\n"
+      "v_star = uniform(0.02, 0.1)\n[contact]\neps = loguniform(1e-9, 1e-1)\n"
+      "[path]\nkind = choice(circle, spline)\n");
+  ASSERT_EQ(st.total_runs(), 30);
+  for (long i = 0; i < st.total_runs(); ++i) {
+    const Scenario sc = scenario_for(st, i), first = scenario_for(st, i % 5);
+    EXPECT_EQ(sc.replicate, i % 5);
+    EXPECT_EQ(sc.controller.v_star, first.controller.v_star) << i;
+    EXPECT_EQ(sc.contact.eps, first.contact.eps) << i;
+    EXPECT_EQ(sc.path.kind, first.path.kind) << i;
+    EXPECT_EQ(sc.stream_seed, first.stream_seed) << i;
+  }
+  // The grid keys do vary: 6 settings, each once per replicate.
+  std::set<std::pair<int, double>> settings;
+  for (long i = 0; i < 6; ++i) {
+    const Scenario sc = scenario_for(st, 5 * i);
+    settings.insert({sc.controller.law, sc.controller.kv});
+  }
+  EXPECT_EQ(settings.size(), 6u);
+  // Replicates differ from each other.
+  EXPECT_NE(scenario_for(st, 0).controller.v_star, scenario_for(st, 1).controller.v_star);
+  // A format-3 file's study: every run its own draws.
+  Study old = st;
+  old.paired_grid = false;
+  std::set<double> v;
+  for (long i = 0; i < old.total_runs(); ++i) {
+    const Scenario sc = scenario_for(old, i);
+    EXPECT_EQ(sc.replicate, i);
+    v.insert(sc.controller.v_star);
+  }
+  EXPECT_EQ(v.size(), 30u);
+  // Non-grid samplers: the replicate is the run index.
+  const Study rnd = study_from("[study]\nruns = 4\n[controller]\nv_star = uniform(0.02, 0.1)\n");
+  for (long i = 0; i < 4; ++i) EXPECT_EQ(scenario_for(rnd, i).replicate, i);
+}
+
+// study.grid_sampler draws the replicates by sobol or lhs: over the runs
+// replicates of a grid point, each coordinate has one point per stratum
+// [k/runs, (k+1)/runs) (lhs, and sobol for a power of 2), and every grid
+// point has the same set. Without sampler = grid the key is refused.
+TEST(SamplingGrid, ReplicatesMayBeDrawnBySobolOrLhs) {
+  for (const char* gs : {"sobol", "lhs"}) {
+    const Study st =
+        study_from(std::string("[study]\nruns = 16\nsampler = grid\ngrid_sampler = ") + gs +
+                   "\n[controller]\nkv = grid(0, 1, 2)\nv_star = uniform(0, 1)\n"
+                   "k2 = uniform(0, 1)\n");
+    for (int g = 0; g < 3; ++g) {
+      std::set<long> sv, sk;
+      for (long j = 0; j < 16; ++j) {
+        const Scenario sc = scenario_for(st, g * 16 + j);
+        sv.insert(static_cast<long>(std::floor(sc.controller.v_star * 16)));
+        sk.insert(static_cast<long>(std::floor(sc.controller.k2 * 16)));
+        EXPECT_EQ(sc.controller.v_star, scenario_for(st, j).controller.v_star) << gs;
+      }
+      EXPECT_EQ(sv.size(), 16u) << gs;
+      EXPECT_EQ(sk.size(), 16u) << gs;
+    }
+  }
+  try {
+    study_from(
+        "[study]\nruns = 4\ngrid_sampler = sobol\n[controller]\nv_star = uniform(0.02, 0.1)\n");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "key 'study.grid_sampler' = 'sobol': needs study.sampler = grid"),
+              std::string::npos)
+        << e.what();
+  }
 }

@@ -38,6 +38,10 @@ struct ResultsMeta {
   /// sampler), or falsify's / estimate's description. Files written before
   /// strategies existed read as "sample".
   std::string strategy = "sample";
+  /// The file's format_version (read; a writer writes the current one). 4:
+  /// grid replicates share their draws (sampling.hpp) and /runs gained
+  /// replicate, path_smoothness, d_bound_ratio, time_events and the law keys.
+  int format_version = 4;
 };
 
 class ResultsWriter {

@@ -6,17 +6,22 @@
 //   uniform(a, b)  loguniform(a, b)  normal(mu, sigma)  truncnormal(mu, sigma, a, b)
 //   choice(x, y, ...)             numbers or words, equally likely
 //   grid(x, y, ...)               with study.sampler = grid: the Cartesian product of
-//                                 all grid keys, each point repeated study.runs times
-//                                 with the random keys sampled afresh
+//                                 all grid keys, each point repeated study.runs times;
+//                                 replicate j of every grid point sees the same values
+//                                 of the random keys (common random numbers)
 //
 // Samplers (study.sampler): random (each run's own stream), sobol (Boost.Random's
 // Sobol sequence, one dimension per random key in key-table order, point i for run i),
 // lhs (Latin hypercube over study.runs strata per random key, permutations from the
-// study seed), grid (see above; random keys as for `random`).
+// study seed), grid (see above; replicate j draws point j of study.grid_sampler:
+// random (default), sobol or lhs, over study.runs points).
 //
 // Reproducibility contract: scenario_for(study, i) is a pure function of the study
 // text, the seed and i: it never depends on other runs, thread count, shard or resume.
-// Each run draws from its own stream, seeded by stream_seed(seed, i, salt) (rng.hpp).
+// Each run draws from its own stream, seeded by stream_seed(seed, j, salt) (rng.hpp),
+// j = the run's replicate: i, or i mod runs for sampler = grid. (Results format 3
+// and older seeded grid runs by i, so grid points did not share draws; a Study
+// read from such a file keeps that: paired_grid = false.)
 #pragma once
 
 #include <cstdint>
@@ -54,6 +59,15 @@ struct Study {
   long runs = 1000;  ///< study.runs (per grid point for sampler = grid)
   std::uint64_t seed = 1;
   std::string sampler = "random";
+  /// sampler = grid: the sampler of the replicates (random, sobol, lhs).
+  std::string grid_sampler = "random";
+  /// Grid replicates share their draws (results format 4); false for a study
+  /// read from an older results file, whose grid runs drew by run index.
+  bool paired_grid = true;
+  /// The sampler that draws the points: grid_sampler for grid, else sampler.
+  const std::string& point_sampler() const { return sampler == "grid" ? grid_sampler : sampler; }
+  /// Run i's replicate: i mod runs for a (paired) grid, else i.
+  long replicate_of(long i) const;
   long trajectories = 0;
   std::vector<std::string> keys;    ///< all scenario keys that are set, in key-table order
   std::vector<Distribution> dists;  ///< parallel to keys
