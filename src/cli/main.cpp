@@ -41,7 +41,7 @@ const char* kUsage =
     "      [--resume] [--force] [--set section.key=value ...] [--quiet]\n"
     "      a Monte Carlo study (no file: the embedded default study); prints its report\n"
     "  replay RESULTS.h5 --run K --out TRAJ.h5 [--force]   re-run run K bit for bit\n"
-    "  report RESULTS.h5 [--by key,key,...] [--json]\n"
+    "  report RESULTS.h5 [--by key,key,...] [--json] [--compare KEY [--baseline V]]\n"
     "  merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]\n"
     "  falsify STUDY.ini [--objective METRIC] [--minimize] [--require lemma1|none]\n"
     "      [--budget N] [--method cmaes|random] [--threshold X] [--seed S] [--threads T]\n"
@@ -231,25 +231,53 @@ int cmd_run(const std::vector<std::string>& args) {
 
 int cmd_report(const std::vector<std::string>& args) {
   po::options_description opts("report options");
-  std::string file, by;
+  std::string file, by, compare, baseline;
   opts.add_options()("help,h", "show this help")(
       "by", po::value<std::string>(&by),
-      "strata: comma-separated fields (default path.kind,eps decade,v_star bin)")("json",
-                                                                                  "print JSON");
+      "strata: comma-separated fields (default path.kind,eps decade,v_star bin; with --compare "
+      "path.kind,path_smoothness)")("json", "print JSON")(
+      "compare", po::value<std::string>(&compare),
+      "paired comparison of the settings of KEY[,KEY...] (grid keys of a paired study)")(
+      "baseline", po::value<std::string>(&baseline),
+      "with --compare: the setting the others are tested against (default: the first)");
   po::options_description hidden;
   hidden.add_options()("file", po::value<std::string>(&file));
   const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--json]\n\n" << opts;
+    std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--json]\n"
+                 "       slipbench report RESULTS.h5 --compare KEY[,KEY...] [--baseline VALUE] "
+                 "[--by ...] [--json]\n\n"
+              << opts;
     return 0;
   }
   if (file.empty()) throw InputError("report: give a results file");
+  auto split = [](const std::string& text) {
+    std::vector<std::string> v;
+    std::stringstream ss(text);
+    std::string item;
+    while (std::getline(ss, item, ','))
+      if (item.find_first_not_of(" \t") != std::string::npos) {
+        const auto b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
+        v.push_back(item.substr(b, e - b + 1));
+      }
+    return v;
+  };
+  if (vm.count("baseline") && !vm.count("compare"))
+    throw InputError("report: --baseline needs --compare KEY");
   const ResultsReader r(file);
+  if (vm.count("compare")) {
+    CompareOptions co;
+    co.keys = split(compare);
+    if (co.keys.empty()) throw InputError("report --compare '" + compare + "': give a key");
+    co.baseline = baseline;
+    co.by = split(by);
+    co.json = vm.count("json") > 0;
+    co.file = file;
+    write_compare(std::cout, r, co);
+    return 0;
+  }
   ReportOptions ro = report_options_for(r, vm.count("json") > 0);
-  std::stringstream ss(by);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) ro.by.push_back(item);
+  ro.by = split(by);
   write_report(std::cout, r, ro);
   return 0;
 }

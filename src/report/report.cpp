@@ -15,8 +15,11 @@
 #include <unordered_map>
 #include <vector>
 
+#include "paired_stats.hpp"
 #include "slipbench/sim/simulation.hpp"
+#include "slipbench/study/sampling.hpp"
 #include "slipbench/study/scenario.hpp"
+#include "slipbench/study/study_file.hpp"
 
 namespace slipbench {
 
@@ -687,6 +690,374 @@ void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions
     write_json(os, rep, in.meta(), opt.json_extra);
   else
     write_text(os, rep, in.meta(), opt.preface);
+}
+
+// ---------- report --compare (paired comparison of the settings of keys)
+
+namespace {
+
+struct CmpRun {
+  int setting = 0;    // id into the settings
+  std::string group;  // replicate + the other grid keys' values
+  bool ok = false, inside = false, env = false;
+  double d_ult = kNaN, corner = kNaN, u_max = kNaN, sat = kNaN, cpu = kNaN;
+};
+
+struct SettingFigures {
+  long runs = 0;
+  double ok = kNaN, inside = kNaN, env = kNaN;
+  double d_ult_p50 = kNaN, d_ult_p95 = kNaN, corner_p50 = kNaN, u_max_p50 = kNaN, sat_mean = kNaN,
+         cpu_p50 = kNaN;
+};
+
+struct Binary {
+  long b = 0, c = 0;  // pairs where only the baseline / only the setting succeeded
+  double p = kNaN;
+};
+
+struct Paired {
+  int setting = 0;
+  long pairs = 0;
+  Binary ok, inside;
+  MedianCI ratio;  // d_ult(setting) / d_ult(baseline) over pairs with both finite, > 0
+  long above = 0, below = 0;
+  double sign_p = kNaN;
+};
+
+struct CmpStratum {
+  std::vector<int> cells;  // per key; empty for the overall row
+  long runs = 0;
+  std::vector<SettingFigures> settings;
+  std::vector<Paired> paired;
+};
+
+SettingFigures figures_of(const std::vector<const CmpRun*>& rs) {
+  SettingFigures f;
+  f.runs = static_cast<long>(rs.size());
+  if (rs.empty()) return f;
+  long ok = 0, inside = 0, env = 0;
+  std::vector<double> d, corner, u, cpu;
+  double sat = 0;
+  long n_sat = 0;
+  for (const CmpRun* r : rs) {
+    ok += r->ok;
+    inside += r->inside;
+    env += r->env;
+    cpu.push_back(r->cpu);
+    if (!r->ok) continue;
+    d.push_back(r->d_ult);
+    corner.push_back(r->corner);
+    u.push_back(r->u_max);
+    if (!std::isnan(r->sat)) sat += r->sat, ++n_sat;
+  }
+  const double n = static_cast<double>(rs.size());
+  f.ok = ok / n;
+  f.inside = inside / n;
+  f.env = env / n;
+  f.d_ult_p50 = quantile(d, 0.5);
+  f.d_ult_p95 = quantile(d, 0.95);
+  f.corner_p50 = quantile(corner, 0.5);
+  f.u_max_p50 = quantile(u, 0.5);
+  f.sat_mean = n_sat ? sat / static_cast<double>(n_sat) : kNaN;
+  f.cpu_p50 = quantile(cpu, 0.5);
+  return f;
+}
+
+Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
+  // Groups holding both settings (a group holds one run per setting).
+  std::map<std::string, std::pair<const CmpRun*, const CmpRun*>> g;
+  for (const CmpRun* r : rs) {
+    if (r->setting == base) g[r->group].first = r;
+    if (r->setting == other) g[r->group].second = r;
+  }
+  Paired p;
+  p.setting = other;
+  std::vector<double> ratios;
+  for (const auto& [key, ab] : g) {
+    const CmpRun *a = ab.first, *b = ab.second;
+    if (!a || !b) continue;
+    ++p.pairs;
+    p.ok.b += a->ok && !b->ok;
+    p.ok.c += !a->ok && b->ok;
+    p.inside.b += a->inside && !b->inside;
+    p.inside.c += !a->inside && b->inside;
+    if (std::isfinite(a->d_ult) && std::isfinite(b->d_ult) && a->d_ult > 0) {
+      const double q = b->d_ult / a->d_ult;
+      ratios.push_back(q);
+      p.above += q > 1;
+      p.below += q < 1;
+    }
+  }
+  p.ok.p = mcnemar_exact_p(p.ok.b, p.ok.c);
+  p.inside.p = mcnemar_exact_p(p.inside.b, p.inside.c);
+  p.ratio = median_ci(ratios, 0.95);
+  p.sign_p = sign_test_p(p.above, p.below);
+  return p;
+}
+
+std::string pct(double x) {
+  if (std::isnan(x)) return "-";
+  char b[16];
+  std::snprintf(b, sizeof b, "%.1f%%", 100 * x);
+  return b;
+}
+
+std::string pval(double p) {
+  if (std::isnan(p)) return "-";
+  char b[16];
+  std::snprintf(b, sizeof b, p < 1e-3 ? "%.1e" : "%.3g", p);
+  return b;
+}
+
+}  // namespace
+
+void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptions& opt) {
+  const RowSchema& s = in.schema();
+  auto need = [&](const std::string& name) {
+    const int f = s.find(name);
+    if (f < 0)
+      throw InputError("report --compare: the results file has no /runs field '" + name + "'");
+    return f;
+  };
+  if (opt.keys.empty()) throw InputError("report --compare: give the key to compare");
+  if (!in.has_field("replicate"))
+    throw InputError(
+        "report --compare: the results file has no /runs field 'replicate' (results format " +
+        std::to_string(in.meta().format_version) +
+        ", before paired studies): its runs have no pairs");
+  const int f_outcome = need("outcome"), f_rep = need("replicate"), f_dult = need("d_ult"),
+            f_env = need("envelope_ratio"), f_cpu = need("cpu_seconds");
+  const int f_dbr = in.has_field("d_bound_ratio") ? s.find("d_bound_ratio") : -1;
+  const int f_corner = s.find("corner_dev"), f_umax = s.find("u_max"),
+            f_sat = s.find("sat_fraction");
+
+  // The compared keys and the other grid keys, which (with the replicate)
+  // identify a pair group: runs that differ only in the compared keys.
+  std::vector<KeyColumn> cmp;
+  for (const std::string& k : opt.keys) {
+    if (s.find(k) < 0)
+      throw InputError("report --compare: unknown field '" + k + "'; " + valid_names_hint(s, k));
+    KeyColumn c = resolve_key(s, k);
+    c.mode = s.fields()[c.field].kind == RowField::Kind::kStr ? Mode::kText : Mode::kAuto;
+    cmp.push_back(c);
+  }
+  std::vector<int> other_grid;
+  {
+    const Study st = make_study(parse_study_text(in.meta().study_text, "/study"));
+    for (std::size_t j = 0; j < st.keys.size(); ++j) {
+      if (st.dists[j].kind != Distribution::Kind::kGrid) continue;
+      bool compared = false;
+      for (const KeyColumn& c : cmp) compared = compared || s.fields()[c.field].name == st.keys[j];
+      const int f = s.find(st.keys[j]);
+      if (!compared && f >= 0) other_grid.push_back(f);
+    }
+  }
+  std::vector<std::string> by = opt.by;
+  std::erase_if(
+      by, [](const std::string& b) { return b.find_first_not_of(" \t") == std::string::npos; });
+  const bool default_by = by.empty();
+  if (default_by) by = {"path.kind", "path_smoothness"};
+  std::vector<KeyColumn> keys;
+  for (const std::string& b : by) {
+    KeyColumn k = resolve_key(s, b);
+    bool compared = false;
+    for (const KeyColumn& c : cmp) compared = compared || c.field == k.field;
+    if (compared && !default_by)
+      throw InputError("report --compare: --by '" + b + "' is the compared key");
+    if (!compared) keys.push_back(std::move(k));
+  }
+
+  auto value_text = [&](const unsigned char* row, int field) {
+    return s.fields()[field].kind == RowField::Kind::kStr ? s.text(row, field)
+                                                          : shortest(s.number(row, field));
+  };
+  std::vector<std::string> settings;
+  std::map<std::string, int> setting_id;
+  std::vector<CmpRun> runs;
+  runs.reserve(static_cast<std::size_t>(std::min<long>(in.rows(), 1L << 20)));
+  std::vector<unsigned char> buf;
+  for (long first = 0; first < in.rows(); first += kBlock) {
+    const long count = std::min(kBlock, in.rows() - first);
+    in.read(first, count, buf);
+    for (long r = 0; r < count; ++r) {
+      const unsigned char* row = buf.data() + static_cast<std::size_t>(r) * s.row_size();
+      std::string label;
+      for (const KeyColumn& c : cmp)
+        label += (label.empty() ? "" : ", ") + value_text(row, c.field);
+      auto [it, fresh] = setting_id.try_emplace(label, static_cast<int>(settings.size()));
+      if (fresh) settings.push_back(label);
+      CmpRun run;
+      run.setting = it->second;
+      run.group = shortest(s.number(row, f_rep));
+      for (int f : other_grid) run.group += "\x1f" + value_text(row, f);
+      run.ok = s.text(row, f_outcome) == "ok";
+      run.d_ult = s.number(row, f_dult);
+      const double dbr = f_dbr >= 0 ? s.number(row, f_dbr) : kNaN;
+      run.inside = run.ok && dbr <= 1;
+      run.env = run.ok && s.number(row, f_env) <= 1;
+      run.corner = f_corner >= 0 ? s.number(row, f_corner) : kNaN;
+      run.u_max = f_umax >= 0 ? s.number(row, f_umax) : kNaN;
+      run.sat = f_sat >= 0 ? s.number(row, f_sat) : kNaN;
+      run.cpu = s.number(row, f_cpu);
+      runs.push_back(std::move(run));
+      for (KeyColumn& k : keys) {
+        if (k.mode == Mode::kText) {
+          const std::string t = s.text(row, k.field);
+          auto [ti, tf] = k.text_ids.try_emplace(t, static_cast<int>(k.texts.size()));
+          if (tf) k.texts.push_back(t);
+          k.text.push_back(ti->second);
+        } else {
+          k.num.push_back(s.number(row, k.field));
+        }
+      }
+    }
+  }
+  std::string key_names;
+  for (const std::string& k : opt.keys) key_names += (key_names.empty() ? "" : ",") + k;
+  if (settings.size() < 2)
+    throw InputError("report --compare: the results file does not vary '" + key_names + "' (" +
+                     (settings.empty() ? "no runs" : "every run has " + settings[0]) + ")");
+  int base = 0;
+  if (!opt.baseline.empty()) {
+    const auto it = setting_id.find(opt.baseline);
+    if (it == setting_id.end()) {
+      std::string list;
+      for (const auto& t : settings) list += (list.empty() ? "" : ", ") + t;
+      throw InputError("report --compare: --baseline '" + opt.baseline + "' is not a setting of '" +
+                       key_names + "' (settings: " + list + ")");
+    }
+    base = it->second;
+  }
+  for (KeyColumn& k : keys) classify(k);
+
+  // Strata, plus the overall row first.
+  std::map<std::vector<int>, std::vector<const CmpRun*>> by_cells;
+  std::vector<const CmpRun*> all;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    std::vector<int> cells;
+    for (const KeyColumn& k : keys) cells.push_back(k.cell_of_run[i]);
+    by_cells[cells].push_back(&runs[i]);
+    all.push_back(&runs[i]);
+  }
+  auto stratum_of = [&](std::vector<int> cells, const std::vector<const CmpRun*>& rs) {
+    CmpStratum st;
+    st.cells = std::move(cells);
+    st.runs = static_cast<long>(rs.size());
+    for (std::size_t k = 0; k < settings.size(); ++k) {
+      std::vector<const CmpRun*> mine;
+      for (const CmpRun* r : rs)
+        if (r->setting == static_cast<int>(k)) mine.push_back(r);
+      st.settings.push_back(figures_of(mine));
+      if (static_cast<int>(k) != base)
+        st.paired.push_back(paired_of(rs, base, static_cast<int>(k)));
+    }
+    return st;
+  };
+  std::vector<CmpStratum> strata;
+  strata.push_back(stratum_of({}, all));
+  for (const auto& [cells, rs] : by_cells) strata.push_back(stratum_of(cells, rs));
+  long pairs = 0;
+  for (const Paired& p : strata.front().paired) pairs += p.pairs;
+  if (pairs == 0)
+    throw InputError("report --compare: no runs of '" + key_names +
+                     "' form pairs (a pair: the same replicate and the same values of the other "
+                     "grid keys; run the settings as grid(...) values of a study with sampler = "
+                     "grid)");
+
+  auto stratum_label = [&](const CmpStratum& st) {
+    if (st.cells.empty()) return std::string("all runs");
+    std::string l;
+    for (std::size_t k = 0; k < keys.size(); ++k)
+      l += (l.empty() ? "" : ", ") + keys[k].name + " = " + keys[k].cells[st.cells[k]].label;
+    return l;
+  };
+
+  if (opt.json) {
+    os << "{\"compare\": [";
+    for (std::size_t k = 0; k < opt.keys.size(); ++k)
+      os << (k ? ", " : "") << json_str(opt.keys[k]);
+    os << "], \"baseline\": " << json_str(settings[base]) << ", \"settings\": [";
+    for (std::size_t k = 0; k < settings.size(); ++k)
+      os << (k ? ", " : "") << json_str(settings[k]);
+    os << "], \"runs\": " << runs.size() << ", \"by\": [";
+    for (std::size_t k = 0; k < keys.size(); ++k) os << (k ? ", " : "") << json_str(keys[k].name);
+    os << "], \"strata\": [";
+    for (std::size_t i = 0; i < strata.size(); ++i) {
+      const CmpStratum& st = strata[i];
+      os << (i ? ", " : "") << "\n  {\"key\": {";
+      for (std::size_t k = 0; k < st.cells.size(); ++k)
+        os << (k ? ", " : "") << json_str(keys[k].name) << ": "
+           << json_str(keys[k].cells[st.cells[k]].label);
+      os << "}, \"runs\": " << st.runs << ", \"settings\": [";
+      for (std::size_t k = 0; k < st.settings.size(); ++k) {
+        const SettingFigures& f = st.settings[k];
+        os << (k ? ", " : "") << "\n    {\"setting\": " << json_str(settings[k])
+           << ", \"runs\": " << f.runs << ", \"ok_rate\": " << json_num(f.ok)
+           << ", \"inside_d_star_rate\": " << json_num(f.inside)
+           << ", \"envelope_kept_rate\": " << json_num(f.env)
+           << ", \"d_ult_p50\": " << json_num(f.d_ult_p50)
+           << ", \"d_ult_p95\": " << json_num(f.d_ult_p95)
+           << ", \"corner_dev_p50\": " << json_num(f.corner_p50)
+           << ", \"u_max_p50\": " << json_num(f.u_max_p50)
+           << ", \"sat_fraction_mean\": " << json_num(f.sat_mean)
+           << ", \"cpu_seconds_p50\": " << json_num(f.cpu_p50) << "}";
+      }
+      os << "], \"paired\": [";
+      for (std::size_t k = 0; k < st.paired.size(); ++k) {
+        const Paired& p = st.paired[k];
+        auto bin = [&](const Binary& b) {
+          std::string o = "{\"baseline_only\": " + std::to_string(b.b) +
+                          ", \"setting_only\": " + std::to_string(b.c) +
+                          ", \"mcnemar_p\": " + json_num(b.p) + "}";
+          return o;
+        };
+        os << (k ? ", " : "") << "\n    {\"setting\": " << json_str(settings[p.setting])
+           << ", \"pairs\": " << p.pairs << ", \"ok\": " << bin(p.ok)
+           << ", \"inside_d_star\": " << bin(p.inside) << ", \"d_ult_ratio\": {\"n\": " << p.ratio.n
+           << ", \"median\": " << json_num(p.ratio.median)
+           << ", \"ci_lo\": " << json_num(p.ratio.lo) << ", \"ci_hi\": " << json_num(p.ratio.hi)
+           << ", \"ci_level\": " << json_num(p.ratio.level) << ", \"above\": " << p.above
+           << ", \"below\": " << p.below << ", \"sign_test_p\": " << json_num(p.sign_p) << "}}";
+      }
+      os << "]}";
+    }
+    os << "]}\n";
+    return;
+  }
+
+  os << "slipbench report --compare " << key_names << (opt.file.empty() ? "" : ": " + opt.file)
+     << "\n";
+  os << "  " << runs.size() << " runs, settings: ";
+  for (std::size_t k = 0; k < settings.size(); ++k)
+    os << (k ? ", " : "") << settings[k] << (static_cast<int>(k) == base ? " (baseline)" : "");
+  os << "\n  pairs: the same replicate";
+  if (!other_grid.empty()) os << " and the same values of the other grid keys";
+  os << "; inside d* = ok with d_bound_ratio <= 1; envelope = ok with envelope_ratio <= 1\n";
+  os << "  paired tests against the baseline: b/c = pairs where only the baseline / only the "
+        "setting succeeded,\n  exact McNemar p; d_ult ratio = setting / baseline, median with its "
+        "95% order-statistic CI, exact sign-test p\n";
+  std::size_t w = 8;
+  for (const auto& t : settings) w = std::max(w, t.size() + 2);
+  for (const CmpStratum& st : strata) {
+    os << "\n" << stratum_label(st) << " (" << st.runs << " runs)\n";
+    os << "  " << pad("setting", w) << pad("runs", 7) << pad("ok", 8) << pad("in d*", 8)
+       << pad("envelope", 10) << pad("d_ult p50", 11) << pad("d_ult p95", 11)
+       << pad("corner p50", 12) << pad("u_max p50", 11) << pad("sat", 8) << "cpu ms p50\n";
+    for (std::size_t k = 0; k < st.settings.size(); ++k) {
+      const SettingFigures& f = st.settings[k];
+      os << "  " << pad(settings[k], w) << pad(std::to_string(f.runs), 7) << pad(pct(f.ok), 8)
+         << pad(pct(f.inside), 8) << pad(pct(f.env), 10) << pad(g4(f.d_ult_p50), 11)
+         << pad(g4(f.d_ult_p95), 11) << pad(g4(f.corner_p50), 12) << pad(g4(f.u_max_p50), 11)
+         << pad(pct(f.sat_mean), 8) << g4(1e3 * f.cpu_p50) << "\n";
+    }
+    for (const Paired& p : st.paired) {
+      os << "  " << settings[p.setting] << " vs " << settings[base] << ": " << p.pairs
+         << " pairs;  ok b/c " << p.ok.b << "/" << p.ok.c << " p = " << pval(p.ok.p)
+         << ";  in d* b/c " << p.inside.b << "/" << p.inside.c << " p = " << pval(p.inside.p)
+         << ";  d_ult ratio " << g4(p.ratio.median) << " [" << g4(p.ratio.lo) << ", "
+         << g4(p.ratio.hi) << "] (n = " << p.ratio.n << ", sign p = " << pval(p.sign_p) << ")\n";
+    }
+  }
 }
 
 }  // namespace slipbench

@@ -11,10 +11,13 @@
 #include <boost/property_tree/ptree.hpp>
 #include <cmath>
 #include <filesystem>
+#include <map>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "../../src/report/paired_stats.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/scenario.hpp"
@@ -448,4 +451,175 @@ TEST(Report, JsonEscapesAndNulls) {
   EXPECT_EQ(list(s, "worst"), (std::vector<std::string>{"0"}));
   EXPECT_EQ(num(at(t, "headline"), "n"), 0);
   EXPECT_NE(js.find("\"fraction\": null"), std::string::npos);
+}
+
+// ---------------------------------------------------------------- --compare
+
+namespace {
+
+// A paired study written by hand: law = grid(pena2014, samson), kv =
+// grid(0, 1), 40 replicates; every (replicate, kv) group holds one run per
+// law. Outcomes and d_ult from a seeded generator; the test counts the
+// discordant pairs and the ratios itself.
+struct PRow {
+  long index, replicate;
+  std::string law;
+  double kv;
+  bool ok;
+  double d_ult;
+};
+
+std::vector<PRow> paired_rows() {
+  std::vector<PRow> v;
+  std::mt19937_64 g(11);
+  std::uniform_real_distribution<double> U(0, 1);
+  long i = 0;
+  for (const char* law : {"pena2014", "samson"})
+    for (double kv : {0.0, 1.0})
+      for (long j = 0; j < 40; ++j) {
+        const bool samson = std::string(law) == "samson";
+        const bool ok = U(g) < (samson ? 0.7 : 0.9);
+        // d_* = 1: d_ult is d_bound_ratio; samson's larger by 1.5x plus noise.
+        const double d =
+            (0.5 + 0.1 * static_cast<double>(j % 7)) * (samson ? 1.5 : 1.0) * (0.8 + 0.4 * U(g));
+        v.push_back({i++, j, law, kv, ok, ok ? d : kNaN});
+      }
+  return v;
+}
+
+void write_paired(const std::string& path, const std::vector<PRow>& rows, bool drop_last) {
+  const RowSchema schema = RowSchema::standard();
+  ResultsMeta meta;
+  meta.study_text =
+      "[study]\nruns = 40\nsampler = grid\n[controller]\nlaw = grid(pena2014, samson)\nkv = "
+      "grid(0, 1)\n";
+  meta.seed = 1;
+  meta.runs_planned = static_cast<long>(rows.size());
+  meta.complete = !drop_last;
+  const std::size_t n = rows.size() - (drop_last ? 1 : 0);
+  std::vector<unsigned char> buf(schema.row_size() * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const PRow& r = rows[i];
+    Scenario sc;
+    apply_key(sc, "controller.law", r.law);
+    sc.controller.kv = r.kv;
+    sc.replicate = r.replicate;
+    apply_key(sc, "path.kind", "circle");
+    RunRecord rec;
+    rec.outcome = r.ok ? Outcome::kOk : Outcome::kLeftTube;
+    rec.d_ult = r.d_ult;
+    rec.d_star = 1.0;
+    rec.d_bound_ratio = r.d_ult;
+    rec.envelope_ratio = 0.5;
+    rec.cpu_seconds = 1e-3;
+    schema.pack(run_fields(r.index, sc, rec), buf.data() + i * schema.row_size());
+  }
+  ResultsWriter w(path, meta, schema, true);
+  w.append(buf.data(), n);
+  w.commit();
+}
+
+}  // namespace
+
+// The pairing, counts and tests of report --compare against a count made
+// here from the rows: b/c per binary outcome over (replicate, kv) groups,
+// the median paired ratio of d_ult, and the exact p-values of
+// paired_stats.hpp (tested on their own in paired_stats_test).
+TEST(Compare, PairsByReplicateAndTheOtherGridKeys) {
+  const TempFile f("compare");
+  const std::vector<PRow> rows = paired_rows();
+  write_paired(f.path(), rows, true);  // the last run lost: its pair drops out
+  std::map<std::pair<long, double>, std::pair<const PRow*, const PRow*>> groups;
+  for (std::size_t i = 0; i + 1 < rows.size(); ++i) {
+    auto& gp = groups[{rows[i].replicate, rows[i].kv}];
+    (rows[i].law == "pena2014" ? gp.first : gp.second) = &rows[i];
+  }
+  long pairs = 0, b_ok = 0, c_ok = 0, b_in = 0, c_in = 0, above = 0, below = 0;
+  std::vector<double> ratios;
+  for (const auto& [k, ab] : groups) {
+    if (!ab.first || !ab.second) continue;
+    ++pairs;
+    const PRow &a = *ab.first, &b = *ab.second;
+    b_ok += a.ok && !b.ok;
+    c_ok += !a.ok && b.ok;
+    const bool ia = a.ok && a.d_ult <= 1, ib = b.ok && b.d_ult <= 1;
+    b_in += ia && !ib;
+    c_in += !ia && ib;
+    if (a.ok && b.ok) {
+      ratios.push_back(b.d_ult / a.d_ult);
+      above += b.d_ult > a.d_ult;
+      below += b.d_ult < a.d_ult;
+    }
+  }
+  ASSERT_EQ(pairs, 79);
+  ASSERT_GT(b_ok + c_ok, 5);
+  std::sort(ratios.begin(), ratios.end());
+  const double median = ratios.size() % 2
+                            ? ratios[ratios.size() / 2]
+                            : 0.5 * (ratios[ratios.size() / 2 - 1] + ratios[ratios.size() / 2]);
+  const ResultsReader in(f.path());
+  CompareOptions co;
+  co.keys = {"controller.law"};
+  co.json = true;
+  std::ostringstream os;
+  write_compare(os, in, co);
+  const ptree t = parse(os.str());
+  EXPECT_EQ(t.get<std::string>("baseline"), "pena2014");
+  const ptree& all = t.get_child("strata").front().second;
+  EXPECT_EQ(all.get<long>("runs"), static_cast<long>(rows.size()) - 1);
+  const ptree& p = all.get_child("paired").front().second;
+  EXPECT_EQ(p.get<std::string>("setting"), "samson");
+  EXPECT_EQ(p.get<long>("pairs"), pairs);
+  EXPECT_EQ(p.get<long>("ok.baseline_only"), b_ok);
+  EXPECT_EQ(p.get<long>("ok.setting_only"), c_ok);
+  EXPECT_EQ(p.get<long>("inside_d_star.baseline_only"), b_in);
+  EXPECT_EQ(p.get<long>("inside_d_star.setting_only"), c_in);
+  EXPECT_NEAR(p.get<double>("ok.mcnemar_p"), mcnemar_exact_p(b_ok, c_ok), 1e-15);
+  EXPECT_NEAR(p.get<double>("inside_d_star.mcnemar_p"), mcnemar_exact_p(b_in, c_in), 1e-15);
+  EXPECT_EQ(p.get<long>("d_ult_ratio.n"), static_cast<long>(ratios.size()));
+  EXPECT_DOUBLE_EQ(p.get<double>("d_ult_ratio.median"), median);
+  EXPECT_EQ(p.get<long>("d_ult_ratio.above"), above);
+  EXPECT_EQ(p.get<long>("d_ult_ratio.below"), below);
+  EXPECT_NEAR(p.get<double>("d_ult_ratio.sign_test_p"), sign_test_p(above, below), 1e-15);
+  EXPECT_GT(median, 1.2);  // the generator made samson's d_ult 1.5x
+  EXPECT_LT(p.get<double>("d_ult_ratio.ci_lo"), median);
+  EXPECT_GT(p.get<double>("d_ult_ratio.ci_hi"), median);
+  // The baseline may be chosen: the ratio inverts, the counts swap.
+  co.baseline = "samson";
+  std::ostringstream os2;
+  write_compare(os2, in, co);
+  const ptree t2 = parse(os2.str());
+  const ptree& q = t2.get_child("strata").front().second.get_child("paired").front().second;
+  EXPECT_EQ(q.get<long>("ok.baseline_only"), c_ok);
+  EXPECT_EQ(q.get<long>("ok.setting_only"), b_ok);
+  EXPECT_EQ(q.get<long>("d_ult_ratio.above"), below);
+}
+
+// Bad --compare input: one line each (exit 2 through the CLI).
+TEST(Compare, RefusesKeysWithoutVariationOrPairs) {
+  const TempFile f("compare_bad");
+  write_paired(f.path(), paired_rows(), false);
+  const ResultsReader in(f.path());
+  auto msg = [&](std::vector<std::string> keys, std::string baseline = "") {
+    CompareOptions co;
+    co.keys = std::move(keys);
+    co.baseline = std::move(baseline);
+    std::ostringstream os;
+    try {
+      write_compare(os, in, co);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(msg({"controller.k2"}),
+            "report --compare: the results file does not vary 'controller.k2' (every run has 1)");
+  EXPECT_EQ(msg({"controller.law"}, "kanayama"),
+            "report --compare: --baseline 'kanayama' is not a setting of 'controller.law' "
+            "(settings: pena2014, samson)");
+  EXPECT_EQ(msg({"nope"}).rfind("report --compare: unknown field 'nope'", 0), 0u);
+  // The replicate is unique per run for another key: no pairs.
+  EXPECT_EQ(msg({"index"}).rfind("report --compare: no runs of 'index' form pairs", 0), 0u);
+  // Both grid keys at once: 4 settings, every group holds all four.
+  EXPECT_EQ(msg({"controller.law", "controller.kv"}), "accepted");
 }

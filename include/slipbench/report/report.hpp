@@ -68,4 +68,24 @@ struct ReportOptions {
 /// Writes the report of `in` to `os` (see the contract above).
 void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt);
 
+/// `report --compare KEY[,KEY...]`: the settings (value combinations) of the
+/// compared keys, paired by the /runs field replicate and the other grid
+/// keys (common random numbers, sampling.hpp). Per stratum (by; default
+/// path.kind, path_smoothness) and over all runs: each setting's ok rate,
+/// inside-d* rate (ok and d_bound_ratio <= 1), envelope-kept rate (ok and
+/// envelope_ratio <= 1), d_ult p50/p95, corner_dev, u_max, sat_fraction and
+/// CPU; then each setting against the baseline on its pairs: exact McNemar
+/// tests on ok and inside-d*, and the median paired ratio of d_ult with its
+/// distribution-free 95 % CI and the exact sign test (paired_stats.hpp).
+/// Throws InputError (one line) for an unknown key, a key the file does not
+/// vary, an unknown baseline, or runs without pairs.
+struct CompareOptions {
+  std::vector<std::string> keys;  ///< the compared keys (a setting: their values)
+  std::string baseline;           ///< the baseline setting's label; empty: the first setting
+  std::vector<std::string> by;    ///< strata; empty: path.kind, path_smoothness
+  bool json = false;
+  std::string file;  ///< the results file's name, for the text header
+};
+void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptions& opt);
+
 }  // namespace slipbench
