@@ -3,6 +3,9 @@
 //  * control law per call: the kinematic command alone, and the full torque
 //    law (branch foot point with dual numbers, AD d/dt v_c, computed torque),
 //    on line, circle, filleted rhombus and spline; the projection rules alone;
+//  * each tracking law (MODEL.md 5b): its command with its AD derivative
+//    alone (BM_LawCommand), and the controller with it as the plant calls it
+//    (BM_LawController: foot point, reference point, law, saturation, torque);
 //  * plant right-hand side, closed-loop Jacobian, one Rosenbrock step;
 //  * one closed-loop lap of the paper rhombus (fillet 0.25 m, v* = 9.36 cm/s)
 //    for ε from 0 to 1e-2 with both integrators, with steps, rhs evaluations
@@ -99,6 +102,47 @@ void BM_TorqueLaw(benchmark::State& st) {
   st.SetLabel(kKindNames[st.range(0)]);
 }
 BENCHMARK(BM_TorqueLaw)->DenseRange(0, 3);
+
+// The law's command in dual numbers (value and d/dt along the motion, with
+// ∂/∂t for kanayama) from a prepared input: the law's own cost.
+void BM_LawCommand(benchmark::State& st) {
+  Fixture f(static_cast<int>(st.range(1)));
+  ControllerParams cp = f.cp;
+  cp.law = static_cast<LawId>(st.range(0));
+  const TrackingLaw& lw = law(cp.law);
+  const Dual x1(f.y[kX1], 0.04), x2(f.y[kX2], 0.02), th(f.y[kTheta], 0.01), t(30.0, 1.0);
+  const Foot<Dual> ft = f.path.foot<Dual>(f.pr.branch, x1, x2, f.pr.s);
+  const Dual psi = th + 0.5 * kPi;
+  const Dual alpha = psi - ft.gamma;
+  LawInput<Dual> in{t, x1, x2, psi, ft.s, ft.d, alpha, ft.kappa, ft.dkappa};
+  in.ref = f.path.point_on<Dual>(f.pr.branch, Dual(f.pr.s + 0.01, cp.v_star));
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(in);
+    Command<Dual> c = lw.command(cp, in);
+    benchmark::DoNotOptimize(c);
+  }
+  st.SetLabel(std::string(lw.name()) + " " + kKindNames[st.range(1)]);
+}
+BENCHMARK(BM_LawCommand)->ArgsProduct({{0, 1, 2}, {1, 2, 3}});
+
+// The controller as the closed loop's right-hand side calls it (metrics off),
+// with each law.
+void BM_LawController(benchmark::State& st) {
+  Fixture f(static_cast<int>(st.range(1)));
+  ControllerParams cp = f.cp;
+  cp.law = static_cast<LawId>(st.range(0));
+  const Controller ctl(cp, f.plant, f.path);
+  const EvalPoint at{30.0, f.pr.branch, f.pr.s, f.path.branch_at(ctl.ref_s(30.0))};
+  const SatMode free_mode;
+  for (auto _ : st) {
+    State y = f.y;
+    benchmark::DoNotOptimize(y);
+    ControlOutput c = ctl.evaluate(y, at, &free_mode, false);
+    benchmark::DoNotOptimize(c);
+  }
+  st.SetLabel(std::string(ctl.tracking_law().name()) + " " + kKindNames[st.range(1)]);
+}
+BENCHMARK(BM_LawController)->ArgsProduct({{0, 1, 2}, {1, 2, 3}});
 
 void BM_ProjectionRules(benchmark::State& st) {
   Fixture f(static_cast<int>(st.range(0)));

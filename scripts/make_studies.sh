@@ -34,9 +34,13 @@ run studies/tikhonov.ini "$RES/tikhonov.h5"
 run studies/velocity_feedback.ini "$RES/velocity_feedback.h5"
 if [ $QUICK = 1 ]; then
   run studies/robustness.ini "$RES/robustness.h5" --runs 400
+  run studies/laws.ini "$RES/laws.h5" --runs 40
 else
   run studies/robustness.ini "$RES/robustness.h5"
+  run studies/laws.ini "$RES/laws.h5"
 fi
+"$SB" report "$RES/laws.h5" --compare controller.law,controller.xi --json > "$RES/laws.compare.json"
+"$SB" report "$RES/laws.h5" --compare controller.law,controller.xi > "$RES/laws.compare.txt"
 {
   echo "# Results"
   echo
@@ -110,5 +114,13 @@ TXT
   echo "\`studies/estimate_example.ini\` and a smooth-path space it writes)."
   echo
   $PY studies/analysis/adaptive.py "$SB" "$RES" "$FIG" $([ $QUICK = 1 ] && echo --quick)
+  echo
+  echo "## 7. Controller benchmark: the paper's law against Samson's and Kanayama's (studies/laws.ini)"
+  echo
+  echo "Commands: \`build/slipbench run studies/laws.ini$([ $QUICK = 1 ] && echo ' --runs 40')\`,"
+  echo "\`build/slipbench report laws.h5 --compare controller.law,controller.xi [--json]\`,"
+  echo "\`studies/analysis/laws.py laws.h5 laws.compare.json docs/figures\`."
+  echo
+  $PY studies/analysis/laws.py "$RES/laws.h5" "$RES/laws.compare.json" "$FIG"
 } > "$DOCS/RESULTS.md"
 echo "wrote $DOCS/RESULTS.md and $FIG/"
