@@ -1,6 +1,8 @@
 // The study runner end to end, through the real binary: determinism across
 // thread counts and shards, resume after a real `kill -9`, replay bit for
 // bit, and bad inputs that must not corrupt an existing output.
+#include "slipbench/run/runner.hpp"
+
 #include <H5Cpp.h>
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -9,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -249,4 +252,45 @@ TEST(Runner, StudyWhereEveryRunFailsStillWritesFileAndReport) {
   for (long i = 0; i < r.rows(); ++i)
     EXPECT_EQ(r.schema().text(buf.data() + i * r.schema().row_size(), fo), "step_limit");
   EXPECT_EQ(run("report " + tmp("allfail.h5") + " --json", &err), 0) << err;
+}
+
+// Results format 4 pairs a grid study's replicates; a format-3 file's grid
+// runs drew by run index. Such a file keeps its own streams: replay
+// re-simulates run K with the draw by index (here the file's rows are
+// format 4's, so the replayed record differs and says so), and --resume
+// and merge refuse it with one line.
+TEST(Runner, Format3GridFileKeepsItsStreamsAndIsNotResumed) {
+  const std::string st = tmp("grid.ini"), out = tmp("grid.h5");
+  std::ofstream(st) << "[study]\nruns = 4\nseed = 3\nsampler = grid\n[controller]\n"
+                       "kv = grid(0.5, 1)\nv_star = uniform(0.03, 0.09)\n[path]\nkind = circle\n"
+                       "[sim]\nt_end = 10\n";
+  fs::remove(out);
+  ASSERT_TRUE(ran(run("run " + st + " --quiet --out " + out)));
+  // Replay of the format-4 file: identical.
+  const ReplayResult same = replay_run(out, 5, tmp("r5.h5"), true);
+  EXPECT_TRUE(same.stored);
+  EXPECT_TRUE(same.differing.empty());
+  {
+    H5::H5File f(out, H5F_ACC_RDWR);
+    H5::Attribute a = f.openAttribute("format_version");
+    const int three = 3;
+    a.write(H5::PredType::NATIVE_INT, &three);
+  }
+  EXPECT_EQ(ResultsReader(out).meta().format_version, 3);
+  // Run 5 is replicate 1 of grid point 1. Replay takes the random keys from
+  // the row's stored u point (format 3 has them), and the run's own stream
+  // and replicate from the format's rule: format 3's is the run index, so
+  // the replayed replicate (5) differs from this format-4 row's (1), and
+  // nothing else does.
+  const ReplayResult old = replay_run(out, 5, tmp("r5old.h5"), true);
+  EXPECT_TRUE(old.stored);
+  EXPECT_EQ(old.differing, std::vector<std::string>{"replicate"});
+  std::string err;
+  EXPECT_EQ(run("run " + st + " --quiet --resume --out " + out, &err), 2);
+  EXPECT_NE(err.find("--resume: results format 3 (an earlier slipbench) drew a grid study's"),
+            std::string::npos)
+      << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1);
+  EXPECT_EQ(run("merge " + tmp("m.h5") + " " + out + " --force", &err), 2);
+  EXPECT_NE(err.find("results format 3"), std::string::npos) << err;
 }
