@@ -315,6 +315,18 @@ KeyColumn resolve_key(const RowSchema& s, std::string name) {
   return k;
 }
 
+// Appends one row's value of the key to its column.
+void add_value(KeyColumn& k, const RowSchema& s, const unsigned char* row) {
+  if (k.mode == Mode::kText) {
+    const std::string t = s.text(row, k.field);
+    auto [ti, tf] = k.text_ids.try_emplace(t, static_cast<int>(k.texts.size()));
+    if (tf) k.texts.push_back(t);
+    k.text.push_back(ti->second);
+  } else {
+    k.num.push_back(s.number(row, k.field));
+  }
+}
+
 // ---------- per-stratum figures
 
 struct Run {
@@ -470,16 +482,7 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
             s.number(row, f_tr) > 0.01)
           ++rep.unconverged;
       }
-      for (KeyColumn& k : rep.keys) {
-        if (k.mode == Mode::kText) {
-          const std::string t = s.text(row, k.field);
-          auto [ti, tf] = k.text_ids.try_emplace(t, static_cast<int>(k.texts.size()));
-          if (tf) k.texts.push_back(t);
-          k.text.push_back(ti->second);
-        } else {
-          k.num.push_back(s.number(row, k.field));
-        }
-      }
+      for (KeyColumn& k : rep.keys) add_value(k, s, row);
     }
   }
   rep.total = static_cast<long>(runs.size());
@@ -889,7 +892,10 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
       CmpRun run;
       run.setting = it->second;
       run.group = shortest(s.number(row, f_rep));
-      for (int f : other_grid) run.group += "\x1f" + value_text(row, f);
+      for (int f : other_grid) {
+        run.group += '\x1f';  // (not "\x1f" + text: GCC 12 warns falsely, -Wrestrict)
+        run.group += value_text(row, f);
+      }
       run.ok = s.text(row, f_outcome) == "ok";
       run.d_ult = s.number(row, f_dult);
       const double dbr = f_dbr >= 0 ? s.number(row, f_dbr) : kNaN;
@@ -900,16 +906,7 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
       run.sat = f_sat >= 0 ? s.number(row, f_sat) : kNaN;
       run.cpu = s.number(row, f_cpu);
       runs.push_back(std::move(run));
-      for (KeyColumn& k : keys) {
-        if (k.mode == Mode::kText) {
-          const std::string t = s.text(row, k.field);
-          auto [ti, tf] = k.text_ids.try_emplace(t, static_cast<int>(k.texts.size()));
-          if (tf) k.texts.push_back(t);
-          k.text.push_back(ti->second);
-        } else {
-          k.num.push_back(s.number(row, k.field));
-        }
-      }
+      for (KeyColumn& k : keys) add_value(k, s, row);
     }
   }
   std::string key_names;

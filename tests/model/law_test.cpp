@@ -43,24 +43,8 @@ Path path_of(const Scenario& sc) {
   return *build_path(sc, why);
 }
 
-std::map<std::string, std::vector<double>> read_h5(const std::string& file) {
-  H5::H5File f(test::data_path(file), H5F_ACC_RDONLY);
-  std::map<std::string, std::vector<double>> out;
-  for (const char* c : kTrajectoryColumns) {
-    H5::DataSet ds = f.openDataSet(std::string("trajectory/") + c);
-    hsize_t n = 0;
-    ds.getSpace().getSimpleExtentDims(&n);
-    std::vector<double> v(n);
-    ds.read(v.data(), H5::PredType::NATIVE_DOUBLE);
-    out[c] = v;
-  }
-  return out;
-}
-
 int col(const char* name) {
-  for (size_t i = 0; i < kTrajectoryColumns.size(); ++i)
-    if (std::string(kTrajectoryColumns[i]) == name) return static_cast<int>(i);
-  return -1;
+  return test::traj_col(name);
 }
 
 Scenario circle_loop(const char* law, double d0, double alpha0) {
@@ -187,7 +171,7 @@ TEST(Laws, ReproduceTheOracleTrajectories) {
     sc.sim.atol = 1e-11;
     Trajectory tr;
     const RunRecord r = simulate(sc, &tr);
-    const auto ref = read_h5("oracle/" + kv.first + ".h5");
+    const auto ref = test::read_reference("oracle/" + kv.first + ".h5");
     ASSERT_EQ(tr.rows.size(), ref.at("t").size()) << kv.first;
     double pose = 0, cmd = 0;
     for (size_t i = 0; i < tr.rows.size(); ++i) {
