@@ -406,6 +406,7 @@ struct Report {
   std::vector<int> outcome_pos;            // outcome id → display position
   long total = 0;
   long head_k = 0, head_n = 0;      // the headline (smooth paths): inside / tested
+  long other_laws = 0;              // runs of laws for which Lemma 1 is no theorem (left out)
   long fillet_k = 0, fillet_n = 0;  // the same on filleted rhombi
   // Lemma 1's envelope (envelope_ratio <= 1) on the same runs, and the runs
   // outside the ball whose envelope transient at the ultimate window's start
@@ -430,6 +431,10 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
 
   Report rep;
   rep.has_transient = f_tr >= 0;
+  // Lemma 1 is a theorem for the paper's law only (MODEL.md 5b): other laws'
+  // runs are measured against the same ball by report --compare, not counted
+  // in the headline. Files before format 4 hold the paper's law only.
+  const int f_law = in.has_field("controller.law") ? s.find("controller.law") : -1;
   rep.by = opt.by;
   rep.by.erase(std::remove_if(rep.by.begin(), rep.by.end(),
                               [](const std::string& b) {
@@ -464,7 +469,9 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
               s.number(row, f_br),
               s.number(row, f_dult)};
       runs.push_back(run);
-      if (run.ok && run.a1) {
+      const bool theorem = f_law < 0 || find_law(s.text(row, f_law)) == kPena2014;
+      if (!theorem) ++rep.other_laws;
+      if (run.ok && run.a1 && theorem) {
         const PathClass pc = f_smooth >= 0
                                  ? path_class(smoothness_from_name(s.text(row, f_smooth)))
                                  : legacy_path_class(s.text(row, f_kind), s.number(row, f_fillet));
@@ -560,6 +567,9 @@ std::string headline(const Report& rep) {
   if (rep.fillet_n > 0)
     h += "\n  and in " + share(rep.fillet_k, rep.fillet_n) +
          " on filleted rhombi (curvature jumps at the tangent points)";
+  if (rep.other_laws > 0)
+    h += "\n  (runs of controller.law = pena2014 only, whose theorem it is; the " +
+         std::to_string(rep.other_laws) + " runs of other laws: report --compare controller.law)";
   return h;
 }
 
@@ -654,11 +664,12 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta,
      << ", \"complete\": " << (meta.complete ? "true" : "false")
      << ",\n \"outcomes\": " << json_outcomes(rep, rep.outcome_totals)
      << ",\n \"headline\": {\"inside\": " << rep.head_k << ", \"n\": " << rep.head_n
-     << ", \"fraction\": " << json_num(frac) << ", \"ci\": [" << json_num(hci.lo) << ", "
-     << json_num(hci.hi) << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k
-     << ", \"n\": " << rep.fillet_n << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": ["
-     << json_num(fci.lo) << ", " << json_num(fci.hi)
-     << "]},\n \"headline_envelope\": {\"kept\": " << rep.head_env << ", \"n\": " << rep.head_n
+     << ", \"other_law_runs\": " << rep.other_laws << ", \"fraction\": " << json_num(frac)
+     << ", \"ci\": [" << json_num(hci.lo) << ", " << json_num(hci.hi)
+     << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k << ", \"n\": " << rep.fillet_n
+     << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": [" << json_num(fci.lo) << ", "
+     << json_num(fci.hi) << "]},\n \"headline_envelope\": {\"kept\": " << rep.head_env
+     << ", \"n\": " << rep.head_n
      << "}, \"headline_filleted_envelope\": {\"kept\": " << rep.fillet_env
      << ", \"n\": " << rep.fillet_n << "}, \"unconverged_outside\": "
      << (rep.has_transient ? std::to_string(rep.unconverged) : std::string("null"))

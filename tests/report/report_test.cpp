@@ -511,6 +511,8 @@ void write_paired(const std::string& path, const std::vector<PRow>& rows, bool d
     rec.d_star = 1.0;
     rec.d_bound_ratio = r.d_ult;
     rec.envelope_ratio = 0.5;
+    rec.bound_ratio = 0.5;
+    rec.assumption1_held = true;
     rec.cpu_seconds = 1e-3;
     schema.pack(run_fields(r.index, sc, rec), buf.data() + i * schema.row_size());
   }
@@ -622,4 +624,22 @@ TEST(Compare, RefusesKeysWithoutVariationOrPairs) {
   EXPECT_EQ(msg({"index"}).rfind("report --compare: no runs of 'index' form pairs", 0), 0u);
   // Both grid keys at once: 4 settings, every group holds all four.
   EXPECT_EQ(msg({"controller.law", "controller.kv"}), "accepted");
+}
+
+// Lemma 1 is the paper's law's theorem: the headline counts only its runs
+// and says how many runs of other laws it left out.
+TEST(Compare, HeadlineCountsOnlyThePapersLaw) {
+  const TempFile f("headline_laws");
+  const std::vector<PRow> rows = paired_rows();
+  write_paired(f.path(), rows, false);
+  long pena_ok = 0, others = 0;
+  for (const PRow& r : rows) {
+    pena_ok += r.law == "pena2014" && r.ok;
+    others += r.law != "pena2014";
+  }
+  const ptree t = parse(report_of(f.path(), {}, true));
+  EXPECT_EQ(t.get<long>("headline.n"), pena_ok);
+  EXPECT_EQ(t.get<long>("headline.inside"), pena_ok);
+  EXPECT_EQ(t.get<long>("headline.other_law_runs"), others);
+  EXPECT_NE(report_of(f.path(), {}, false).find("the 80 runs of other laws"), std::string::npos);
 }
