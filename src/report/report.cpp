@@ -781,8 +781,13 @@ Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
   // Groups holding both settings (a group holds one run per setting).
   std::map<std::string, std::pair<const CmpRun*, const CmpRun*>> g;
   for (const CmpRun* r : rs) {
-    if (r->setting == base) g[r->group].first = r;
-    if (r->setting == other) g[r->group].second = r;
+    if (r->setting != base && r->setting != other) continue;
+    auto& slot = r->setting == base ? g[r->group].first : g[r->group].second;
+    if (slot)
+      throw InputError(
+          "report --compare: two runs of one setting share a replicate and the other grid keys "
+          "(a grid with repeated values?): their pairs are ambiguous");
+    slot = r;
   }
   Paired p;
   p.setting = other;
@@ -795,7 +800,9 @@ Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
     p.ok.c += !a->ok && b->ok;
     p.inside.b += a->inside && !b->inside;
     p.inside.c += !a->inside && b->inside;
-    if (std::isfinite(a->d_ult) && std::isfinite(b->d_ult) && a->d_ult > 0) {
+    // The ratio compares ultimate errors: both runs must have run their
+    // course (a tube exit late in the window has a finite, meaningless d_ult).
+    if (a->ok && b->ok && std::isfinite(a->d_ult) && std::isfinite(b->d_ult) && a->d_ult > 0) {
       const double q = b->d_ult / a->d_ult;
       ratios.push_back(q);
       p.above += q > 1;
@@ -807,6 +814,13 @@ Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
   p.ratio = median_ci(ratios, 0.95);
   p.sign_p = sign_test_p(p.above, p.below);
   return p;
+}
+
+std::string g6(double x) {
+  if (std::isnan(x)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", x);
+  return b;
 }
 
 std::string pct(double x) {
@@ -937,6 +951,24 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
     base = it->second;
   }
   for (KeyColumn& k : keys) classify(k);
+  // A stratum key must be the same for both runs of a pair (a study key, not
+  // an outcome or a metric), or strata would split pairs and condition the
+  // paired tests on their result.
+  {
+    std::map<std::string, std::vector<int>> cells_of_group;
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      std::vector<int> cells;
+      for (const KeyColumn& k : keys) cells.push_back(k.cell_of_run[i]);
+      auto [it, fresh] = cells_of_group.try_emplace(runs[i].group, cells);
+      if (!fresh && it->second != cells) {
+        for (std::size_t k = 0; k < keys.size(); ++k)
+          if (it->second[k] != cells[k])
+            throw InputError("report --compare: --by '" + keys[k].name +
+                             "' differs between the runs of a pair; stratify by keys the pairs "
+                             "share (study keys other than the compared ones)");
+      }
+    }
+  }
 
   // Strata, plus the overall row first.
   std::map<std::vector<int>, std::vector<const CmpRun*>> by_cells;
@@ -1042,8 +1074,9 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
   if (!other_grid.empty()) os << " and the same values of the other grid keys";
   os << "; inside d* = ok with d_bound_ratio <= 1; envelope = ok with envelope_ratio <= 1\n";
   os << "  paired tests against the baseline: b/c = pairs where only the baseline / only the "
-        "setting succeeded,\n  exact McNemar p; d_ult ratio = setting / baseline, median with its "
-        "95% order-statistic CI, exact sign-test p\n";
+        "setting succeeded,\n  exact McNemar p; d_ult ratio = setting / baseline over the pairs "
+        "where both are ok, median with its\n  order-statistic CI (95%, or the coverage shown "
+        "where n is too small), exact sign-test p\n";
   std::size_t w = 8;
   for (const auto& t : settings) w = std::max(w, t.size() + 2);
   for (const CmpStratum& st : strata) {
@@ -1062,8 +1095,12 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
       os << "  " << settings[p.setting] << " vs " << settings[base] << ": " << p.pairs
          << " pairs;  ok b/c " << p.ok.b << "/" << p.ok.c << " p = " << pval(p.ok.p)
          << ";  in d* b/c " << p.inside.b << "/" << p.inside.c << " p = " << pval(p.inside.p)
-         << ";  d_ult ratio " << g4(p.ratio.median) << " [" << g4(p.ratio.lo) << ", "
-         << g4(p.ratio.hi) << "] (n = " << p.ratio.n << ", sign p = " << pval(p.sign_p) << ")\n";
+         << ";  d_ult ratio " << g6(p.ratio.median) << " [" << g6(p.ratio.lo) << ", "
+         << g6(p.ratio.hi) << "]"
+         << (p.ratio.level >= 0.95 || std::isnan(p.ratio.level)
+                 ? std::string()
+                 : " (coverage " + g4(100 * p.ratio.level) + "%)")
+         << " (n = " << p.ratio.n << ", sign p = " << pval(p.sign_p) << ")\n";
     }
   }
 }

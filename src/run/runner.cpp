@@ -127,11 +127,12 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
   const Study study = study_from_results(*in[0], shards[0]);
   // The merged file is written in the current format, whose grid runs pair
   // their replicates: older grid shards cannot become one.
-  if (in[0]->meta().format_version < 4 && study.sampler == "grid")
-    throw InputError("merge: " + shards[0] + ": results format " +
-                     std::to_string(in[0]->meta().format_version) +
-                     " (an earlier slipbench) drew a grid study's random keys by run index; "
-                     "run the shards again to merge them");
+  for (std::size_t j = 0; j < in.size() && study.sampler == "grid"; ++j)
+    if (in[j]->meta().format_version < 4)
+      throw InputError("merge: " + shards[j] + ": results format " +
+                       std::to_string(in[j]->meta().format_version) +
+                       " (an earlier slipbench) drew a grid study's random keys by run index; "
+                       "run the shards again to merge them");
   const RowSchema schema = in[0]->schema();
   const int f_out = schema.find("outcome"), f_br = schema.find("bound_ratio");
   const std::size_t rs = schema.row_size();

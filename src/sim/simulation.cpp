@@ -562,6 +562,13 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
         verdict = {Outcome::kChattering, "sliding mode: 50 mode switches within 20 cm of travel"};
         break;
       }
+      // A state event that the bisection cannot tell from a scheduled time
+      // (within 1e-13 of it) is both: the new interval starts here too.
+      if (t1 == scheduled.next()) {
+        ++rec.time_events;
+        scheduled.advance();
+        sys.set_ref_branch(scheduled.ref_branch());
+      }
       restart_at(t1, y1, p1);
       grid.sample_until(t1, nullptr, y1, true);
     } else if (scheduled_event) {

@@ -482,7 +482,9 @@ std::vector<PRow> paired_rows() {
         // d_* = 1: d_ult is d_bound_ratio; samson's larger by 1.5x plus noise.
         const double d =
             (0.5 + 0.1 * static_cast<double>(j % 7)) * (samson ? 1.5 : 1.0) * (0.8 + 0.4 * U(g));
-        v.push_back({i++, j, law, kv, ok, ok ? d : kNaN});
+        // A failed run may still have a finite d_ult (a tube exit late in the
+        // ultimate window): it must not enter the paired ratio.
+        v.push_back({i++, j, law, kv, ok, ok ? d : (j % 2 ? 4.99 : kNaN)});
       }
   return v;
 }
@@ -622,6 +624,22 @@ TEST(Compare, RefusesKeysWithoutVariationOrPairs) {
   EXPECT_EQ(msg({"nope"}).rfind("report --compare: unknown field 'nope'", 0), 0u);
   // The replicate is unique per run for another key: no pairs.
   EXPECT_EQ(msg({"index"}).rfind("report --compare: no runs of 'index' form pairs", 0), 0u);
+  // A stratum key that differs within pairs (the outcome) would split them.
+  {
+    CompareOptions co;
+    co.keys = {"controller.law"};
+    co.by = {"outcome"};
+    std::ostringstream os;
+    try {
+      write_compare(os, in, co);
+      ADD_FAILURE() << "--by outcome accepted";
+    } catch (const InputError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(
+                    "report --compare: --by 'outcome' differs between the runs of a pair", 0),
+                0u)
+          << e.what();
+    }
+  }
   // Both grid keys at once: 4 settings, every group holds all four.
   EXPECT_EQ(msg({"controller.law", "controller.kv"}), "accepted");
 }

@@ -75,10 +75,13 @@ void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions
 /// inside-d* rate (ok and d_bound_ratio <= 1), envelope-kept rate (ok and
 /// envelope_ratio <= 1), d_ult p50/p95, corner_dev, u_max, sat_fraction and
 /// CPU; then each setting against the baseline on its pairs: exact McNemar
-/// tests on ok and inside-d*, and the median paired ratio of d_ult with its
-/// distribution-free 95 % CI and the exact sign test (paired_stats.hpp).
+/// tests on ok and inside-d*, and the median paired ratio of d_ult over the
+/// pairs where both runs are ok, with its distribution-free 95 % CI (its
+/// actual coverage when too few pairs reach 95 %) and the exact sign test
+/// (paired_stats.hpp). --by keys must be shared by the runs of a pair.
 /// Throws InputError (one line) for an unknown key, a key the file does not
-/// vary, an unknown baseline, or runs without pairs.
+/// vary, an unknown baseline, runs without pairs, ambiguous pairs, or a --by
+/// key that differs within a pair.
 struct CompareOptions {
   std::vector<std::string> keys;  ///< the compared keys (a setting: their values)
   std::string baseline;           ///< the baseline setting's label; empty: the first setting
