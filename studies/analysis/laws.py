@@ -103,10 +103,14 @@ for p in allr["paired"]:
 
     def fmt(v):
         return "-" if v is None else f"{v:.3g}"
+
+    def fmt6(v):
+        return "-" if v is None else f"{v:.6g}"
     print(f"| {p['setting']} | {p['pairs']} | {p['ok']['baseline_only']}/{p['ok']['setting_only']} | "
           f"{fmt(p['ok']['mcnemar_p'])} | {p['inside_d_star']['baseline_only']}/"
           f"{p['inside_d_star']['setting_only']} | {fmt(p['inside_d_star']['mcnemar_p'])} | "
-          f"{fmt(d['median'])} [{fmt(d['ci_lo'])}, {fmt(d['ci_hi'])}] | {fmt(d['sign_test_p'])} |")
+          f"{fmt6(d['median'])} [{fmt6(d['ci_lo'])}, {fmt6(d['ci_hi'])}] | "
+          f"{fmt(d['sign_test_p'])} |")
 print()
 
 
