@@ -141,7 +141,9 @@ T sinc(const T& a) {
 }  // namespace slipbench
 
 /// Registers the law struct `Law` at static initialization (for laws outside
-/// the library, e.g. a test's own law).
-#define SLIPBENCH_REGISTER_LAW(Law)                                                   \
-  static const ::slipbench::LawId slipbench_law_id_##Law = ::slipbench::register_law( \
-      *new ::slipbench::LawAdapter<Law>())  // NOLINT: lives for the whole program
+/// the library, e.g. a test's own law). The law object has static storage
+/// (not the heap: it outlives every use, and leak checkers see no leak).
+#define SLIPBENCH_REGISTER_LAW(Law)                                         \
+  static const ::slipbench::LawAdapter<Law> slipbench_law_##Law;            \
+  static const ::slipbench::LawId slipbench_law_id_##Law [[maybe_unused]] = \
+      ::slipbench::register_law(slipbench_law_##Law)
