@@ -57,11 +57,15 @@ const std::string kEpsDecade = "eps decade", kVstarBin = "v_star bin";
 
 // ---------- formatting
 
-std::string g4(double x) {
+// x with `digits` significant digits, "-" for NaN.
+std::string gN(double x, int digits) {
   if (std::isnan(x)) return "-";
   char b[32];
-  std::snprintf(b, sizeof b, "%.4g", x);
+  std::snprintf(b, sizeof b, "%.*g", digits, x);
   return b;
+}
+std::string g4(double x) {
+  return gN(x, 4);
 }
 
 // Shortest text that reads back to the same double.
@@ -816,13 +820,6 @@ Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
   return p;
 }
 
-std::string g6(double x) {
-  if (std::isnan(x)) return "-";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", x);
-  return b;
-}
-
 std::string pct(double x) {
   if (std::isnan(x)) return "-";
   char b[16];
@@ -1095,8 +1092,8 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
       os << "  " << settings[p.setting] << " vs " << settings[base] << ": " << p.pairs
          << " pairs;  ok b/c " << p.ok.b << "/" << p.ok.c << " p = " << pval(p.ok.p)
          << ";  in d* b/c " << p.inside.b << "/" << p.inside.c << " p = " << pval(p.inside.p)
-         << ";  d_ult ratio " << g6(p.ratio.median) << " [" << g6(p.ratio.lo) << ", "
-         << g6(p.ratio.hi) << "]"
+         << ";  d_ult ratio " << gN(p.ratio.median, 6) << " [" << gN(p.ratio.lo, 6) << ", "
+         << gN(p.ratio.hi, 6) << "]"
          << (p.ratio.level >= 0.95 || std::isnan(p.ratio.level)
                  ? std::string()
                  : " (coverage " + g4(100 * p.ratio.level) + "%)")

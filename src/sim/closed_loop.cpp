@@ -55,8 +55,8 @@ bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State
   return true;
 }
 
-ControlOutput ClosedLoop::control(double t, const State& y) const {
-  return controller_->evaluate(y, at(t), &sat_);
+ControlOutput ClosedLoop::control(double t, const State& y, bool metrics) const {
+  return controller_->evaluate(y, at(t), &sat_, metrics);
 }
 
 SatMode ClosedLoop::natural_mode(double t, const State& y, int branch, double s_hint) const {

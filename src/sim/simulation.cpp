@@ -579,7 +579,8 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     } else {
       sys.set_branch(p1.branch, p1.s);
     }
-    if (sys.control(t1, y1).singular) {
+    // Only the command's NaN matters here: no metrics at every step.
+    if (sys.control(t1, y1, false).singular) {
       verdict.outcome = Outcome::kSingularCommand;
       break;
     }

@@ -66,8 +66,9 @@ class ClosedLoop {
   /// Diagonal of E(ε).
   const State& mass() const { return mass_; }
 
-  /// The controller's view of (t, y) on the frozen modes (for metrics).
-  ControlOutput control(double t, const State& y) const;
+  /// The controller's view of (t, y) on the frozen modes; `metrics` = false
+  /// skips the paper's e2, e3, V (Controller::evaluate).
+  ControlOutput control(double t, const State& y, bool metrics = true) const;
   /// The same with the saturation the raw commands call for at (t, y) on
   /// another branch (the mode a restart there starts with).
   SatMode natural_mode(double t, const State& y, int branch, double s_hint) const;
