@@ -169,9 +169,17 @@ void BM_PlantRhs(benchmark::State& st) {
 }
 BENCHMARK(BM_PlantRhs);
 
+// Arg 0: forward differences (sim.jacobian = fd), 1: exact (= exact).
+ClosedLoop::JacobianMethod jac_method(int64_t a) {
+  return a == 0 ? ClosedLoop::JacobianMethod::kForwardDifference
+                : ClosedLoop::JacobianMethod::kExact;
+}
+
 void BM_ClosedLoopJacobian(benchmark::State& st) {
   Fixture f(2);
   ClosedLoop sys(f.plant, f.ctl, f.path);
+  sys.set_jacobian_method(jac_method(st.range(0)));
+  st.SetLabel(st.range(0) == 0 ? "fd" : "exact");
   sys.set_branch(f.pr.branch, f.pr.s);
   State fy;
   sys.rhs(0.0, f.y, fy);
@@ -181,11 +189,13 @@ void BM_ClosedLoopJacobian(benchmark::State& st) {
     benchmark::DoNotOptimize(J);
   }
 }
-BENCHMARK(BM_ClosedLoopJacobian);
+BENCHMARK(BM_ClosedLoopJacobian)->Arg(0)->Arg(1);
 
 void BM_RosenbrockStep(benchmark::State& st) {
   Fixture f(2);
   ClosedLoop sys(f.plant, f.ctl, f.path);
+  sys.set_jacobian_method(jac_method(st.range(0)));
+  st.SetLabel(st.range(0) == 0 ? "fd" : "exact");
   sys.set_branch(f.pr.branch, f.pr.s);
   Rosenbrock<10>::Options o;
   Rosenbrock<10> rb(o);
@@ -207,7 +217,7 @@ void BM_RosenbrockStep(benchmark::State& st) {
       static_cast<double>(rb.stats().rejected - rej0) / std::max(1L, rb.stats().steps - n0);
   st.counters["h"] = h;
 }
-BENCHMARK(BM_RosenbrockStep);
+BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1);
 
 Scenario lap_scenario(double eps, const char* integrator) {
   Scenario sc;
@@ -266,12 +276,15 @@ void time_lap(benchmark::State& st, const Scenario& sc, bool show_rtol) {
   st.SetLabel(label);
 }
 
+// Integrator 0: Rosenbrock (sim.jacobian = fd), 1: IDA, 2: Rosenbrock with
+// sim.jacobian = exact.
 void BM_Lap(benchmark::State& st) {
-  const Scenario sc = lap_scenario(kEps[st.range(1)], st.range(0) == 0 ? "rosenbrock" : "sundials");
+  Scenario sc = lap_scenario(kEps[st.range(1)], st.range(0) == 1 ? "sundials" : "rosenbrock");
+  if (st.range(0) == 2) apply_key(sc, "sim.jacobian", "exact");
   time_lap(st, sc, false);
 }
 BENCHMARK(BM_Lap)
-    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4, 5, 6}})
+    ->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4, 5, 6}})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.2);
 
@@ -288,6 +301,32 @@ BENCHMARK(BM_LapIdaTol)
     ->ArgsProduct({{0, 1, 2, 3, 4}, {0, 4, 5}})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.2);
+
+// Tight tolerance, rtol 1e-9 (atol 1e-11): Rosenbrock fd (0), exact (2)
+// and IDA (1) on the speed issue's case (fillet 0.25 m, v* = 7.02 cm/s,
+// ε = 1e-6), where the finite-difference Jacobian broke the method down.
+void BM_LapTight(benchmark::State& st) {
+  Scenario sc = lap_scenario(1e-6, st.range(0) == 1 ? "sundials" : "rosenbrock");
+  apply_key(sc, "controller.v_star", "0.0702");
+  finalize_scenario(sc);
+  if (st.range(0) == 2) apply_key(sc, "sim.jacobian", "exact");
+  sc.sim.rtol = 1e-9;
+  sc.sim.atol = 1e-11;
+  RunRecord r;
+  for (auto _ : st) {
+    r = simulate(sc);
+    benchmark::DoNotOptimize(r);
+  }
+  st.counters["steps"] = static_cast<double>(r.steps);
+  st.counters["rejected"] = static_cast<double>(r.rejected_steps);
+  st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
+  st.SetLabel(std::string(st.range(0) == 1 ? "sundials" : "rosenbrock") +
+              (st.range(0) == 2   ? " exact"
+               : st.range(0) == 0 ? " fd"
+                                  : "") +
+              " rtol=1e-9");
+}
+BENCHMARK(BM_LapTight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->MinTime(0.2);
 
 std::string tmp_out(const char* name) {
   return "/tmp/slipbench_bench_" + std::to_string(getpid()) + "_" + name + ".h5";

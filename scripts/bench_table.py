@@ -20,10 +20,22 @@ for n, b in rows.items():
     t = unit_ns(b)
     ts = f"{t:.0f} ns" if t < 1e4 else (f"{t/1e6:.2f} ms" if t < 1e9 else f"{t/1e9:.2f} s")
     cnt = ", ".join(f"{k}={v:.4g}" for k, v in b.items()
-                    if k in ("steps", "rhs_evals", "pose_err", "failed", "runs_per_s", "rejected_per_step"))
+                    if k in ("steps", "rhs_evals", "pose_err", "failed", "runs_per_s", "rejected_per_step", "rejected"))
     print(f"| {n.split('/min_time')[0]} | {b.get('label', '')} | {ts} | {cnt} |")
 
 print("\nTargets (ratios within this run):")
+jf, jx = rows.get("BM_ClosedLoopJacobian/0"), rows.get("BM_ClosedLoopJacobian/1")
+if jf and jx:
+    print(f"- closed-loop Jacobian: fd {unit_ns(jf):.0f} ns, exact {unit_ns(jx):.0f} ns "
+          f"(target <= 600 ns): {'holds' if unit_ns(jx) <= 600 else 'MISSED'}")
+sf, sx = rows.get("BM_RosenbrockStep/0"), rows.get("BM_RosenbrockStep/1")
+if sf and sx:
+    print(f"- one Rosenbrock step: fd {unit_ns(sf):.0f} ns, exact {unit_ns(sx):.0f} ns "
+          f"(target <= 2500 ns): {'holds' if unit_ns(sx) <= 2500 else 'MISSED'}")
+tt = [rows.get(f"BM_LapTight/{i}/min_time:0.200") for i in range(3)]
+if all(tt):
+    print(f"- rtol 1e-9 lap (eps 1e-6): IDA / rosenbrock-fd {unit_ns(tt[1]) / unit_ns(tt[0]):.2f}, "
+          f"IDA / rosenbrock-exact {unit_ns(tt[1]) / unit_ns(tt[2]):.2f} (target >= 1: not slower than IDA)")
 def lap(i, e):
     return rows.get(f"BM_Lap/{i}/{e}/min_time:0.200")
 ok = True
@@ -32,8 +44,15 @@ if rig:
     for e, name in ((6, "1e-2"), (1, "1e-16")):
         r = unit_ns(lap(0, e)) / unit_ns(rig)
         print(f"- lap at eps={name} / rigid lap (rosenbrock): {r:.2f} (target <= 3): {'holds' if r <= 3 else 'MISSED'}")
-    fails = sum(lap(i, e)["failed"] for i in (0, 1) for e in range(7) if lap(i, e))
-    print(f"- failed laps over eps in [0, 1e-2], both integrators: {int(fails)} (target 0)")
+    fails = sum(lap(i, e)["failed"] for i in (0, 1, 2) for e in range(7) if lap(i, e))
+    print(f"- failed laps over eps in [0, 1e-2], all integrators: {int(fails)} (target 0)")
+    if lap(2, 0):
+        ex = [unit_ns(lap(1, e)) / unit_ns(lap(2, e)) for e in range(7)]
+        flat = max(unit_ns(lap(2, e)) for e in range(1, 7)) / unit_ns(lap(2, 0))
+        print("- IDA time / Rosenbrock-exact time per eps: " + ", ".join(f"{r:.2f}" for r in ex))
+        print(f"- Rosenbrock-exact: slowest lap over eps in [1e-16, 1e-2] / rigid lap: {flat:.2f} (target <= 1.5)")
+        print("- final-pose error (rosenbrock-exact) [m]: "
+              + ", ".join(f"{lap(2, e)['pose_err']:.1e}" for e in range(7)))
     ratios = [unit_ns(lap(1, e)) / unit_ns(lap(0, e)) for e in range(7)]
     errs = [(lap(0, e)["pose_err"], lap(1, e)["pose_err"]) for e in range(7)]
     print("- IDA time / Rosenbrock time per eps: " + ", ".join(f"{r:.2f}" for r in ratios)

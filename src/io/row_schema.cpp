@@ -58,6 +58,8 @@ RowSchema RowSchema::standard() {
         f.name == "replicate" || f.name == "path_smoothness" || f.name == "d_bound_ratio" ||
         f.name == "time_events" || f.name == "controller.law" ||
         f.name.rfind("controller.k_", 0) == 0 ||
+        // 0.4: the speed issue.
+        f.name == "sim.jacobian" ||
         (f.name.rfind("path.w", 0) == 0 && f.name.size() > 6 && std::isdigit(f.name[6])))
       f.optional = true;
   return RowSchema(std::move(v));

@@ -6,7 +6,31 @@ namespace {
 Dual apply_sat(const Dual& raw, double lim, signed char mode) {
   return mode == 0 ? raw : Dual(mode * lim, 0.0);
 }
+
+/// The rate direction of (32): q̇ = S v, plus ε A μ if the rate is taken
+/// along the actual motion.
+Vec5 rate_direction(const State& y, const Mat52& S, const Plant& plant, bool with_slip) {
+  Vec5 qd = S * y.segment<2>(kVn);
+  if (with_slip) qd += plant.eps() * (matrix_A(y[kTheta], plant.robot()) * y.segment<3>(kMu1));
+  return qd;
+}
 }  // namespace
+
+template <class T>
+Command<T> Controller::command_at(const T& x1, const T& x2, const T& theta, const T& t,
+                                  const EvalPoint& at, Foot<T>* foot, T* alpha_out) const {
+  const Foot<T> f = path_->foot<T>(at.branch, x1, x2, at.s_hint);
+  // α = wrap(ψ − γ), ψ = θ + π/2; wrapping shifts by a constant, so the
+  // derivative parts are untouched.
+  const T psi = theta + 0.5 * kPi;
+  const T raw = psi - f.gamma;
+  const T alpha = raw + (wrap_angle(value(raw)) - value(raw));
+  LawInput<T> in{t, x1, x2, psi, f.s, f.d, alpha, f.kappa, f.dkappa};
+  if (law_->moving_reference()) in.ref = path_->point_on<T>(at.ref_branch, kRefS0 + p_.v_star * t);
+  if (foot) *foot = f;
+  if (alpha_out) *alpha_out = alpha;
+  return law_->command(p_, in);
+}
 
 ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const SatMode* frozen,
                                    bool metrics) const {
@@ -16,21 +40,12 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   const Eigen::Vector2d v = y.segment<2>(kVn);
   // The direction along which d/dt v_c is taken (32); time's own tangent is 1.
   const Mat52 S = matrix_S(th, rb);
-  Vec5 qd = S * v;
-  if (p_.rho_uses_slip && plant_->eps() != 0.0)
-    qd += plant_->eps() * (matrix_A(th, rb) * y.segment<3>(kMu1));
+  const Vec5 qd = rate_direction(y, S, *plant_, p_.rho_uses_slip && plant_->eps() != 0.0);
 
   const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]), t(at.t, 1.0);
-  const Foot<Dual> f = path_->foot<Dual>(at.branch, x1, x2, at.s_hint);
-  // α = wrap(ψ − γ), ψ = θ + π/2; wrapping shifts by a constant, so the
-  // tangent part is untouched.
-  const Dual psi = theta + 0.5 * kPi;
-  const Dual raw = psi - f.gamma;
-  const Dual alpha = raw + (wrap_angle(raw.v) - raw.v);
-  LawInput<Dual> in{t, x1, x2, psi, f.s, f.d, alpha, f.kappa, f.dkappa};
-  if (law_->moving_reference())
-    in.ref = path_->point_on<Dual>(at.ref_branch, kRefS0 + p_.v_star * t);
-  const Command<Dual> k = law_->command(p_, in);
+  Foot<Dual> f;
+  Dual alpha;
+  const Command<Dual> k = command_at<Dual>(x1, x2, theta, t, at, &f, &alpha);
 
   out.natural = {saturation_sign(k.vn.v, p_.vn_limit()), saturation_sign(k.omega.v, p_.omega_max)};
   const SatMode mode = frozen ? *frozen : out.natural;
@@ -69,6 +84,97 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   const Eigen::Vector2d u = plant_->StB_inv() * (plant_->StMS() * rho + StMSdv);
   out.u1 = u[0];
   out.u2 = u[1];
+  return out;
+}
+
+ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
+                                     const SatMode& frozen) const {
+  using J4 = Jet<kJetInputs>;
+  ControlJacobian out;
+  const RobotParams& rb = plant_->robot();
+  const double th = y[kTheta];
+  const Eigen::Vector2d v = y.segment<2>(kVn);
+  const bool with_slip = p_.rho_uses_slip && plant_->eps() != 0.0;
+  const Mat52 S = matrix_S(th, rb);
+  const Mat52 dS = matrix_dS(th);
+  const Vec5 qd = rate_direction(y, S, *plant_, with_slip);
+  // ∂q̇/∂θ at fixed v, μ: the rate direction's own θ-dependence, seeded into
+  // the tangents' gradients so that DualJet's ∂(rate)/∂θ includes it.
+  Vec5 dqd_dth = dS * v;
+  if (with_slip) dqd_dth += plant_->eps() * (matrix_dA(th) * y.segment<3>(kMu1));
+
+  auto seeded = [](double val, int input, double rate, double drate_dth) {
+    J4 d(rate);
+    d.g[kJetTheta] = drate_dth;
+    return DualJet(J4::variable(val, input), d);
+  };
+  const DualJet x1 = seeded(y[kX1], kJetX1, qd[0], dqd_dth[0]);
+  const DualJet x2 = seeded(y[kX2], kJetX2, qd[1], dqd_dth[1]);
+  const DualJet theta = seeded(th, kJetTheta, qd[2], dqd_dth[2]);
+  const DualJet t(J4::variable(at.t, kJetT), J4(1.0));
+  const Command<DualJet> k = command_at<DualJet>(x1, x2, theta, t, at, nullptr, nullptr);
+
+  // Per command: v_c and its rate r with their derivatives in y and t
+  // (zero where clamped: the command is then a constant).
+  const Mat53 A = matrix_A(th, rb);
+  Eigen::Matrix<double, 2, 10> dvc = Eigen::Matrix<double, 2, 10>::Zero();
+  Eigen::Matrix<double, 2, 10> dr = Eigen::Matrix<double, 2, 10>::Zero();
+  Eigen::Vector2d vc, r, dvc_dt = Eigen::Vector2d::Zero(), dr_dt = Eigen::Vector2d::Zero();
+  const DualJet* cmd[2] = {&k.vn, &k.omega};
+  const double lim[2] = {p_.vn_limit(), p_.omega_max};
+  const signed char mode[2] = {frozen.v, frozen.w};
+  for (int c = 0; c < 2; ++c) {
+    const DualJet& q = *cmd[c];
+    if (mode[c] != 0) {
+      vc[c] = mode[c] * lim[c];
+      r[c] = 0.0;
+      continue;
+    }
+    vc[c] = q.v.v;
+    r[c] = q.d.v;
+    const int pose[3] = {kX1, kX2, kTheta};
+    const int jet_of[3] = {kJetX1, kJetX2, kJetTheta};
+    Eigen::RowVector3d grad;  // ∂v_c/∂(x1, x2, θ)
+    for (int i = 0; i < 3; ++i) {
+      grad[i] = q.v.g[jet_of[i]];
+      dvc(c, pose[i]) = grad[i];
+      dr(c, pose[i]) = q.d.g[jet_of[i]];
+    }
+    dvc_dt[c] = q.v.g[kJetT];
+    dr_dt[c] = q.d.g[kJetT];
+    // r = ∇_p v_c · q̇[0..2] + ∂v_c/∂t, q̇ linear in v (and μ).
+    dr.block<1, 2>(c, kVn) = grad * S.topRows<3>();
+    if (with_slip) dr.block<1, 3>(c, kMu1) = plant_->eps() * (grad * A.topRows<3>());
+  }
+  out.singular = std::isnan(vc[0]) || std::isnan(vc[1]) || std::isnan(r[0]) || std::isnan(r[1]);
+
+  // ρ = r − k_v (v − v_c) (31).
+  const Eigen::Vector2d rho = r - p_.kv * (v - vc);
+  Eigen::Matrix<double, 2, 10> drho = dr + p_.kv * dvc;
+  drho(0, kVn) -= p_.kv;
+  drho(1, kOmega) -= p_.kv;
+  const Eigen::Vector2d drho_dt = dr_dt + p_.kv * dvc_dt;
+
+  // g = Sᵀ M Ṡ v with Ṡ = ω ∂S/∂θ (30), and its derivatives in θ and v.
+  const Vec5& Md = plant_->M_diag();
+  const Vec5 a = dS * v;
+  const Vec5 Sdot_v = v[1] * a;
+  const Eigen::Vector2d g = S.transpose() * Md.cwiseProduct(Sdot_v);
+  Mat52 ddS = Mat52::Zero();
+  ddS(0, 0) = std::sin(th);
+  ddS(1, 0) = -std::cos(th);
+  Eigen::Matrix<double, 2, 10> dg = Eigen::Matrix<double, 2, 10>::Zero();
+  dg.col(kTheta) =
+      dS.transpose() * Md.cwiseProduct(Sdot_v) + S.transpose() * Md.cwiseProduct(v[1] * (ddS * v));
+  dg.col(kVn) = S.transpose() * Md.cwiseProduct(v[1] * dS.col(0));
+  dg.col(kOmega) = S.transpose() * Md.cwiseProduct(a + v[1] * dS.col(1));
+
+  const Eigen::Matrix2d& Binv = plant_->StB_inv();
+  const Eigen::Vector2d u = Binv * (plant_->StMS() * rho + g);
+  out.u1 = u[0];
+  out.u2 = u[1];
+  out.du_dy = Binv * (plant_->StMS() * drho + dg);
+  out.du_dt = Binv * (plant_->StMS() * drho_dt);
   return out;
 }
 

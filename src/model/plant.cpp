@@ -67,6 +67,80 @@ void Plant::rhs(const State& y, const Vec2& u, State& f) const {
   f.segment<3>(kMu1) = AtA_inv_ * (A.transpose() * acc);
 }
 
+void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
+                     Eigen::Matrix<double, 10, 2>& Ju) const {
+  // f depends on y only through z = (θ, vn, ω, μ1, μ2, μ3): the partials are
+  // taken over z (6 columns) and scattered into Jy at the end.
+  using Mat5z = Eigen::Matrix<double, 5, 6>;
+  using Mat3z = Eigen::Matrix<double, 3, 6>;
+  constexpr int zTh = 0, zV = 1, zMu = 3;
+  const double th = y[kTheta];
+  const double eps = contact_.eps;
+  const double sn = std::sin(th), cs = std::cos(th);
+  const Mat52 S = matrix_S(th, robot_);
+  const Mat53 A = matrix_A(th, robot_);
+  const Mat52 dS = matrix_dS(th);
+  const Mat53 dA = matrix_dA(th);
+  Mat52 ddS = Mat52::Zero();
+  ddS(0, 0) = sn;
+  ddS(1, 0) = -cs;
+  Mat53 ddA = Mat53::Zero();
+  ddA << -cs, sn, -sn, -sn, -cs, cs, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+  const Eigen::Vector2d v = y.segment<2>(kVn);
+  const Eigen::Vector3d mu = y.segment<3>(kMu1);
+
+  // q̇ = S v + ε A μ and its derivative Dq.
+  const Vec5 qd = S * v + eps * (A * mu);
+  const Vec5 qth = dS * v + eps * (dA * mu);  // ∂q̇/∂θ
+  Mat5z Dq;
+  Dq.col(zTh) = qth;
+  Dq.middleCols<2>(zV) = S;
+  Dq.middleCols<3>(zMu) = eps * A;
+  const double thdot = qd[2];
+  const double Vw = std::sqrt(qd[0] * qd[0] + qd[1] * qd[1] + thdot * thdot);
+  Eigen::Matrix<double, 1, 6> dVw = Eigen::Matrix<double, 1, 6>::Zero();
+  if (Vw > 0) dVw = (qd.head<3>().transpose() * Dq.topRows<3>()) / Vw;
+  const double den = contact_.delta + Vw;
+
+  // F = −K0 AᵀA μ / (δ + V_w).
+  const Vec3 F = -(K0_ * (AtA_ * mu)) / den;
+  Mat3z dF = (-F / den) * dVw;
+  dF.middleCols<3>(zMu) -= K0_ * AtA_ / den;
+
+  // force = A F + B u; acc = M⁻¹ force − θ̇ q_θ (the −Ṡv − εθ̇Ȧμ terms).
+  Vec5 force = A * F;
+  force[3] += u[0];
+  force[4] += u[1];
+  Mat5z dforce = A * dF;
+  dforce.col(zTh) += dA * F;
+  const Vec5 acc = Minv_.cwiseProduct(force) - thdot * qth;
+  Mat5z dqth;  // ∂q_θ/∂z
+  dqth.col(zTh) = ddS * v + eps * (ddA * mu);
+  dqth.middleCols<2>(zV) = dS;
+  dqth.middleCols<3>(zMu) = eps * dA;
+  const Mat5z dacc = Minv_.asDiagonal() * dforce - qth * Dq.row(2) - thdot * dqth;
+
+  Eigen::Matrix<double, 10, 6> Jz;
+  Jz.topRows<5>() = Dq;
+  Jz.middleRows<2>(kVn) = StS_inv_ * (S.transpose() * dacc);
+  Jz.middleRows<2>(kVn).col(zTh) += StS_inv_ * (dS.transpose() * acc);
+  Jz.bottomRows<3>() = AtA_inv_ * (A.transpose() * dacc);
+  Jz.bottomRows<3>().col(zTh) += AtA_inv_ * (dA.transpose() * acc);
+  Jy.setZero();
+  Jy.col(kTheta) = Jz.col(zTh);
+  Jy.middleCols<2>(kVn) = Jz.middleCols<2>(zV);
+  Jy.middleCols<3>(kMu1) = Jz.middleCols<3>(zMu);
+
+  // ∂acc/∂u = M⁻¹ B: f's u-columns are S and A's wheel rows over the wheel
+  // inertia.
+  Ju.setZero();
+  const Eigen::Vector2d wheel_inv(Minv_[3], Minv_[4]);
+  const Eigen::Matrix<double, 2, 2> SB = S.bottomRows<2>().transpose() * wheel_inv.asDiagonal();
+  const Eigen::Matrix<double, 3, 2> AB = A.bottomRows<2>().transpose() * wheel_inv.asDiagonal();
+  Ju.middleRows<2>(kVn) = StS_inv_ * SB;
+  Ju.bottomRows<3>() = AtA_inv_ * AB;
+}
+
 Vec3 Plant::quasi_steady_slip(const State& y, const Vec2& u) const {
   // Aᵀ[M⁻¹(B u + A F) − Ṡ v] = 0 with F = −K0 AᵀA μ/(δ+V_w), V_w from S v:
   // (AᵀM⁻¹A) K0 AᵀA μ = (δ+V_w) Aᵀ(M⁻¹B u − Ṡ v).

@@ -27,6 +27,37 @@ void ClosedLoop::rhs(double t, const State& y, State& f) {
 }
 
 void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
+  if (jac_method_ == JacobianMethod::kForwardDifference) return jacobian_fd(t, y, f, J);
+  // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (MODEL.md 3 and 6 on the frozen modes).
+  const ControlJacobian c = controller_->jacobian(y, at(t), sat_);
+  if (c.singular && y.allFinite()) singular_ = true;
+  Eigen::Matrix<double, 10, 2> Ju;
+  plant_->jacobian(y, Vec2(c.u1, c.u2), J, Ju);
+  J += Ju.lazyProduct(c.du_dy);  // coefficient-based: no GEMM kernel for 10×2×10
+  ft_cached_ = time_dependent_;
+  if (ft_cached_) {
+    jac_t_ = t;
+    jac_y_ = y;
+    ft_cache_ = Ju * c.du_dt;
+  }
+}
+
+bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {
+  if (!time_dependent_) return false;
+  if (jac_method_ == JacobianMethod::kForwardDifference) return time_derivative_fd(t, y, f, ft);
+  if (!(ft_cached_ && t == jac_t_ && y == jac_y_)) {
+    const ControlJacobian c = controller_->jacobian(y, at(t), sat_);
+    Eigen::Matrix<double, 10, 10> Jy;
+    Eigen::Matrix<double, 10, 2> Ju;
+    plant_->jacobian(y, Vec2(c.u1, c.u2), Jy, Ju);
+    ft = Ju * c.du_dt;
+    return true;
+  }
+  ft = ft_cache_;
+  return true;
+}
+
+void ClosedLoop::jacobian_fd(double t, const State& y, const State& f, Mat& J) {
   constexpr double kSqrtEps = 1.4901161193847656e-08;
   ytmp_ = y;
   for (int j = 0; j < N; ++j) {
@@ -45,7 +76,7 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
   }
 }
 
-bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {
+bool ClosedLoop::time_derivative_fd(double t, const State& y, const State& f, State& ft) {
   if (!time_dependent_) return false;
   constexpr double kSqrtEps = 1.4901161193847656e-08;
   // Time scales of the reference are path lengths / v*: seconds at least.

@@ -404,6 +404,9 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   const Plant plant(sc.robot, sc.contact);
   const Controller controller(cp, plant, path);
   ClosedLoop sys(plant, controller, path);
+  sys.set_jacobian_method(sc.sim.jacobian == JacobianKind::kExact
+                              ? ClosedLoop::JacobianMethod::kExact
+                              : ClosedLoop::JacobianMethod::kForwardDifference);
   sys.set_rhs_fault(fault);
 
   double t_end = sc.sim.t_end;
@@ -482,6 +485,17 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   // steps (a clock read costs about a tenth of a step).
   long cpu_checks = 0;
   Verdict verdict;
+  // Stall monitor: a run whose integrator advances by less than
+  // kStallProgress·t_end in kStallWindow step attempts (accepted + rejected)
+  // has stopped progressing: an exact-Jacobian Rosenbrock method approaching
+  // a singularity of the law (|d| → R, cos α → 0), where the Jacobian grows
+  // without bound, keeps its steps stable only at h ~ 1/‖J‖ and would grind
+  // on to sim.max_steps. It is classified like a step-size underflow
+  // (failed_step). Counted in attempts, so reproducible.
+  constexpr long kStallWindow = 20000;
+  constexpr double kStallProgress = 1e-7;
+  long stall_mark = 0;
+  double stall_t = 0.0;
   while (t < t_end) {
     if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds) {
       verdict = {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
@@ -493,6 +507,16 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     if (st != StepStatus::kAccepted) {
       verdict = failed_step(st, sys, *stepper, cp, t);
       break;
+    }
+    if (const IntegratorStats& is = stepper->stats();
+        is.steps + is.rejected - stall_mark >= kStallWindow) {
+      if (stepper->t1() - stall_t < kStallProgress * t_end) {
+        verdict = failed_step(StepStatus::kStepTooSmall, sys, *stepper, cp, t);
+        verdict.message = "stalled: " + verdict.message;
+        break;
+      }
+      stall_mark = is.steps + is.rejected;
+      stall_t = stepper->t1();
     }
     double t1 = stepper->t1();
     State y1 = stepper->y1();

@@ -206,6 +206,16 @@ const std::vector<KeyDef>& defs() {
                        t == "sundials" ? Integrator::kSundials : Integrator::kRosenbrock;
                  },
                  [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
+    v.push_back(
+        {{"sim.jacobian", KeyType::kWord, "fd", "one of: fd, exact"},
+         Check::kAny,
+         {"fd", "exact"},
+         nullptr,
+         nullptr,
+         [](Scenario& s, const std::string& t) {
+           s.sim.jacobian = t == "exact" ? JacobianKind::kExact : JacobianKind::kFiniteDifference;
+         },
+         [](const Scenario& s) { return std::string(jacobian_kind_name(s.sim.jacobian)); }});
     v.push_back(NUM("sim.rtol", "1e-6", Check::kPositive, sim.rtol));
     v.push_back(NUM("sim.atol", "1e-9", Check::kPositive, sim.atol));
     v.push_back(NUM("sim.output_dt", "0.1", Check::kPositive, sim.output_dt));
@@ -230,6 +240,10 @@ const KeyDef* find_def(const std::string& name) {
 
 const char* integrator_name(Integrator i) {
   return i == Integrator::kSundials ? "sundials" : "rosenbrock";
+}
+
+const char* jacobian_kind_name(JacobianKind k) {
+  return k == JacobianKind::kExact ? "exact" : "fd";
 }
 
 std::string one_line_message(const std::string& m) {

@@ -114,6 +114,15 @@ struct EvalPoint {
   int ref_branch = 0;  ///< branch of the moving reference's interval (moving-reference laws)
 };
 
+/// The torques and their exact partial derivatives at one state on frozen
+/// modes (Controller::jacobian): what the closed loop's Jacobian needs.
+struct ControlJacobian {
+  double u1 = 0, u2 = 0;               ///< wheel torques [N·m], as evaluate() gives them
+  Eigen::Matrix<double, 2, 10> du_dy;  ///< ∂u/∂y
+  Eigen::Vector2d du_dt;               ///< ∂u/∂t (0 unless the law is time-dependent)
+  bool singular = false;               ///< a command is NaN
+};
+
 /// The computed-torque law (30)–(32) on top of the scenario's kinematic law.
 /// Keeps pointers to `plant` and `path`, which must outlive it.
 class Controller {
@@ -137,6 +146,13 @@ class Controller {
   /// call for. `metrics` = false skips e2, e3, V (the plant needs only u).
   ControlOutput evaluate(const State& y, const EvalPoint& at, const SatMode* frozen = nullptr,
                          bool metrics = true) const;
+  /// u and its exact derivatives ∂u/∂y, ∂u/∂t at (y, at) with the commands
+  /// clamped as `frozen` says (required: the Jacobian is taken on the frozen
+  /// modes the integrator steps on). The law is evaluated once in DualJet
+  /// numbers: the gradient over (x1, x2, θ, t) of v_c and of d/dt v_c; the
+  /// rate's dependence on v (and μ) through q̇ is linear and added by the
+  /// chain rule. Equals evaluate()'s u to rounding.
+  ControlJacobian jacobian(const State& y, const EvalPoint& at, const SatMode& frozen) const;
   /// At t = 0 on `branch` (the reference on its start interval).
   ControlOutput evaluate(const State& y, int branch, double s_hint,
                          const SatMode* frozen = nullptr) const {
@@ -144,6 +160,11 @@ class Controller {
   }
 
  private:
+  /// The unsaturated command at pose (x1, x2, θ) and time t over any scalar.
+  template <class T>
+  Command<T> command_at(const T& x1, const T& x2, const T& theta, const T& t, const EvalPoint& at,
+                        Foot<T>* foot, T* alpha) const;
+
   ControllerParams p_;
   const Plant* plant_;
   const Path* path_;

@@ -9,8 +9,10 @@
 //   static constexpr bool kTimeDependent;        // the command reads LawInput::t
 //   template <class T>
 //   static Command<T> command(const ControllerParams&, const LawInput<T>&);
-// over any scalar T (double, or Dual whose tangent is d/dt along the motion,
-// MODEL.md 6), and is registered once: built-in laws by one line in
+// over any scalar T (double; Dual, whose tangent is d/dt along the motion,
+// MODEL.md 6; DualJet, the same with gradients for the exact Jacobian: write
+// the law with the overloaded operators and sin, cos, tan, tanh, exp, sqrt,
+// atan2, hypot, and branch only on value(x)), and is registered once: built-in laws by one line in
 // src/model/laws/registry.cpp, others (a test's own law) with
 // SLIPBENCH_REGISTER_LAW(Law) at namespace scope. Adding a law is one file
 // and that line.
@@ -96,6 +98,10 @@ class TrackingLaw {
   virtual bool time_dependent() const = 0;
   virtual Command<double> command(const ControllerParams& p, const LawInput<double>& in) const = 0;
   virtual Command<Dual> command(const ControllerParams& p, const LawInput<Dual>& in) const = 0;
+  /// The same with the gradient over (x1, x2, θ, t) of the command and of its
+  /// rate: the closed loop's exact Jacobian (ClosedLoop::jacobian).
+  virtual Command<DualJet> command(const ControllerParams& p,
+                                   const LawInput<DualJet>& in) const = 0;
 };
 
 /// Wraps a law struct (see the top of this file) as a TrackingLaw.
@@ -110,6 +116,9 @@ class LawAdapter final : public TrackingLaw {
   }
   Command<Dual> command(const ControllerParams& p, const LawInput<Dual>& in) const override {
     return Law::template command<Dual>(p, in);
+  }
+  Command<DualJet> command(const ControllerParams& p, const LawInput<DualJet>& in) const override {
+    return Law::template command<DualJet>(p, in);
   }
 };
 

@@ -272,15 +272,25 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
       else
         t0 = (s_hint < pc.s0) ? 0.0 : pc.h;
       const double ts = cubic_newton(pc, value(x), value(y), t0);
-      // One Newton step in T at the converged root: its value part is the
-      // root itself, its tangent part the implicit-function derivative.
+      // Newton steps in T at the converged root: the value part stays the
+      // root, the derivative parts become the implicit-function derivatives.
+      // Each step doubles the order of the derivatives it makes exact: one
+      // for a Dual (first derivatives), two for a DualJet (its mixed second
+      // derivatives).
       T t(ts);
-      if constexpr (!std::is_same_v<T, double>) {
+      if constexpr (!kIsPlain<T>) {
         double px, py, dx, dy, ddx, ddy, d3x, d3y;
         detail::cubic_eval<double>(pc, ts, px, py, dx, dy, ddx, ddy, d3x, d3y);
         const double gprime = dx * dx + dy * dy + (px - value(x)) * ddx + (py - value(y)) * ddy;
         const T g = (px - x) * dx + (py - y) * dy;
         t = T(ts) - g / gprime;
+        if constexpr (!std::is_same_v<T, Dual>) {
+          T qx, qy, ex, ey, eex, eey, e3x, e3y;
+          detail::cubic_eval<T>(pc, t, qx, qy, ex, ey, eex, eey, e3x, e3y);
+          const T g2 = (qx - x) * ex + (qy - y) * ey;
+          const T gp2 = ex * ex + ey * ey + (qx - x) * eex + (qy - y) * eey;
+          t = t - g2 / gp2;
+        }
       }
       T px, py, dx, dy, ddx, ddy, d3x, d3y;
       detail::cubic_eval<T>(pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
@@ -297,10 +307,17 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
       f.dkappa = (dcr / sp3 - 3.0 * cr * dot / (sp3 * sp2)) / sp;
       // s(t): value by quadrature, derivative |P'(t)|·ṫ.
       const double sv = pc.s0 + cubic_arclength(pc, ts);
-      if constexpr (std::is_same_v<T, double>) {
+      if constexpr (kIsPlain<T>) {
         f.s = sv;
-      } else {
+      } else if constexpr (std::is_same_v<T, Dual>) {
         f.s = T(sv, value(sp) * tangent(t));
+      } else {
+        // s(ts + δ) to second order in δ = t − ts (a DualJet's δ³ = 0):
+        // s' = |P'|, s'' = (P'·P'')/|P'|.
+        const double sp0 = value(sp);
+        const double sp1 = value(dot) / sp0;
+        const T delta = t - ts;
+        f.s = sv + delta * (sp0 + (0.5 * sp1) * delta);
       }
       f.interior = ts >= -1e-12 * pc.h && ts <= pc.h * (1.0 + 1e-12);
       return f;
@@ -331,11 +348,22 @@ PathPointT<T> Path::point_on(int branch, const T& s) const {
     case Piece::Kind::kCubic: {
       const double tv = cubic_param_at(pc, value(ds));
       T t(tv);
-      if constexpr (!std::is_same_v<T, double>) {
+      if constexpr (!kIsPlain<T>) {
         // One Newton step in T at the root: dt/ds = 1/|P'(t)|.
         double px, py, dx, dy, ddx, ddy, d3x, d3y;
         detail::cubic_eval<double>(pc, tv, px, py, dx, dy, ddx, ddy, d3x, d3y);
-        t = T(tv) + (ds - value(ds)) / std::hypot(dx, dy);
+        const double sp0 = std::hypot(dx, dy);
+        t = T(tv) + (ds - value(ds)) / sp0;
+        if constexpr (!std::is_same_v<T, Dual>) {
+          // A second one for the mixed second derivatives, with the arc
+          // length s(tv + δ) − s(tv) = δ(|P'| + ½ δ (P'·P'')/|P'|) (δ³ = 0).
+          const double sp1 = (dx * ddx + dy * ddy) / sp0;
+          const T delta = t - tv;
+          const T resid = delta * (sp0 + (0.5 * sp1) * delta) - (ds - value(ds));
+          T qx, qy, ex, ey, eex, eey, e3x, e3y;
+          detail::cubic_eval<T>(pc, t, qx, qy, ex, ey, eex, eey, e3x, e3y);
+          t = t - resid / sqrt(ex * ex + ey * ey);
+        }
       }
       T px, py, dx, dy, ddx, ddy, d3x, d3y;
       detail::cubic_eval<T>(pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);

@@ -57,6 +57,14 @@ class Plant {
   /// The right-hand side f of E ẏ = f(y, u) (MODEL.md section 3).
   void rhs(const State& y, const Vec2& u, State& f) const;
 
+  /// The exact partial derivatives of rhs: Jy = ∂f/∂y at fixed u, Ju =
+  /// ∂f/∂u (MODEL.md section 3 differentiated by hand; tests/model/plant_test
+  /// checks them against finite differences). At V_w = 0, where |q̇| is not
+  /// differentiable, the one-sided derivative along V_w's zero gradient is
+  /// taken (the contact force's speed dependence is then dropped).
+  void jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
+                Eigen::Matrix<double, 10, 2>& Ju) const;
+
   /// The quasi-steady slip μ̄(q, v, u): the root of the last three rows of f
   /// with V_w taken from the nominal q̇ = S v (the rigid model's constraint
   /// force expressed as slip). Exact at ε = 0, where it makes y consistent.

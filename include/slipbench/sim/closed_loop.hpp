@@ -58,11 +58,32 @@ class ClosedLoop {
   void rhs(double t, const State& y, State& f);
   /// Installs the test seam (empty: none, the default).
   void set_rhs_fault(RhsFault fault) { fault_ = std::move(fault); }
-  /// ∂f/∂y by forward differences (8 extra evaluations).
+  /// How jacobian() and time_derivative() are computed.
+  enum class JacobianMethod {
+    /// The plant's analytic partials and the controller's DualJet gradient
+    /// (Controller::jacobian): exact to rounding (sim.jacobian = exact). A Rosenbrock
+    /// method keeps its order only with the exact Jacobian (Hairer & Wanner
+    /// IV.7); with a finite-difference one it breaks down at tight
+    /// tolerances (benchmarks/README.md).
+    kExact,
+    /// Forward differences through rhs (8 evaluations; ∂f/∂t: 1), relative
+    /// error ~1e-8: the default (sim.jacobian = fd), the cross-check of the
+    /// exact one, and the benchmark baseline.
+    kForwardDifference,
+  };
+  void set_jacobian_method(JacobianMethod m) { jac_method_ = m; }
+  JacobianMethod jacobian_method() const { return jac_method_; }
+
+  /// ∂f/∂y at (t, y) on the frozen modes; f = f(t, y) (used by the
+  /// finite-difference method only).
   void jacobian(double t, const State& y, const State& f, Mat& J);
-  /// ∂f/∂t by a forward difference (1 extra evaluation) for a time-dependent
-  /// law; false (ft untouched) otherwise. The Rosenbrock stages need it.
+  /// ∂f/∂t at (t, y) for a time-dependent law; false (ft untouched)
+  /// otherwise. The Rosenbrock stages need it. After jacobian() at the same
+  /// (t, y) the exact method reuses that evaluation.
   bool time_derivative(double t, const State& y, const State& f, State& ft);
+  /// The forward-difference versions, whatever the method.
+  void jacobian_fd(double t, const State& y, const State& f, Mat& J);
+  bool time_derivative_fd(double t, const State& y, const State& f, State& ft);
   /// Diagonal of E(ε).
   const State& mass() const { return mass_; }
 
@@ -114,6 +135,11 @@ class ClosedLoop {
   long rhs_evals_ = 0;
   bool singular_ = false;
   RhsFault fault_;
+  JacobianMethod jac_method_ = JacobianMethod::kForwardDifference;  // sim.jacobian's default
+  // The exact method's ∂f/∂t from the last jacobian() call, at (jac_t_, jac_y_).
+  bool ft_cached_ = false;
+  double jac_t_ = 0;
+  State jac_y_, ft_cache_;
   State ytmp_, ftmp_;
 };
 
