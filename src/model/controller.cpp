@@ -9,9 +9,10 @@ Dual apply_sat(const Dual& raw, double lim, signed char mode) {
 
 /// The rate direction of (32): q̇ = S v, plus ε A μ if the rate is taken
 /// along the actual motion.
-Vec5 rate_direction(const State& y, const Mat52& S, const Plant& plant, bool with_slip) {
+Vec5 rate_direction(const State& y, const Trig& tr, const Mat52& S, const Plant& plant,
+                    bool with_slip) {
   Vec5 qd = S * y.segment<2>(kVn);
-  if (with_slip) qd += plant.eps() * (matrix_A(y[kTheta], plant.robot()) * y.segment<3>(kMu1));
+  if (with_slip) qd += plant.eps() * (matrix_A(tr, plant.robot()) * y.segment<3>(kMu1));
   return qd;
 }
 }  // namespace
@@ -37,10 +38,11 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   ControlOutput out;
   const RobotParams& rb = plant_->robot();
   const double th = y[kTheta];
+  const Trig tr(th);
   const Eigen::Vector2d v = y.segment<2>(kVn);
   // The direction along which d/dt v_c is taken (32); time's own tangent is 1.
-  const Mat52 S = matrix_S(th, rb);
-  const Vec5 qd = rate_direction(y, S, *plant_, p_.rho_uses_slip && plant_->eps() != 0.0);
+  const Mat52 S = matrix_S(tr, rb);
+  const Vec5 qd = rate_direction(y, tr, S, *plant_, p_.rho_uses_slip && plant_->eps() != 0.0);
 
   const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]), t(at.t, 1.0);
   Foot<Dual> f;
@@ -79,7 +81,7 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   // Ṡ evaluated at θ̇ = ω.
   const Eigen::Vector2d vc(out.vn_c, out.omega_c);
   const Eigen::Vector2d rho = Eigen::Vector2d(out.dvn_c, out.domega_c) - p_.kv * (v - vc);
-  const Vec5 Sdot_v = v[1] * (matrix_dS(th) * v);
+  const Vec5 Sdot_v = v[1] * (matrix_dS(tr) * v);
   const Eigen::Vector2d StMSdv = S.transpose() * plant_->M_diag().cwiseProduct(Sdot_v);
   const Eigen::Vector2d u = plant_->StB_inv() * (plant_->StMS() * rho + StMSdv);
   out.u1 = u[0];
@@ -95,13 +97,14 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
   const double th = y[kTheta];
   const Eigen::Vector2d v = y.segment<2>(kVn);
   const bool with_slip = p_.rho_uses_slip && plant_->eps() != 0.0;
-  const Mat52 S = matrix_S(th, rb);
-  const Mat52 dS = matrix_dS(th);
-  const Vec5 qd = rate_direction(y, S, *plant_, with_slip);
+  const Trig tr(th);
+  const Mat52 S = matrix_S(tr, rb);
+  const Mat52 dS = matrix_dS(tr);
+  const Vec5 qd = rate_direction(y, tr, S, *plant_, with_slip);
   // ∂q̇/∂θ at fixed v, μ: the rate direction's own θ-dependence, seeded into
   // the tangents' gradients so that DualJet's ∂(rate)/∂θ includes it.
   Vec5 dqd_dth = dS * v;
-  if (with_slip) dqd_dth += plant_->eps() * (matrix_dA(th) * y.segment<3>(kMu1));
+  if (with_slip) dqd_dth += plant_->eps() * (matrix_dA(tr) * y.segment<3>(kMu1));
 
   auto seeded = [](double val, int input, double rate, double drate_dth) {
     J4 d(rate);
@@ -116,7 +119,7 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
 
   // Per command: v_c and its rate r with their derivatives in y and t
   // (zero where clamped: the command is then a constant).
-  const Mat53 A = matrix_A(th, rb);
+  const Mat53 A = matrix_A(tr, rb);
   Eigen::Matrix<double, 2, 10> dvc = Eigen::Matrix<double, 2, 10>::Zero();
   Eigen::Matrix<double, 2, 10> dr = Eigen::Matrix<double, 2, 10>::Zero();
   Eigen::Vector2d vc, r, dvc_dt = Eigen::Vector2d::Zero(), dr_dt = Eigen::Vector2d::Zero();
@@ -161,8 +164,8 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
   const Vec5 Sdot_v = v[1] * a;
   const Eigen::Vector2d g = S.transpose() * Md.cwiseProduct(Sdot_v);
   Mat52 ddS = Mat52::Zero();
-  ddS(0, 0) = std::sin(th);
-  ddS(1, 0) = -std::cos(th);
+  ddS(0, 0) = tr.s;
+  ddS(1, 0) = -tr.c;
   Eigen::Matrix<double, 2, 10> dg = Eigen::Matrix<double, 2, 10>::Zero();
   dg.col(kTheta) =
       dS.transpose() * Md.cwiseProduct(Sdot_v) + S.transpose() * Md.cwiseProduct(v[1] * (ddS * v));

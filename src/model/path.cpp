@@ -104,8 +104,16 @@ std::vector<double> Path::piece_starts() const {
 }
 
 double Path::cubic_param_at(const Piece& pc, double ds) {
-  // Newton on s(t) = ds (s' = |P'| > 0); the start is the linear guess.
+  // Newton on s(t) = ds (s' = |P'| > 0); the start interpolates the arc
+  // length table linearly (inside the piece) or is the linear guess.
   double t = pc.h * ds / pc.len;
+  if (ds > 0 && ds < pc.len) {
+    constexpr int P = Piece::kArcPanels;
+    int k = static_cast<int>(std::upper_bound(pc.arc, pc.arc + P + 1, ds) - pc.arc) - 1;
+    k = std::clamp(k, 0, P - 1);
+    const double w = (ds - pc.arc[k]) / (pc.arc[k + 1] - pc.arc[k]);
+    t = pc.h * (k + w) / P;
+  }
   for (int it = 0; it < 50; ++it) {
     double px, py, dx, dy, ddx, ddy, d3x, d3y;
     detail::cubic_eval<double>(pc, t, px, py, dx, dy, ddx, ddy, d3x, d3y);
@@ -249,7 +257,13 @@ Path Path::spline(const std::vector<std::pair<double, double>>& wp) {
       a[3] = (Mkp - Mk) / (6.0 * h[k]);
     }
     pc.s0 = s;
-    pc.len = cubic_arclength(pc, pc.h);
+    // The arc length table: each panel by the whole-piece rule's accuracy
+    // (two 20-point panels), accumulated.
+    pc.arc[0] = 0.0;
+    for (int q = 1; q <= Piece::kArcPanels; ++q)
+      pc.arc[q] = pc.arc[q - 1] + arclength_between(pc, pc.h * (q - 1) / Piece::kArcPanels,
+                                                    pc.h * q / Piece::kArcPanels);
+    pc.len = pc.arc[Piece::kArcPanels];
     s += pc.len;
     p.pieces_.push_back(pc);
   }
@@ -258,18 +272,38 @@ Path Path::spline(const std::vector<std::pair<double, double>>& wp) {
   return p;
 }
 
-double Path::cubic_arclength(const Piece& pc, double t) {
+namespace {
+double cubic_speed(const Piece& pc, double u) {
+  const double dx = pc.ax[1] + u * (2.0 * pc.ax[2] + u * (3.0 * pc.ax[3]));
+  const double dy = pc.ay[1] + u * (2.0 * pc.ay[2] + u * (3.0 * pc.ay[3]));
+  return std::sqrt(dx * dx + dy * dy);
+}
+}  // namespace
+
+double Path::arclength_between(const Piece& pc, double a, double b) {
   // |P'(t)| is the square root of a positive quartic, analytic on the piece:
-  // two 20-point Gauss–Legendre panels integrate it to rounding (checked
-  // against adaptive Gauss–Kronrod in tests/model/path_test.cpp).
-  auto speed = [&pc](double u) {
-    const double dx = pc.ax[1] + u * (2.0 * pc.ax[2] + u * (3.0 * pc.ax[3]));
-    const double dy = pc.ay[1] + u * (2.0 * pc.ay[2] + u * (3.0 * pc.ay[3]));
-    return std::sqrt(dx * dx + dy * dy);
-  };
+  // two 20-point Gauss–Legendre panels integrate it to rounding over the
+  // whole piece (checked against adaptive Gauss–Kronrod in
+  // tests/model/path_test.cpp), hence over any part of it.
+  auto speed = [&pc](double u) { return cubic_speed(pc, u); };
   using G = boost::math::quadrature::gauss<double, 20>;
-  const double m = 0.5 * t;
-  return G::integrate(speed, 0.0, m) + G::integrate(speed, m, t);
+  const double m = 0.5 * (a + b);
+  return G::integrate(speed, a, m) + G::integrate(speed, m, b);
+}
+
+double Path::cubic_arclength(const Piece& pc, double t) {
+  constexpr int P = Piece::kArcPanels;
+  if (!(t >= 0.0 && t <= pc.h) || pc.arc[P] == 0.0) return arclength_between(pc, 0.0, t);
+  // From the table's node below t: one 10-point Gauss–Legendre panel on at
+  // most h/16, where the rule's error is (h/16 / h/2)^20 ≈ 1e-30 of the
+  // whole-piece 20-point rule's (Gauss quadrature converges geometrically in
+  // the ratio of the panel to the distance of the integrand's complex
+  // singularities): 10 square roots instead of 40 per foot point.
+  const int k = std::min(static_cast<int>(t / pc.h * P), P - 1);
+  const double tk = pc.h * k / P;
+  auto speed = [&pc](double u) { return cubic_speed(pc, u); };
+  using G = boost::math::quadrature::gauss<double, 10>;
+  return pc.arc[k] + G::integrate(speed, tk, t);
 }
 
 double Path::cubic_newton(const Piece& pc, double x, double y, double t0) const {

@@ -43,7 +43,7 @@ Vec3 Plant::slip_velocity(const State& y) const {
 }
 
 void Plant::rhs(const State& y, const Vec2& u, State& f) const {
-  const double th = y[kTheta];
+  const Trig th(y[kTheta]);
   const double eps = contact_.eps;
   const Mat52 S = matrix_S(th, robot_);
   const Mat53 A = matrix_A(th, robot_);
@@ -74,9 +74,9 @@ void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10
   using Mat5z = Eigen::Matrix<double, 5, 6>;
   using Mat3z = Eigen::Matrix<double, 3, 6>;
   constexpr int zTh = 0, zV = 1, zMu = 3;
-  const double th = y[kTheta];
+  const Trig th(y[kTheta]);
   const double eps = contact_.eps;
-  const double sn = std::sin(th), cs = std::cos(th);
+  const double sn = th.s, cs = th.c;
   const Mat52 S = matrix_S(th, robot_);
   const Mat53 A = matrix_A(th, robot_);
   const Mat52 dS = matrix_dS(th);

@@ -22,6 +22,14 @@
 
 namespace slipbench {
 
+bool computed_with_fd_before_0_4(const ResultsReader& r) {
+  if (!r.has_field("sim.jacobian")) return true;
+  if (r.rows() == 0) return false;
+  std::vector<unsigned char> row;
+  r.read(0, 1, row);
+  return r.schema().text(row.data(), r.schema().find("sim.jacobian")).empty();
+}
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -242,6 +250,14 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
                        " (an earlier slipbench) drew a grid study's random keys by run index; "
                        "this one gives every grid point the same replicates (format 4): run "
                        "the study again with --force");
+    // Rows of a file written before 0.4 were computed with the
+    // finite-difference Jacobian; rows added now would not be (an
+    // evaluation must not depend on resume).
+    if (computed_with_fd_before_0_4(r))
+      throw InputError(opt.out +
+                       ": --resume: written by a slipbench before 0.4 (no sim.jacobian field: "
+                       "its runs used the finite-difference Jacobian, new ones would use the "
+                       "exact one): run the study again with --force");
     if (r.meta().strategy != strategy)
       throw InputError(opt.out + ": --resume: the file holds the results of '" + r.meta().strategy +
                        "', not of '" + strategy + "'");

@@ -41,7 +41,11 @@ RunSummary run_study(const Study& study, const RunOptions& opt) {
 }
 
 Study study_from_results(const ResultsReader& r, const std::string& path) {
-  const StudyFile f = parse_study_text(r.meta().study_text, path + ":/study");
+  StudyFile f = parse_study_text(r.meta().study_text, path + ":/study");
+  // Files computed before 0.4 used the finite-difference Jacobian (then the
+  // only method): replay them so.
+  if (!f.find("sim.jacobian") && computed_with_fd_before_0_4(r))
+    f.set("sim.jacobian", "fd", path + ": written before slipbench 0.4");
   Study s = make_study(f);
   // Grid runs of results format 3 and older drew by run index (sampling.hpp).
   s.paired_grid = r.meta().format_version >= 4;
@@ -154,7 +158,9 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
     return c.buf.data() + (c.pos - c.first) * rs;
   };
   ResultsMeta meta;
-  meta.study_text = m0.study_text;
+  // Shards written before 0.4 say so in the merged study text (they were
+  // computed with sim.jacobian = fd; study_from_results added it).
+  meta.study_text = computed_with_fd_before_0_4(*in[0]) ? study.text : m0.study_text;
   meta.seed = m0.seed;
   meta.runs_planned = m0.runs_planned;
   std::vector<unsigned char> block;

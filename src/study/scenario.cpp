@@ -207,9 +207,9 @@ const std::vector<KeyDef>& defs() {
                  },
                  [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(
-        {{"sim.jacobian", KeyType::kWord, "fd", "one of: fd, exact"},
+        {{"sim.jacobian", KeyType::kWord, "exact", "one of: exact, fd"},
          Check::kAny,
-         {"fd", "exact"},
+         {"exact", "fd"},
          nullptr,
          nullptr,
          [](Scenario& s, const std::string& t) {

@@ -148,8 +148,14 @@ TEST(Path, SplineIsParameterizedByArcLength) {
     const double ref = GK0::integrate(speed, 0.0, pc.h, 15, 1e-15);
     EXPECT_NEAR(pc.len, ref, 1e-13 * ref);
     using GK = boost::math::quadrature::gauss_kronrod<double, 61>;
-    const double part = GK::integrate(speed, 0.0, 0.37 * pc.h, 15, 1e-15);
-    EXPECT_NEAR(Path::cubic_arclength(pc, 0.37 * pc.h), part, 1e-13);
+    // Inside the piece (the table plus one short panel: nodes, panel
+    // boundaries and the ends included) and on its extension (the
+    // whole-interval rule).
+    for (double f : {0.0, 1e-9, 0.37, 0.5, 1.0 / 16, 3.0 / 16 + 1e-12, 0.999, 1.0, -0.2, 1.3}) {
+      const double part = GK::integrate(speed, 0.0, f * pc.h, 15, 1e-15);
+      EXPECT_NEAR(Path::cubic_arclength(pc, f * pc.h), part, 1e-13 * (1 + std::abs(part)))
+          << "t/h = " << f;
+    }
   }
   // |P'(s)| = 1: central differences of the position at(s).
   const double h = 1e-4;

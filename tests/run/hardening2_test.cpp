@@ -486,7 +486,9 @@ TEST(Plan, MemoryAndSigintDoNotDependOnThePlannedRuns) {
 // 6. A runaway run.
 
 // A huge gain makes every step tiny: here controller.k3 = 1e6 on a circle
-// takes 8.6 s of CPU to reach sim.max_steps (1.2e6 steps, 0.8e6 rejected).
+// takes 8.6 s of CPU to reach sim.max_steps (1.2e6 steps, 0.8e6 rejected)
+// with the finite-difference Jacobian (sim.jacobian = fd; with the exact
+// one, the default since 0.4, this run is no longer a runaway).
 // With sim.max_cpu_seconds it ends as time_limit and the study goes on.
 TEST(Runaway, RunEndsAsTimeLimitAfterMaxCpuSeconds) {
   const std::string d = dir_for("runaway");
@@ -506,6 +508,7 @@ alpha0 = 0.1
 [sim]
 t_end = 120
 max_cpu_seconds = 0.5
+jacobian = fd
 )");
   std::string out, err;
   const Exit e = run_child({"run", study, "--quiet", "--out", d + "/r.h5"}, d, &out, &err, -1, 60);
@@ -590,9 +593,10 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
   r.read(0, 6, buf);
   const RowSchema& s = r.schema();
   // Each stored row is the run this slipbench computes for the same study
-  // (runs are pure functions of study, seed and index): keys and outcome
-  // exactly, the metric to the integration tolerance; the missing field
-  // reads as "not recorded".
+  // (runs are pure functions of study, seed and index; a file without the
+  // sim.jacobian field is recomputed with sim.jacobian = fd, as 0.1.0 did):
+  // keys, outcome and the metric exactly; the missing field reads as "not
+  // recorded".
   const Study st = study_from_results(r, old);
   for (long i = 0; i < 6; ++i) {
     const unsigned char* row = buf.data() + i * s.row_size();
@@ -605,7 +609,7 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
     EXPECT_EQ(s.text(row, s.find("outcome")), s.text(now.data(), s.find("outcome")));
     const double a = s.number(row, s.find("bound_ratio")),
                  b = s.number(now.data(), s.find("bound_ratio"));
-    EXPECT_NEAR(a, b, 1e-3 * std::abs(b) + 1e-12) << "run " << i;
+    EXPECT_EQ(a, b) << "run " << i;
   }
   std::string out, err;
   EXPECT_TRUE(run_child({"report", old}, d, &out, &err).is(0)) << err;
@@ -613,44 +617,30 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
   EXPECT_TRUE(ran(run_child({"replay", old, "--run", "3", "--out", d + "/t.h5"}, d, &out, &err)))
       << err;
   EXPECT_NE(out.find("run 3 of"), std::string::npos) << out;
-  // Complete: --resume has nothing to do and leaves it byte for byte.
-  EXPECT_TRUE(ran(run_child({"run", std::string(SLIPBENCH_TEST_DATA) + "/results_format2_v010.ini",
-                             "--resume", "--quiet", "--out", old},
-                            d, &out, &err)))
+  // --resume is refused (its runs used the finite-difference Jacobian of
+  // slipbench < 0.4, new ones would not) and leaves it byte for byte.
+  EXPECT_TRUE(run_child({"run", std::string(SLIPBENCH_TEST_DATA) + "/results_format2_v010.ini",
+                         "--resume", "--quiet", "--out", old},
+                        d, &out, &err)
+                  .is(2))
       << err;
+  EXPECT_NE(err.find("before 0.4"), std::string::npos) << err;
   EXPECT_EQ(bytes(old), before);
-  // A partial file without u columns (rows 0-2 of it, as an interrupted run
-  // of that version left it): --resume imports its rows, giving each the
-  // sampler's point, and completes it as a fresh run of this version.
+  // A partial file of that version (rows 0-2 of it, as an interrupted run
+  // left it) is refused the same way, untouched.
   {
     ResultsMeta pm = r.meta();
     pm.complete = false;
     ResultsWriter w(d + "/partial.h5", pm, r.schema(), false);
     w.append(buf.data(), 3);
     w.commit();
+    const std::string pbytes = bytes(d + "/partial.h5");
     const std::string ini = std::string(SLIPBENCH_TEST_DATA) + "/results_format2_v010.ini";
-    EXPECT_TRUE(ran(
-        run_child({"run", ini, "--resume", "--quiet", "--out", d + "/partial.h5"}, d, &out, &err)))
+    EXPECT_TRUE(
+        run_child({"run", ini, "--resume", "--quiet", "--out", d + "/partial.h5"}, d, &out, &err)
+            .is(2))
         << err;
-    EXPECT_TRUE(ran(run_child({"run", ini, "--quiet", "--out", d + "/fresh.h5"}, d, &out, &err)))
-        << err;
-    // Field by field; the fields added since 0.1.0 are "not recorded" in the
-    // 3 rows imported from the old file.
-    const ResultsReader p(d + "/partial.h5"), f(d + "/fresh.h5");
-    ASSERT_TRUE(p.schema().same_as(f.schema()));
-    EXPECT_GE(p.schema().find("u.controller.v_star"), 0);
-    std::vector<unsigned char> pb, fb;
-    p.read(0, 6, pb);
-    f.read(0, 6, fb);
-    const RowSchema& ps = p.schema();
-    for (long i = 0; i < 6; ++i)
-      for (const RowField& fd : ps.fields()) {
-        if (fd.name == "cpu_seconds" || (i < 3 && !r.has_field(fd.name))) continue;
-        EXPECT_TRUE(std::memcmp(pb.data() + i * ps.row_size() + fd.offset,
-                                fb.data() + i * ps.row_size() + fd.offset, fd.size) == 0)
-            << "run " << i << " field " << fd.name;
-      }
-    EXPECT_TRUE(std::isnan(ps.number(pb.data(), ps.find("sim.max_cpu_seconds"))));
+    EXPECT_EQ(bytes(d + "/partial.h5"), pbytes);
   }
   EXPECT_TRUE(run_child({"merge", d + "/m.h5", old}, d, &out, &err).is(0)) << err;
   const ResultsReader m(d + "/m.h5");

@@ -73,6 +73,10 @@ struct Piece {
   // Cubic: P(t) = a0 + a1 t + a2 t² + a3 t³ for t ∈ [0, h] (chord-length
   // parameter, MODEL.md section 4).
   double ax[4] = {0, 0, 0, 0}, ay[4] = {0, 0, 0, 0}, h = 0;
+  /// Cubic: arc length from t = 0 to t = k·h/kArcPanels, k = 0..kArcPanels
+  /// (Path::cubic_arclength integrates only from the nearest node).
+  static constexpr int kArcPanels = 16;
+  double arc[kArcPanels + 1] = {};
 };
 
 /// Position, tangent angle and curvature at an arc length.
@@ -179,6 +183,8 @@ class Path {
 
   /// Arc length of a spline piece from t = 0 to t (t may be outside [0, h]).
   static double cubic_arclength(const Piece& pc, double t);
+  /// The same from a to b by the whole-piece rule (two 20-point panels).
+  static double arclength_between(const Piece& pc, double a, double b);
 
  private:
   int piece_of(int branch) const;

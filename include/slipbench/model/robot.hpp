@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 
 namespace slipbench {
 
@@ -21,37 +22,61 @@ using Mat52 = Eigen::Matrix<double, 5, 2>;
 using Mat53 = Eigen::Matrix<double, 5, 3>;
 using Vec5 = Eigen::Matrix<double, 5, 1>;
 
+/// sin θ and cos θ, computed once for the matrices of one evaluation (the
+/// right-hand side needs S, A, ∂S/∂θ, ∂A/∂θ at the same θ: one sincos call
+/// instead of four, measured in BM_PlantRhs).
+struct Trig {
+  double s, c;
+  explicit Trig(double theta) : s(std::sin(theta)), c(std::cos(theta)) {}
+};
+
 /// S(θ): columns are the admissible motions (MODEL.md section 2).
-inline Mat52 matrix_S(double theta, const RobotParams& p) {
-  const double s = std::sin(theta), c = std::cos(theta);
+inline Mat52 matrix_S(const Trig& tr, const RobotParams& p) {
+  const double s = tr.s, c = tr.c;
   Mat52 S;
   S << -s, 0.0, c, 0.0, 0.0, 1.0, -1.0 / p.r, -p.b / p.r, 1.0 / p.r, -p.b / p.r;
   return S;
 }
 
+inline Mat52 matrix_S(double theta, const RobotParams& p) {
+  return matrix_S(Trig(theta), p);
+}
+
 /// ∂S/∂θ.
-inline Mat52 matrix_dS(double theta) {
-  const double s = std::sin(theta), c = std::cos(theta);
+inline Mat52 matrix_dS(const Trig& tr) {
+  const double s = tr.s, c = tr.c;
   Mat52 dS = Mat52::Zero();
   dS(0, 0) = -c;
   dS(1, 0) = -s;
   return dS;
 }
 
+inline Mat52 matrix_dS(double theta) {
+  return matrix_dS(Trig(theta));
+}
+
 /// A(θ): columns are the constrained directions (MODEL.md section 2).
-inline Mat53 matrix_A(double theta, const RobotParams& p) {
-  const double s = std::sin(theta), c = std::cos(theta);
+inline Mat53 matrix_A(const Trig& tr, const RobotParams& p) {
+  const double s = tr.s, c = tr.c;
   Mat53 A;
   A << c, -s, s, s, c, -c, 0.0, p.b, p.b, 0.0, p.r, 0.0, 0.0, 0.0, p.r;
   return A;
 }
 
+inline Mat53 matrix_A(double theta, const RobotParams& p) {
+  return matrix_A(Trig(theta), p);
+}
+
 /// ∂A/∂θ.
-inline Mat53 matrix_dA(double theta) {
-  const double s = std::sin(theta), c = std::cos(theta);
+inline Mat53 matrix_dA(const Trig& tr) {
+  const double s = tr.s, c = tr.c;
   Mat53 dA = Mat53::Zero();
   dA << -s, -c, c, c, -s, s, 0, 0, 0, 0, 0, 0, 0, 0, 0;
   return dA;
+}
+
+inline Mat53 matrix_dA(double theta) {
+  return matrix_dA(Trig(theta));
 }
 
 }  // namespace slipbench

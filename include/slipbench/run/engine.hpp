@@ -73,6 +73,12 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ru
                             const std::function<std::vector<double>(const RunRef&)>& u_of,
                             long count = -1);
 
+/// True if the file's runs were computed before the key sim.jacobian existed
+/// (no such field, or its first row leaves it empty): with the
+/// finite-difference Jacobian, then the only method. Replay and merge then
+/// recompute them with sim.jacobian = fd; --resume refuses such a file.
+bool computed_with_fd_before_0_4(const ResultsReader& r);
+
 class Engine {
  public:
   /// Opens the evaluation of `study` into opt.out for the strategy named

@@ -61,14 +61,14 @@ class ClosedLoop {
   /// How jacobian() and time_derivative() are computed.
   enum class JacobianMethod {
     /// The plant's analytic partials and the controller's DualJet gradient
-    /// (Controller::jacobian): exact to rounding (sim.jacobian = exact). A Rosenbrock
-    /// method keeps its order only with the exact Jacobian (Hairer & Wanner
-    /// IV.7); with a finite-difference one it breaks down at tight
-    /// tolerances (benchmarks/README.md).
+    /// (Controller::jacobian): exact to rounding (sim.jacobian = exact, the
+    /// default). A Rosenbrock method keeps its order only with the exact
+    /// Jacobian (Hairer & Wanner IV.7); with a finite-difference one it
+    /// breaks down at tight tolerances (benchmarks/README.md).
     kExact,
     /// Forward differences through rhs (8 evaluations; ∂f/∂t: 1), relative
-    /// error ~1e-8: the default (sim.jacobian = fd), the cross-check of the
-    /// exact one, and the benchmark baseline.
+    /// error ~1e-8 (sim.jacobian = fd): the cross-check of the exact one and
+    /// the benchmark baseline.
     kForwardDifference,
   };
   void set_jacobian_method(JacobianMethod m) { jac_method_ = m; }
@@ -135,7 +135,7 @@ class ClosedLoop {
   long rhs_evals_ = 0;
   bool singular_ = false;
   RhsFault fault_;
-  JacobianMethod jac_method_ = JacobianMethod::kForwardDifference;  // sim.jacobian's default
+  JacobianMethod jac_method_ = JacobianMethod::kExact;  // sim.jacobian's default
   // The exact method's ∂f/∂t from the last jacobian() call, at (jac_t_, jac_y_).
   bool ft_cached_ = false;
   double jac_t_ = 0;

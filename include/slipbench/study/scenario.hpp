@@ -73,12 +73,10 @@ enum class Integrator { kRosenbrock, kSundials };
 /// "rosenbrock", "sundials".
 const char* integrator_name(Integrator i);
 /// sim.jacobian: how the Rosenbrock integrator's Jacobian ∂f/∂y (and ∂f/∂t)
-/// is computed (ClosedLoop::JacobianMethod). `fd`, forward differences, is
-/// the default for now; `exact` (analytic plant partials and the law's
-/// DualJet gradient) keeps RODAS4P's order at tight tolerances and costs
-/// less per step, but near a singularity of the law it resolves the
-/// approach to it with ever smaller steps where `fd` jumped to an outcome
-/// (benchmarks/README.md, the speed issue). IDA always uses its own
+/// is computed (ClosedLoop::JacobianMethod). `exact` (the default: analytic
+/// plant partials and the law's DualJet gradient) keeps RODAS4P's order at
+/// tight tolerances and costs less per step; `fd`, forward differences (the
+/// default before 0.4), is kept as the cross-check. IDA always uses its own
 /// difference quotients.
 enum class JacobianKind { kFiniteDifference, kExact };
 /// "fd", "exact".
@@ -90,10 +88,10 @@ struct SimSpec {
   /// loop; t_end / output_dt beyond it is refused (InputError, or the
   /// outcome invalid_scenario when laps set t_end).
   static constexpr double kMaxSamples = 1e6;
-  double t_end = 60.0;                                      ///< [s]
-  double laps = 0.0;                                        ///< > 0: t_end = laps·length/v_star
-  Integrator integrator = Integrator::kRosenbrock;          ///< sim.integrator
-  JacobianKind jacobian = JacobianKind::kFiniteDifference;  ///< sim.jacobian
+  double t_end = 60.0;                              ///< [s]
+  double laps = 0.0;                                ///< > 0: t_end = laps·length/v_star
+  Integrator integrator = Integrator::kRosenbrock;  ///< sim.integrator
+  JacobianKind jacobian = JacobianKind::kExact;     ///< sim.jacobian
   double rtol = 1e-6, atol = 1e-9;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
   long max_steps = 2000000;
