@@ -271,16 +271,19 @@ void time_lap(benchmark::State& st, const Scenario& sc, bool show_rtol) {
     std::snprintf(label, sizeof label, "%s rtol=%g eps=%g", integrator_name(sc.sim.integrator),
                   sc.sim.rtol, sc.contact.eps);
   else
-    std::snprintf(label, sizeof label, "%s eps=%g", integrator_name(sc.sim.integrator),
+    std::snprintf(label, sizeof label, "%s%s eps=%g", integrator_name(sc.sim.integrator),
+                  sc.sim.integrator == Integrator::kSundials ? ""
+                  : sc.sim.jacobian == JacobianKind::kExact  ? " exact"
+                                                             : " fd",
                   sc.contact.eps);
   st.SetLabel(label);
 }
 
-// Integrator 0: Rosenbrock (sim.jacobian = fd), 1: IDA, 2: Rosenbrock with
-// sim.jacobian = exact.
+// Integrator 0: Rosenbrock with sim.jacobian = fd (the default before 0.4),
+// 1: IDA, 2: Rosenbrock with sim.jacobian = exact (the default).
 void BM_Lap(benchmark::State& st) {
   Scenario sc = lap_scenario(kEps[st.range(1)], st.range(0) == 1 ? "sundials" : "rosenbrock");
-  if (st.range(0) == 2) apply_key(sc, "sim.jacobian", "exact");
+  if (st.range(0) != 1) apply_key(sc, "sim.jacobian", st.range(0) == 2 ? "exact" : "fd");
   time_lap(st, sc, false);
 }
 BENCHMARK(BM_Lap)
@@ -309,7 +312,7 @@ void BM_LapTight(benchmark::State& st) {
   Scenario sc = lap_scenario(1e-6, st.range(0) == 1 ? "sundials" : "rosenbrock");
   apply_key(sc, "controller.v_star", "0.0702");
   finalize_scenario(sc);
-  if (st.range(0) == 2) apply_key(sc, "sim.jacobian", "exact");
+  if (st.range(0) != 1) apply_key(sc, "sim.jacobian", st.range(0) == 2 ? "exact" : "fd");
   sc.sim.rtol = 1e-9;
   sc.sim.atol = 1e-11;
   RunRecord r;

@@ -43,7 +43,7 @@ rig = lap(0, 0)
 if rig:
     for e, name in ((6, "1e-2"), (1, "1e-16")):
         r = unit_ns(lap(0, e)) / unit_ns(rig)
-        print(f"- lap at eps={name} / rigid lap (rosenbrock): {r:.2f} (target <= 3): {'holds' if r <= 3 else 'MISSED'}")
+        print(f"- lap at eps={name} / rigid lap (rosenbrock fd): {r:.2f} (target <= 3): {'holds' if r <= 3 else 'MISSED'}")
     fails = sum(lap(i, e)["failed"] for i in (0, 1, 2) for e in range(7) if lap(i, e))
     print(f"- failed laps over eps in [0, 1e-2], all integrators: {int(fails)} (target 0)")
     if lap(2, 0):
@@ -55,15 +55,15 @@ if rig:
               + ", ".join(f"{lap(2, e)['pose_err']:.1e}" for e in range(7)))
     ratios = [unit_ns(lap(1, e)) / unit_ns(lap(0, e)) for e in range(7)]
     errs = [(lap(0, e)["pose_err"], lap(1, e)["pose_err"]) for e in range(7)]
-    print("- IDA time / Rosenbrock time per eps: " + ", ".join(f"{r:.2f}" for r in ratios)
+    print("- IDA time / Rosenbrock-fd time per eps: " + ", ".join(f"{r:.2f}" for r in ratios)
           + " (target >= 3 at equal or better accuracy)")
-    print("- final-pose error vs reference (rosenbrock, ida) [m]: "
+    print("- final-pose error vs reference (rosenbrock fd, ida) [m]: "
           + ", ".join(f"({a:.1e}, {b:.1e})" for a, b in errs))
 # Equal accuracy: IDA's time interpolated (log-log in error) at Rosenbrock's
 # default-tolerance final-pose error, from the BM_LapIdaTol sweep.
 import math
-for e in (0, 4, 5):
-    rb = lap(0, e)
+for e, (li, tag) in [(e, m) for m in ((0, "fd"), (2, "exact")) for e in (0, 4, 5)]:
+    rb = lap(li, e)
     pts = sorted((b["pose_err"], unit_ns(b)) for n, b in rows.items()
                  if n.startswith("BM_LapIdaTol/") and n.split("/")[2] == str(e))
     if not rb or len(pts) < 2:
@@ -77,18 +77,18 @@ for e in (0, 4, 5):
     eps_name = ["0", "1e-16", "1e-12", "1e-9", "1e-6", "1e-3", "1e-2"][e]
     if t_ida is None:
         best = min(pts)
-        print(f"- eps={eps_name}: IDA never reached Rosenbrock's error {target:.1e} m in the sweep "
+        print(f"- eps={eps_name} ({tag}): IDA never reached Rosenbrock's error {target:.1e} m in the sweep "
               f"(best {best[0]:.1e} m at {best[1]/1e6:.2f} ms vs Rosenbrock {unit_ns(rb)/1e6:.2f} ms)")
     else:
-        print(f"- eps={eps_name}: at equal final-pose error {target:.1e} m, IDA {t_ida/1e6:.2f} ms / "
+        print(f"- eps={eps_name} ({tag}): at equal final-pose error {target:.1e} m, IDA {t_ida/1e6:.2f} ms / "
               f"Rosenbrock {unit_ns(rb)/1e6:.2f} ms = {t_ida/unit_ns(rb):.2f} (target >= 3)")
 t1, t2 = rows.get("BM_StudyThroughput/1/iterations:3/real_time"), rows.get("BM_StudyThroughput/2/iterations:3/real_time")
 if t1 and t2:
     r = t2["runs_per_s"] / t1["runs_per_s"]
-    print(f"- 2 threads / 1 thread runs per second: {r:.2f} (target >= 1.8): {'holds' if r >= 1.8 else 'MISSED'}")
+    print(f"- 2 threads / 1 thread runs per second (200 runs): {r:.2f} (target >= 1.85): {'holds' if r >= 1.85 else 'MISSED'}")
 ds = rows.get("BM_DefaultStudy/2/iterations:1/real_time")
 if ds:
-    print(f"- default 2000-run study, 2 threads: {unit_ns(ds)/1e9:.1f} s wall (target <= 20 s)")
+    print(f"- default 2000-run study, 2 threads: {unit_ns(ds)/1e9:.1f} s wall (target <= 8 s): {'holds' if unit_ns(ds) <= 8e9 else 'MISSED'}")
 for k in range(4):
     b = rows.get(f"BM_TorqueLaw/{k}")
     if b:
