@@ -57,13 +57,28 @@ def main():
     print("|---|---|---|---|---|---|---|")
     print("\n".join(lines))
     print("\n![eps scan](figures/eps_scan.png)\n")
-    print("The dotted line is the paper's ε* = 9e-11. Cost per run is flat across 15 decades of ε for "
-          "both integrators; no run fails numerically (integrator_failure or step_limit) anywhere in the "
-          "scan. What changes with ε is the physics: the softest contacts (ε ≳ 1e-2) leave the tube. On the "
-          "sharp rhombus (k_v = 1) no run is ok at any ε: at the vertex the law is singular (γ undefined "
-          "at p = V, cos α → 0), and which way the run then ends (left_tube, chattering along the "
-          "corner's switching surface, or singular_command at the vertex) depends on how each "
-          "integrator steps through the singular point; the two integrators agree on every smooth-path run.")
+    # Do the integrators give the same outcome for the same (path, v*, ε)?
+    def outcomes_of(fa, ig):
+        m = (fam == fa) & (integ == ig)
+        return sorted(zip(np.round(r["controller.v_star"][m], 12), eps[m], out[m]))
+    agree = {fa: outcomes_of(fa, "rosenbrock") == outcomes_of(fa, "sundials")
+             for fa in ("sharp rhombus", "filleted rhombus")}
+    text = ("The dotted line is the paper's ε* = 9e-11. Cost per run is flat across 15 decades of ε for "
+            "both integrators; no run fails numerically (integrator_failure or step_limit) anywhere in the "
+            "scan. What changes with ε is the physics: the softest contacts (ε ≳ 1e-2) leave the tube. On the "
+            "sharp rhombus (k_v = 1) no run is ok at any ε: at the vertex the law is singular (γ undefined "
+            "at p = V, cos α → 0)")
+    if agree["sharp rhombus"]:
+        text += ("; the run then leaves the tube, and the two integrators agree on the outcome of every run "
+                 "of the scan" + ("." if agree["filleted rhombus"] else ", but not on every filleted one."))
+    else:
+        text += (", and which way the run then ends (left_tube, chattering along the corner's switching "
+                 "surface, or singular_command at the vertex) depends on how each integrator steps through "
+                 "the singular point (with the finite-difference Jacobian, before 0.4, Rosenbrock ended "
+                 "such runs as chattering or singular_command where IDA said left_tube)"
+                 + ("; the two integrators agree on every filleted run." if agree["filleted rhombus"]
+                    else "."))
+    print(text)
 
 
 if __name__ == "__main__":
