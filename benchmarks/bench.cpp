@@ -170,9 +170,8 @@ void BM_PlantRhs(benchmark::State& st) {
 BENCHMARK(BM_PlantRhs);
 
 // Arg 0: forward differences (sim.jacobian = fd), 1: exact (= exact).
-ClosedLoop::JacobianMethod jac_method(int64_t a) {
-  return a == 0 ? ClosedLoop::JacobianMethod::kForwardDifference
-                : ClosedLoop::JacobianMethod::kExact;
+JacobianKind jac_method(int64_t a) {
+  return a == 0 ? JacobianKind::kFiniteDifference : JacobianKind::kExact;
 }
 
 void BM_ClosedLoopJacobian(benchmark::State& st) {

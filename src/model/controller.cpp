@@ -163,9 +163,7 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
   const Vec5 a = dS * v;
   const Vec5 Sdot_v = v[1] * a;
   const Eigen::Vector2d g = S.transpose() * Md.cwiseProduct(Sdot_v);
-  Mat52 ddS = Mat52::Zero();
-  ddS(0, 0) = tr.s;
-  ddS(1, 0) = -tr.c;
+  const Mat52 ddS = matrix_ddS(tr);
   Eigen::Matrix<double, 2, 10> dg = Eigen::Matrix<double, 2, 10>::Zero();
   dg.col(kTheta) =
       dS.transpose() * Md.cwiseProduct(Sdot_v) + S.transpose() * Md.cwiseProduct(v[1] * (ddS * v));

@@ -295,10 +295,11 @@ double Path::cubic_arclength(const Piece& pc, double t) {
   constexpr int P = Piece::kArcPanels;
   if (!(t >= 0.0 && t <= pc.h) || pc.arc[P] == 0.0) return arclength_between(pc, 0.0, t);
   // From the table's node below t: one 10-point Gauss–Legendre panel on at
-  // most h/16, where the rule's error is (h/16 / h/2)^20 ≈ 1e-30 of the
-  // whole-piece 20-point rule's (Gauss quadrature converges geometrically in
-  // the ratio of the panel to the distance of the integrand's complex
-  // singularities): 10 square roots instead of 40 per foot point.
+  // most h/16, an eighth of the whole-piece rule's panels (Gauss quadrature
+  // converges geometrically in the ratio of the panel to the distance of the
+  // integrand's complex singularities, so the shorter panel needs fewer
+  // nodes; tests/model/path_test.cpp checks 1e-13 against adaptive
+  // Gauss–Kronrod): 10 square roots instead of 40 per foot point.
   const int k = std::min(static_cast<int>(t / pc.h * P), P - 1);
   const double tk = pc.h * k / P;
   auto speed = [&pc](double u) { return cubic_speed(pc, u); };

@@ -76,16 +76,12 @@ void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10
   constexpr int zTh = 0, zV = 1, zMu = 3;
   const Trig th(y[kTheta]);
   const double eps = contact_.eps;
-  const double sn = th.s, cs = th.c;
   const Mat52 S = matrix_S(th, robot_);
   const Mat53 A = matrix_A(th, robot_);
   const Mat52 dS = matrix_dS(th);
   const Mat53 dA = matrix_dA(th);
-  Mat52 ddS = Mat52::Zero();
-  ddS(0, 0) = sn;
-  ddS(1, 0) = -cs;
-  Mat53 ddA = Mat53::Zero();
-  ddA << -cs, sn, -sn, -sn, -cs, cs, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+  const Mat52 ddS = matrix_ddS(th);
+  const Mat53 ddA = matrix_ddA(th);
   const Eigen::Vector2d v = y.segment<2>(kVn);
   const Eigen::Vector3d mu = y.segment<3>(kMu1);
 

@@ -27,7 +27,7 @@ void ClosedLoop::rhs(double t, const State& y, State& f) {
 }
 
 void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
-  if (jac_method_ == JacobianMethod::kForwardDifference) return jacobian_fd(t, y, f, J);
+  if (jac_method_ == JacobianKind::kFiniteDifference) return jacobian_fd(t, y, f, J);
   // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (MODEL.md 3 and 6 on the frozen modes).
   const ControlJacobian c = controller_->jacobian(y, at(t), sat_);
   if (c.singular && y.allFinite()) singular_ = true;
@@ -44,14 +44,10 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
 
 bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {
   if (!time_dependent_) return false;
-  if (jac_method_ == JacobianMethod::kForwardDifference) return time_derivative_fd(t, y, f, ft);
+  if (jac_method_ == JacobianKind::kFiniteDifference) return time_derivative_fd(t, y, f, ft);
   if (!(ft_cached_ && t == jac_t_ && y == jac_y_)) {
-    const ControlJacobian c = controller_->jacobian(y, at(t), sat_);
-    Eigen::Matrix<double, 10, 10> Jy;
-    Eigen::Matrix<double, 10, 2> Ju;
-    plant_->jacobian(y, Vec2(c.u1, c.u2), Jy, Ju);
-    ft = Ju * c.du_dt;
-    return true;
+    Mat J;  // the same evaluation fills the cache
+    jacobian(t, y, f, J);
   }
   ft = ft_cache_;
   return true;

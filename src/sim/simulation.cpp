@@ -404,9 +404,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   const Plant plant(sc.robot, sc.contact);
   const Controller controller(cp, plant, path);
   ClosedLoop sys(plant, controller, path);
-  sys.set_jacobian_method(sc.sim.jacobian == JacobianKind::kExact
-                              ? ClosedLoop::JacobianMethod::kExact
-                              : ClosedLoop::JacobianMethod::kForwardDifference);
+  sys.set_jacobian_method(sc.sim.jacobian);
   sys.set_rhs_fault(fault);
 
   double t_end = sc.sim.t_end;

@@ -144,7 +144,7 @@ TEST(Jacobian, ClosedLoopJacobianMatchesFiniteDifferences) {
           ctl.rho_uses_slip = slip_rate;
           const Controller controller(ctl, plant, path);
           ClosedLoop sys(plant, controller, path);
-          sys.set_jacobian_method(ClosedLoop::JacobianMethod::kExact);
+          sys.set_jacobian_method(JacobianKind::kExact);
           for (int trial = 0; trial < 6; ++trial) {
             const double s = path.closed() ? path.length() * (trial + 0.37) / 6.0 : 0.7 * trial;
             State y = near_path(path, s, rng, eps);
@@ -214,7 +214,7 @@ TEST(Jacobian, ForwardDifferencesAreOnlyApproximate) {
   ctl.R = 0.5;
   const Controller controller(ctl, plant, path);
   ClosedLoop sys(plant, controller, path);
-  sys.set_jacobian_method(ClosedLoop::JacobianMethod::kExact);
+  sys.set_jacobian_method(JacobianKind::kExact);
   std::mt19937 rng(3);
   State y = near_path(path, 1.0, rng, 0.0);
   const Projection pr = path.project(y[kX1], y[kX2], 1.0, 0, 1.0);

@@ -58,7 +58,7 @@ class Plant {
   void rhs(const State& y, const Vec2& u, State& f) const;
 
   /// The exact partial derivatives of rhs: Jy = ∂f/∂y at fixed u, Ju =
-  /// ∂f/∂u (MODEL.md section 3 differentiated by hand; tests/model/plant_test
+  /// ∂f/∂u (MODEL.md section 3 differentiated by hand; tests/sim/jacobian_test
   /// checks them against finite differences). At V_w = 0, where |q̇| is not
   /// differentiable, the one-sided derivative along V_w's zero gradient is
   /// taken (the contact force's speed dependence is then dropped).

@@ -55,6 +55,14 @@ inline Mat52 matrix_dS(double theta) {
   return matrix_dS(Trig(theta));
 }
 
+/// ∂²S/∂θ² (the exact Jacobian's).
+inline Mat52 matrix_ddS(const Trig& tr) {
+  Mat52 d = Mat52::Zero();
+  d(0, 0) = tr.s;
+  d(1, 0) = -tr.c;
+  return d;
+}
+
 /// A(θ): columns are the constrained directions (MODEL.md section 2).
 inline Mat53 matrix_A(const Trig& tr, const RobotParams& p) {
   const double s = tr.s, c = tr.c;
@@ -77,6 +85,14 @@ inline Mat53 matrix_dA(const Trig& tr) {
 
 inline Mat53 matrix_dA(double theta) {
   return matrix_dA(Trig(theta));
+}
+
+/// ∂²A/∂θ² (the exact Jacobian's).
+inline Mat53 matrix_ddA(const Trig& tr) {
+  const double s = tr.s, c = tr.c;
+  Mat53 d = Mat53::Zero();
+  d << -c, s, -s, -s, -c, c, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+  return d;
 }
 
 }  // namespace slipbench

@@ -21,6 +21,7 @@
 #include "slipbench/model/controller.hpp"
 #include "slipbench/model/path.hpp"
 #include "slipbench/model/plant.hpp"
+#include "slipbench/study/scenario.hpp"
 
 namespace slipbench {
 
@@ -58,21 +59,9 @@ class ClosedLoop {
   void rhs(double t, const State& y, State& f);
   /// Installs the test seam (empty: none, the default).
   void set_rhs_fault(RhsFault fault) { fault_ = std::move(fault); }
-  /// How jacobian() and time_derivative() are computed.
-  enum class JacobianMethod {
-    /// The plant's analytic partials and the controller's DualJet gradient
-    /// (Controller::jacobian): exact to rounding (sim.jacobian = exact, the
-    /// default). A Rosenbrock method keeps its order only with the exact
-    /// Jacobian (Hairer & Wanner IV.7); with a finite-difference one it
-    /// breaks down at tight tolerances (benchmarks/README.md).
-    kExact,
-    /// Forward differences through rhs (8 evaluations; ∂f/∂t: 1), relative
-    /// error ~1e-8 (sim.jacobian = fd): the cross-check of the exact one and
-    /// the benchmark baseline.
-    kForwardDifference,
-  };
-  void set_jacobian_method(JacobianMethod m) { jac_method_ = m; }
-  JacobianMethod jacobian_method() const { return jac_method_; }
+  /// How jacobian() and time_derivative() are computed (sim.jacobian).
+  void set_jacobian_method(JacobianKind m) { jac_method_ = m; }
+  JacobianKind jacobian_method() const { return jac_method_; }
 
   /// ∂f/∂y at (t, y) on the frozen modes; f = f(t, y) (used by the
   /// finite-difference method only).
@@ -135,7 +124,7 @@ class ClosedLoop {
   long rhs_evals_ = 0;
   bool singular_ = false;
   RhsFault fault_;
-  JacobianMethod jac_method_ = JacobianMethod::kExact;  // sim.jacobian's default
+  JacobianKind jac_method_ = JacobianKind::kExact;  // sim.jacobian's default
   // The exact method's ∂f/∂t from the last jacobian() call, at (jac_t_, jac_y_).
   bool ft_cached_ = false;
   double jac_t_ = 0;

@@ -73,12 +73,20 @@ enum class Integrator { kRosenbrock, kSundials };
 /// "rosenbrock", "sundials".
 const char* integrator_name(Integrator i);
 /// sim.jacobian: how the Rosenbrock integrator's Jacobian ∂f/∂y (and ∂f/∂t)
-/// is computed (ClosedLoop::JacobianMethod). `exact` (the default: analytic
-/// plant partials and the law's DualJet gradient) keeps RODAS4P's order at
-/// tight tolerances and costs less per step; `fd`, forward differences (the
-/// default before 0.4), is kept as the cross-check. IDA always uses its own
-/// difference quotients.
-enum class JacobianKind { kFiniteDifference, kExact };
+/// is computed (ClosedLoop::jacobian). IDA always uses its own difference
+/// quotients.
+enum class JacobianKind {
+  /// Forward differences through the right-hand side (8 evaluations; ∂f/∂t:
+  /// 1), relative error ~1e-8: the default before 0.4, the cross-check of
+  /// the exact one and the benchmark baseline.
+  kFiniteDifference,
+  /// The plant's analytic partials and the controller's DualJet gradient
+  /// (Controller::jacobian): exact to rounding, the default. A Rosenbrock
+  /// method keeps its order only with the exact Jacobian (Hairer & Wanner
+  /// IV.7); with a finite-difference one it breaks down at tight tolerances
+  /// (benchmarks/README.md). Also cheaper per step.
+  kExact,
+};
 /// "fd", "exact".
 const char* jacobian_kind_name(JacobianKind k);
 
