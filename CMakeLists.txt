@@ -60,6 +60,7 @@ add_library(slipbench_core
   src/run/engine.cpp
   src/run/falsify.cpp
   src/run/estimate.cpp
+  src/run/summary_text.cpp
   src/search/cmaes.cpp
   src/search/subset.cpp
 )

@@ -432,7 +432,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
       Proposal p;
       std::vector<unsigned char> stored(rs);
       for (;;) {
-        if (stop_requested() || abort) return;
+        if (m.opt.stop.stop_requested() || abort) return;
         const long k = next.fetch_add(1);
         if (k >= n) return;
         ++taken;
@@ -519,7 +519,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   }
   if (m.jw->restore_if_unlinked())
     m.warnings.push_back(m.journal + " was removed during the run; re-created it");
-  return taken.load() >= n && !stop_requested();
+  return taken.load() >= n && !m.opt.stop.stop_requested();
 }
 
 RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&)>& extra,
@@ -530,7 +530,7 @@ RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&
   sum.planned = m.of_shard;
   sum.already = m.already;
   sum.computed = m.computed;
-  sum.interrupted = stop_requested().load();
+  sum.interrupted = m.opt.stop.stop_requested();
   sum.warnings = m.warnings;
   if (m.complete_already) {
     sum.written = m.complete_rows;

@@ -11,11 +11,6 @@
 
 namespace slipbench {
 
-std::atomic<bool>& stop_requested() {
-  static std::atomic<bool> flag{false};
-  return flag;
-}
-
 void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
                  Trajectory* traj) {
   schema.pack(evaluate_fields(study, i, sampler_point(study, i), traj), row);

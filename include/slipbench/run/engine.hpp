@@ -25,7 +25,7 @@
 //  * A failure of a simulation is an outcome in its row. Anything else
 //    thrown inside the pool (a bug of ours) stops the evaluation: evaluate()
 //    throws std::runtime_error naming the run, the journal kept (exit 4).
-//  * SIGINT/SIGTERM (stop_requested) stop the scheduling of new runs;
+//  * RunOptions::stop (SIGINT/SIGTERM in the CLI) stop the scheduling of new runs;
 //    evaluate() returns false and finish() writes what is done.
 // Memory: the proposals of one evaluate() call and 16 bytes per finished run.
 // Not thread-safe: one thread drives an Engine.
@@ -113,7 +113,7 @@ class Engine {
   /// another shard or already done). Positions are taken in increasing order
   /// by the workers (dynamic dispatch). If `rows` is given, it is resized to
   /// n rows and row k receives position k's row (a skipped position: zeros).
-  /// Returns false if stopped by stop_requested() before every position was
+  /// Returns false if stopped by RunOptions::stop before every position was
   /// evaluated. Throws as described above.
   bool evaluate(long n, const std::function<bool(long, Proposal&)>& propose,
                 std::vector<unsigned char>* rows = nullptr);

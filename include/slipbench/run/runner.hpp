@@ -12,11 +12,13 @@
 //   pure functions of (study, seed, i)) and stored; the journal is removed.
 // Memory is flat in the number of runs: rows live in a bounded queue and on
 // disk; only (index, offset, rank keys) are kept per run for the final sort.
-// SIGINT/SIGTERM stop the scheduling of new runs; the runs done are written.
+// RunOptions::stop (SIGINT/SIGTERM in the CLI, Ctrl-C in Python) stops the
+// scheduling of new runs; the runs done are written.
 #pragma once
 
 #include <atomic>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -24,6 +26,24 @@
 #include "slipbench/study/sampling.hpp"
 
 namespace slipbench {
+
+/// A request to stop a study: shared by copies, so the caller keeps one and
+/// hands another to the engine (RunOptions::stop). The engine stops
+/// scheduling new runs once it is set; the runs done are written, the journal
+/// kept for --resume. Setting it is a lock-free atomic store, safe from a
+/// signal handler (the CLI's SIGINT/SIGTERM) and from any thread (the Python
+/// bindings' Ctrl-C watcher). A default-constructed token has its own flag.
+class StopToken {
+ public:
+  StopToken() : flag_(std::make_shared<std::atomic<bool>>(false)) {}
+  void request_stop() const { flag_->store(true); }
+  bool stop_requested() const { return flag_->load(); }
+  /// The flag itself, for a signal handler (lives as long as a copy does).
+  std::atomic<bool>* flag() const { return flag_.get(); }
+
+ private:
+  std::shared_ptr<std::atomic<bool>> flag_;
+};
 
 struct RunOptions {
   std::string out;
@@ -35,6 +55,7 @@ struct RunOptions {
   bool resume = false;
   bool force = false;
   bool progress = false;  ///< a live progress line on stderr
+  StopToken stop;         ///< set it to stop the study (see StopToken)
   /// Test seam: called in the worker before run i is computed. An exception
   /// from it stands for a bug of ours inside the pool: the study stops with
   /// the message, the finished runs kept in the journal for --resume.
@@ -51,9 +72,6 @@ struct RunSummary {
   double wall_seconds = 0;
   std::vector<std::string> warnings;  ///< e.g. the journal had to be re-created
 };
-
-/// Set by the SIGINT/SIGTERM handler: stop scheduling new runs.
-std::atomic<bool>& stop_requested();
 
 /// Runs the study into opt.out (algorithm above). Throws InputError (bad
 /// options, an existing output without force/resume, a foreign journal or

@@ -1,0 +1,34 @@
+// The one-line and JSON summaries of the adaptive strategies, shared by the
+// command line (falsify, estimate, report) and the Python bindings, so that
+// both say the same thing in the same words (README "From Python").
+#pragma once
+
+#include <string>
+
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/report/report.hpp"
+#include "slipbench/run/estimate.hpp"
+#include "slipbench/run/falsify.hpp"
+#include "slipbench/run/runner.hpp"
+
+namespace slipbench {
+
+/// printf-formats v ("%.6g" by default); "n/a" for NaN.
+std::string fmt(double v, const char* f = "%.6g");
+
+/// falsify's result in words: the best value, its run, the counter-examples.
+std::string falsify_line(const FalsifySummary& f);
+
+/// falsify's result as the JSON member `"falsify": {...}` (INTERFACE.md
+/// "falsify --json").
+std::string falsify_json(const FalsifySummary& f);
+
+/// The JSON object of `estimate --json`: the event, p, CoV, bounds, strata,
+/// the output and whether the estimation was interrupted.
+std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out);
+
+/// Report options for the results file `r`: a falsification's result first
+/// (preface line and JSON member); plain options for other strategies.
+ReportOptions report_options_for(const ResultsReader& r, bool json);
+
+}  // namespace slipbench

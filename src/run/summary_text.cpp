@@ -1,0 +1,96 @@
+#include "slipbench/run/summary_text.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace slipbench {
+
+std::string fmt(double v, const char* f) {
+  if (std::isnan(v)) return "n/a";
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+std::string falsify_line(const FalsifySummary& f) {
+  std::ostringstream os;
+  const char* dir = f.minimize ? "min " : "max ";
+  if (f.best_index < 0) {
+    os << "no evaluation kept the requirements (" << (f.require_lemma1 ? "lemma1" : "none")
+       << ") in " << f.evaluations << " evaluations: no " << dir << f.objective;
+    return os.str();
+  }
+  os << dir << f.objective << " = " << fmt(f.best_value, "%.6g") << " at run " << f.best_index
+     << " (replay it) after " << f.evaluations << " evaluations; "
+     << (f.require_lemma1 ? "requirements held" : "no requirements");
+  if (!std::isnan(f.threshold)) {
+    os << "\n"
+       << f.counterexamples << " counter-examples (" << f.objective << (f.minimize ? " < " : " > ")
+       << fmt(f.threshold) << " with the requirements held)";
+    if (f.first_counterexample > 0)
+      os << ", the first after " << f.first_counterexample
+         << (f.first_counterexample == 1 ? " evaluation" : " evaluations");
+    if (f.counterexamples > 0)
+      os << "; " << f.unconverged << " of them unconverged (envelope transient > 1% of the ball)";
+  }
+  if (f.best_unconverged) os << "\nthe best run is unconverged: its transient had not decayed";
+  return os.str();
+}
+
+std::string falsify_json(const FalsifySummary& f) {
+  auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  std::ostringstream os;
+  os << "\"falsify\": {\"objective\": \"" << f.objective << "\", \"direction\": \""
+     << (f.minimize ? "min" : "max") << "\", \"require\": \""
+     << (f.require_lemma1 ? "lemma1" : "none") << "\", \"method\": \"" << f.method
+     << "\", \"budget\": " << f.budget << ", \"evaluations\": " << f.evaluations
+     << ", \"best\": " << num(f.best_value)
+     << ", \"run\": " << (f.best_index >= 0 ? std::to_string(f.best_index) : "null")
+     << ", \"requirements_held\": " << (f.best_index >= 0 ? "true" : "false")
+     << ", \"threshold\": " << num(f.threshold) << ", \"counterexamples\": " << f.counterexamples
+     << ", \"first_counterexample\": "
+     << (f.first_counterexample > 0 ? std::to_string(f.first_counterexample) : "null")
+     << ", \"unconverged\": " << f.unconverged
+     << ", \"best_unconverged\": " << (f.best_unconverged ? "true" : "false") << "}";
+  return os.str();
+}
+
+ReportOptions report_options_for(const ResultsReader& r, bool json) {
+  ReportOptions ro;
+  ro.json = json;
+  if (r.meta().strategy.rfind("falsify", 0) == 0) {
+    const FalsifySummary f = summarize_falsify(r);
+    ro.preface.push_back("falsify (" + f.method + "): " + falsify_line(f));
+    ro.json_extra = falsify_json(f);
+  }
+  return ro;
+}
+
+std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out) {
+  auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  std::ostringstream os;
+  os << "{\"event\": \"" << r.options.metric << (r.options.greater ? " > " : " < ")
+     << fmt(r.options.threshold, "%.17g") << "\", \"require\": \""
+     << (r.options.require_lemma1 ? "lemma1" : "none") << "\", \"method\": \"" << r.options.method
+     << "\", \"reached\": " << (r.reached ? "true" : "false")
+     << ", \"p\": " << (r.reached ? num(r.p) : std::string("null"))
+     << ", \"cov\": " << (r.reached ? num(r.cov) : std::string("null"))
+     << ", \"upper\": " << num(r.upper) << ", \"simulations\": " << r.simulations;
+  if (r.options.method == "crude")
+    os << ", \"ci\": [" << num(r.ci_lo) << ", " << num(r.ci_hi) << "]";
+  os << ", \"strata\": [";
+  for (std::size_t i = 0; i < r.strata.size(); ++i) {
+    const EstimateStratum& st = r.strata[i];
+    os << (i ? ", " : "") << "{\"stratum\": \"" << st.label << "\", \"weight\": " << num(st.weight)
+       << ", \"reached\": " << (st.reached ? "true" : "false") << ", \"p\": " << num(st.p)
+       << ", \"cov\": " << num(st.cov) << ", \"upper\": " << num(st.upper)
+       << ", \"levels\": " << st.levels << ", \"stalled\": " << (st.stalled ? "true" : "false")
+       << ", \"simulations\": " << st.simulations << "}";
+  }
+  os << "], \"out\": \"" << out << "\", \"interrupted\": " << (sum.interrupted ? "true" : "false")
+     << ", \"wall_seconds\": " << fmt(sum.wall_seconds, "%.3f") << "}";
+  return os.str();
+}
+
+}  // namespace slipbench
