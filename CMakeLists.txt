@@ -10,6 +10,14 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(SLIPBENCH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+# The Python module (`import slipbench`): not in the sanitizer build, whose
+# ASan runtime a plain python3 cannot load.
+if(SLIPBENCH_SANITIZE)
+  set(SLIPBENCH_PYTHON_DEFAULT OFF)
+else()
+  set(SLIPBENCH_PYTHON_DEFAULT ON)
+endif()
+option(SLIPBENCH_PYTHON "Build the Python module into build/python" ${SLIPBENCH_PYTHON_DEFAULT})
 add_compile_options(-Wall -Wextra)
 if(SLIPBENCH_SANITIZE)
   # -fno-sanitize-recover: an undefined-behaviour report fails the test.
@@ -71,6 +79,27 @@ target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::pr
   SUNDIALS::sunlinsoldense_shared)
 target_include_directories(slipbench_core PUBLIC ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(slipbench_core PUBLIC SLIPBENCH_VERSION="${PROJECT_VERSION}")
+# Linked into the Python extension module as well as the executables.
+set_target_properties(slipbench_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+if(SLIPBENCH_PYTHON)
+  # Debian's interpreter, which has numpy, pandas, h5py and matplotlib from
+  # Debian packages (scripts/deps.sh), whatever python3 comes first in PATH.
+  set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the module is built for")
+  find_package(pybind11 2.6 CONFIG REQUIRED)
+  set(SLIPBENCH_PYTHON_DIR ${CMAKE_BINARY_DIR}/python)
+  pybind11_add_module(slipbench_python MODULE NO_EXTRAS src/python/module.cpp)
+  target_link_libraries(slipbench_python PRIVATE slipbench_core)
+  set_target_properties(slipbench_python PROPERTIES OUTPUT_NAME _core
+    LIBRARY_OUTPUT_DIRECTORY ${SLIPBENCH_PYTHON_DIR}/slipbench)
+  # The pure-Python part of the package, copied beside the module (edits
+  # are picked up by the next build).
+  file(GLOB SLIPBENCH_PY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/slipbench/*.py)
+  foreach(f ${SLIPBENCH_PY_SOURCES})
+    get_filename_component(n ${f} NAME)
+    configure_file(${f} ${SLIPBENCH_PYTHON_DIR}/slipbench/${n} COPYONLY)
+  endforeach()
+endif()
 
 enable_testing()
 set(SLIPBENCH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/tests/data)
@@ -138,3 +167,10 @@ set_source_files_properties(tests/search/pagmo_oracle.cpp PROPERTIES
   COMPILE_DEFINITIONS EIGEN_MALLOC_ALREADY_ALIGNED=1)
 slipbench_test(subset_test tests/search/subset_test.cpp)
 add_dependencies(hardening2_test slipbench)
+if(SLIPBENCH_PYTHON)
+  add_test(NAME python
+    COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests/python
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(python PROPERTIES LABELS python
+    ENVIRONMENT "PYTHONPATH=${SLIPBENCH_PYTHON_DIR};SLIPBENCH=$<TARGET_FILE:slipbench>")
+endif()

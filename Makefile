@@ -4,7 +4,7 @@ BUILD      ?= build
 JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: all deps configure build test test-sanitize run bench studies clean format
+.PHONY: all deps configure build python test test-sanitize run bench studies clean format
 
 all: build
 
@@ -19,7 +19,12 @@ configure: deps $(BUILD)/CMakeCache.txt
 build: configure
 	cmake --build $(BUILD) -j $(JOBS)
 
-test: build
+# The Python module (built by `build` into $(BUILD)/python): checks that it
+# imports with Debian's python3, as README "From Python" uses it.
+python: build
+	@PYTHONPATH=$(BUILD)/python /usr/bin/python3 -c 'import slipbench; print("slipbench", slipbench.__version__, "importable from $(BUILD)/python")'
+
+test: build python
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 # The whole suite under AddressSanitizer (leaks included) and UBSan, in its
@@ -33,7 +38,7 @@ test-sanitize: deps
 
 # Exit status 1 of `slipbench run` means "some runs are not ok": a result of
 # the study, not a failure of make.
-run: build
+run: build python
 	@mkdir -p results
 	$(BUILD)/slipbench run --force --out results/default.h5 || [ $$? -eq 1 ]
 

@@ -50,9 +50,9 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
   return s;
 }
 
-ReplayResult replay_run(const std::string& results, long k, const std::string& out, bool force) {
-  const ResultsReader r(results);
-  const Study study = study_from_results(r, results);
+StoredRun stored_run(const ResultsReader& r, const std::string& results, long k) {
+  StoredRun run{study_from_results(r, results), {}, {}};
+  const Study& study = run.study;
   if (k < 0 || k >= study.total_runs())
     throw InputError(results + ": --run " + std::to_string(k) +
                      " is not a run of this study (0 to " + std::to_string(study.total_runs() - 1) +
@@ -61,7 +61,8 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
   // also checks it (a damaged file is refused before anything is written).
   const RowSchema& schema = r.schema();
   const std::size_t rs = schema.row_size();
-  std::vector<unsigned char> buf, stored;
+  std::vector<unsigned char> buf;
+  std::vector<unsigned char>& stored = run.row;
   for (long first = 0; first < r.rows(); first += 4096) {
     const long n = std::min<long>(4096, r.rows() - first);
     r.read(first, n, buf);
@@ -71,7 +72,7 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
   }
   // The point of the unit cube the run was made at: its stored u.<key>
   // columns, or (a sampled study: the same point) the sampler's.
-  std::vector<double> u;
+  std::vector<double>& u = run.u;
   const std::vector<std::string> keys = study.random_keys();
   bool has_u = !stored.empty();
   for (const auto& key : keys) has_u = has_u && schema.find("u." + key) >= 0;
@@ -83,6 +84,17 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
     throw InputError(results + ": --run " + std::to_string(k) + ": the file holds no row for it (" +
                      r.meta().strategy + " proposes its runs; only stored ones can be replayed)");
   }
+  return run;
+}
+
+ReplayResult replay_run(const std::string& results, long k, const std::string& out, bool force) {
+  const ResultsReader r(results);
+  const StoredRun run = stored_run(r, results, k);
+  const Study& study = run.study;
+  const std::vector<unsigned char>& stored = run.row;
+  const std::vector<double>& u = run.u;
+  const RowSchema& schema = r.schema();
+  const std::size_t rs = schema.row_size();
   check_output(out, force, {results});
   Trajectory traj;
   // As `run` computes it (an invalid_scenario run is replayed as such).

@@ -84,6 +84,18 @@ RunSummary run_study(const Study& study, const RunOptions& opt);
 void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
                  Trajectory* traj = nullptr);
 
+/// Run K of a results file as replay makes it again: the study, the stored
+/// row (empty if the file holds none) and the point u of the unit cube the
+/// run was made at (its u.<key> columns, else the sampler's point). Reads
+/// and checks the whole /runs table. Throws InputError (K not a run of the
+/// study, an adaptive file without K's row, a damaged file) / IoError.
+struct StoredRun {
+  Study study;
+  std::vector<unsigned char> row;
+  std::vector<double> u;
+};
+StoredRun stored_run(const ResultsReader& r, const std::string& path, long k);
+
 struct ReplayResult {
   Outcome outcome = Outcome::kOk;
   bool stored = false;                 ///< the file holds run K's row

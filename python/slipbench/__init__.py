@@ -1,0 +1,366 @@
+"""slipbench from Python: simulations, studies, searches and their results.
+
+    import slipbench
+    traj = slipbench.simulate({"contact.eps": 1e-4}, study="studies/paper_rhombus.ini")
+    out, summary = slipbench.run("studies/custom_example.ini", "custom.h5", threads=2)
+    runs = slipbench.read_runs(out)          # a pandas DataFrame of /runs
+
+Every function does what the command of the same name does (README,
+INTERFACE.md), through the same C++ code: `simulate` here and
+`slipbench simulate` compute the same trajectory bit for bit.
+
+Study keys are given as a dict ``keys={"contact.eps": 1e-6}`` or as keyword
+arguments with ``__`` for the dot, ``contact__eps=1e-6`` (both apply as
+``--set section.key=value`` does; an unknown key raises ValueError naming
+it). ``study`` is a path to a study file, its text, or None (simulate: every
+key at its default; run: the embedded default study).
+
+Errors: bad input raises ValueError with the command line's one-line
+message, I/O failures OSError. Ctrl-C during run/falsify/estimate stops the
+study as SIGINT stops the command: the runs done are written to the results
+file (incomplete), KeyboardInterrupt is raised, and calling again with
+``resume=True`` continues. Simulations and studies release the GIL.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import _core
+
+__version__ = _core.version
+
+__all__ = [
+    "Trajectory",
+    "simulate",
+    "run",
+    "falsify",
+    "estimate",
+    "read_runs",
+    "read_trajectory",
+    "report",
+    "report_json",
+    "compare_json",
+]
+
+_FIELD_KINDS = _core.field_kinds()
+_COLUMNS = tuple(_core.trajectory_columns())
+
+
+def _format(value: Any) -> str:
+    """A study value as study-file text: floats round-trip (repr)."""
+    if isinstance(value, bool):
+        raise ValueError(f"{value!r}: study keys take numbers or words, not booleans")
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return str(value)
+
+
+def _overrides(keys: Optional[Mapping[str, Any]], kwargs: Mapping[str, Any]) -> list:
+    out = []
+    for k, v in (keys or {}).items():
+        out.append(f"{k}={_format(v)}")
+    for k, v in kwargs.items():
+        if "__" not in k:
+            raise ValueError(
+                f"unknown argument '{k}': give study keys as section__key=value "
+                f"(e.g. contact__eps=1e-6) or in keys={{'section.key': value}}"
+            )
+        out.append(f"{k.replace('__', '.', 1)}={_format(v)}")
+    return out
+
+
+def _study(study: Any) -> Tuple[str, bool]:
+    """(text or path, is_path). A str with a newline or '=' is study text."""
+    if study is None:
+        return "", False
+    if isinstance(study, os.PathLike):
+        return os.fspath(study), True
+    if not isinstance(study, str):
+        raise ValueError(f"study={study!r}: expected a path, the text of a study file, or None")
+    if "\n" in study or "=" in study:
+        return study, False
+    return study, True
+
+
+def _threads(threads: Optional[int]) -> int:
+    if threads is None:
+        return 0
+    if int(threads) < 1:
+        raise ValueError(f"threads={threads}: expected an integer >= 1 or None (all cores)")
+    return int(threads)
+
+
+def _typed_record(record: Mapping[str, Any]) -> Dict[str, Any]:
+    """A run's fields with /runs' types: ints, bools, floats and str."""
+    out = {}
+    for k, v in record.items():
+        kind = _FIELD_KINDS.get(k, "f8")
+        if isinstance(v, (bytes, np.bytes_)):
+            v = v.decode()
+        elif isinstance(v, np.generic):
+            v = v.item()
+        if kind == "i8" and not isinstance(v, str):
+            v = int(v)
+        elif kind == "bool" and not isinstance(v, str):
+            v = bool(v)
+        out[k] = v
+    return out
+
+
+class Trajectory:
+    """One run on its output grid.
+
+    ``traj.t``, ``traj["x1"]``, ... are float64 arrays, one per /trajectory
+    column (INTERFACE.md "Trajectory file"); ``traj.record`` is the run's
+    /runs fields as a dict (outcome, bound_ratio, every study key, ...);
+    ``traj.study`` the study text as run; ``traj.path_xy()`` the reference
+    path's points; ``traj.to_frame()`` a DataFrame of the columns.
+    """
+
+    def __init__(self, columns, record, study, path_source=None):
+        self.columns: Dict[str, np.ndarray] = {c: np.asarray(columns[c]) for c in _COLUMNS}
+        self.record: Dict[str, Any] = _typed_record(record)
+        self.study: str = study
+        self._path_source = path_source
+
+    def __getattr__(self, name):
+        columns = self.__dict__.get("columns", {})
+        if name in columns:
+            return columns[name]
+        raise AttributeError(name)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def keys(self):
+        return self.columns.keys()
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+    def __repr__(self) -> str:
+        r = self.record
+        return (
+            f"<slipbench.Trajectory run {r.get('index')}: {len(self)} samples, "
+            f"outcome {r.get('outcome')}, bound_ratio {r.get('bound_ratio')}>"
+        )
+
+    def to_frame(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.columns)
+
+    def path_xy(self, n: int = 2000, s_max: Optional[float] = None):
+        """The reference path at n + 1 points evenly in arc length, over one
+        lap of a closed path, or [0, s_max] (default: the arc length the run
+        reached on an open one). Returns (x, y) arrays."""
+        s_top = float(np.nanmax(self.columns["s"])) if len(self) else 0.0
+        if s_max is None:
+            s_max = 0.0 if self.record.get("path.kind") != "line" else max(s_top, 1.0)
+        kind, src = self._path_source or ("study", self.study)
+        if kind == "run":
+            return _core.path_of_run(src[0], src[1], n, float(s_max))
+        return _core.path_of_study(src, n, float(s_max))
+
+
+def simulate(keys: Optional[Mapping[str, Any]] = None, study=None, **overrides) -> Trajectory:
+    """One closed-loop run with every key fixed (``slipbench simulate``).
+
+    keys: ``{"section.key": value}``; study: a study file's path or text (its
+    values must be fixed); overrides: ``section__key=value``. Returns a
+    Trajectory. Releases the GIL while it integrates.
+    """
+    text, is_path = _study(study)
+    columns, record, canonical = _core.simulate(text, is_path, _overrides(keys, overrides))
+    return Trajectory(columns, record, canonical)
+
+
+def run(
+    study=None,
+    out: Optional[str] = None,
+    threads: Optional[int] = None,
+    progress: bool = True,
+    resume: bool = False,
+    force: bool = False,
+    shard: Optional[Tuple[int, int]] = None,
+    keys: Optional[Mapping[str, Any]] = None,
+    **overrides,
+) -> Tuple[str, Dict[str, Any]]:
+    """A Monte Carlo study (``slipbench run``) into the results file `out`
+    (default ``<study.name>.h5``).
+
+    Returns (path, summary): the summary has the run counts (planned,
+    computed, already, failed, written), wall_seconds, warnings, and
+    ``report``: the report as ``slipbench report --json`` gives it.
+    shard=(I, N) runs only the runs with index % N == I.
+    """
+    text, is_path = _study(study)
+    si, sn = shard if shard is not None else (0, 1)
+    s = _core.run(
+        text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
+        _threads(threads), bool(progress), bool(resume), bool(force), int(si), int(sn),
+    )
+    s["report"] = report_json(s["out"])
+    return s["out"], s
+
+
+def falsify(
+    study,
+    out: Optional[str] = None,
+    objective: str = "envelope_ratio",
+    minimize: bool = False,
+    require: str = "lemma1",
+    budget: int = 300,
+    method: str = "cmaes",
+    threshold: Optional[float] = None,
+    threads: Optional[int] = None,
+    progress: bool = True,
+    resume: bool = False,
+    force: bool = False,
+    keys: Optional[Mapping[str, Any]] = None,
+    **overrides,
+) -> Tuple[str, Dict[str, Any]]:
+    """Searches the study's distributions for the worst value of a /runs
+    metric (``slipbench falsify``). Returns (path, summary): the run counts
+    and ``falsify``, the result as ``slipbench falsify --json`` gives it, and
+    ``line``, the sentence the command prints."""
+    text, is_path = _study(study)
+    if not text:
+        raise ValueError("falsify: give a study file (its distributions are searched)")
+    s = _core.falsify(
+        text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
+        objective, bool(minimize), require, int(budget), method,
+        float("nan") if threshold is None else float(threshold),
+        _threads(threads), bool(progress), bool(resume), bool(force),
+    )
+    s["falsify"] = json.loads(s.pop("falsify_json"))["falsify"]
+    return s["out"], s
+
+
+def estimate(
+    study,
+    event: str,
+    out: Optional[str] = None,
+    require: str = "lemma1",
+    method: str = "subset",
+    p0: float = 0.1,
+    per_level: int = 1000,
+    threads: Optional[int] = None,
+    progress: bool = True,
+    resume: bool = False,
+    force: bool = False,
+    keys: Optional[Mapping[str, Any]] = None,
+    **overrides,
+) -> Tuple[str, Dict[str, Any]]:
+    """The probability of a rare event ``'METRIC > X'`` (``slipbench
+    estimate``). Returns (path, summary): the run counts and ``estimate``,
+    the result as ``slipbench estimate --json`` gives it (p, cov, upper,
+    strata, ...)."""
+    text, is_path = _study(study)
+    if not text:
+        raise ValueError("estimate: give a study file (its distributions are integrated over)")
+    s = _core.estimate(
+        text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
+        event, require, method, float(p0), int(per_level),
+        _threads(threads), bool(progress), bool(resume), bool(force),
+    )
+    s["estimate"] = json.loads(s.pop("estimate_json"))
+    return s["out"], s
+
+
+_CATEGORIES = {"outcome": list(_core.outcome_names()), "path.kind": list(_core.path_kinds())}
+
+
+def read_runs(path):
+    """The /runs table of a results file as a pandas DataFrame, one row per
+    run in index order: numbers as float64 or int64, flags as bool, texts as
+    str, ``outcome`` and ``path.kind`` categorical (every possible value a
+    category, so counts show zeros). ``df.attrs["slipbench"]`` holds the
+    file's metadata (study text, seed, strategy, ...). A file that is not a
+    slipbench results file raises ValueError; a missing one OSError."""
+    import pandas as pd
+
+    cols, order, meta = _core.read_runs(os.fspath(path))
+    data = {}
+    for name in order:
+        v = cols[name]
+        if name in _CATEGORIES:
+            v = pd.Categorical(v, categories=_CATEGORIES[name])
+        data[name] = v
+    df = pd.DataFrame(data, columns=order)
+    df.attrs["slipbench"] = dict(meta, path=os.fspath(path))
+    return df
+
+
+def _attr(v):
+    if isinstance(v, (bytes, np.bytes_)):
+        return v.decode()
+    if isinstance(v, np.ndarray) and v.shape == ():
+        return _attr(v[()])
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
+    """A trajectory: of a trajectory file (``slipbench simulate`` or
+    ``replay`` output; `run` not needed), or of run `run` among the worst
+    runs stored in a results file's /trajectories. Raises ValueError for a
+    file that is not ours or a run the file does not hold."""
+    import h5py
+
+    p = os.fspath(path)
+    if not os.path.exists(p):
+        raise FileNotFoundError(f"{p}: no such file")
+    if not h5py.is_hdf5(p):
+        raise ValueError(f"{p}: not an HDF5 file (expected a slipbench trajectory or results file)")
+    with h5py.File(p, "r") as f:
+        fmt = _attr(f.attrs.get("format", ""))
+    if fmt == "slipbench-results":
+        meta = _core.results_meta(p)  # the C++ reader's checks: ours, not damaged
+        if run is None:
+            raise ValueError(
+                f"{p}: a results file: give run=K (stored trajectories: {meta['trajectories']})"
+            )
+        if int(run) not in meta["trajectories"]:
+            raise ValueError(
+                f"{p}: run {run} has no stored trajectory (stored: {meta['trajectories']}; "
+                f"`slipbench replay {p} --run {run} --out run_{run}.h5` makes one)"
+            )
+        group, study, src = f"trajectories/run_{int(run)}", meta["study"], ("run", (p, int(run)))
+    elif fmt == "slipbench-trajectory":
+        group, study, src = "trajectory", None, None
+    else:
+        raise ValueError(f"{p}: not a slipbench trajectory or results file (format '{fmt}')")
+    with h5py.File(p, "r") as f:
+        g = f[group]
+        columns = {c: g[c][()] for c in _COLUMNS}
+        record = {k: _attr(v) for k, v in g.attrs.items()}
+        if study is None:
+            study = _attr(f["study"][()])
+    return Trajectory(columns, record, study, src)
+
+
+def report(path, by: Optional[Sequence[str]] = None) -> str:
+    """The text report of a results file (``slipbench report``)."""
+    return _core.report(os.fspath(path), False, list(by or []), [], "")
+
+
+def report_json(path, by: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+    """The report as a dict (``slipbench report --json``)."""
+    return json.loads(_core.report(os.fspath(path), True, list(by or []), [], ""))
+
+
+def compare_json(path, key, baseline: Optional[str] = None, by: Optional[Sequence[str]] = None):
+    """The paired comparison of a grid key's settings (``slipbench report
+    --compare KEY --json``) as a dict."""
+    keys = [key] if isinstance(key, str) else list(key)
+    return json.loads(_core.report(os.fspath(path), True, list(by or []), keys, baseline or ""))

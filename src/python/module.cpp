@@ -1,0 +1,415 @@
+// slipbench._core: the pybind11 bindings behind `import slipbench`
+// (python/slipbench/__init__.py wraps them; README "From Python").
+//
+// Every function here does what the command of the same name does, through
+// the same library calls, so that Python and the CLI compute the same bits
+// (tests/python/test_api.py compares them). The Python layer only turns
+// arguments into study-file overrides and arrays into DataFrames.
+//
+// Threads and the GIL: simulations and studies run with the GIL released.
+// A study runs on a worker thread while the calling thread polls Python's
+// signal flag every 50 ms (PyErr_CheckSignals): Ctrl-C sets the study's
+// StopToken, the engine stops scheduling runs and writes what is done into
+// its journal, and KeyboardInterrupt is raised once it has stopped, so the
+// kernel survives and the study can be resumed.
+//
+// Errors: InputError -> ValueError and IoError -> OSError, with the CLI's
+// one-line message; anything else (a bug of ours) -> RuntimeError.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <future>
+#include <sstream>
+#include <thread>
+
+#include "slipbench/io/trajectory_file.hpp"
+#include "slipbench/report/report.hpp"
+#include "slipbench/run/engine.hpp"
+#include "slipbench/run/estimate.hpp"
+#include "slipbench/run/falsify.hpp"
+#include "slipbench/run/runner.hpp"
+#include "slipbench/run/summary_text.hpp"
+#include "slipbench/sim/simulation.hpp"
+#include "slipbench/study/default_study.hpp"
+#include "slipbench/study/study_file.hpp"
+
+namespace py = pybind11;
+using namespace slipbench;
+
+namespace {
+
+/// The study of a call: a file (`is_path`), the text of one, or none (the
+/// defaults for simulate, the embedded default study for run), with the
+/// overrides ("section.key=value") applied as --set does.
+StudyFile study_of(const std::string& study, bool is_path, bool default_study,
+                   const std::vector<std::string>& overrides) {
+  StudyFile f = is_path          ? read_study_file(study)
+                : !study.empty() ? parse_study_text(study, "<study text>")
+                : default_study  ? parse_study_text(default_study_text(), "<default study>")
+                                 : parse_study_text("", "<defaults>");
+  for (const auto& s : overrides) apply_override(f, s);
+  return f;
+}
+
+/// Runs `f` on a worker thread with the GIL released; Ctrl-C in the calling
+/// thread requests `stop`. Returns f's result; `interrupted` tells whether
+/// the user asked to stop (the caller raises KeyboardInterrupt then).
+template <class F>
+auto interruptible(const StopToken& stop, F f, bool& interrupted) -> decltype(f()) {
+  using R = decltype(f());
+  std::packaged_task<R()> task(std::move(f));
+  std::future<R> done = task.get_future();
+  interrupted = false;
+  {
+    py::gil_scoped_release nogil;
+    std::thread worker(std::move(task));
+    while (done.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
+      py::gil_scoped_acquire gil;
+      if (PyErr_CheckSignals() != 0) {
+        // KeyboardInterrupt (or a handler's exception): cleared here and
+        // raised again once the study has written what it finished.
+        PyErr_Clear();
+        interrupted = true;
+        stop.request_stop();
+      }
+    }
+    worker.join();
+  }
+  return done.get();  // rethrows the study's exception, translated below
+}
+
+[[noreturn]] void raise_interrupted(const std::string& what, const std::string& out) {
+  // As the CLI's exit 130: the runs done are in `out` (incomplete) or, if
+  // it could not be assembled, in its journal; resume continues from either.
+  PyErr_SetString(PyExc_KeyboardInterrupt, (what + " interrupted: the runs done are written to " +
+                                            out + "; call it again with resume=True to continue")
+                                               .c_str());
+  throw py::error_already_set();
+}
+
+py::dict summary_dict(const RunSummary& s, const std::string& out) {
+  py::dict d;
+  d["out"] = out;
+  d["planned"] = s.planned;
+  d["already"] = s.already;
+  d["computed"] = s.computed;
+  d["failed"] = s.failed;
+  d["written"] = s.written;
+  d["interrupted"] = s.interrupted;
+  d["wall_seconds"] = s.wall_seconds;
+  d["warnings"] = s.warnings;
+  return d;
+}
+
+RunOptions writer_options(const std::string& out, const std::string& study, bool is_path,
+                          int threads, bool progress, bool resume, bool force) {
+  RunOptions o;
+  o.out = out;
+  if (is_path) o.inputs.push_back(study);
+  if (threads < 0) throw InputError("threads=" + std::to_string(threads) + ": expected >= 1");
+  o.threads = threads;
+  o.progress = progress;
+  o.resume = resume;
+  o.force = force;
+  return o;
+}
+
+/// The trajectory's columns as float64 arrays (kTrajectoryColumns order).
+py::dict trajectory_arrays(const Trajectory& traj) {
+  py::dict d;
+  const py::ssize_t n = static_cast<py::ssize_t>(traj.rows.size());
+  for (std::size_t c = 0; c < kTrajectoryColumns.size(); ++c) {
+    py::array_t<double> a(n);
+    double* p = a.mutable_data();
+    for (py::ssize_t i = 0; i < n; ++i) p[i] = traj.rows[static_cast<std::size_t>(i)][c];
+    d[kTrajectoryColumns[c]] = a;
+  }
+  return d;
+}
+
+py::dict fields_dict(const RunFields& f) {
+  py::dict d;
+  for (const auto& [k, v] : f.numbers) d[py::str(k)] = v;
+  for (const auto& [k, v] : f.texts) d[py::str(k)] = v;
+  return d;
+}
+
+py::tuple simulate_py(const std::string& study, bool is_path,
+                      const std::vector<std::string>& overrides) {
+  const StudyFile f = study_of(study, is_path, false, overrides);
+  const Scenario sc = fixed_scenario(f);
+  Trajectory traj;
+  RunRecord rec;
+  {
+    py::gil_scoped_release nogil;
+    rec = simulate(sc, &traj);
+  }
+  // Exactly what `slipbench simulate` writes: run_fields(0, ...) and the
+  // canonical study text.
+  return py::make_tuple(trajectory_arrays(traj), fields_dict(run_fields(0, sc, rec)),
+                        f.canonical_text());
+}
+
+py::dict run_py(const std::string& study, bool is_path, const std::vector<std::string>& overrides,
+                const std::string& out_arg, int threads, bool progress, bool resume, bool force,
+                int shard_i, int shard_n) {
+  const StudyFile f = study_of(study, is_path, true, overrides);
+  const Study st = make_study(f);
+  RunOptions o = writer_options(out_arg.empty() ? st.name + ".h5" : out_arg, study, is_path,
+                                threads, progress, resume, force);
+  if (shard_n < 1 || shard_i < 0 || shard_i >= shard_n)
+    throw InputError("shard=(" + std::to_string(shard_i) + ", " + std::to_string(shard_n) +
+                     "): expected (I, N) with 0 <= I < N");
+  o.shard_i = shard_i;
+  o.shard_n = shard_n;
+  bool interrupted = false;
+  const RunSummary sum = interruptible(
+      o.stop, [&] { return run_study(st, o); }, interrupted);
+  if (interrupted || sum.interrupted) raise_interrupted("slipbench.run", o.out);
+  return summary_dict(sum, o.out);
+}
+
+py::dict falsify_py(const std::string& study, bool is_path,
+                    const std::vector<std::string>& overrides, const std::string& out_arg,
+                    const std::string& objective, bool minimize, const std::string& require,
+                    long budget, const std::string& method, double threshold, int threads,
+                    bool progress, bool resume, bool force) {
+  FalsifyOptions fo;
+  fo.objective = objective;
+  fo.minimize = minimize;
+  if (require != "lemma1" && require != "none")
+    throw InputError("require='" + require + "': expected lemma1 or none");
+  fo.require_lemma1 = require == "lemma1";
+  fo.budget = budget;
+  fo.method = method;
+  if (!std::isnan(threshold)) {
+    if (!std::isfinite(threshold)) throw InputError("threshold: expected a finite number");
+    fo.threshold = threshold;
+  }
+  const StudyFile f = study_of(study, is_path, false, overrides);
+  const Study st = make_study(f);
+  check_falsify(st, fo);
+  RunOptions o = writer_options(out_arg.empty() ? st.name + ".falsify.h5" : out_arg, study, is_path,
+                                threads, progress, resume, force);
+  RunSummary sum;
+  bool interrupted = false;
+  const FalsifySummary fs = interruptible(
+      o.stop, [&] { return falsify(st, fo, o, &sum); }, interrupted);
+  if (interrupted || sum.interrupted) raise_interrupted("slipbench.falsify", o.out);
+  py::dict d = summary_dict(sum, o.out);
+  d["falsify_json"] = "{" + falsify_json(fs) + "}";
+  d["line"] = falsify_line(fs);
+  return d;
+}
+
+py::dict estimate_py(const std::string& study, bool is_path,
+                     const std::vector<std::string>& overrides, const std::string& out_arg,
+                     const std::string& event, const std::string& require,
+                     const std::string& method, double p0, long per_level, int threads,
+                     bool progress, bool resume, bool force) {
+  EstimateOptions eo;
+  eo.event = event;
+  if (require != "lemma1" && require != "none")
+    throw InputError("require='" + require + "': expected lemma1 or none");
+  eo.require_lemma1 = require == "lemma1";
+  eo.method = method;
+  eo.p0 = p0;
+  eo.per_level = per_level;
+  if (eo.event.empty()) throw InputError("estimate: event='METRIC > X' is required");
+  const StudyFile f = study_of(study, is_path, false, overrides);
+  const Study st = make_study(f);
+  check_estimate(st, eo);
+  RunOptions o = writer_options(out_arg.empty() ? st.name + ".estimate.h5" : out_arg, study,
+                                is_path, threads, progress, resume, force);
+  RunSummary sum;
+  bool interrupted = false;
+  const EstimateResult r = interruptible(
+      o.stop, [&] { return estimate(st, eo, o, &sum); }, interrupted);
+  if (interrupted || sum.interrupted) raise_interrupted("slipbench.estimate", o.out);
+  py::dict d = summary_dict(sum, o.out);
+  d["estimate_json"] = estimate_json(r, sum, o.out);
+  return d;
+}
+
+/// /runs of a results file, column by column (schema order): float64,
+/// int64 and bool arrays, and lists of str; with the file's metadata.
+py::dict meta_dict(const ResultsReader& r) {
+  const ResultsMeta& m = r.meta();
+  py::dict meta;
+  meta["study"] = m.study_text;
+  meta["seed"] = m.seed;
+  meta["runs_planned"] = m.runs_planned;
+  meta["shard"] = m.shard;
+  meta["complete"] = m.complete;
+  meta["created"] = m.created;
+  meta["slipbench_version"] = m.version;
+  meta["strategy"] = m.strategy;
+  meta["format_version"] = m.format_version;
+  meta["rows"] = r.rows();
+  meta["trajectories"] = r.trajectory_indices();
+  return meta;
+}
+
+py::tuple read_runs_py(const std::string& path) {
+  std::unique_ptr<ResultsReader> r;
+  std::vector<unsigned char> buf;
+  {
+    py::gil_scoped_release nogil;
+    r = std::make_unique<ResultsReader>(path);
+    r->read(0, r->rows(), buf);
+  }
+  const RowSchema& s = r->schema();
+  const long n = r->rows();
+  const std::size_t rs = s.row_size();
+  py::dict cols;
+  std::vector<std::string> order;
+  for (std::size_t j = 0; j < s.fields().size(); ++j) {
+    const RowField& fd = s.fields()[j];
+    order.push_back(fd.name);
+    const unsigned char* base = buf.data() + fd.offset;
+    switch (fd.kind) {
+      case RowField::Kind::kF64: {
+        py::array_t<double> a(n);
+        for (long i = 0; i < n; ++i) std::memcpy(a.mutable_data() + i, base + i * rs, 8);
+        cols[py::str(fd.name)] = a;
+        break;
+      }
+      case RowField::Kind::kI64: {
+        py::array_t<std::int64_t> a(n);
+        for (long i = 0; i < n; ++i) std::memcpy(a.mutable_data() + i, base + i * rs, 8);
+        cols[py::str(fd.name)] = a;
+        break;
+      }
+      case RowField::Kind::kI8: {
+        py::array_t<bool> a(n);
+        for (long i = 0; i < n; ++i) a.mutable_data()[i] = base[i * rs] != 0;
+        cols[py::str(fd.name)] = a;
+        break;
+      }
+      case RowField::Kind::kStr: {
+        py::list l;
+        for (long i = 0; i < n; ++i) l.append(s.text(buf.data() + i * rs, static_cast<int>(j)));
+        cols[py::str(fd.name)] = l;
+        break;
+      }
+    }
+  }
+  return py::make_tuple(cols, order, meta_dict(*r));
+}
+
+std::string report_py(const std::string& path, bool json, const std::vector<std::string>& by,
+                      const std::vector<std::string>& compare, const std::string& baseline) {
+  const ResultsReader r(path);
+  std::ostringstream os;
+  if (!compare.empty()) {
+    CompareOptions co;
+    co.keys = compare;
+    co.baseline = baseline;
+    co.by = by;
+    co.json = json;
+    co.file = path;
+    write_compare(os, r, co);
+    return os.str();
+  }
+  ReportOptions ro = report_options_for(r, json);
+  ro.by = by;
+  write_report(os, r, ro);
+  return os.str();
+}
+
+/// The path of a scenario sampled at n + 1 points evenly in arc length over
+/// [0, s_max] (s_max <= 0: one lap of a closed path, or the path's length).
+py::tuple path_points(const Scenario& sc, int n, double s_max) {
+  if (n < 1) throw InputError("n=" + std::to_string(n) + ": expected >= 1");
+  std::string why;
+  const std::optional<Path> p = build_path(sc, why);
+  if (!p) throw InputError("this run's path could not be built: " + why);
+  const double len = s_max > 0 ? s_max : p->length();
+  py::array_t<double> x(n + 1), y(n + 1);
+  for (int i = 0; i <= n; ++i) {
+    const PathPoint q = p->at(len * i / n);
+    x.mutable_data()[i] = q.x;
+    y.mutable_data()[i] = q.y;
+  }
+  return py::make_tuple(x, y);
+}
+
+py::tuple path_of_run(const std::string& results, long k, int n, double s_max) {
+  const ResultsReader r(results);
+  const StoredRun run = stored_run(r, results, k);
+  return path_points(scenario_at(run.study, k, run.u), n, s_max);
+}
+
+py::tuple path_of_study(const std::string& text, int n, double s_max) {
+  return path_points(fixed_scenario(parse_study_text(text, "<study text>")), n, s_max);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "slipbench's C++ core (use the slipbench package, not this module)";
+  m.attr("version") = SLIPBENCH_VERSION;
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const IoError& e) {
+      PyErr_SetString(PyExc_OSError, e.what());
+    }
+  });
+  m.def("simulate", &simulate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"));
+  m.def("run", &run_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"), py::arg("out"),
+        py::arg("threads"), py::arg("progress"), py::arg("resume"), py::arg("force"),
+        py::arg("shard_i"), py::arg("shard_n"));
+  m.def("falsify", &falsify_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"),
+        py::arg("out"), py::arg("objective"), py::arg("minimize"), py::arg("require"),
+        py::arg("budget"), py::arg("method"), py::arg("threshold"), py::arg("threads"),
+        py::arg("progress"), py::arg("resume"), py::arg("force"));
+  m.def("estimate", &estimate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"),
+        py::arg("out"), py::arg("event"), py::arg("require"), py::arg("method"), py::arg("p0"),
+        py::arg("per_level"), py::arg("threads"), py::arg("progress"), py::arg("resume"),
+        py::arg("force"));
+  m.def("read_runs", &read_runs_py, py::arg("path"));
+  m.def(
+      "results_meta",
+      [](const std::string& path) {
+        std::unique_ptr<ResultsReader> r;
+        {
+          py::gil_scoped_release nogil;
+          r = std::make_unique<ResultsReader>(path);
+        }
+        return meta_dict(*r);
+      },
+      py::arg("path"));
+  m.def("field_kinds", [] {
+    // Kinds of the /runs fields: "f8", "i8", "bool" or "str".
+    py::dict d;
+    const RowSchema standard = RowSchema::standard();
+    for (const RowField& f : standard.fields())
+      d[py::str(f.name)] = f.kind == RowField::Kind::kF64   ? "f8"
+                           : f.kind == RowField::Kind::kI64 ? "i8"
+                           : f.kind == RowField::Kind::kI8  ? "bool"
+                                                            : "str";
+    return d;
+  });
+  m.def("report", &report_py, py::arg("path"), py::arg("json"), py::arg("by"), py::arg("compare"),
+        py::arg("baseline"));
+  m.def("path_of_run", &path_of_run, py::arg("results"), py::arg("run"), py::arg("n"),
+        py::arg("s_max"));
+  m.def("path_of_study", &path_of_study, py::arg("study_text"), py::arg("n"), py::arg("s_max"));
+  m.def("outcome_names", &outcome_names);
+  m.def("path_kinds", [] {
+    std::vector<std::string> v;
+    for (PathKind k : {PathKind::kRhombus, PathKind::kCircle, PathKind::kSpline, PathKind::kLine})
+      v.push_back(path_kind_name(k));
+    return v;
+  });
+  m.def("trajectory_columns", [] {
+    return std::vector<std::string>(kTrajectoryColumns.begin(), kTrajectoryColumns.end());
+  });
+}
