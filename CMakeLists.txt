@@ -120,6 +120,11 @@ slipbench_test(ida_test tests/sim/ida_test.cpp)
 
 add_executable(slipbench src/cli/main.cpp)
 target_link_libraries(slipbench PRIVATE slipbench_core)
+if(SLIPBENCH_PYTHON)
+  # `slipbench plot` runs python3 -m slipbench.plot with the built package.
+  target_compile_definitions(slipbench PRIVATE SLIPBENCH_PYTHON_DIR="${SLIPBENCH_PYTHON_DIR}"
+    SLIPBENCH_PYTHON_EXECUTABLE="${PYTHON_EXECUTABLE}")
+endif()
 slipbench_test(simulation_test tests/sim/simulation_test.cpp)
 slipbench_test(theory_test tests/sim/theory_test.cpp)
 slipbench_test(cli_test tests/cli/cli_test.cpp)

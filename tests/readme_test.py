@@ -18,6 +18,9 @@ Conventions in README.md, studies/slurm/README.md and benchmarks/README.md:
   timings (`12.3 s wall`, `4.6 ms CPU`) are not compared.
 * `make TARGET` lines are not run here (this test runs inside `make test`):
   each target must be run by `.ci/run` instead.
+* A fenced block tagged `python` is run by /usr/bin/python3 in the scratch
+  directory with PYTHONPATH=build/python (README "From Python"): it must
+  exit 0; its own asserts are its checks.
 * A block preceded by `<!-- file: PATH -->` must equal that file.
 * The `out of N` in README.md's `make test` summary must be this build's test count.
 """
@@ -201,6 +204,15 @@ def main():
                         continue
                     m = re.search(r"\bexit (\d+)", comment)
                     run(cmd, scratch, where, int(m.group(1)) if m else 0)
+            elif info == "python":
+                global ran
+                env = dict(os.environ, PYTHONPATH=os.path.join(BIN, "python"))
+                p = subprocess.run(["/usr/bin/python3", "-"], input="\n".join(body), cwd=scratch,
+                                   env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                   text=True, timeout=900)
+                ran += 1
+                if p.returncode != 0:
+                    fail(where, f"python block exited {p.returncode}:\n{p.stdout[-3000:]}")
             elif info == "console":
                 cmd, expected, chunks = None, [], []
                 if note.startswith("<!-- output of:"):

@@ -9,8 +9,12 @@
 #include <unistd.h>
 
 #include <boost/program_options.hpp>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -53,6 +57,8 @@ const char* kUsage =
     "      the probability of a rare event of a /runs metric (subset simulation)\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
+    "  plot RESULTS.h5 OUTDIR [--by K1,K2] [--compare KEY] [--worst N]\n"
+    "      figures and one HTML page for any results file (python3 -m slipbench.plot)\n"
     "\n"
     "  slipbench --help | <command> --help | --version\n";
 
@@ -574,6 +580,37 @@ int cmd_estimate(const std::vector<std::string>& args) {
   return 0;
 }
 
+/// `slipbench plot ...` is `python3 -m slipbench.plot ...` (python/slipbench/
+/// plot.py): the figures are drawn by matplotlib, so this only finds the
+/// package built beside this binary (build/python) and execs Debian's
+/// interpreter with it first on PYTHONPATH. Its exit status is plot's.
+int cmd_plot(const std::vector<std::string>& args) {
+#ifndef SLIPBENCH_PYTHON_DIR
+  (void)args;
+  throw InputError(
+      "plot: this slipbench was built without its Python module (SLIPBENCH_PYTHON=OFF)");
+#else
+  std::string dir = SLIPBENCH_PYTHON_DIR;
+  std::error_code ec;
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec && std::filesystem::exists(exe.parent_path() / "python" / "slipbench" / "plot.py", ec))
+    dir = (exe.parent_path() / "python").string();
+  const char* old = std::getenv("PYTHONPATH");
+  const std::string path = dir + (old && *old ? ":" + std::string(old) : "");
+  setenv("PYTHONPATH", path.c_str(), 1);
+  // argv[0] is the full path: Python derives its prefix from it.
+  std::vector<std::string> argv_s = {SLIPBENCH_PYTHON_EXECUTABLE, "-m", "slipbench.plot"};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::cout.flush();
+  execv(SLIPBENCH_PYTHON_EXECUTABLE, argv.data());
+  throw IoError(std::string("plot: cannot run ") + SLIPBENCH_PYTHON_EXECUTABLE + ": " +
+                std::strerror(errno));
+#endif
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -604,10 +641,12 @@ int main(int argc, char** argv) {
     if (cmd == "boundary") return cmd_boundary(args);
     if (cmd == "falsify") return cmd_falsify(args);
     if (cmd == "estimate") return cmd_estimate(args);
-    std::cerr << "slipbench: unknown command '" << one_line_message(cmd)
-              << "' (commands: simulate, run, replay, report, merge, boundary, falsify, estimate; "
-                 "see slipbench "
-                 "--help)\n";
+    if (cmd == "plot") return cmd_plot(args);
+    std::cerr
+        << "slipbench: unknown command '" << one_line_message(cmd)
+        << "' (commands: simulate, run, replay, report, merge, boundary, falsify, estimate, plot; "
+           "see slipbench "
+           "--help)\n";
     return 2;
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";

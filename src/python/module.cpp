@@ -51,7 +51,7 @@ StudyFile study_of(const std::string& study, bool is_path, bool default_study,
                 : !study.empty() ? parse_study_text(study, "<study text>")
                 : default_study  ? parse_study_text(default_study_text(), "<default study>")
                                  : parse_study_text("", "<defaults>");
-  for (const auto& s : overrides) apply_override(f, s);
+  for (const auto& s : overrides) apply_override(f, s, "keys");
   return f;
 }
 

@@ -319,7 +319,7 @@ std::string Distribution::at(double u) const {
 Distribution parse_distribution(const std::string& key, const std::string& text,
                                 const std::string& where) {
   const KeyInfo* info = find_key(key);
-  if (!info) throw InputError(prefix(where) + "unknown key '" + key + "'");
+  if (!info) throw InputError(prefix(where) + unknown_key(key));
   const std::string t = trim(text);
   Distribution dist;
   std::string name, inner;
@@ -403,7 +403,7 @@ Study make_study(const StudyFile& file) {
   st.file = file;
   st.text = file.canonical_text();
   for (const StudyEntry& e : file.entries)
-    if (!find_key(e.key)) throw InputError(prefix(e.where) + "unknown key '" + e.key + "'");
+    if (!find_key(e.key)) throw InputError(prefix(e.where) + unknown_key(e.key));
   check_stiffness_forms(file);
 
   // study.* keys: fixed values (parse_distribution rejects distributions and

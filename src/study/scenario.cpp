@@ -302,10 +302,25 @@ const KeyInfo* find_key(const std::string& name) {
   return d ? &d->info : nullptr;
 }
 
+std::string unknown_key(const std::string& key) {
+  // What is allowed: the keys of the key's section, or the sections.
+  const auto dot = key.find('.');
+  const std::string section = dot == std::string::npos ? "" : key.substr(0, dot);
+  std::string names, sections;
+  for (const KeyInfo& k : study_keys()) {
+    const std::string sec = k.name.substr(0, k.name.find('.'));
+    if (sec == section) names += (names.empty() ? "" : ", ") + k.name.substr(dot + 1);
+    if (sections.find("[" + sec + "]") == std::string::npos)
+      sections += (sections.empty() ? "" : ", ") + ("[" + sec + "]");
+  }
+  return "unknown key '" + key + "' (" +
+         (names.empty() ? "sections: " + sections : "[" + section + "] has: " + names) + ")";
+}
+
 void apply_key(Scenario& sc, const std::string& key, const std::string& text,
                const std::string& where) {
   const KeyDef* d = find_def(key);
-  if (!d) throw InputError(prefix(where) + "unknown key '" + key + "'");
+  if (!d) throw InputError(prefix(where) + unknown_key(key));
   const KeyInfo& k = d->info;
   if (k.type == KeyType::kWord) {
     if (!d->words.empty()) {

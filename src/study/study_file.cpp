@@ -112,7 +112,7 @@ StudyFile parse_study_text(const std::string& text, const std::string& source) {
   for (const auto& o : parsed.options) {
     const std::string where =
         source + ":" + std::to_string(line_of.count(o.string_key) ? line_of[o.string_key] : 0);
-    if (!find_key(o.string_key)) throw InputError(where + ": unknown key '" + o.string_key + "'");
+    if (!find_key(o.string_key)) throw InputError(where + ": " + unknown_key(o.string_key));
     const std::string v = o.value.empty() ? "" : unquote(trim(o.value.front()));
     if (v.empty()) throw InputError(where + ": key '" + o.string_key + "' has no value");
     f.entries.push_back({o.string_key, v, where});
@@ -127,19 +127,19 @@ StudyFile read_study_file(const std::string& path) {
   return parse_study_text(read_regular_file(path, kMaxStudyFileBytes, "study file"), path);
 }
 
-void apply_override(StudyFile& f, const std::string& a) {
+void apply_override(StudyFile& f, const std::string& a, const std::string& where) {
   const auto eq = a.find('=');
-  if (eq == std::string::npos) throw InputError("--set '" + a + "': expected section.key=value");
+  if (eq == std::string::npos) throw InputError(where + " '" + a + "': expected section.key=value");
   const std::string key = trim(a.substr(0, eq));
   const std::string value = unquote(trim(a.substr(eq + 1)));
-  if (!find_key(key)) throw InputError("--set: unknown key '" + key + "'");
-  if (value.empty()) throw InputError("--set: key '" + key + "' has no value");
+  if (!find_key(key)) throw InputError(where + ": " + unknown_key(key));
+  if (value.empty()) throw InputError(where + ": key '" + key + "' has no value");
   // A value is one line of the study text (it becomes part of /study).
   for (const char c : value)
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
-      throw InputError("--set: key '" + key + "' = '" + value +
+      throw InputError(where + ": key '" + key + "' = '" + value +
                        "': a value may not contain control characters (a newline?)");
-  f.set(key, value, "--set");
+  f.set(key, value, where);
 }
 
 bool looks_like_distribution(const std::string& v) {

@@ -143,6 +143,9 @@ struct KeyInfo {
 const std::vector<KeyInfo>& study_keys();
 /// The KeyInfo of a name, or nullptr.
 const KeyInfo* find_key(const std::string& name);
+/// "unknown key 'K' (...)": the message for a key find_key does not know,
+/// with what is allowed (the keys of its section, or the sections).
+std::string unknown_key(const std::string& key);
 
 /// Parses `text` as the value of `key` and stores it in `sc`. Throws
 /// InputError("key = 'text': allowed ...") on a malformed or out-of-range

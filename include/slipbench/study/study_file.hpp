@@ -42,8 +42,10 @@ StudyFile parse_study_text(const std::string& text, const std::string& source);
 /// or cannot be read, InputError if it is not a regular file, too large, or
 /// not a valid study.
 StudyFile read_study_file(const std::string& path);
-/// Applies one "--set section.key=value". Throws InputError.
-void apply_override(StudyFile& f, const std::string& assignment);
+/// Applies one "--set section.key=value"; `where` names the source in
+/// messages and in the entry ("--set"; "keys" from Python). Throws InputError.
+void apply_override(StudyFile& f, const std::string& assignment,
+                    const std::string& where = "--set");
 
 /// True if `value` has the form name(...) of a distribution.
 bool looks_like_distribution(const std::string& value);
