@@ -256,48 +256,75 @@ py::dict meta_dict(const ResultsReader& r) {
 
 py::tuple read_runs_py(const std::string& path) {
   std::unique_ptr<ResultsReader> r;
-  std::vector<unsigned char> buf;
   {
     py::gil_scoped_release nogil;
     r = std::make_unique<ResultsReader>(path);
-    r->read(0, r->rows(), buf);
   }
   const RowSchema& s = r->schema();
   const long n = r->rows();
   const std::size_t rs = s.row_size();
-  py::dict cols;
+  const std::size_t nf = s.fields().size();
+  // One array (or list of str) per field, filled block by block: memory is
+  // the columns plus one block of rows, whatever the file's size.
+  std::vector<py::object> col(nf);
   std::vector<std::string> order;
-  for (std::size_t j = 0; j < s.fields().size(); ++j) {
+  for (std::size_t j = 0; j < nf; ++j) {
     const RowField& fd = s.fields()[j];
     order.push_back(fd.name);
-    const unsigned char* base = buf.data() + fd.offset;
     switch (fd.kind) {
-      case RowField::Kind::kF64: {
-        py::array_t<double> a(n);
-        for (long i = 0; i < n; ++i) std::memcpy(a.mutable_data() + i, base + i * rs, 8);
-        cols[py::str(fd.name)] = a;
+      case RowField::Kind::kF64:
+        col[j] = py::array_t<double>(n);
         break;
-      }
-      case RowField::Kind::kI64: {
-        py::array_t<std::int64_t> a(n);
-        for (long i = 0; i < n; ++i) std::memcpy(a.mutable_data() + i, base + i * rs, 8);
-        cols[py::str(fd.name)] = a;
+      case RowField::Kind::kI64:
+        col[j] = py::array_t<std::int64_t>(n);
         break;
-      }
-      case RowField::Kind::kI8: {
-        py::array_t<bool> a(n);
-        for (long i = 0; i < n; ++i) a.mutable_data()[i] = base[i * rs] != 0;
-        cols[py::str(fd.name)] = a;
+      case RowField::Kind::kI8:
+        col[j] = py::array_t<bool>(n);
         break;
-      }
-      case RowField::Kind::kStr: {
-        py::list l;
-        for (long i = 0; i < n; ++i) l.append(s.text(buf.data() + i * rs, static_cast<int>(j)));
-        cols[py::str(fd.name)] = l;
+      case RowField::Kind::kStr:
+        col[j] = py::list(n);
         break;
+    }
+  }
+  constexpr long kBlock = 16384;
+  std::vector<unsigned char> buf;
+  for (long first = 0; first < n; first += kBlock) {
+    const long m = std::min(kBlock, n - first);
+    {
+      py::gil_scoped_release nogil;
+      r->read(first, m, buf);
+    }
+    for (std::size_t j = 0; j < nf; ++j) {
+      const RowField& fd = s.fields()[j];
+      const unsigned char* base = buf.data() + fd.offset;
+      switch (fd.kind) {
+        case RowField::Kind::kF64: {
+          double* a = py::array_t<double>(col[j]).mutable_data() + first;
+          for (long i = 0; i < m; ++i) std::memcpy(a + i, base + i * rs, 8);
+          break;
+        }
+        case RowField::Kind::kI64: {
+          std::int64_t* a = py::array_t<std::int64_t>(col[j]).mutable_data() + first;
+          for (long i = 0; i < m; ++i) std::memcpy(a + i, base + i * rs, 8);
+          break;
+        }
+        case RowField::Kind::kI8: {
+          bool* a = py::array_t<bool>(col[j]).mutable_data() + first;
+          for (long i = 0; i < m; ++i) a[i] = base[i * rs] != 0;
+          break;
+        }
+        case RowField::Kind::kStr: {
+          py::list l = col[j];
+          for (long i = 0; i < m; ++i)
+            l[static_cast<std::size_t>(first + i)] =
+                py::str(s.text(buf.data() + i * rs, static_cast<int>(j)));
+          break;
+        }
       }
     }
   }
+  py::dict cols;
+  for (std::size_t j = 0; j < nf; ++j) cols[py::str(order[j])] = col[j];
   return py::make_tuple(cols, order, meta_dict(*r));
 }
 

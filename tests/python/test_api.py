@@ -249,3 +249,20 @@ def test_ctrl_c_stops_a_study_resumably(tmp_path, cli):
     a, b = slipbench.read_runs(out), slipbench.read_runs(tmp_path / "ref.h5")
     cols = [c for c in a.columns if c != "cpu_seconds"]
     pd.testing.assert_frame_equal(a[cols], b[cols])
+
+
+def test_read_runs_of_a_file_larger_than_one_block(cli, tmp_path):
+    """read_runs fills its columns block by block (16384 rows): a file of
+    20000 short runs reads as h5py reads it, across the block boundary."""
+    study = tmp_path / "many.ini"
+    study.write_text("[study]\nname = many\nruns = 20000\ntrajectories = 0\n"
+                     "[contact]\neps = uniform(0, 0.001)\n[path]\nkind = line\n"
+                     "[sim]\nt_end = 0.05\noutput_dt = 0.05\n")
+    cli("run", study, "--out", tmp_path / "many.h5", "--quiet")
+    df = slipbench.read_runs(tmp_path / "many.h5")
+    with h5py.File(tmp_path / "many.h5", "r") as f:
+        raw = f["runs"][()]
+    assert len(df) == 20000
+    assert np.array_equal(df["index"].to_numpy(), raw["index"])
+    assert np.array_equal(bits(df["contact.eps"].to_numpy()), bits(raw["contact.eps"]))
+    assert list(df["outcome"].astype(str)) == [v.decode() for v in raw["outcome"]]
