@@ -73,6 +73,8 @@ add_library(slipbench_core
   src/search/subset.cpp
 )
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# Internal headers (src/util, ...): the library's own, not its API.
+target_include_directories(slipbench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
   TBB::tbb ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
   SUNDIALS::ida_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared
@@ -138,8 +140,12 @@ add_dependencies(runner_test slipbench)
 slipbench_test(report_test tests/report/report_test.cpp)
 slipbench_test(paired_stats_test tests/report/paired_stats_test.cpp)
 
-add_executable(slipbench_bench benchmarks/bench.cpp)
-target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)
+# Not in the sanitizer build: timings under ASan mean nothing, and the
+# benchmarks' code paths are the tests' (saves a minute of CI).
+if(NOT SLIPBENCH_SANITIZE)
+  add_executable(slipbench_bench benchmarks/bench.cpp)
+  target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)
+endif()
 
 # The studies' quick form: the scripts run and produce their outputs.
 add_test(NAME studies_quick

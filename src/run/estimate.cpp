@@ -14,6 +14,7 @@
 #include "slipbench/run/falsify.hpp"
 #include "slipbench/search/subset.hpp"
 #include "slipbench/study/rng.hpp"
+#include "util/text.hpp"
 
 namespace slipbench {
 
@@ -22,11 +23,7 @@ namespace {
 constexpr long kMaxStrata = 256;
 constexpr int kMaxLevels = 40;
 
-std::string trim(const std::string& s) {
-  const auto a = s.find_first_not_of(" \t");
-  if (a == std::string::npos) return "";
-  return s.substr(a, s.find_last_not_of(" \t") - a + 1);
-}
+using text::trim;
 
 /// A choice key's dimension: its position among the random keys and options.
 struct ChoiceDim {

@@ -34,6 +34,10 @@ double lemma1_rho() {
   return rho;
 }
 
+double lemma1_r_star(const ControllerParams& c) {
+  return std::sqrt(2.0 * lemma1_rho() * c.delta1 / (std::min(c.k2, c.k3) * c.v_star));
+}
+
 std::optional<Path> build_path(const Scenario& sc, std::string& why) {
   const PathSpec& p = sc.path;
   try {
@@ -186,7 +190,7 @@ class Metrics {
 
   void finish(RunRecord& r) const {
     const ControllerParams& c = sc_.controller;
-    r.r_star = std::sqrt(2.0 * rho_delta_ / c0_);
+    r.r_star = lemma1_r_star(c);
     r.d_star = (2.0 * c.R / kPi) * std::atan(kPi * r.r_star / (2.0 * c.R));
     r.e_ult = n_ult_ ? e_ult_ : NAN;
     r.bound_ratio = r.e_ult / r.r_star;
@@ -388,7 +392,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   std::string why;
   const std::optional<Path> maybe_path = build_path(sc, why);
   const ControllerParams& cp = sc.controller;
-  rec.r_star = std::sqrt(2.0 * lemma1_rho() * cp.delta1 / (std::min(cp.k2, cp.k3) * cp.v_star));
+  rec.r_star = lemma1_r_star(cp);
   if (!maybe_path) {
     rec.outcome = Outcome::kInvalidScenario;
     rec.message = why;

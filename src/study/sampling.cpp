@@ -17,6 +17,7 @@
 #include <stdexcept>
 
 #include "slipbench/study/rng.hpp"
+#include "util/text.hpp"
 
 namespace slipbench {
 
@@ -37,16 +38,8 @@ const char* kAllowedDistributions =
     "uniform(a, b), loguniform(a, b), normal(mu, sigma), truncnormal(mu, sigma, a, b), "
     "choice(x, y, ...), grid(x, y, ...)";
 
-std::string trim(const std::string& s) {
-  const auto a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const auto b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
-}
-
-std::string prefix(const std::string& where) {
-  return where.empty() ? "" : where + ": ";
-}
+using text::trim;
+const auto& prefix = text::where_prefix;
 
 [[noreturn]] void fail(const std::string& where, const std::string& key, const std::string& text,
                        const std::string& what) {

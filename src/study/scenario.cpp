@@ -8,6 +8,8 @@
 #include <functional>
 #include <sstream>
 
+#include "util/text.hpp"
+
 namespace slipbench {
 
 namespace {
@@ -267,9 +269,7 @@ std::string one_line_message(const std::string& m) {
 
 namespace {
 
-std::string prefix(const std::string& where) {
-  return where.empty() ? "" : where + ": ";
-}
+const auto& prefix = text::where_prefix;
 
 [[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& text,
                       const std::string& allowed) {

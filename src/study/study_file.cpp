@@ -8,18 +8,14 @@
 #include <sstream>
 
 #include "slipbench/io/file_safety.hpp"
+#include "util/text.hpp"
 
 namespace slipbench {
 
 namespace po = boost::program_options;
 
 namespace {
-std::string trim(const std::string& s) {
-  const auto a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const auto b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
-}
+using text::trim;
 std::string unquote(const std::string& s) {
   if (s.size() >= 2 &&
       ((s.front() == '"' && s.back() == '"') || (s.front() == '\'' && s.back() == '\'')))

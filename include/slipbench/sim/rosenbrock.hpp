@@ -40,6 +40,8 @@
 #include <cmath>
 #include <limits>
 
+#include "slipbench/sim/defaults.hpp"
+
 namespace slipbench {
 
 /// Coefficients of a 6-stage RODAS-type method (transformed form).
@@ -130,11 +132,11 @@ class Rosenbrock {
   using Mat = Eigen::Matrix<double, N, N>;
 
   struct Options {
-    double rtol = 1e-6;
-    double atol = 1e-9;
+    double rtol = defaults::kRtol;
+    double atol = defaults::kAtol;
     double h_max = std::numeric_limits<double>::infinity();
     double h_min = 1e-14;  ///< absolute floor on the step size [s]
-    long max_steps = 2000000;
+    long max_steps = defaults::kMaxSteps;
     const RodasTableau* tableau = &rodas4p_tableau();
   };
 

@@ -108,6 +108,9 @@ struct Trajectory {
 /// Lemma 1's ρ = W₀(1/e) (Boost.Math), the root of ρ = e^−(ρ+1).
 double lemma1_rho();
 
+/// Lemma 1's radius r* = sqrt(2ρδ1 / c0), c0 = min(k2, k3)·v* (MODEL.md 6).
+double lemma1_r_star(const ControllerParams& c);
+
 /// Builds the scenario's path. Random splines are drawn from the run's own
 /// stream (Scenario::stream_seed); returns std::nullopt with `why` set when
 /// no valid spline exists after 1000 draws (outcome invalid_scenario).

@@ -25,10 +25,10 @@ class IntegratorError : public std::runtime_error {
 
 /// Tolerances and limits common to both integrators.
 struct StepperOptions {
-  double rtol = 1e-6;
-  double atol = 1e-9;
+  double rtol = defaults::kRtol;
+  double atol = defaults::kAtol;
   double h_max = 1e300;
-  long max_steps = 2000000;
+  long max_steps = defaults::kMaxSteps;
 };
 
 class Stepper {

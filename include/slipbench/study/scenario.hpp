@@ -20,6 +20,7 @@
 #include "slipbench/model/path.hpp"
 #include "slipbench/model/plant.hpp"
 #include "slipbench/model/robot.hpp"
+#include "slipbench/sim/defaults.hpp"
 
 namespace slipbench {
 
@@ -100,9 +101,9 @@ struct SimSpec {
   double laps = 0.0;                                ///< > 0: t_end = laps·length/v_star
   Integrator integrator = Integrator::kRosenbrock;  ///< sim.integrator
   JacobianKind jacobian = JacobianKind::kExact;     ///< sim.jacobian
-  double rtol = 1e-6, atol = 1e-9;
+  double rtol = defaults::kRtol, atol = defaults::kAtol;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
-  long max_steps = 2000000;
+  long max_steps = defaults::kMaxSteps;
   double max_cpu_seconds = 60.0;  ///< per run, the thread's CPU time [s] (outcome time_limit)
   double ult_fraction = 0.5;
   double d_limit = 5.0;            ///< [m]
