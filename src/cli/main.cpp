@@ -38,10 +38,11 @@ const char* kUsage =
     "  simulate [STUDY.ini] [--set section.key=value ...] --out TRAJ.h5 [--force]\n"
     "      one closed-loop run with every parameter fixed; writes its trajectory\n"
     "  run [STUDY.ini] [--runs N] [--seed S] [--threads T] [--out FILE.h5] [--shard I/N]\n"
-    "      [--resume] [--force] [--set section.key=value ...] [--quiet]\n"
+    "      [--resume] [--force] [--set section.key=value ...] [--quiet] [--full]\n"
     "      a Monte Carlo study (no file: the embedded default study); prints its report\n"
     "  replay RESULTS.h5 --run K --out TRAJ.h5 [--force]   re-run run K bit for bit\n"
-    "  report RESULTS.h5 [--by key,key,...] [--json] [--compare KEY [--baseline V]]\n"
+    "  report RESULTS.h5 [--by key,key,...] [--full] [--json] [--compare KEY [--baseline V]]\n"
+    "      the study's report: headline, outcomes and the strata that fail most (--full: all)\n"
     "  merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]\n"
     "  falsify STUDY.ini [--objective METRIC] [--minimize] [--require lemma1|none]\n"
     "      [--budget N] [--method cmaes|random] [--threshold X] [--seed S] [--threads T]\n"
@@ -182,7 +183,8 @@ int cmd_run(const std::vector<std::string>& args) {
       "resume", "continue an interrupted run into --out")("force", "overwrite an existing --out")(
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)")(
-      "quiet,q", "no progress line (the report is still printed)");
+      "quiet,q", "no progress line (the report is still printed)")(
+      "full", "the report at the end lists every stratum (default: the ones that fail most)");
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
@@ -225,7 +227,10 @@ int cmd_run(const std::vector<std::string>& args) {
     return 130;
   }
   const ResultsReader r(o.out);
-  write_report(std::cout, r, ReportOptions{});
+  ReportOptions ro;
+  ro.full = vm.count("full") > 0;
+  ro.file = o.out;
+  write_report(std::cout, r, ro);
   return sum.failed ? 1 : 0;
 }
 
@@ -235,7 +240,9 @@ int cmd_report(const std::vector<std::string>& args) {
   opts.add_options()("help,h", "show this help")(
       "by", po::value<std::string>(&by),
       "strata: comma-separated fields (default path.kind,eps decade,v_star bin; with --compare "
-      "path.kind,path_smoothness)")("json", "print JSON")(
+      "path.kind,path_smoothness)")(
+      "full", "list every stratum (default: the few that fail most, sized for a terminal)")(
+      "json", "print JSON (every stratum, with or without --full)")(
       "compare", po::value<std::string>(&compare),
       "paired comparison of the settings of KEY[,KEY...] (grid keys of a paired study)")(
       "baseline", po::value<std::string>(&baseline),
@@ -244,7 +251,7 @@ int cmd_report(const std::vector<std::string>& args) {
   hidden.add_options()("file", po::value<std::string>(&file));
   const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--json]\n"
+    std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--full] [--json]\n"
                  "       slipbench report RESULTS.h5 --compare KEY[,KEY...] [--baseline VALUE] "
                  "[--by ...] [--json]\n\n"
               << opts;
@@ -264,6 +271,9 @@ int cmd_report(const std::vector<std::string>& args) {
   };
   if (vm.count("baseline") && !vm.count("compare"))
     throw InputError("report: --baseline needs --compare KEY");
+  // --compare has its own layout; a --full that changed nothing would mislead.
+  if (vm.count("full") && vm.count("compare"))
+    throw InputError("report: --full is for the study report, not --compare");
   const ResultsReader r(file);
   if (vm.count("compare")) {
     CompareOptions co;
@@ -278,6 +288,8 @@ int cmd_report(const std::vector<std::string>& args) {
   }
   ReportOptions ro = report_options_for(r, vm.count("json") > 0);
   ro.by = split(by);
+  ro.full = vm.count("full") > 0;
+  ro.file = file;
   write_report(std::cout, r, ro);
   return 0;
 }

@@ -337,12 +337,13 @@ struct Run {
   long index;
   int outcome;  // id into the outcome table
   bool ok, a1;
-  double bound_ratio, d_ult;
+  double bound_ratio, d_ult, envelope_ratio;
 };
 
 struct Stratum {
   std::vector<int> cells;  // per key
   long runs = 0, ok = 0, inside = 0, a1 = 0;
+  long env_kept = 0;           // ok runs with envelope_ratio <= 1 (the compact text only)
   std::vector<long> outcomes;  // per outcome id
   std::vector<double> br, d_ult;
   std::vector<RunRank> worst;  // the kWorst worst so far, worst first
@@ -471,7 +472,8 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
               out == "ok",
               s.number(row, f_a1) != 0,
               s.number(row, f_br),
-              s.number(row, f_dult)};
+              s.number(row, f_dult),
+              s.number(row, f_env)};
       runs.push_back(run);
       const bool theorem = f_law < 0 || find_law(s.text(row, f_law)) == kPena2014;
       if (!theorem) ++rep.other_laws;
@@ -533,6 +535,7 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
     if (r.ok) {
       ++st.ok;
       if (r.bound_ratio <= 1) ++st.inside;  // NaN: not inside
+      if (r.envelope_ratio <= 1) ++st.env_kept;
       if (r.a1) ++st.a1;
       if (!std::isnan(r.bound_ratio)) st.br.push_back(r.bound_ratio);
       if (!std::isnan(r.d_ult)) st.d_ult.push_back(r.d_ult);
@@ -564,43 +567,115 @@ std::string share(long k, long n) {
   return h + " (" + g4(p) + "%, 95% CI [" + g4(100 * ci.lo) + "%, " + g4(100 * ci.hi) + "%])";
 }
 
+// ---------- text
+
+constexpr std::size_t kWidth = 100;        // columns the text is made to fit (but --full's table)
+constexpr std::size_t kTopPerRanking = 4;  // compact table: strata taken from each ranking
+constexpr std::size_t kMinKeyWidth = 5;    // compact table: key columns are not cut below this
+constexpr std::size_t kWorstRoom = 2 + 6;  // compact table: room kept for one 6-digit worst run
+const std::string kFilePlaceholder = "RESULTS.h5";
+
+// `s` cut to at most `w` bytes, ending in ".." when cut; never inside a
+// UTF-8 character (a label from the file may hold any text).
+std::string cut(const std::string& s, std::size_t w) {
+  if (s.size() <= w) return s;
+  if (w < 3) return s.substr(0, w);
+  std::size_t n = w - 2;
+  while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0) == 0x80) --n;
+  return s.substr(0, n) + "..";
+}
+
+// Writes `text` (lines separated by '\n') with every line broken at spaces
+// (after a "; " if there is one late enough) into pieces of at most kWidth
+// columns, each continuation indented two more than its line: numbers from
+// a large study or a long preface must not push the text past a terminal's
+// width. A word wider than that is cut.
+void put_wrapped(std::ostream& os, const std::string& text) {
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    std::size_t nl = text.find('\n', start);
+    if (nl == std::string::npos) nl = text.size();
+    std::string line = text.substr(start, nl - start);
+    const std::size_t lead = line.find_first_not_of(' ');
+    const std::string indent = std::string(lead == std::string::npos ? 0 : lead, ' ') + "  ";
+    for (;;) {
+      if (line.size() <= kWidth) {
+        os << line << "\n";
+        break;
+      }
+      // After a clause ("; ") if one ends in the line's second half, so
+      // that a number stays with its words; otherwise at the last space.
+      const std::size_t clause = line.rfind("; ", kWidth - 1);
+      const std::size_t brk = clause != std::string::npos && clause >= kWidth / 2
+                                  ? clause + 1
+                                  : line.rfind(' ', kWidth);
+      const std::size_t next = brk == std::string::npos ? brk : line.find_first_not_of(' ', brk);
+      if (brk == std::string::npos || brk < indent.size() || next == std::string::npos) {
+        os << cut(line, kWidth) << "\n";
+        break;
+      }
+      std::string piece = line.substr(0, brk);
+      piece.erase(piece.find_last_not_of(' ') + 1);
+      os << piece << "\n";
+      line = indent + line.substr(next);
+    }
+    start = nl + 1;
+  }
+}
+
+// The line make(file), or make(kFilePlaceholder) when the file's name is
+// unknown or too long for one line: a command the user copies must not wrap.
+template <class Make>
+std::string with_file(const std::string& file, Make make) {
+  if (!file.empty()) {
+    std::string l = make(file);
+    if (l.size() <= kWidth) return l;
+  }
+  return make(kFilePlaceholder);
+}
+
 std::string headline(const Report& rep) {
-  std::string h = "Lemma 1 holds in " + share(rep.head_k, rep.head_n) +
-                  " on smooth paths (circle, spline, line) with Assumption 1 held and outcome ok";
+  std::string h =
+      "Lemma 1 holds in " + share(rep.head_k, rep.head_n) +
+      " on smooth paths\n  (circle, spline, line) with Assumption 1 held and outcome ok";
   if (rep.head_n == 0) h += " (no such runs)";
   if (rep.fillet_n > 0)
     h += "\n  and in " + share(rep.fillet_k, rep.fillet_n) +
-         " on filleted rhombi (curvature jumps at the tangent points)";
+         " on filleted rhombi\n  (curvature jumps at the tangent points)";
   if (rep.other_laws > 0)
-    h += "\n  (runs of controller.law = pena2014 only, whose theorem it is; the " +
+    h += "\n  (runs of controller.law = pena2014 only, whose theorem it is;\n  the " +
          std::to_string(rep.other_laws) + " runs of other laws: report --compare controller.law)";
   return h;
 }
 
-void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta,
+// The lines above the strata, the same with and without --full.
+void write_head(std::ostream& os, const Report& rep, const ResultsMeta& meta,
                 const std::vector<std::string>& preface) {
-  for (const std::string& l : preface) os << l << "\n";
-  os << headline(rep) << "\n";
-  os << rep.total << " runs";
+  for (const std::string& l : preface) put_wrapped(os, l);
+  put_wrapped(os, headline(rep));
+  std::string counts = std::to_string(rep.total) + " runs";
   if (meta.runs_planned > 0 || !meta.shard.empty()) {
-    os << " (" << meta.runs_planned << " planned";
-    if (!meta.shard.empty()) os << ", shard " << meta.shard;
-    os << (meta.complete ? "" : ", incomplete") << ")";
+    counts += " (" + std::to_string(meta.runs_planned) + " planned";
+    if (!meta.shard.empty()) counts += ", shard " + meta.shard;
+    counts += std::string(meta.complete ? "" : ", incomplete") + ")";
   }
-  os << ": " << outcome_list(rep.outcome_names, rep.outcome_totals) << "\n";
+  put_wrapped(os, counts + ": " + outcome_list(rep.outcome_names, rep.outcome_totals));
   // The ball is the limit; the envelope is Lemma 1's statement at every t.
   if (rep.head_n + rep.fillet_n > 0) {
-    os << "Lemma 1's envelope (envelope_ratio <= 1) is kept in " << share(rep.head_env, rep.head_n)
-       << "\n  on smooth paths";
+    std::string env = "Lemma 1's envelope (envelope_ratio <= 1) is kept in " +
+                      share(rep.head_env, rep.head_n) + "\n  on smooth paths";
     if (rep.fillet_n > 0)
-      os << ", and in " << share(rep.fillet_env, rep.fillet_n) << " on filleted rhombi";
-    os << "\n";
+      env += ", and in " + share(rep.fillet_env, rep.fillet_n) + " on filleted rhombi";
+    put_wrapped(os, env);
     if (rep.has_transient)
-      os << "Unconverged: " << rep.unconverged
-         << " of the runs outside the ball (envelope transient > 1% of the ball at t_ult)\n";
+      put_wrapped(os, "Unconverged: " + std::to_string(rep.unconverged) +
+                          " of the runs outside the ball (envelope transient > 1% of the ball at "
+                          "t_ult)");
   }
-  if (rep.strata.empty()) return;
+}
 
+// --full: every stratum, two lines each.
+void write_full_strata(std::ostream& os, const Report& rep) {
   os << "\nPer stratum, among ok runs: inside = share with bound_ratio <= 1 (95% Clopper-Pearson\n"
         "CI), br = bound_ratio quantiles, d_ult p95, A1 held = share with Assumption 1 held.\n\n";
   // Line 1 of a stratum: its keys (aligned columns), runs, outcomes, worst.
@@ -646,6 +721,141 @@ void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta,
                  g4(f.max), g4(f.d_ult_p95), g4(f.a1_frac)})
        << "\n";
   }
+}
+
+// The default: the strata that fail most, one line each (report.hpp says
+// which and why).
+void write_compact_strata(std::ostream& os, const Report& rep, const std::string& file) {
+  const std::size_t n = rep.strata.size();
+  struct Counts {
+    long out_ball, out_env, not_ok;
+  };
+  std::vector<Counts> c(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Stratum& st = rep.strata[i];
+    c[i] = {st.ok - st.inside, st.ok - st.env_kept, st.runs - st.ok};
+  }
+  std::vector<char> picked(n, 0);
+  // One ranking's top kTopPerRanking, strata with a count of 0 left out.
+  auto take = [&](long Counts::*count, bool of_ok) {
+    std::vector<std::size_t> idx;
+    for (std::size_t i = 0; i < n; ++i)
+      if (c[i].*count > 0) idx.push_back(i);
+    std::stable_sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) {
+      if (c[a].*count != c[b].*count) return c[a].*count > c[b].*count;
+      // Equal counts: the larger failing share is the one of fewer runs.
+      const Stratum &sa = rep.strata[a], &sb = rep.strata[b];
+      return of_ok ? sa.ok < sb.ok : sa.runs < sb.runs;
+    });
+    for (std::size_t k = 0; k < std::min(kTopPerRanking, idx.size()); ++k) picked[idx[k]] = 1;
+  };
+  take(&Counts::out_ball, true);
+  take(&Counts::out_env, true);
+  take(&Counts::not_ok, false);
+  std::vector<std::size_t> rows;
+  for (std::size_t i = 0; i < n; ++i)
+    if (picked[i]) rows.push_back(i);
+  std::stable_sort(rows.begin(), rows.end(), [&](std::size_t a, std::size_t b) {
+    if (c[a].out_ball != c[b].out_ball) return c[a].out_ball > c[b].out_ball;
+    if (c[a].out_env != c[b].out_env) return c[a].out_env > c[b].out_env;
+    return c[a].not_ok > c[b].not_ok;
+  });
+
+  os << "\n";
+  auto strata = [](std::size_t k) { return std::to_string(k) + (k == 1 ? " stratum" : " strata"); };
+  if (rows.empty()) {
+    put_wrapped(os, "No stratum has runs not ok, or ok runs outside the ball or the envelope.");
+  } else {
+    put_wrapped(os, "Strata that fail most (" + std::to_string(rows.size()) + " of " +
+                        std::to_string(n) + "): up to " + std::to_string(kTopPerRanking) +
+                        " each with the most out ball, out env, not ok runs.");
+    put_wrapped(os,
+                "out ball, out env: ok runs whose bound_ratio, envelope_ratio is not <= 1 (NaN "
+                "counts as out)");
+    // Columns: the keys (cut to fit), the figures right-aligned, then as
+    // many of the stratum's worst runs as fit.
+    const std::vector<std::string> heads = {"runs", "not ok", "out ball", "out env", "br max"};
+    std::vector<std::vector<std::string>> vals;
+    std::vector<std::size_t> nw(heads.size());
+    for (std::size_t k = 0; k < heads.size(); ++k) nw[k] = heads[k].size();
+    for (const std::size_t i : rows) {
+      const Stratum& st = rep.strata[i];
+      vals.push_back({std::to_string(st.runs), std::to_string(c[i].not_ok),
+                      std::to_string(c[i].out_ball), std::to_string(c[i].out_env),
+                      g4(figures(st).max)});
+      for (std::size_t k = 0; k < heads.size(); ++k) nw[k] = std::max(nw[k], vals.back()[k].size());
+    }
+    std::size_t figures_width = 0;
+    for (const std::size_t w : nw) figures_width += 2 + w;
+    const std::size_t nk = rep.keys.size();
+    std::vector<std::size_t> kw(nk);
+    for (std::size_t j = 0; j < nk; ++j) {
+      kw[j] = rep.keys[j].name.size();
+      for (const std::size_t i : rows)
+        kw[j] = std::max(kw[j], rep.keys[j].cells[rep.strata[i].cells[j]].label.size());
+    }
+    auto keys_width = [&] {
+      std::size_t w = 2 * (nk - 1);
+      for (const std::size_t k : kw) w += k;
+      return w;
+    };
+    // Too wide: narrow the widest key column, one column at a time.
+    while (keys_width() + figures_width + kWorstRoom > kWidth) {
+      const auto widest = std::max_element(kw.begin(), kw.end());
+      if (*widest <= kMinKeyWidth) break;
+      --*widest;
+    }
+    auto row = [&](const std::vector<std::string>& labels, const std::vector<std::string>& v,
+                   const std::vector<RunRank>* worst) {
+      std::string l;
+      for (std::size_t j = 0; j < nk; ++j) l += (j ? "  " : "") + pad(cut(labels[j], kw[j]), kw[j]);
+      for (std::size_t k = 0; k < v.size(); ++k)
+        l += "  " + std::string(nw[k] - std::min(nw[k], v[k].size()), ' ') + v[k];
+      std::string w;
+      if (!worst) {
+        w = "worst runs";
+      } else {
+        for (const RunRank& r : *worst) {
+          const std::string next = (w.empty() ? "" : ", ") + std::to_string(r.index);
+          if (l.size() + 2 + w.size() + next.size() > kWidth) break;
+          w += next;
+        }
+      }
+      return cut(w.empty() ? l : l + "  " + w, kWidth);
+    };
+    std::vector<std::string> lines = {row(rep.by, heads, nullptr)};
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      const Stratum& st = rep.strata[rows[r]];
+      std::vector<std::string> labels;
+      for (std::size_t j = 0; j < nk; ++j) labels.push_back(rep.keys[j].cells[st.cells[j]].label);
+      lines.push_back(row(labels, vals[r], &st.worst));
+    }
+    std::size_t rule = 0;
+    for (const std::string& l : lines) rule = std::max(rule, l.size());
+    os << lines[0] << "\n" << std::string(rule, '-') << "\n";
+    for (std::size_t r = 1; r < lines.size(); ++r) os << lines[r] << "\n";
+    const std::string run_k = std::to_string(rep.strata[rows[0]].worst.at(0).index);
+    os << with_file(file, [&](const std::string& f) {
+      return "Replay a worst run: slipbench replay " + f + " --run " + run_k + " --out run_" +
+             run_k + ".h5";
+    }) << "\n";
+  }
+  const std::size_t omitted = n - rows.size();
+  os << with_file(file, [&](const std::string& f) {
+    return (omitted ? strata(omitted) + " not shown (--full lists all " + std::to_string(n) + ")"
+                    : "--full: every stratum's figures") +
+           "; figures: slipbench plot " + f + " OUTDIR";
+  }) << "\n";
+}
+
+void write_text(std::ostream& os, const Report& rep, const ResultsMeta& meta,
+                const ReportOptions& opt) {
+  write_head(os, rep, meta, opt.preface);
+  if (rep.strata.empty()) return;
+  if (opt.full)
+    write_full_strata(os, rep);
+  else
+    write_compact_strata(os, rep, opt.file);
 }
 
 std::string json_outcomes(const Report& rep, const std::vector<long>& counts) {
@@ -707,7 +917,7 @@ void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions
   if (opt.json)
     write_json(os, rep, in.meta(), opt.json_extra);
   else
-    write_text(os, rep, in.meta(), opt.preface);
+    write_text(os, rep, in.meta(), opt);
 }
 
 // ---------- report --compare (paired comparison of the settings of keys)

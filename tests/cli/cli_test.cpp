@@ -133,3 +133,45 @@ TEST(Cli, FailedRunExitsOneAndStillWritesItsFile) {
   EXPECT_NE(r.out.find("left_tube"), std::string::npos) << r.out;
   EXPECT_TRUE(std::filesystem::exists(out));
 }
+
+// The report `run` and `report` print: compact by default (it fits a
+// terminal), every stratum with --full, the same JSON either way.
+TEST(Cli, ReportIsCompactByDefaultAndFullOnRequest) {
+  const std::string out = testing::TempDir() + "/compact.h5";
+  const std::string study = kStudies + "falsify_example.ini --runs 40 --quiet --force --out " + out;
+  const Result r = run("run " + study);
+  ASSERT_TRUE(r.status == 0 || r.status == 1) << r.err;
+  // The first line is run's own summary; the report follows.
+  const std::string report = r.out.substr(r.out.find('\n') + 1);
+  EXPECT_LE(lines(report), 40) << report;
+  std::size_t start = 0;
+  for (std::size_t nl; (nl = report.find('\n', start)) != std::string::npos; start = nl + 1)
+    EXPECT_LE(nl - start, 100u) << report.substr(start, nl - start);
+  EXPECT_NE(report.find("(--full lists all "), std::string::npos) << report;
+  EXPECT_NE(report.find("; figures: slipbench plot "), std::string::npos) << report;
+  const Result again = run("report " + out);
+  ASSERT_EQ(again.status, 0) << again.err;
+  EXPECT_EQ(again.out, report);
+
+  const Result full = run("report " + out + " --full");
+  ASSERT_EQ(full.status, 0) << full.err;
+  EXPECT_NE(full.out.find("Per stratum, among ok runs"), std::string::npos) << full.out;
+  EXPECT_EQ(full.out.find("not shown"), std::string::npos) << full.out;
+  const Result json = run("report " + out + " --json");
+  const Result json_full = run("report " + out + " --json --full");
+  ASSERT_EQ(json.status, 0) << json.err;
+  EXPECT_EQ(json.out, json_full.out);
+  // One line per stratum key in the JSON, one stratum per "rhombus" line of
+  // --full's table (this study has rhombi only).
+  std::size_t strata = 0, rows = 0;
+  for (std::size_t p = 0; (p = json.out.find("{\"key\": ", p)) != std::string::npos; ++p) ++strata;
+  for (std::size_t p = 0; (p = full.out.find("\nrhombus ", p)) != std::string::npos; ++p) ++rows;
+  EXPECT_GT(strata, 1u);
+  EXPECT_EQ(rows, strata) << full.out;
+
+  const Result run_full = run("run " + study + " --full");
+  EXPECT_NE(run_full.out.find("Per stratum, among ok runs"), std::string::npos) << run_full.out;
+  const Result both = run("report " + out + " --full --compare path.kind");
+  EXPECT_EQ(both.status, 2);
+  EXPECT_EQ(lines(both.err), 1) << both.err;
+}

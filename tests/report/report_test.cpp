@@ -7,12 +7,14 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <boost/property_tree/json_parser.hpp>
 #include <boost/property_tree/ptree.hpp>
 #include <cmath>
 #include <filesystem>
 #include <map>
 #include <random>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -36,6 +38,7 @@ struct Row {
   Outcome outcome;
   double bound_ratio, d_ult;
   bool a1;
+  double envelope_ratio = kNaN;  // not recorded unless given
 };
 
 // The synthetic study. Strata with the default keys (path.kind, eps decade,
@@ -107,6 +110,7 @@ void write_rows(const std::string& path, const std::vector<Row>& rows) {
     rec.bound_ratio = r.bound_ratio;
     rec.d_ult = r.d_ult;
     rec.assumption1_held = r.a1;
+    rec.envelope_ratio = r.envelope_ratio;
     // The smoothness class is the Path's own (simulate records it).
     if (known && r.kind != "spline") {
       std::string why;
@@ -122,14 +126,23 @@ void write_rows(const std::string& path, const std::vector<Row>& rows) {
   w.commit();
 }
 
-std::string report_of(const std::string& path, std::vector<std::string> by, bool json) {
+std::string report_of(const std::string& path, std::vector<std::string> by, bool json,
+                      bool full = false) {
   const ResultsReader in(path);
   std::ostringstream os;
   ReportOptions ro;
   ro.by = std::move(by);
   ro.json = json;
+  ro.full = full;
   write_report(os, in, ro);
   return os.str();
+}
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> v;
+  std::istringstream is(text);
+  for (std::string l; std::getline(is, l);) v.push_back(l);
+  return v;
 }
 
 ptree parse(const std::string& json) {
@@ -411,31 +424,311 @@ TEST(Report, TextOutput) {
   TempFile f("text");
   write_rows(f.path(), kRows);
   const std::string s = report_of(f.path(), {}, false);
-  std::istringstream is(s);
-  std::string first, fillet, second;
-  std::getline(is, first);
-  std::getline(is, fillet);
-  std::getline(is, second);
-  // 4/6 = 66.67%; CI bounds from the same interval as the JSON.
-  EXPECT_EQ(first.rfind("Lemma 1 holds in 4 of 6 runs (66.67%, 95% CI [", 0), 0u) << first;
-  EXPECT_NE(
-      first.find("on smooth paths (circle, spline, line) with Assumption 1 held and outcome ok"),
-      std::string::npos);
-  EXPECT_EQ(fillet.rfind("  and in 3 of 3 runs (100%, 95% CI [", 0), 0u) << fillet;
-  EXPECT_NE(fillet.find("on filleted rhombi"), std::string::npos) << fillet;
-  EXPECT_EQ(second,
+  const std::vector<std::string> l = lines_of(s);
+  ASSERT_GE(l.size(), 6u) << s;
+  // 4/6 = 66.67%; CI bounds from the same interval as the JSON. The
+  // headline is broken into lines that fit 100 columns.
+  EXPECT_EQ(l[0].rfind("Lemma 1 holds in 4 of 6 runs (66.67%, 95% CI [", 0), 0u) << l[0];
+  EXPECT_NE(l[0].find("on smooth paths"), std::string::npos) << l[0];
+  EXPECT_EQ(l[1], "  (circle, spline, line) with Assumption 1 held and outcome ok");
+  EXPECT_EQ(l[2].rfind("  and in 3 of 3 runs (100%, 95% CI [", 0), 0u) << l[2];
+  EXPECT_NE(l[2].find("on filleted rhombi"), std::string::npos) << l[2];
+  EXPECT_EQ(l[3], "  (curvature jumps at the tangent points)");
+  EXPECT_EQ(l[4],
             "20 runs (20 planned): ok 16, left_tube 1, diverged 1, nonfinite 1, "
             "integrator_failure 1");
   // The envelope after the counts (these rows have no envelope_ratio: NaN
   // counts as not kept, as a NaN bound_ratio counts as outside).
-  std::string env;
-  std::getline(is, env);
-  EXPECT_EQ(env.rfind("Lemma 1's envelope (envelope_ratio <= 1) is kept in 0 of 6 runs", 0), 0u)
-      << env;
+  EXPECT_EQ(l[5].rfind("Lemma 1's envelope (envelope_ratio <= 1) is kept in 0 of 6 runs", 0), 0u)
+      << l[5];
+  // Every stratum fails here (A: 2 out of the ball, C: 1, B: 3 with the NaN
+  // one), so the compact table has all three.
   EXPECT_NE(s.find("[0.035, 0.04]"), std::string::npos);
   EXPECT_NE(s.find("5, 7, 2"), std::string::npos);  // A's worst runs
-  std::string line;
-  while (std::getline(is, line)) EXPECT_LE(line.size(), 100u) << line;
+  for (const std::string& line : l) EXPECT_LE(line.size(), 100u) << line;
+}
+
+// ------------------------------------------------ the compact text report
+
+namespace {
+
+// 60 strata: 3 path kinds x 5 ε decades x 4 v_star bins, in the report's
+// stratum order (kinds alphabetical, decades and bins ascending), with the
+// labels the report must print worked out here.
+const std::vector<std::string> kKinds = {"circle", "line", "rhombus"};
+const std::vector<std::pair<double, std::string>> kEps = {
+    {0, "rigid"}, {2e-8, "1e-08"}, {3e-6, "1e-06"}, {4e-4, "1e-04"}, {5e-2, "1e-02"}};
+// v_star over [0.02, 0.1]: four bins of width 0.02, no value on an inner edge.
+const std::vector<std::pair<double, int>> kVstar = {
+    {0.02, 0}, {0.03, 0}, {0.05, 1}, {0.07, 2}, {0.1, 3}};
+const std::vector<std::string> kBins = {"[0.02, 0.04)", "[0.04, 0.06)", "[0.06, 0.08)",
+                                        "[0.08, 0.1]"};
+
+struct Key {
+  int kind, eps, bin;
+  auto operator<=>(const Key&) const = default;
+};
+struct Tally {
+  long runs = 0, ok = 0, out_ball = 0, out_env = 0;
+  long not_ok() const { return runs - ok; }
+};
+
+// Random failures on rhombi (the faster and the softer, the more), and
+// rhombus / 1e-06 / [0.08, 0.1] made the stratum with the most ok runs
+// outside the ball: four extra runs there, all outside.
+std::vector<Row> many_strata(std::map<Key, Tally>* tally) {
+  std::vector<Row> rows;
+  std::vector<Key> keys;
+  std::mt19937_64 g(7);
+  std::uniform_real_distribution<double> U(0, 1);
+  for (int k = 0; k < 3; ++k)
+    for (int e = 0; e < 5; ++e)
+      for (const auto& [v, bin] : kVstar)
+        for (int rep = 0; rep < 3 + (k == 2 && e == 2 && bin == 3 ? 4 : 0); ++rep) {
+          const bool rhombus = k == 2;
+          const bool forced = rep >= 3;
+          const bool fails = rhombus && v >= 0.07 && (forced || U(g) < 0.3);
+          const bool lost = rhombus && e >= 3 && v >= 0.05 && !forced && U(g) < 0.4;
+          const double br = fails ? 1 + U(g) : 0.9 * U(g);
+          const double env = rhombus && U(g) < 0.2 ? 1.2 : 0.5;
+          rows.push_back({kKinds[k], rhombus ? 0.5 : 0, kEps[e].first, v,
+                          lost ? Outcome::kLeftTube : kOk, lost ? kNaN : br, 0.01, U(g) > 0.1,
+                          env});
+          keys.push_back({k, e, bin});
+        }
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    Tally& t = (*tally)[keys[i]];
+    const Row& r = rows[i];
+    ++t.runs;
+    if (r.outcome != kOk) continue;
+    ++t.ok;
+    t.out_ball += !(r.bound_ratio <= 1);
+    t.out_env += !(r.envelope_ratio <= 1);
+  }
+  return rows;
+}
+
+// A row of the compact table: the stratum its labels name and the figures
+// after them (runs, not ok, out ball, out env, br max, worst runs...).
+bool parse_row(const std::string& l, Key* key, std::vector<std::string>* rest) {
+  std::istringstream is(l);
+  std::string kind, eps;
+  is >> kind >> eps;
+  const auto k = std::find(kKinds.begin(), kKinds.end(), kind);
+  auto e = std::find_if(kEps.begin(), kEps.end(), [&](const auto& p) { return p.second == eps; });
+  const auto open = l.find('['), close = l.find_first_of(")]", open);
+  if (k == kKinds.end() || e == kEps.end() || open == std::string::npos ||
+      close == std::string::npos)
+    return false;
+  const auto b = std::find(kBins.begin(), kBins.end(), l.substr(open, close - open + 1));
+  if (b == kBins.end()) return false;
+  *key = {static_cast<int>(k - kKinds.begin()), static_cast<int>(e - kEps.begin()),
+          static_cast<int>(b - kBins.begin())};
+  rest->clear();
+  std::istringstream r(l.substr(close + 1));
+  for (std::string t; r >> t;) rest->push_back(t);
+  return true;
+}
+
+}  // namespace
+
+// The default text fits a terminal and names the strata that fail most:
+// which those are is worked out here from the rows, by the rule of
+// report.hpp (the top 4 by each count, ties to fewer runs, then the order).
+TEST(Report, CompactTextFitsATerminalAndShowsTheStrataThatFailMost) {
+  TempFile f("compact");
+  std::map<Key, Tally> tally;
+  const std::vector<Row> rows = many_strata(&tally);
+  write_rows(f.path(), rows);
+  ASSERT_EQ(tally.size(), 60u);
+
+  // The expected strata.
+  std::vector<std::pair<Key, Tally>> all(tally.begin(), tally.end());  // the report's order
+  std::set<Key> expected;
+  auto top = [&](long (*count)(const Tally&), long (*of)(const Tally&)) {
+    std::vector<std::pair<Key, Tally>> v;
+    for (const auto& kt : all)
+      if (count(kt.second) > 0) v.push_back(kt);
+    std::stable_sort(v.begin(), v.end(), [&](const auto& a, const auto& b) {
+      if (count(a.second) != count(b.second)) return count(a.second) > count(b.second);
+      return of(a.second) < of(b.second);
+    });
+    for (std::size_t i = 0; i < std::min<std::size_t>(4, v.size()); ++i)
+      expected.insert(v[i].first);
+  };
+  auto ok = [](const Tally& t) { return t.ok; };
+  top([](const Tally& t) { return t.out_ball; }, ok);
+  top([](const Tally& t) { return t.out_env; }, ok);
+  top([](const Tally& t) { return t.not_ok(); }, [](const Tally& t) { return t.runs; });
+  ASSERT_GT(expected.size(), 4u);
+  long failing = 0;
+  for (const auto& kt : all)
+    failing += kt.second.out_ball + kt.second.out_env + kt.second.not_ok() > 0;
+  ASSERT_GT(failing, static_cast<long>(expected.size()));  // so the cap is exercised
+  // The stratum with the most ok runs outside the ball, alone at the top.
+  Key worst{};
+  long most = -1, second = -1;
+  for (const auto& [k, t] : all) {
+    if (t.out_ball > most)
+      second = most, most = t.out_ball, worst = k;
+    else
+      second = std::max(second, t.out_ball);
+  }
+  ASSERT_GT(most, second);
+  EXPECT_EQ(worst, (Key{2, 2, 3}));
+
+  // The headline and the counts, from the rows: smooth = circle and line.
+  long head_k = 0, head_n = 0, fil_k = 0, fil_n = 0, n_ok = 0;
+  for (const Row& r : rows) {
+    n_ok += r.outcome == kOk;
+    if (r.outcome != kOk || !r.a1) continue;
+    (r.kind == "rhombus" ? fil_n : head_n) += 1;
+    (r.kind == "rhombus" ? fil_k : head_k) += r.bound_ratio <= 1;
+  }
+  const std::string text = report_of(f.path(), {}, false);
+  const std::vector<std::string> l = lines_of(text);
+  EXPECT_LE(l.size(), 40u) << text;
+  for (const std::string& line : l) EXPECT_LE(line.size(), 100u) << line;
+  ASSERT_GE(l.size(), 5u);
+  EXPECT_EQ(l[0].rfind("Lemma 1 holds in " + std::to_string(head_k) + " of " +
+                           std::to_string(head_n) + " runs (",
+                       0),
+            0u)
+      << l[0];
+  EXPECT_EQ(
+      l[2].rfind("  and in " + std::to_string(fil_k) + " of " + std::to_string(fil_n) + " runs (",
+                 0),
+      0u)
+      << l[2];
+  const std::string n = std::to_string(rows.size());
+  EXPECT_EQ(l[4], n + " runs (" + n + " planned): ok " + std::to_string(n_ok) + ", left_tube " +
+                      std::to_string(static_cast<long>(rows.size()) - n_ok));
+
+  // The table: the expected strata, the worst first, with their counts.
+  const auto rule = std::find_if(l.begin(), l.end(), [](const std::string& x) {
+    return !x.empty() && x.find_first_not_of('-') == std::string::npos;
+  });
+  ASSERT_NE(rule, l.end()) << text;
+  std::set<Key> shown;
+  bool first = true;
+  for (auto it = rule + 1; it != l.end(); ++it) {
+    Key k{};
+    std::vector<std::string> rest;
+    if (!parse_row(*it, &k, &rest)) break;
+    ASSERT_GE(rest.size(), 6u) << *it;
+    const Tally& t = tally.at(k);
+    EXPECT_EQ(rest[0], std::to_string(t.runs)) << *it;
+    EXPECT_EQ(rest[1], std::to_string(t.not_ok())) << *it;
+    EXPECT_EQ(rest[2], std::to_string(t.out_ball)) << *it;
+    EXPECT_EQ(rest[3], std::to_string(t.out_env)) << *it;
+    if (first) {
+      EXPECT_EQ(k, worst) << "the most outside the ball first: " << *it;
+    }
+    first = false;
+    shown.insert(k);
+  }
+  EXPECT_EQ(shown, expected) << text;
+  const std::string omitted = std::to_string(60 - expected.size()) +
+                              " strata not shown (--full "
+                              "lists all 60); figures: "
+                              "slipbench plot RESULTS.h5 "
+                              "OUTDIR";
+  EXPECT_NE(std::find(l.begin(), l.end(), omitted), l.end()) << text;
+  EXPECT_NE(text.find("Replay a worst run: slipbench replay RESULTS.h5 --run "), std::string::npos);
+}
+
+// --full: every stratum, each once, counted here from the rows.
+TEST(Report, FullTextListsEveryStratum) {
+  TempFile f("full");
+  std::map<Key, Tally> tally;
+  write_rows(f.path(), many_strata(&tally));
+  const std::string text = report_of(f.path(), {}, false, true);
+  std::map<Key, int> seen;
+  for (const std::string& line : lines_of(text)) {
+    Key k{};
+    std::vector<std::string> rest;
+    if (parse_row(line, &k, &rest)) {
+      ++seen[k];
+      EXPECT_EQ(rest.at(0), std::to_string(tally.at(k).runs)) << line;
+    }
+  }
+  EXPECT_EQ(seen.size(), tally.size()) << text;
+  for (const auto& [k, t] : tally) EXPECT_EQ(seen[k], 1) << k.kind << " " << k.eps << " " << k.bin;
+  EXPECT_EQ(text.find("strata not shown"), std::string::npos);
+}
+
+// --full changes the text only: the JSON has every stratum either way.
+TEST(Report, JsonIsTheSameWithAndWithoutFull) {
+  TempFile a("json_full_a"), b("json_full_b");
+  std::map<Key, Tally> tally;
+  write_rows(a.path(), kRows);
+  write_rows(b.path(), many_strata(&tally));
+  for (const std::string* p : {&a.path(), &b.path()}) {
+    const std::string compact = report_of(*p, {}, true, false),
+                      full = report_of(*p, {}, true, true);
+    EXPECT_EQ(compact, full);
+    EXPECT_EQ(parse(compact).get_child("strata").size(), p == &a.path() ? 3u : tally.size());
+  }
+}
+
+// Any study: long labels, many keys, a long preface and a long file name
+// stay within 100 columns (labels cut, commands with a placeholder file).
+TEST(Report, CompactTextCutsWhatIsTooWide) {
+  TempFile f("wide");
+  std::vector<Row> rows;
+  for (int i = 0; i < 40; ++i) {
+    std::string kind = "a-path-kind-with-a-long-name-" + std::to_string(10 + i % 7);  // 31 chars
+    rows.push_back({kind, 0, i % 3 ? 1e-6 * i : 0, 0.02 + 0.001 * i,
+                    i % 5 ? kOk : Outcome::kDiverged, i % 4 ? 0.5 : 1.5, 0.01 * i, i % 6 != 0,
+                    0.5});
+  }
+  write_rows(f.path(), rows);
+  const ResultsReader in(f.path());
+  ReportOptions ro;
+  ro.by = {"path.kind", "outcome", "contact.eps", "controller.v_star"};
+  std::string preface = "falsify (cmaes):";
+  for (int i = 0; i < 12; ++i) preface += " max envelope_ratio = " + std::to_string(i);
+  ro.preface = {preface + "\nsecond line"};
+  ro.file = "/" + std::string(120, 'd') + "/results.h5";
+  for (const bool full : {false, true}) {
+    ro.full = full;
+    std::ostringstream os;
+    write_report(os, in, ro);
+    const std::vector<std::string> l = lines_of(os.str());
+    // The preface first, broken into lines (each piece's words in order).
+    const auto second = std::find(l.begin(), l.end(), "second line");
+    ASSERT_NE(second, l.end()) << os.str();
+    std::string joined;
+    for (auto it = l.begin(); it != second; ++it) {
+      if (!joined.empty()) joined += ' ';
+      joined += it->substr(it->find_first_not_of(' '));
+    }
+    EXPECT_EQ(joined, preface);
+    EXPECT_EQ((second + 1)->rfind("Lemma 1 holds in ", 0), 0u) << *(second + 1);
+    if (full) continue;  // --full's table may be wide
+    EXPECT_LE(l.size(), 40u) << os.str();
+    for (const std::string& line : l) EXPECT_LE(line.size(), 100u) << line;
+    // The kinds' labels cut (ending in ".."), never printed whole.
+    EXPECT_NE(os.str().find("\na-path-k"), std::string::npos) << os.str();
+    EXPECT_EQ(os.str().find("a-path-kind-with-a-long-name-"), std::string::npos) << os.str();
+    EXPECT_NE(os.str().find("Replay a worst run: slipbench replay RESULTS.h5 --run "),
+              std::string::npos)
+        << os.str();
+  }
+}
+
+// A study where nothing fails says so, and still points to --full.
+TEST(Report, CompactTextWhenNothingFails) {
+  TempFile f("fine");
+  std::vector<Row> rows;
+  for (const double v : {0.02, 0.03, 0.04})
+    rows.push_back({"circle", 0, 0, v, kOk, 0.5, 0.01, true, 0.5});
+  write_rows(f.path(), rows);
+  const std::string text = report_of(f.path(), {}, false);
+  EXPECT_NE(text.find("\nNo stratum has runs not ok, or ok runs outside the ball or the "
+                      "envelope.\n3 strata not shown (--full lists all 3)"),
+            std::string::npos)
+      << text;
 }
 
 TEST(Report, JsonEscapesAndNulls) {

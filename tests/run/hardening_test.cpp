@@ -322,7 +322,12 @@ int check_commands(const std::string& name, const std::string& path, const std::
       EXPECT_TRUE(may_be_harmless)
           << name << ": " << c.what << " accepted it (exit " << e.code << "): " << err;
       if (c.what == "report") {
-        EXPECT_EQ(out, intact_report) << name << ": a different report";
+        // `report FILE` names FILE in the commands it suggests, where the
+        // in-process reference (no file given) says RESULTS.h5.
+        std::string same = out;
+        for (std::size_t p = 0; (p = same.find(path, p)) != std::string::npos;)
+          same.replace(p, path.size(), "RESULTS.h5");
+        EXPECT_EQ(same, intact_report) << name << ": a different report";
       }
     }
     if (regular) {

@@ -7,11 +7,12 @@
 //     how many stayed inside Lemma 1's ball (bound_ratio ≤ 1), with a 95%
 //     Clopper–Pearson interval; then the total run count and outcome counts.
 //   - Per stratum of ReportOptions::by (default: path.kind, "eps decade",
-//     "v_star bin"): runs; counts per outcome; among ok runs the fraction
-//     inside the ball (NaN bound_ratio counts as outside) with its 95%
-//     Clopper–Pearson interval, p50/p95/p99/max of bound_ratio and p95 of
-//     d_ult (NaN excluded), the fraction with assumption1_held; and the three
-//     worst runs of the stratum (ranks_worse).
+//     "v_star bin"), in the JSON and the full text: runs; counts per
+//     outcome; among ok runs the fraction inside the ball (NaN bound_ratio
+//     counts as outside) with its 95% Clopper–Pearson interval,
+//     p50/p95/p99/max of bound_ratio and p95 of d_ult (NaN excluded), the
+//     fraction with assumption1_held; and the three worst runs of the
+//     stratum (ranks_worse).
 //   - Stratum keys: "contact.eps" / "eps decade" bin by decade ("rigid" for
 //     ε = 0, "1e-06" for ε in [1e-6, 1e-5)); "controller.v_star" / "v_star
 //     bin" use four equal-width bins over [min, max] of the file's values
@@ -27,7 +28,34 @@
 //     (transient_ratio > 0.01: the envelope's transient term was above 1 % of
 //     the ball when the ultimate window began, so bound_ratio may not be
 //     ultimate; n/a for files without transient_ratio).
-//   - json = true prints the same as one JSON object (NaN and ±inf as null).
+//   - json = true prints the same as one JSON object (NaN and ±inf as null),
+//     whatever `full` is: every stratum, in stratum order.
+//   - Text: the preface, the headline, the outcome counts and the envelope
+//     lines, broken at spaces so that no line is wider than 100 columns; then
+//     the strata.
+//       full = true: every stratum, two lines each, in stratum order (wide).
+//       full = false, the default, sized for a terminal (at most about 40
+//       lines of at most 100 columns on any study; the full table has two
+//       lines of ~110 columns per stratum, 96 strata in the default study):
+//       only the strata that fail most, one line each. Each of three counts
+//       ranks the strata: the ok runs outside the ball (bound_ratio not
+//       <= 1: NaN is outside, as in the headline), the ok runs outside the
+//       envelope (envelope_ratio not <= 1) and the runs not ok. Ties go to
+//       the larger failing share (of the ok runs; of all runs for not ok),
+//       then to the stratum order. Shown: the union of the top four of each
+//       ranking, leaving out strata whose count is 0, so at most 12 rows and
+//       always the stratum with the most runs outside the ball. Counts rank,
+//       not shares, because a share of a few runs says little (the full
+//       table has the shares and their intervals). Rows are ordered by
+//       (outside the ball, outside the envelope, not ok), most first, ties
+//       in stratum order; if no stratum fails, one line says so. Each row:
+//       the stratum's keys (labels cut to fit, ending in ".."), runs, the
+//       three counts, the largest bound_ratio and as many of its three
+//       worst runs as fit. Then a `slipbench replay` line for the first
+//       row's worst run, and one line saying how many strata are not shown,
+//       that --full lists them all, and `slipbench plot FILE OUTDIR` for
+//       figures. `file` names the results file in those commands
+//       ("RESULTS.h5" if it is empty or too long for the line).
 // Rows are read in blocks; a few numbers per run are kept in memory.
 #pragma once
 
@@ -63,6 +91,10 @@ struct ReportOptions {
   /// falsify's best run), and a member `"name": value` added to the JSON.
   std::vector<std::string> preface;
   std::string json_extra;
+  /// Text: every stratum instead of the compact table (the JSON always has all).
+  bool full = false;
+  /// The results file's name, for the replay and plot commands the text suggests.
+  std::string file;
 };
 
 /// Writes the report of `in` to `os` (see the contract above).
