@@ -7,7 +7,8 @@ pkgs=(cmake g++ make ninja-build pkg-config
       libeigen3-dev libtbb-dev libboost-dev libboost-program-options-dev
       libhdf5-dev hdf5-tools libsundials-dev libgtest-dev libbenchmark-dev
       python3 python3-h5py python3-numpy python3-matplotlib python3-pandas
-      libpagmo-dev python3-openturns pybind11-dev python3-dev python3-pytest)
+      libpagmo-dev python3-openturns pybind11-dev python3-dev python3-pytest
+      chromium)
 missing=()
 for p in "${pkgs[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
