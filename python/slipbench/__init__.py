@@ -349,18 +349,20 @@ def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
     return Trajectory(columns, record, study, src)
 
 
-def report(path, by: Optional[Sequence[str]] = None) -> str:
-    """The text report of a results file (``slipbench report``)."""
-    return _core.report(os.fspath(path), False, list(by or []), [], "")
+def report(path, by: Optional[Sequence[str]] = None, full: bool = False) -> str:
+    """The text report of a results file (``slipbench report [--full]``):
+    compact by default, every stratum with full=True."""
+    return _core.report(os.fspath(path), False, bool(full), list(by or []), [], "")
 
 
 def report_json(path, by: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     """The report as a dict (``slipbench report --json``)."""
-    return json.loads(_core.report(os.fspath(path), True, list(by or []), [], ""))
+    return json.loads(_core.report(os.fspath(path), True, False, list(by or []), [], ""))
 
 
 def compare_json(path, key, baseline: Optional[str] = None, by: Optional[Sequence[str]] = None):
     """The paired comparison of a grid key's settings (``slipbench report
     --compare KEY --json``) as a dict."""
     keys = [key] if isinstance(key, str) else list(key)
-    return json.loads(_core.report(os.fspath(path), True, list(by or []), keys, baseline or ""))
+    return json.loads(_core.report(os.fspath(path), True, False, list(by or []), keys,
+                                   baseline or ""))

@@ -224,7 +224,8 @@ int cmd_run(const std::vector<std::string>& args) {
   signal(SIGTERM, on_signal);
   const RunSummary sum = run_study(st, o);
   for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
-  std::cout << "slipbench run: " << f.source << " -> " << o.out << ": " << sum.written << " of "
+  // Two lines, so that the output fits 100 columns (the report does too).
+  std::cout << "slipbench run: " << f.source << " -> " << o.out << "\n  " << sum.written << " of "
             << sum.planned << " runs (" << sum.computed << " now, " << sum.already
             << " from before), " << sum.failed << " not ok, " << fmt(sum.wall_seconds, "%.1f")
             << " s wall\n";
@@ -489,7 +490,7 @@ int cmd_falsify(const std::vector<std::string>& args) {
               << "\", \"interrupted\": " << (sum.interrupted ? "true" : "false")
               << ", \"wall_seconds\": " << fmt(sum.wall_seconds, "%.3f") << "}\n";
   } else {
-    std::cout << "slipbench falsify: " << f.source << " -> " << o.out << ": " << sum.written
+    std::cout << "slipbench falsify: " << f.source << " -> " << o.out << "\n  " << sum.written
               << " evaluations (" << sum.computed << " now, " << sum.already << " from before), "
               << fmt(sum.wall_seconds, "%.1f") << " s wall\n";
     std::cout << falsify_line(fs) << "\n";
@@ -558,7 +559,7 @@ int cmd_estimate(const std::vector<std::string>& args) {
   const std::string ev = "P(" + r.options.metric + (r.options.greater ? " > " : " < ") +
                          fmt(r.options.threshold) +
                          (r.options.require_lemma1 ? " and Lemma 1's requirements held)" : ")");
-  std::cout << "slipbench estimate: " << f.source << " -> " << o.out << ": " << r.simulations
+  std::cout << "slipbench estimate: " << f.source << " -> " << o.out << "\n  " << r.simulations
             << " simulations (" << sum.computed << " now), " << fmt(sum.wall_seconds, "%.1f")
             << " s wall\n";
   if (r.reached) {

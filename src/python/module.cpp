@@ -328,8 +328,9 @@ py::tuple read_runs_py(const std::string& path) {
   return py::make_tuple(cols, order, meta_dict(*r));
 }
 
-std::string report_py(const std::string& path, bool json, const std::vector<std::string>& by,
-                      const std::vector<std::string>& compare, const std::string& baseline) {
+std::string report_py(const std::string& path, bool json, bool full,
+                      const std::vector<std::string>& by, const std::vector<std::string>& compare,
+                      const std::string& baseline) {
   const ResultsReader r(path);
   std::ostringstream os;
   if (!compare.empty()) {
@@ -344,6 +345,8 @@ std::string report_py(const std::string& path, bool json, const std::vector<std:
   }
   ReportOptions ro = report_options_for(r, json);
   ro.by = by;
+  ro.full = full;
+  ro.file = path;
   write_report(os, r, ro);
   return os.str();
 }
@@ -424,8 +427,8 @@ PYBIND11_MODULE(_core, m) {
                                                             : "str";
     return d;
   });
-  m.def("report", &report_py, py::arg("path"), py::arg("json"), py::arg("by"), py::arg("compare"),
-        py::arg("baseline"));
+  m.def("report", &report_py, py::arg("path"), py::arg("json"), py::arg("full"), py::arg("by"),
+        py::arg("compare"), py::arg("baseline"));
   m.def("path_of_run", &path_of_run, py::arg("results"), py::arg("run"), py::arg("n"),
         py::arg("s_max"));
   m.def("path_of_study", &path_of_study, py::arg("study_text"), py::arg("n"), py::arg("s_max"));

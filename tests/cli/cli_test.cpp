@@ -141,8 +141,12 @@ TEST(Cli, ReportIsCompactByDefaultAndFullOnRequest) {
   const std::string study = kStudies + "falsify_example.ini --runs 40 --quiet --force --out " + out;
   const Result r = run("run " + study);
   ASSERT_TRUE(r.status == 0 || r.status == 1) << r.err;
-  // The first line is run's own summary; the report follows.
-  const std::string report = r.out.substr(r.out.find('\n') + 1);
+  // The first two lines are run's own summary (within 100 columns too); the
+  // report follows.
+  const std::size_t nl2 = r.out.find('\n', r.out.find('\n') + 1);
+  EXPECT_LE(r.out.find('\n'), 100u) << r.out;
+  EXPECT_LE(nl2 - r.out.find('\n') - 1, 100u) << r.out;
+  const std::string report = r.out.substr(nl2 + 1);
   EXPECT_LE(lines(report), 40) << report;
   std::size_t start = 0;
   for (std::size_t nl; (nl = report.find('\n', start)) != std::string::npos; start = nl + 1)

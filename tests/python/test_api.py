@@ -130,6 +130,14 @@ def test_run_equals_cli(study_pair, cli):
     assert summary["report"] == json.loads(cli("report", cli_out, "--json").stdout)
 
 
+def test_report_equals_cli(study_pair, cli):
+    py_out = study_pair[0]
+    assert slipbench.report(py_out) == cli("report", py_out).stdout
+    assert slipbench.report(py_out, full=True) == cli("report", py_out, "--full").stdout
+    assert slipbench.report(py_out, by=["path.kind"]) == cli("report", py_out, "--by",
+                                                             "path.kind").stdout
+
+
 def test_read_runs_against_h5py(study_pair):
     py_out = study_pair[0]
     df = slipbench.read_runs(py_out)
