@@ -26,10 +26,17 @@ from __future__ import annotations
 
 import json
 import os
-import pathlib
+import sys
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
-import numpy as np
+try:
+    import numpy as np
+except ModuleNotFoundError as e:  # e.g. a pyenv python3 first in PATH
+    raise ModuleNotFoundError(
+        f"slipbench needs numpy (and pandas and h5py to read files), which this interpreter "
+        f"({sys.executable}) lacks: use Debian's /usr/bin/python3, for which scripts/deps.sh "
+        f"installs python3-numpy, python3-pandas and python3-h5py"
+    ) from e
 
 from . import _core
 
