@@ -10,6 +10,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(SLIPBENCH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(SLIPBENCH_WERROR "Treat warnings as errors (CI builds)" OFF)
 # The Python module (`import slipbench`): not in the sanitizer build, whose
 # ASan runtime a plain python3 cannot load.
 if(SLIPBENCH_SANITIZE)
@@ -19,6 +20,9 @@ else()
 endif()
 option(SLIPBENCH_PYTHON "Build the Python module into build/python" ${SLIPBENCH_PYTHON_DEFAULT})
 add_compile_options(-Wall -Wextra)
+if(SLIPBENCH_WERROR)
+  add_compile_options(-Werror)
+endif()
 if(SLIPBENCH_SANITIZE)
   # -fno-sanitize-recover: an undefined-behaviour report fails the test.
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
@@ -111,6 +115,8 @@ function(slipbench_test name)
   target_compile_definitions(${name} PRIVATE SLIPBENCH_TEST_DATA="${SLIPBENCH_TEST_DATA}"
     SLIPBENCH_BINARY="$<TARGET_FILE_DIR:${name}>/slipbench")
   add_test(NAME ${name} COMMAND ${name})
+  # Tiers: `unit` (make test-fast, seconds each) unless relabelled `slow`.
+  set_tests_properties(${name} PROPERTIES LABELS unit)
 endfunction()
 
 slipbench_test(plant_test tests/model/plant_test.cpp)
@@ -152,7 +158,7 @@ add_test(NAME studies_quick
   COMMAND sh -c "scripts/make_studies.sh --quick --out '${CMAKE_BINARY_DIR}/studies_quick' && test -s '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig4.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fig5.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/paper_fillet.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/tikhonov.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/eps_scan.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/robustness_map.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/robustness_hist.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/velocity_feedback.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/adaptive_search.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/laws_scatter.png' && test -s '${CMAKE_BINARY_DIR}/studies_quick/figures/laws_heatmap.png' && grep -q 'robustness terms buy' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && grep -q 'ARCH\\|Filleted rhombi' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && grep -q 'slope' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md' && grep -q 'Table 1' '${CMAKE_BINARY_DIR}/studies_quick/RESULTS.md'"
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(studies_quick PROPERTIES ENVIRONMENT "SLIPBENCH=$<TARGET_FILE:slipbench>"
-  LABELS studies)
+  LABELS "slow;studies")
 slipbench_test(boundary_test tests/run/boundary_test.cpp)
 slipbench_test(fuzz_test tests/study/fuzz_test.cpp)
 slipbench_test(hardening_test tests/run/hardening_test.cpp)
@@ -162,7 +168,7 @@ add_dependencies(hardening_test slipbench)
 add_test(NAME readme
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/readme_test.py
           ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
-set_tests_properties(readme PROPERTIES LABELS readme)
+set_tests_properties(readme PROPERTIES LABELS "slow;readme")
 slipbench_test(fault_test tests/sim/fault_test.cpp)
 slipbench_test(hardening2_test tests/run/hardening2_test.cpp)
 slipbench_test(falsify_test tests/run/falsify_test.cpp)
@@ -182,6 +188,11 @@ if(SLIPBENCH_PYTHON)
   add_test(NAME python
     COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests/python
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(python PROPERTIES LABELS python
+  set_tests_properties(python PROPERTIES LABELS "slow;python"
     ENVIRONMENT "PYTHONPATH=${SLIPBENCH_PYTHON_DIR};SLIPBENCH=$<TARGET_FILE:slipbench>")
 endif()
+
+# The slow tier: whole studies, fault injection through the binary, fuzzing
+# (tens of seconds each); `make test` runs both tiers.
+set_tests_properties(hardening_test hardening2_test simulation_test fuzz_test PROPERTIES
+  LABELS slow)

@@ -2,9 +2,12 @@
 # packages first (scripts/deps.sh), then builds incrementally.
 BUILD      ?= build
 JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
+# WERROR=ON (set by .ci/run): warnings fail the build. Read when a build
+# directory is first configured.
+WERROR     ?= OFF
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: all deps configure build python test test-sanitize run bench studies clean format
+.PHONY: all deps configure build python test test-fast test-sanitize run bench studies clean format format-check
 
 all: build
 
@@ -12,7 +15,7 @@ deps:
 	@./scripts/deps.sh
 
 $(BUILD)/CMakeCache.txt: | deps
-	cmake -S . -B $(BUILD) -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=Release
+	cmake -S . -B $(BUILD) -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=Release -DSLIPBENCH_WERROR=$(WERROR)
 
 configure: deps $(BUILD)/CMakeCache.txt
 
@@ -27,12 +30,16 @@ python: build
 test: build python
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
+# The unit tier only (ctest label `unit`): seconds, for the edit-build loop.
+test-fast: build
+	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -L unit
+
 # The whole suite under AddressSanitizer (leaks included) and UBSan, in its
 # own build directory; not the README commands and the quick studies (their
 # binary is covered by the other tests, and the studies' simulations under
 # ASan took 6-13 minutes of CI's 30).
 test-sanitize: deps
-	cmake -S . -B build-sanitize -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSLIPBENCH_SANITIZE=ON
+	cmake -S . -B build-sanitize -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSLIPBENCH_SANITIZE=ON -DSLIPBENCH_WERROR=$(WERROR)
 	cmake --build build-sanitize -j $(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -LE 'readme|studies'
 
@@ -52,6 +59,10 @@ studies: build
 
 format:
 	clang-format -i $$(git ls-files '*.hpp' '*.cpp')
+
+# Fails if any tracked C++ file is not clang-formatted (.clang-format).
+format-check: deps
+	clang-format --dry-run --Werror $$(git ls-files '*.hpp' '*.cpp')
 
 clean:
 	rm -rf $(BUILD) build-sanitize

@@ -7,7 +7,7 @@ pkgs=(cmake g++ make ninja-build pkg-config
       libeigen3-dev libtbb-dev libboost-dev libboost-program-options-dev
       libhdf5-dev hdf5-tools libsundials-dev libgtest-dev libbenchmark-dev
       python3 python3-h5py python3-numpy python3-matplotlib python3-pandas
-      libpagmo-dev python3-openturns pybind11-dev python3-dev python3-pytest
+      libpagmo-dev python3-openturns pybind11-dev python3-dev python3-pytest clang-format
       chromium)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -175,7 +175,7 @@ def compare(expected, actual, where, cmd):
 
 def ci_targets():
     text = open(os.path.join(SRC, ".ci/run")).read()
-    return set(re.findall(r"^\s*make\s+([\w-]+)", text, re.M))
+    return set(re.findall(r"^\s*(?:stage\s+)?make\s+([\w-]+)", text, re.M))
 
 
 def main():

@@ -329,8 +329,11 @@ def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
         raise FileNotFoundError(f"{p}: no such file")
     if not h5py.is_hdf5(p):
         raise ValueError(f"{p}: not an HDF5 file (expected a slipbench trajectory or results file)")
-    with h5py.File(p, "r") as f:
-        fmt = _attr(f.attrs.get("format", ""))
+    try:
+        with h5py.File(p, "r") as f:
+            fmt = _attr(f.attrs.get("format", ""))
+    except (OSError, KeyError, TypeError, RuntimeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{p}: not a readable HDF5 file: {' '.join(str(e).split())}")
     if fmt == "slipbench-results":
         meta = _core.results_meta(p)  # the C++ reader's checks: ours, not damaged
         if run is None:
@@ -347,12 +350,20 @@ def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
         group, study, src = "trajectory", None, None
     else:
         raise ValueError(f"{p}: not a slipbench trajectory or results file (format '{fmt}')")
-    with h5py.File(p, "r") as f:
-        g = f[group]
-        columns = {c: g[c][()] for c in _COLUMNS}
-        record = {k: _attr(v) for k, v in g.attrs.items()}
-        if study is None:
-            study = _attr(f["study"][()])
+    try:
+        with h5py.File(p, "r") as f:
+            g = f[group]
+            columns = {c: g[c][()] for c in _COLUMNS}
+            record = {k: _attr(v) for k, v in g.attrs.items()}
+            if study is None:
+                study = _attr(f["study"][()])
+    except (OSError, KeyError, TypeError, RuntimeError, UnicodeDecodeError) as e:
+        # A failed Fletcher-32 checksum, a missing column or attribute: the
+        # file is damaged (or not written by us), never read as numbers.
+        raise ValueError(f"{p}: {group} is damaged or incomplete: {' '.join(str(e).split())}")
+    n = {len(a) for a in columns.values()}
+    if len(n) != 1 or any(a.dtype != np.float64 or a.ndim != 1 for a in columns.values()):
+        raise ValueError(f"{p}: {group}: columns of different lengths or types")
     return Trajectory(columns, record, study, src)
 
 

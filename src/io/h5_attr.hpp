@@ -4,16 +4,22 @@
 
 #include <H5Cpp.h>
 
+#include <algorithm>
 #include <memory>
 #include <string>
 #include <vector>
 
 namespace slipbench::h5 {
 
+/// A scalar string attribute, fixed-length (NUL-padded), the only kind our
+/// files write: it is stored inside the (checksummed) object header and read
+/// with a plain copy of known size, while a variable-length string would be
+/// read through the global heap, which has no checksum (results format 2's
+/// promise, on which the bit-flip hardening relies).
 inline void put_str_attr(H5::H5Object& o, const std::string& name, const std::string& v) {
-  const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
-  H5::Attribute a = o.createAttribute(name, str, H5::DataSpace(H5S_SCALAR));
-  a.write(str, v);
+  const H5::StrType t(H5::PredType::C_S1, std::max<std::size_t>(1, v.size()));
+  t.setStrpad(H5T_STR_NULLPAD);
+  o.createAttribute(name, t, H5::DataSpace(H5S_SCALAR)).write(t, v.data());
 }
 
 template <class T>

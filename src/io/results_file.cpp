@@ -57,14 +57,7 @@ H5::CompType compound(const RowSchema& s) {
 }
 
 using h5::put_num_attr;
-// Fixed-length strings only: they are stored inside the (checksummed)
-// object header and read with a plain copy of known size. A variable-length
-// string would be read through the global heap, which has no checksum.
-void put_str_attr(H5::H5Object& o, const std::string& name, const std::string& v) {
-  const H5::StrType t(H5::PredType::C_S1, std::max<std::size_t>(1, v.size()));
-  t.setStrpad(H5T_STR_NULLPAD);
-  o.createAttribute(name, t, H5::DataSpace(H5S_SCALAR)).write(t, v.data());
-}
+using h5::put_str_attr;  // fixed-length strings only (h5_attr.hpp says why)
 
 // Thrown by the readers below; the ResultsReader adds the path.
 struct NotOurs : std::runtime_error {

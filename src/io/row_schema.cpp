@@ -36,10 +36,10 @@ RowSchema RowSchema::standard() {
       for (const auto& [tn, tv] : sample.texts) {
         (void)tv;
         if (tn == "outcome") continue;
-        v.push_back(
-            {tn, RowField::Kind::kStr, tn == "path.waypoints" ? kMaxWaypointsChars + 1 : 32u, 0});
+        v.push_back({tn, RowField::Kind::kStr,
+                     tn == "path.waypoints" ? kMaxWaypointsChars + 1 : kWordFieldBytes, 0});
       }
-      v.push_back({"outcome", RowField::Kind::kStr, 24, 0});
+      v.push_back({"outcome", RowField::Kind::kStr, kOutcomeFieldBytes, 0});
       continue;
     }
     if (is_integer_field(name))

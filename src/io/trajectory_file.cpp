@@ -3,6 +3,7 @@
 #include <H5Cpp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -62,10 +63,17 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
 void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields) {
   const hsize_t n = traj.rows.size();
   std::vector<double> col(n);
+  // Chunked with Fletcher-32 checksums, as /runs: a damaged sample fails
+  // the read (h5py raises, slipbench.read_trajectory says the file is
+  // damaged) instead of reading as a wrong number.
+  const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 16384));
+  H5::DSetCreatPropList pl;
+  pl.setChunk(1, &chunk);
+  pl.setFletcher32();
   for (size_t c = 0; c < kTrajectoryColumns.size(); ++c) {
     for (hsize_t i = 0; i < n; ++i) col[i] = traj.rows[i][c];
     const H5::DataSpace sp(1, &n);
-    H5::DataSet ds = g.createDataSet(kTrajectoryColumns[c], H5::PredType::NATIVE_DOUBLE, sp);
+    H5::DataSet ds = g.createDataSet(kTrajectoryColumns[c], H5::PredType::NATIVE_DOUBLE, sp, pl);
     if (n) ds.write(col.data(), H5::PredType::NATIVE_DOUBLE);
   }
   for (const auto& [k, v] : fields.numbers) h5::put_num_attr(g, k, H5::PredType::NATIVE_DOUBLE, v);
@@ -83,7 +91,9 @@ void write_trajectory_file(const std::string& path, const Trajectory& traj, cons
     const H5::StrType str(H5::PredType::C_S1, H5T_VARIABLE);
     const H5::DataSpace scalar(H5S_SCALAR);
     h5::put_str_attr(*file, "format", "slipbench-trajectory");
-    h5::put_num_attr<int>(*file, "format_version", H5::PredType::NATIVE_INT, 1);
+    // 2: string attributes are fixed-length, as in results files (1 wrote
+    // variable-length ones; readers take either).
+    h5::put_num_attr<int>(*file, "format_version", H5::PredType::NATIVE_INT, 2);
     h5::put_str_attr(*file, "slipbench_version", SLIPBENCH_VERSION);
     {
       H5::DataSet s = file->createDataSet("study", str, scalar);

@@ -10,10 +10,7 @@ ClosedLoop::ClosedLoop(const Plant& plant, const Controller& controller, const P
       controller_(&controller),
       path_(&path),
       mass_(plant.mass_diagonal()),
-      time_dependent_(controller.tracking_law().time_dependent()) {
-  // Poses are O(1 m, 1 rad), speeds O(0.01–0.1), slips μ O(1e-3).
-  fd_scale_ << 1, 1, 1, 1, 1, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3;
-}
+      time_dependent_(controller.tracking_law().time_dependent()) {}
 
 void ClosedLoop::rhs(double t, const State& y, State& f) {
   ++rhs_evals_;
@@ -54,7 +51,6 @@ bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State
 }
 
 void ClosedLoop::jacobian_fd(double t, const State& y, const State& f, Mat& J) {
-  constexpr double kSqrtEps = 1.4901161193847656e-08;
   ytmp_ = y;
   for (int j = 0; j < N; ++j) {
     // Nothing depends on the wheel angles φ1, φ2 (MODEL.md 3, 5): their
@@ -63,7 +59,7 @@ void ClosedLoop::jacobian_fd(double t, const State& y, const State& f, Mat& J) {
       J.col(j).setZero();
       continue;
     }
-    const double h = kSqrtEps * std::max(std::abs(y[j]), fd_scale_[j]);
+    const double h = kSqrtEps * std::max(std::abs(y[j]), kFdScale[static_cast<std::size_t>(j)]);
     ytmp_[j] = y[j] + h;
     const double hj = ytmp_[j] - y[j];  // the increment actually representable
     rhs(t, ytmp_, ftmp_);
@@ -74,9 +70,8 @@ void ClosedLoop::jacobian_fd(double t, const State& y, const State& f, Mat& J) {
 
 bool ClosedLoop::time_derivative_fd(double t, const State& y, const State& f, State& ft) {
   if (!time_dependent_) return false;
-  constexpr double kSqrtEps = 1.4901161193847656e-08;
   // Time scales of the reference are path lengths / v*: seconds at least.
-  const double t1 = t + kSqrtEps * std::max(std::abs(t), 1.0);
+  const double t1 = t + kSqrtEps * std::max(std::abs(t), kFdTimeScale);
   rhs(t1, y, ftmp_);
   ft = (ftmp_ - f) / (t1 - t);
   return true;

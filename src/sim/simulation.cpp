@@ -322,6 +322,9 @@ class OutputGrid {
 
 /// The monitors' verdict at an accepted point: the run's outcome if it
 /// ends there.
+/// The driver's tuning (simulation.hpp says what each value does).
+constexpr DriverTuning kTune{};
+
 struct Verdict {
   Outcome outcome = Outcome::kOk;
   std::string message;
@@ -336,12 +339,12 @@ Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper
   const ControlOutput cl = sys.control(t, stepper.y1());
   // Another law is singular only where its command is NaN (singular_seen).
   const char* singular = cp.law != kPena2014 ? nullptr
-                         : (sys.path().is_vertex(sys.branch()) && std::abs(cl.d) < 1e-6)
+                         : (sys.path().is_vertex(sys.branch()) && std::abs(cl.d) < kTune.vertex_d)
                              ? "p = V at a sharp vertex (gamma undefined)"
-                         : std::abs(std::cos(cl.alpha)) < 1e-3 ? "cos(alpha) -> 0"
-                         : (1.0 - cl.kappa * cl.d) < 1e-3      ? "c = 1 - kappa d -> 0"
-                         : std::abs(cl.d) > 0.99 * cp.R        ? "|d| -> R"
-                                                               : nullptr;
+                         : std::abs(std::cos(cl.alpha)) < kTune.cos_alpha_min ? "cos(alpha) -> 0"
+                         : (1.0 - cl.kappa * cl.d) < kTune.c_min  ? "c = 1 - kappa d -> 0"
+                         : std::abs(cl.d) > kTune.d_over_R * cp.R ? "|d| -> R"
+                                                                  : nullptr;
   Verdict v;
   if (sys.singular_seen() || (singular && st != StepStatus::kStepLimit))
     v.outcome = Outcome::kSingularCommand;
@@ -361,10 +364,10 @@ Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper
 
 /// Zeno detection (outcome chattering): the times of the last kZeno mode
 /// switches; 50 within 20 cm of nominal travel is sliding on a switching
-/// surface.
+/// surface (DriverTuning).
 class ZenoMonitor {
  public:
-  explicit ZenoMonitor(double v_star) : span_(0.2 / v_star) {}
+  explicit ZenoMonitor(double v_star) : span_(kTune.zeno_travel / v_star) {}
   /// Records a switch at t; true if it completes a Zeno burst.
   bool record(double t) {
     const double t_50_ago = times_[count_ % kZeno];
@@ -374,7 +377,7 @@ class ZenoMonitor {
   }
 
  private:
-  static constexpr int kZeno = 50;
+  static constexpr int kZeno = DriverTuning::kZenoSwitches;
   std::array<double, kZeno> times_{};
   long count_ = 0;
   double span_;
@@ -467,7 +470,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   so.max_steps = sc.sim.max_steps;
   // A step should not cross more than a fraction of a projection window,
   // so that a branch switch is never stepped over and back.
-  so.h_max = std::max(0.25 * W / cp.v_star, sc.sim.output_dt);
+  so.h_max = std::max(kTune.h_max_window_fraction * W / cp.v_star, sc.sim.output_dt);
   std::unique_ptr<Stepper> stepper = make_stepper(sc.sim.integrator, sys, so);
   stepper->restart(0.0, y);
 
@@ -488,14 +491,12 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   long cpu_checks = 0;
   Verdict verdict;
   // Stall monitor: a run whose integrator advances by less than
-  // kStallProgress·t_end in kStallWindow step attempts (accepted + rejected)
+  // stall_progress·t_end in stall_window step attempts (accepted + rejected)
   // has stopped progressing: an exact-Jacobian Rosenbrock method approaching
   // a singularity of the law (|d| → R, cos α → 0), where the Jacobian grows
   // without bound, keeps its steps stable only at h ~ 1/‖J‖ and would grind
   // on to sim.max_steps. It is classified like a step-size underflow
   // (failed_step). Counted in attempts, so reproducible.
-  constexpr long kStallWindow = 20000;
-  constexpr double kStallProgress = 1e-7;
   long stall_mark = 0;
   double stall_t = 0.0;
   while (t < t_end) {
@@ -511,8 +512,8 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       break;
     }
     if (const IntegratorStats& is = stepper->stats();
-        is.steps + is.rejected - stall_mark >= kStallWindow) {
-      if (stepper->t1() - stall_t < kStallProgress * t_end) {
+        is.steps + is.rejected - stall_mark >= kTune.stall_window) {
+      if (stepper->t1() - stall_t < kTune.stall_progress * t_end) {
         verdict = failed_step(StepStatus::kStepTooSmall, sys, *stepper, cp, t);
         verdict.message = "stalled: " + verdict.message;
         break;
@@ -539,7 +540,9 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     auto cut_at_first = [&](const auto& event) {
       double lo = t, hi = t1;
       State ym;
-      for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, hi); ++it) {
+      for (int it = 0;
+           it < kTune.event_bisections && hi - lo > kTune.event_rel_width * std::max(1.0, hi);
+           ++it) {
         const double mid = 0.5 * (lo + hi);
         stepper->dense(mid, ym);
         if (event(mid, ym, path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W)))
@@ -578,7 +581,8 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       verdict.outcome = Outcome::kLeftTube;
       break;
     }
-    if (std::abs(y1[kVn]) > 10.0 * vn_lim || std::abs(y1[kOmega]) > 10.0 * om_lim) {
+    if (std::abs(y1[kVn]) > kTune.divergence_factor * vn_lim ||
+        std::abs(y1[kOmega]) > kTune.divergence_factor * om_lim) {
       verdict = {Outcome::kDiverged, "|vn| or |omega| beyond ten times its command limit"};
       break;
     }

@@ -88,7 +88,7 @@ def main():
     fig.savefig(f"{figdir}/velocity_feedback.png", dpi=110)
     plt.close(fig)
     outside = [t["attrs"]["controller.kv"] for t in tr.values()
-               if t["attrs"]["outcome"] == "ok" and t["attrs"]["bound_ratio"] > 1]
+               if t["attrs"]["outcome"] in ("ok", b"ok") and t["attrs"]["bound_ratio"] > 1]
     out.append("\n**What it shows.** With the paper's k_v = 0 the velocity error created at the "
                "first tangent point never decays (the rigid closed loop integrates d/dt v_c exactly, so "
                "v − v_c is constant between jumps): the robot leaves the tube. Any k_v > 0 removes it "

@@ -15,6 +15,16 @@
 
 namespace slipbench {
 
+/// Widths of the fixed-length string fields (bytes, the terminating NUL
+/// included; part of the results format: changing one changes the file's
+/// compound type). A word key's value (law, path kind, integrator, ...) and
+/// path_smoothness: kWordFieldBytes; outcome: kOutcomeFieldBytes (the longest
+/// outcome name, integrator_failure, is 18); path.waypoints:
+/// kMaxWaypointsChars + 1 (scenario.hpp). A value that does not fit is
+/// refused when the study is read, never cut (RowSchema::pack).
+inline constexpr std::size_t kWordFieldBytes = 32;
+inline constexpr std::size_t kOutcomeFieldBytes = 24;
+
 struct RowField {
   enum class Kind { kF64, kI64, kI8, kStr };
   std::string name;

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <functional>
 #include <utility>
 
@@ -95,7 +96,16 @@ class ClosedLoop {
   /// eigenvalue of least magnitude of −(AᵀM⁻¹A)K0(AᵀA)/(ε(δ+V_w)) (MODEL.md 3,
   /// Condition 2). ∞ at ε = 0 is not used (the layer is then instantaneous).
   double fast_time_constant(const State& y) const;
-  static constexpr double kLayerSnap = 1e-6;  ///< [s]
+  /// Forward differences (sim.jacobian = fd): the increment of y_j is
+  /// kSqrtEps · max(|y_j|, kFdScale[j]), √(machine ε) for a first-order
+  /// quotient, with the state's natural magnitudes as the floor: poses
+  /// O(1 m, 1 rad), speeds O(0.01–0.1 m/s, rad/s), slips μ O(1e-3). The
+  /// increment of t is kSqrtEps · max(|t|, kFdTimeScale) (the reference's
+  /// time scales are path lengths / v*: seconds at least).
+  static constexpr double kSqrtEps = 1.4901161193847656e-08;  ///< √(2^−52)
+  static constexpr std::array<double, N> kFdScale = {1, 1, 1, 1, 1, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3};
+  static constexpr double kFdTimeScale = 1.0;  ///< [s]
+  static constexpr double kLayerSnap = 1e-6;   ///< [s]
 
   const Plant& plant() const { return *plant_; }
   const Path& path() const { return *path_; }
@@ -115,7 +125,6 @@ class ClosedLoop {
   const Controller* controller_;
   const Path* path_;
   State mass_;
-  State fd_scale_;  // typical magnitudes for the finite-difference increments
   int branch_ = 0;
   double s_hint_ = 0;
   int ref_branch_ = 0;

@@ -120,6 +120,39 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why);
 /// rhombus), 0 for a line, sampled for a spline.
 double path_max_kappa(const Scenario& sc, const Path& path);
 
+/// The simulation driver's fixed tuning (not study keys: changing one
+/// changes outcomes, so they are part of the model of a run, MODEL.md 6–7).
+/// Units as stated; all are the defaults simulate() uses.
+struct DriverTuning {
+  /// Largest step as a share of the time to cross one projection window
+  /// (sim.projection_window / v*), so that a branch switch is never stepped
+  /// over and back; never below sim.output_dt. [1]
+  double h_max_window_fraction = 0.25;
+  /// Chattering: kZenoSwitches mode switches within zeno_travel of nominal
+  /// travel (zeno_travel / v* seconds) is sliding on a switching surface.
+  static constexpr int kZenoSwitches = 50;
+  double zeno_travel = 0.2;  ///< [m]
+  /// Stall: less than stall_progress · t_end of progress in stall_window step
+  /// attempts (accepted + rejected) ends the run like a step underflow.
+  /// Counted in attempts, so reproducible.
+  long stall_window = 20000;
+  double stall_progress = 1e-7;  ///< [1] (a share of t_end)
+  /// Diverged: |vn| or |ω| beyond this multiple of its command limit. [1]
+  double divergence_factor = 10.0;
+  /// Event location by bisection on the dense output: at most this many
+  /// halvings, down to a bracket of event_rel_width · max(1, t). [1]
+  int event_bisections = 200;
+  double event_rel_width = 1e-13;
+  /// A failed step of the pena2014 law is put on one of its singularities
+  /// (outcome singular_command) when, at the failure: |d| < vertex_d at a
+  /// sharp vertex [m]; |cos α| < cos_alpha_min; 1 − κd < c_min; or |d| >
+  /// d_over_R · R. [1 unless stated]
+  double vertex_d = 1e-6;
+  double cos_alpha_min = 1e-3;
+  double c_min = 1e-3;
+  double d_over_R = 0.99;
+};
+
 /// Runs one closed-loop simulation. Never throws for numerical trouble: every
 /// failure becomes the record's outcome. `traj` (optional) receives the
 /// output-grid trajectory.

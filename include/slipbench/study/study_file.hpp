@@ -5,7 +5,7 @@
 // Every entry keeps the line it came from, so that errors name
 // "FILE:LINE: key 'k' = 'v': expected ...". Values stay text here: a value
 // may be a fixed number, a word, or a distribution ("uniform(a, b)", ...);
-// see distribution.hpp for the latter.
+// see sampling.hpp (Distribution, parse_distribution) for the latter.
 #pragma once
 
 #include <string>

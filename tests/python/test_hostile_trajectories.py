@@ -1,0 +1,121 @@
+"""Hostile results files, their /trajectories (issue 15: the hostile-file
+tests extended to the trajectories of a results file). Bit flips anywhere
+in a stored trajectory must make read_trajectory refuse the file in one line
+(ValueError) or read exactly what was written; never different numbers.
+The trajectory datasets carry Fletcher-32 checksums, as /runs does, and their
+string attributes are fixed-length, inside the checksummed object headers."""
+
+import random
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+import slipbench
+
+
+def bits(a):
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory, cli):
+    d = tmp_path_factory.mktemp("hostile")
+    out = d / "r.h5"
+    cli("run", "--runs", 40, "--set", "study.trajectories=3", "--out", out, "--quiet")
+    runs = slipbench.read_runs(out).attrs["slipbench"]["trajectories"]
+    ref = {k: slipbench.read_trajectory(out, run=k) for k in runs}
+    return out, ref
+
+
+def same_record(a, b):
+    """Equal field by field, numbers bitwise (NaN equals NaN)."""
+    if set(a) != set(b):
+        return False
+    for k in a:
+        x, y = a[k], b[k]
+        if isinstance(x, float) and isinstance(y, float):
+            if bits(np.array([x]))[0] != bits(np.array([y]))[0]:
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def chunk_ranges(path):
+    """(offset, size) in the file of every stored trajectory's data chunks."""
+    out = []
+    with h5py.File(path, "r") as f:
+        for name, g in f["trajectories"].items():
+            for c in g:
+                ds = g[c]
+                assert ds.fletcher32, f"{name}/{c} has no checksum"
+                for i in range(ds.id.get_num_chunks()):
+                    info = ds.id.get_chunk_info(i)
+                    out.append((info.byte_offset, info.size))
+    return out
+
+
+def check(path, ref):
+    """'refused' or 'identical' for every stored run; fails on anything else."""
+    verdicts = []
+    for k, r in ref.items():
+        try:
+            t = slipbench.read_trajectory(path, run=k)
+        except (ValueError, OSError) as e:
+            assert "\n" not in str(e)
+            verdicts.append("refused")
+            continue
+        for c in r.keys():
+            assert np.array_equal(bits(t[c]), bits(r[c])), f"run {k}: {c} reads differently"
+        assert same_record(t.record, r.record), f"run {k}: the record reads differently"
+        verdicts.append("identical")
+    return verdicts
+
+
+def test_trajectory_strings_are_fixed_length(stored):
+    out, ref = stored
+    with h5py.File(out, "r") as f:
+        for g in f["trajectories"].values():
+            for name in g.attrs:
+                t = g.attrs.get_id(name).get_type()
+                if isinstance(t, h5py.h5t.TypeStringID):
+                    assert not t.is_variable_str(), name
+
+
+def test_flips_in_trajectory_data_are_always_refused(stored, tmp_path):
+    out, ref = stored
+    data = bytearray(out.read_bytes())
+    ranges = chunk_ranges(out)
+    rng = random.Random(2026)
+    refused = 0
+    for trial in range(60):
+        off, size = rng.choice(ranges)
+        m = bytearray(data)
+        pos = off + rng.randrange(size)
+        m[pos] ^= 1 << rng.randrange(8)
+        p = tmp_path / "m.h5"
+        p.write_bytes(bytes(m))
+        v = check(p, ref)
+        # The damaged chunk belongs to one run: that one is refused.
+        assert "refused" in v, f"trial {trial}: a flip at byte {pos} went unnoticed"
+        refused += v.count("refused")
+    assert refused >= 60
+
+
+def test_flips_anywhere_are_refused_or_harmless(stored, tmp_path):
+    out, ref = stored
+    data = out.read_bytes()
+    rng = random.Random(7)
+    seen = {"refused": 0, "identical": 0}
+    for trial in range(150):
+        m = bytearray(data)
+        for _ in range(1 if trial % 3 else 4):
+            m[rng.randrange(len(m))] ^= 1 << rng.randrange(8)
+        p = tmp_path / "m.h5"
+        p.write_bytes(bytes(m))
+        for x in check(p, ref):
+            seen[x] += 1
+    assert seen["refused"] > 0
+    print(seen)
