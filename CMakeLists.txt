@@ -184,4 +184,7 @@ if(SLIPBENCH_PYTHON)
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(python PROPERTIES LABELS python
     ENVIRONMENT "PYTHONPATH=${SLIPBENCH_PYTHON_DIR};SLIPBENCH=$<TARGET_FILE:slipbench>")
+  # docs/INTERFACE.md's tables and docs/MODEL.md's outcomes against the code (issue 15).
+  add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/docs_test.py ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+  set_tests_properties(docs PROPERTIES LABELS unit ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
 endif()

@@ -3,7 +3,7 @@
 //  * control law per call: the kinematic command alone, and the full torque
 //    law (branch foot point with dual numbers, AD d/dt v_c, computed torque),
 //    on line, circle, filleted rhombus and spline; the projection rules alone;
-//  * each tracking law (MODEL.md 5b): its command with its AD derivative
+//  * each tracking law (docs/MODEL.md 5b): its command with its AD derivative
 //    alone (BM_LawCommand), and the controller with it as the plant calls it
 //    (BM_LawController: foot point, reference point, law, saturation, torque);
 //  * plant right-hand side, closed-loop Jacobian, one Rosenbrock step;

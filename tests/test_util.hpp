@@ -25,7 +25,7 @@ inline boost::property_tree::ptree load_json(const std::string& name) {
   return t;
 }
 
-/// A scenario with INTERFACE.md defaults and the given keys applied.
+/// A scenario with docs/INTERFACE.md defaults and the given keys applied.
 inline Scenario scenario_from_keys(const boost::property_tree::ptree& keys) {
   Scenario sc;
   for (const auto& kv : keys) apply_key(sc, kv.first, kv.second.data(), "test");
@@ -33,7 +33,7 @@ inline Scenario scenario_from_keys(const boost::property_tree::ptree& keys) {
   return sc;
 }
 
-/// The /trajectory columns (INTERFACE.md) of a reference file in tests/data.
+/// The /trajectory columns (docs/INTERFACE.md) of a reference file in tests/data.
 inline std::map<std::string, std::vector<double>> read_reference(const std::string& file) {
   H5::H5File f(data_path(file), H5F_ACC_RDONLY);
   std::map<std::string, std::vector<double>> out;

@@ -6,7 +6,7 @@
     runs = slipbench.read_runs(out)          # a pandas DataFrame of /runs
 
 Every function does what the command of the same name does (README,
-INTERFACE.md), through the same C++ code: `simulate` here and
+docs/INTERFACE.md), through the same C++ code: `simulate` here and
 `slipbench simulate` compute the same trajectory bit for bit.
 
 Study keys are given as a dict ``keys={"contact.eps": 1e-6}`` or as keyword
@@ -126,7 +126,7 @@ class Trajectory:
     """One run on its output grid.
 
     ``traj.t``, ``traj["x1"]``, ... are float64 arrays, one per /trajectory
-    column (INTERFACE.md "Trajectory file"); ``traj.record`` is the run's
+    column (docs/INTERFACE.md "Trajectory file"); ``traj.record`` is the run's
     /runs fields as a dict (outcome, bound_ratio, every study key, ...);
     ``traj.study`` the study text as run; ``traj.path_xy()`` the reference
     path's points; ``traj.to_frame()`` a DataFrame of the columns.

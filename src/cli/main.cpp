@@ -1,6 +1,6 @@
 // slipbench command line: the only place that parses argv.
 //
-// Exit status (INTERFACE.md, README "Exit status"): 0 success; 1 the study
+// Exit status (docs/INTERFACE.md, README "Exit status"): 0 success; 1 the study
 // ran but some runs failed (recorded, never dropped); 2 bad usage or input;
 // 3 I/O failure; 4 internal error (a bug of ours: the message says what, and
 // a study's finished runs are kept in its journal); 130 interrupted (SIGINT

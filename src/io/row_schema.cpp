@@ -54,7 +54,7 @@ RowSchema RowSchema::standard() {
   for (RowField& f : v)
     if (f.name == "sim.max_cpu_seconds" || f.name == "assumption4_held" ||
         f.name == "path_kappa_max" || f.name == "transient_ratio" ||
-        // 0.3: the controller benchmark (MODEL.md 5b).
+        // 0.3: the controller benchmark (docs/MODEL.md 5b).
         f.name == "replicate" || f.name == "path_smoothness" || f.name == "d_bound_ratio" ||
         f.name == "time_events" || f.name == "controller.law" ||
         f.name.rfind("controller.k_", 0) == 0 ||

@@ -62,7 +62,7 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   out.alpha = alpha.v;
   out.kappa = f.kappa.v;
   if (metrics) {
-    // The paper's errors for every law (MODEL.md 5b), from the same state.
+    // The paper's errors for every law (docs/MODEL.md 5b), from the same state.
     const KinematicTerms<double> e =
         kinematic_law<double>(p_, f.d.v, alpha.v, f.kappa.v, f.dkappa.v);
     const double V = 0.5 * (e.e2 * e.e2 + e.e3 * e.e3);

@@ -442,4 +442,23 @@ PYBIND11_MODULE(_core, m) {
   m.def("trajectory_columns", [] {
     return std::vector<std::string>(kTrajectoryColumns.begin(), kTrajectoryColumns.end());
   });
+  m.def("study_keys", [] {
+    // The key table of scenario.hpp, in its order: name, type ("real",
+    // "int", "bool" or "word"), default and allowed as the study file's
+    // messages state them ("" for an unset default). tests/docs_test.py
+    // checks docs/INTERFACE.md's key table against it.
+    py::list keys;
+    for (const KeyInfo& k : study_keys()) {
+      py::dict d;
+      d["name"] = k.name;
+      d["type"] = k.type == KeyType::kReal   ? "real"
+                  : k.type == KeyType::kInt  ? "int"
+                  : k.type == KeyType::kBool ? "bool"
+                                             : "word";
+      d["default"] = k.def;
+      d["allowed"] = k.allowed;
+      keys.append(d);
+    }
+    return keys;
+  });
 }

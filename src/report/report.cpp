@@ -436,7 +436,7 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
 
   Report rep;
   rep.has_transient = f_tr >= 0;
-  // Lemma 1 is a theorem for the paper's law only (MODEL.md 5b): other laws'
+  // Lemma 1 is a theorem for the paper's law only (docs/MODEL.md 5b): other laws'
   // runs are measured against the same ball by report --compare, not counted
   // in the headline. Files before format 4 hold the paper's law only.
   const int f_law = in.has_field("controller.law") ? s.find("controller.law") : -1;

@@ -28,7 +28,7 @@ void ClosedLoop::rhs(double t, const State& y, State& f) {
 
 void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
   if (jac_method_ == JacobianKind::kFiniteDifference) return jacobian_fd(t, y, f, J);
-  // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (MODEL.md 3 and 6 on the frozen modes).
+  // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (docs/MODEL.md 3 and 6 on the frozen modes).
   const ControlJacobian c = controller_->jacobian(y, at(t), sat_);
   if (c.singular && y.allFinite()) singular_ = true;
   Eigen::Matrix<double, 10, 2> Ju;
@@ -57,7 +57,7 @@ void ClosedLoop::jacobian_fd(double t, const State& y, const State& f, Mat& J) {
   constexpr double kSqrtEps = 1.4901161193847656e-08;
   ytmp_ = y;
   for (int j = 0; j < N; ++j) {
-    // Nothing depends on the wheel angles φ1, φ2 (MODEL.md 3, 5): their
+    // Nothing depends on the wheel angles φ1, φ2 (docs/MODEL.md 3, 5): their
     // columns are exactly zero.
     if (j == kPhi1 || j == kPhi2) {
       J.col(j).setZero();
@@ -115,7 +115,7 @@ double ClosedLoop::fast_time_constant(const State& y) const {
   const Mat53 A = matrix_A(y[kTheta], rb);
   const Eigen::Matrix3d AtMinvA = A.transpose() * plant_->M_diag().cwiseInverse().asDiagonal() * A;
   const Eigen::Vector3d K0(plant_->contact().D0, plant_->contact().G0, plant_->contact().G0);
-  // Similar to (AᵀM⁻¹A)K0 (MODEL.md 3): real positive eigenvalues.
+  // Similar to (AᵀM⁻¹A)K0 (docs/MODEL.md 3): real positive eigenvalues.
   const Eigen::Matrix3d Fm = AtMinvA * K0.asDiagonal();
   const auto ev = Fm.eigenvalues();
   double lmin = INFINITY;

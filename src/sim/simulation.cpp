@@ -53,7 +53,7 @@ std::optional<Path> build_path(const Scenario& sc, std::string& why) {
     }
     {
       if (!p.waypoints.empty()) return Path::spline(parse_waypoints(p.waypoints, ""));
-      // Random spline (MODEL.md 4): waypoints at angles 2πk/n with jittered
+      // Random spline (docs/MODEL.md 4): waypoints at angles 2πk/n with jittered
       // radii from the run's own stream, redrawn until |κ| ≤ kappa_max and
       // the curve is simple.
       // A waypoint whose offset is a study key (path.wK) keeps it: only the
@@ -112,7 +112,7 @@ double thread_cpu_seconds() {
 }
 
 /// max over samples that keeps a NaN: a maximum over samples where the
-/// paper's errors are undefined (MODEL.md 5b: NaN under another law) is
+/// paper's errors are undefined (docs/MODEL.md 5b: NaN under another law) is
 /// undefined, not the maximum of the rest.
 void max_keep_nan(double& acc, double x) {
   acc = (std::isnan(acc) || std::isnan(x)) ? NAN : std::max(acc, x);
@@ -222,7 +222,7 @@ class Metrics {
   double corner_ = -1, slip_lat_ = 0, slip_ = 0, u_max_ = 0;
 };
 
-/// Scheduled events (MODEL.md 5b): for a law with a moving reference, the
+/// Scheduled events (docs/MODEL.md 5b): for a law with a moving reference, the
 /// times t = (s_k + n·length − s(0))/v* at which the reference crosses a
 /// piece start s_k (every curvature jump is one), and the reference's branch
 /// on each interval between two of them: the piece containing s_r at the
@@ -329,7 +329,7 @@ struct Verdict {
 };
 
 /// The outcome of a failed step (a monitor of the integrator): a failure at
-/// one of the law's singularities (MODEL.md 5: cos α → 0, c = 1 − κd → 0,
+/// one of the law's singularities (docs/MODEL.md 5: cos α → 0, c = 1 − κd → 0,
 /// |d| → R) is reported as such, not as a numerical one.
 Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper,
                     const ControllerParams& cp, double t) {
@@ -400,7 +400,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     return rec;
   }
   const Path& path = *maybe_path;
-  // Assumption 4 (MODEL.md 5): |κ| < 1/R on the whole path; a sharp vertex
+  // Assumption 4 (docs/MODEL.md 5): |κ| < 1/R on the whole path; a sharp vertex
   // (a zero-radius arc) breaks it.
   rec.path_kappa_max = path_max_kappa(sc, path);
   rec.assumption4_held = rec.path_kappa_max * cp.R < 1.0;
@@ -425,13 +425,13 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     return rec;
   }
 
-  // Event sources (MODEL.md 6a, 5b): the state events (projection branch,
+  // Event sources (docs/MODEL.md 6a, 5b): the state events (projection branch,
   // saturation mode) are located on the dense output; the scheduled ones
   // end a step.
   ScheduledEvents scheduled(path, controller);
   sys.set_ref_branch(scheduled.ref_branch());
 
-  // Initial state (MODEL.md 4, "Start").
+  // Initial state (docs/MODEL.md 4, "Start").
   const PathPoint p0 = path.at(0.0);
   State y = State::Zero();
   y[kX1] = p0.x - sc.initial.d0 * std::sin(p0.gamma);
@@ -472,7 +472,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   stepper->restart(0.0, y);
 
   // Switches to the modes at (t1, y1) and restarts the integrator there
-  // (MODEL.md 6a): the stepper never integrates across a jump of f.
+  // (docs/MODEL.md 6a): the stepper never integrates across a jump of f.
   auto restart_at = [&](double t1, State& y1, const Projection& p1) {
     sys.set_branch(p1.branch, p1.s);
     sys.set_sat_mode(sys.natural_mode(t1, y1, p1.branch, p1.s));
@@ -528,7 +528,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     }
     Projection p1 = path.project(y1[kX1], y1[kX2], sys.s_hint(), sys.branch(), W);
     // State events: the projection branch or the saturation of a command
-    // changes (both jump the right-hand side, MODEL.md 6a).
+    // changes (both jump the right-hand side, docs/MODEL.md 6a).
     auto mode_changed = [&](double tt, const State& yy, const Projection& pp) {
       return pp.branch != sys.branch() ||
              sys.natural_mode(tt, yy, sys.branch(), sys.s_hint()) != sys.sat_mode();
@@ -558,7 +558,7 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       cut_at_first(mode_changed);
       switched = mode_changed(t1, y1, p1);
     }
-    // Monitor: leaving the tube (INTERFACE.md: |d| >= R or >= sim.d_limit)
+    // Monitor: leaving the tube (docs/MODEL.md 9: |d| >= R or >= sim.d_limit)
     // inside the step is located like an event: t_reached and the metrics
     // then do not depend on how long the last step was (a 10 s step far from
     // the path overshot d_limit by up to 0.8 m).
@@ -570,10 +570,10 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     // A step that reached the scheduled time uncut ends its interval there.
     const bool scheduled_event = !switched && !left && t1 == scheduled.next() && t1 < t_end;
     // The grid point at a state switch belongs to the new mode; at a
-    // scheduled time it records the left limit (MODEL.md 5b).
+    // scheduled time it records the left limit (docs/MODEL.md 5b).
     grid.sample_until(t1, stepper.get(), y1, !switched);
     t = t1;
-    // Monitors at the accepted point (INTERFACE.md).
+    // Monitors at the accepted point (docs/MODEL.md 9).
     if (left) {
       verdict.outcome = Outcome::kLeftTube;
       break;

@@ -147,7 +147,7 @@ bool looks_like_distribution(const std::string& v) {
 }
 
 void check_stiffness_forms(const StudyFile& f) {
-  // MODEL.md 3 / INTERFACE.md: (eps, D0, G0) or (D, G), never both.
+  // docs/MODEL.md 3 / docs/INTERFACE.md: (eps, D0, G0) or (D, G), never both.
   const StudyEntry* phys = f.find("contact.D") ? f.find("contact.D") : f.find("contact.G");
   if (!phys) return;
   for (const char* k : {"contact.eps", "contact.D0", "contact.G0"})

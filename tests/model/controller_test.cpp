@@ -48,7 +48,7 @@ TEST(Controller, LieDerivativesEqualFiniteDifferences) {
         EXPECT_NEAR(k.dh_ds, hs, 1e-7);
         EXPECT_NEAR(k.dh_dd, hd, 1e-7 * (1 + std::abs(hd)));
         EXPECT_NEAR(k.dh_dalpha, ha, 1e-7 * (1 + std::abs(ha)));
-        // L_g h = ∇h · g with the vector fields of MODEL.md section 5.
+        // L_g h = ∇h · g with the vector fields of docs/MODEL.md section 5.
         const double c = 1 - cv.kappa(s) * d, t = std::tan(al);
         EXPECT_NEAR(k.Lg1h, hs + hd * c * t - ha * cv.kappa(s), 1e-6);
         EXPECT_NEAR(k.Lg2h, ha, 1e-6);

@@ -1,7 +1,7 @@
-// The tracking-law seam and the baseline laws of MODEL.md 5b.
+// The tracking-law seam and the baseline laws of docs/MODEL.md 5b.
 //
 // Independent references: tests/data/oracle (a Python implementation of
-// MODEL.md written without our sources, tests/oracle/), each law's own
+// docs/MODEL.md written without our sources, tests/oracle/), each law's own
 // Lyapunov function (a theorem for its rigid kinematic loop), finite
 // differences for the AD rates, and a law defined only here.
 #include "slipbench/model/law.hpp"
@@ -101,7 +101,7 @@ TEST(Laws, BadLawOrGainIsOneLineNamingKeyValueAndAllowed) {
             << e.what();
       }
     }
-  // Defaults as MODEL.md 5b states them.
+  // Defaults as docs/MODEL.md 5b states them.
   const Scenario d;
   EXPECT_EQ(d.controller.law, find_law("pena2014"));
   EXPECT_EQ(d.controller.k_d, 1.0);
@@ -203,8 +203,8 @@ TEST(Laws, ReproduceTheOracleTrajectories) {
 }
 
 // Each law's own Lyapunov function in its rigid kinematic loop (k_v = 0,
-// v(0) = v_c, circle: v = v_c exactly, MODEL.md 6) never increases.
-// samson: V_s = ½k_d d² + ½α², V̇_s = −k_α v* α² (MODEL.md 5b).
+// v(0) = v_c, circle: v = v_c exactly, docs/MODEL.md 6) never increases.
+// samson: V_s = ½k_d d² + ½α², V̇_s = −k_α v* α² (docs/MODEL.md 5b).
 // kanayama: V = ½(e_x² + e_y²) + (1 − cos e_ψ)/k_y, with the reference
 // recomputed here from the path (p_r = P(v* t), ψ_r = γ).
 TEST(Laws, OwnLyapunovFunctionNeverIncreasesInTheKinematicLoop) {

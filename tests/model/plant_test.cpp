@@ -1,4 +1,4 @@
-// Plant tests: the algebra of MODEL.md sections 2–3, checked independently of
+// Plant tests: the algebra of docs/MODEL.md sections 2–3, checked independently of
 // the code that uses it.
 #include "slipbench/model/plant.hpp"
 

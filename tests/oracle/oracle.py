@@ -21,7 +21,7 @@ Layers, bottom up:
                       every branch switch of the projection (located as an
                       event) and, for kanayama, at the scheduled times where
                       the reference crosses a piece start (MODEL 5b, 6a).
-* metrics             the INTERFACE.md run metrics on the output grid.
+* metrics             the docs/INTERFACE.md run metrics on the output grid.
 
 The code favours plainness over speed: it is a test oracle.
 """
@@ -170,7 +170,7 @@ def wrap_float(x):
 
 
 # =========================================================================
-# Study keys (INTERFACE.md)
+# Study keys (docs/INTERFACE.md)
 # =========================================================================
 DEFAULTS = {
     "robot.m": 1000.0, "robot.Ic": 500.0, "robot.Iw": 1.6,
@@ -1052,7 +1052,7 @@ class ClosedLoop:
 
     # --- per-sample outputs ---------------------------------------------
     def sample(self, t, y, proj_state):
-        """The INTERFACE.md trajectory columns at one instant; proj_state
+        """The docs/INTERFACE.md trajectory columns at one instant; proj_state
         carries the metric projection's warm start (s, branch)."""
         p = self.p
         q, v = y[0:5], y[5:7]
@@ -1296,7 +1296,7 @@ class ClosedLoop:
             pieces.append((ta, sub.t, sub.dense_output()))
         return sub.y.copy(), pieces
 
-    # --- metrics (INTERFACE.md) -------------------------------------------
+    # --- metrics (docs/INTERFACE.md) --------------------------------------
     def metrics(self, tr, t_end, outcome):
         p = self.p
         vs, k2, k3, d1, R = (p["controller.v_star"], p["controller.k2"], p["controller.k3"],

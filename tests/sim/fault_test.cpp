@@ -98,7 +98,7 @@ TEST(Fault, StartOutsideTheTubeIsLeftTubeAtTheFirstStep) {
   }
 }
 
-// MODEL.md 7: the sharp paper rhombus with k_v = 0 tracks the side exactly,
+// docs/MODEL.md 7: the sharp paper rhombus with k_v = 0 tracks the side exactly,
 // then at the vertex α jumps, v_c saturates, nothing corrects v − v_c and the
 // robot drives off until |d| ≥ sim.d_limit = 5 m.
 TEST(Fault, SharpCornerWithoutVelocityFeedbackLeavesTheTube) {

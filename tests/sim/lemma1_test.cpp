@@ -1,4 +1,4 @@
-// Lemma 1 (MODEL.md section 5) on the kinematic loop: the pose q = (x1, x2, θ)
+// Lemma 1 (docs/MODEL.md section 5) on the kinematic loop: the pose q = (x1, x2, θ)
 // moves with the unsaturated kinematic commands applied exactly, plus a
 // lateral slip σ1 along n(θ) = (cos θ, sin θ):
 //   ẋ1 = −vn sin θ + σ1 cos θ,  ẋ2 = vn cos θ + σ1 sin θ,  θ̇ = ω,
@@ -185,7 +185,7 @@ Result run_case(const Case& c) {
   Sys sys(path, p, c.slip, c.slip_factor * p.xi);
   Result r;
 
-  // Start (MODEL.md section 4): P(0) + d0 N(0), θ0 = γ(0) + α0 − π/2.
+  // Start (docs/MODEL.md section 4): P(0) + d0 N(0), θ0 = γ(0) + α0 − π/2.
   const PathPoint p0 = path.at(0.0);
   Vec y = Vec::Zero();
   y[0] = p0.x - c.d0 * std::sin(p0.gamma);

@@ -1,5 +1,5 @@
 // Whole-chain tests of the closed-loop simulation: conformance with the
-// independent implementation's runs, the structural findings of MODEL.md
+// independent implementation's runs, the structural findings of docs/MODEL.md
 // sections 5–6, the two integrators against each other, Tikhonov's O(ε),
 // and energy dissipation of the plant.
 #include "slipbench/sim/simulation.hpp"
@@ -63,7 +63,7 @@ TEST(Simulation, ReproducesReferenceTrajectories) {
     EXPECT_NEAR(r.r_star, s.get<double>("r_star"), 1e-12);
     // The rigid runs agree to ~1e-9; the soft spline to ~1e-4 relative (the
     // reference leaks half of the t = 0 jump of ω_c into ω: see the note in
-    // docs/MODEL_NOTES.md).
+    // docs/MODEL.md 10.2).
     const double rel = sc.contact.eps == 0 ? 1e-6 : 2e-3;
     for (const char* key : {"e_ult", "bound_ratio", "envelope_ratio", "d_max"}) {
       const double got = key == std::string("e_ult")            ? r.e_ult
@@ -78,7 +78,7 @@ TEST(Simulation, ReproducesReferenceTrajectories) {
   }
 }
 
-// MODEL.md 6: rigid plant, k_v = 0, v(0) = v_c(q(0)) on a circle (v_c
+// docs/MODEL.md 6: rigid plant, k_v = 0, v(0) = v_c(q(0)) on a circle (v_c
 // continuous): the closed loop is the kinematic loop, so v = v_c exactly and
 // Lemma 1's envelope holds.
 TEST(Simulation, RigidCircleWithoutFeedbackIsTheKinematicLoop) {
@@ -105,7 +105,7 @@ TEST(Simulation, RigidCircleWithoutFeedbackIsTheKinematicLoop) {
   }
 }
 
-// MODEL.md 6 finding: on a filleted rhombus k_v = 0 leaves a permanent
+// docs/MODEL.md 6 finding: on a filleted rhombus k_v = 0 leaves a permanent
 // velocity error after the first tangent point (κ jumps, so v_c jumps and
 // nothing corrects v − v_c); k_v = 1 removes it.
 TEST(Simulation, VelocityFeedbackRemovesTheTangentPointError) {
@@ -177,7 +177,7 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
 // The sharp rhombus at ε = 4e-11 (where a stiff solver without event handling
 // breaks down at the corner): neither integrator fails. The run itself may
 // leave the tube: at the vertex α jumps to −π/2 and the commands saturate
-// (MODEL.md 7); that is the model's outcome, not a numerical failure.
+// (docs/MODEL.md 7); that is the model's outcome, not a numerical failure.
 TEST(Simulation, SharpRhombusAtTinyEpsDoesNotBreakEitherIntegrator) {
   for (const char* integ : {"rosenbrock", "sundials"}) {
     for (double kv : {0.0, 1.0}) {

@@ -1,7 +1,7 @@
 // Properties the theory predicts, checked on integrated trajectories:
-// energy dissipation of the plant (MODEL.md 3), Tikhonov's O(ε) closeness
+// energy dissipation of the plant (docs/MODEL.md 3), Tikhonov's O(ε) closeness
 // of flexible and rigid models (Theorem 1), and the AD command rate along a
-// simulated trajectory against finite differences in time (MODEL.md 6).
+// simulated trajectory against finite differences in time (docs/MODEL.md 6).
 #include <gtest/gtest.h>
 
 #include "slipbench/sim/closed_loop.hpp"

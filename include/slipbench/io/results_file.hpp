@@ -1,4 +1,4 @@
-// The results file of INTERFACE.md:
+// The results file of docs/INTERFACE.md:
 //   /                     attributes format = "slipbench-results", format_version,
 //                         slipbench_version, created, seed, runs_planned, shard, complete
 //   /study                the study text exactly as run (string)

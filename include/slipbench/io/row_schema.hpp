@@ -3,7 +3,7 @@
 //
 // Field kinds: float64, int64, int8 (booleans) and fixed-length strings
 // (NUL-padded). The schema is derived from run_fields()' names, so every
-// study key and metric becomes a field named as in INTERFACE.md.
+// study key and metric becomes a field named as in docs/INTERFACE.md.
 #pragma once
 
 #include <cstdint>
@@ -69,7 +69,7 @@ class RowSchema {
   std::size_t size_ = 0;
 };
 
-/// The ranking of runs by how badly they did (INTERFACE.md "Report": the
+/// The ranking of runs by how badly they did (docs/INTERFACE.md "Report": the
 /// report's worst runs and the study.trajectories stored).
 struct RunRank {
   long index;

@@ -1,4 +1,4 @@
-// The trajectory file of INTERFACE.md:
+// The trajectory file of docs/INTERFACE.md:
 //   /trajectory/{t, x1, ..., y2}   one-dimensional float64 datasets on the output grid
 //   /trajectory attributes         the run's /runs fields (metrics and every study key)
 //   /study                         the study text as run

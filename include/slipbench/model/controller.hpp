@@ -1,10 +1,10 @@
-// The kinematic controller in curvilinear coordinates (MODEL.md section 5,
-// Lemma 1) and the computed-torque dynamic controller (MODEL.md section 6).
+// The kinematic controller in curvilinear coordinates (docs/MODEL.md section 5,
+// Lemma 1) and the computed-torque dynamic controller (docs/MODEL.md section 6).
 //
 // `kinematic_law<T>` is the closed-form law of section 5 over any scalar T:
 // the command of controller.law = pena2014, and for every law the paper's
 // errors e2, e3 and V that the metrics measure against Lemma 1's ball
-// (MODEL.md 5b). The command itself comes from the scenario's TrackingLaw
+// (docs/MODEL.md 5b). The command itself comes from the scenario's TrackingLaw
 // (law.hpp); with T = Dual it also yields the exact rate of the command
 // along the motion, which `Controller::evaluate` uses for d/dt v_c in
 // (31)–(32).
@@ -32,7 +32,7 @@ struct KinematicTerms {
   T vn_c, omega_c;            ///< unsaturated commands (16), (20), (21)
 };
 
-/// MODEL.md section 5 at (d, α, κ, κ'). Pure function; no saturation.
+/// docs/MODEL.md section 5 at (d, α, κ, κ'). Pure function; no saturation.
 template <class T>
 KinematicTerms<T> kinematic_law(const ControllerParams& p, const T& d, const T& alpha,
                                 const T& kappa, const T& dkappa) {
@@ -82,7 +82,7 @@ inline signed char saturation_sign(double raw, double lim) {
 /// Which commands are clamped at their limits: −1 at −limit, +1 at +limit,
 /// 0 not clamped. The onset or end of saturation is a jump of d/dt v_c (the
 /// rate is 0 while clamped), so the simulator holds the mode fixed during a
-/// step and restarts where it changes, as at a branch switch (MODEL.md 6a).
+/// step and restarts where it changes, as at a branch switch (docs/MODEL.md 6a).
 struct SatMode {
   signed char v = 0, w = 0;
   bool operator==(const SatMode& o) const { return v == o.v && w == o.w; }
@@ -93,7 +93,7 @@ struct SatMode {
 /// the run metrics.
 struct ControlOutput {
   double s = 0, d = 0, alpha = 0, kappa = 0;  ///< projection on the active branch
-  /// The paper's errors and V = ½(e2²+e3²) (MODEL.md 5) for every law; NaN
+  /// The paper's errors and V = ½(e2²+e3²) (docs/MODEL.md 5) for every law; NaN
   /// where non-finite (e.g. cos α = 0 under samson), and NaN when the
   /// evaluation was asked for the plant only (metrics = false).
   double e2 = NAN, e3 = NAN, V = NAN;
@@ -106,11 +106,11 @@ struct ControlOutput {
 };
 
 /// Where and when the controller is evaluated: the modes a step holds fixed
-/// (MODEL.md 6a, 5b).
+/// (docs/MODEL.md 6a, 5b).
 struct EvalPoint {
   double t = 0;        ///< time [s]
   int branch = 0;      ///< projection branch (Path::project)
-  double s_hint = 0;   ///< the last accepted s (MODEL.md 4)
+  double s_hint = 0;   ///< the last accepted s (docs/MODEL.md 4)
   int ref_branch = 0;  ///< branch of the moving reference's interval (moving-reference laws)
 };
 
@@ -133,7 +133,7 @@ class Controller {
 
   const ControllerParams& params() const { return p_; }
   const TrackingLaw& tracking_law() const { return *law_; }
-  /// s(0) of a moving reference: the start point's arc length, 0 (MODEL.md 5b).
+  /// s(0) of a moving reference: the start point's arc length, 0 (docs/MODEL.md 5b).
   static constexpr double kRefS0 = 0.0;
   /// The moving reference's arc length s_r(t) = s(0) + v*·t.
   double ref_s(double t) const { return kRefS0 + p_.v_star * t; }

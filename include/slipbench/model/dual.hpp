@@ -2,9 +2,9 @@
 //
 // slipbench needs two kinds of derivative of the control law:
 //  * its rate along the motion, d/dt v_c = grad(v_c) · q̇ (+ ∂v_c/∂t)
-//    (MODEL.md section 6), which every right-hand side evaluation needs:
+//    (docs/MODEL.md section 6), which every right-hand side evaluation needs:
 //    `Dual` = DualT<double>, one tangent direction seeded with q̇;
-//  * for the integrator's exact Jacobian (MODEL.md 6; the speed issue), the
+//  * for the integrator's exact Jacobian (docs/MODEL.md 6; the speed issue), the
 //    gradient of both v_c and that rate with respect to the pose and time:
 //    `DualJet` = DualT<Jet<4>>, the same dual whose value and tangent are
 //    themselves carried with their gradient over (x1, x2, θ, t). Its parts are

@@ -1,7 +1,7 @@
-// The tracking-law seam (MODEL.md 5b): the kinematic command (vn_c, ω_c)
+// The tracking-law seam (docs/MODEL.md 5b): the kinematic command (vn_c, ω_c)
 // may come from any registered law; everything after it is shared by every
-// law: saturation (MODEL.md 5), the computed torque with the AD derivative
-// d/dt v_c and k_v (MODEL.md 6), the plant, the events and the metrics.
+// law: saturation (docs/MODEL.md 5), the computed torque with the AD derivative
+// d/dt v_c and k_v (docs/MODEL.md 6), the plant, the events and the metrics.
 //
 // A law is a struct with
 //   static constexpr const char* kName;          // the controller.law value
@@ -10,7 +10,7 @@
 //   template <class T>
 //   static Command<T> command(const ControllerParams&, const LawInput<T>&);
 // over any scalar T (double; Dual, whose tangent is d/dt along the motion,
-// MODEL.md 6; DualJet, the same with gradients for the exact Jacobian: write
+// docs/MODEL.md 6; DualJet, the same with gradients for the exact Jacobian: write
 // the law with the overloaded operators and sin, cos, tan, tanh, exp, sqrt,
 // atan2, hypot, and branch only on value(x)), and is registered once: built-in laws by one line in
 // src/model/laws/registry.cpp, others (a test's own law) with
@@ -33,11 +33,11 @@ namespace slipbench {
 
 /// Index of a registered law (law_names() order; pena2014 is 0).
 using LawId = int;
-/// The paper's law (MODEL.md 5), the default: its singularities (cos α → 0,
+/// The paper's law (docs/MODEL.md 5), the default: its singularities (cos α → 0,
 /// |d| → R) name a failed step's outcome (simulation.cpp).
 inline constexpr LawId kPena2014 = 0;
 
-/// Design parameters of the kinematic and dynamic controllers (MODEL.md
+/// Design parameters of the kinematic and dynamic controllers (docs/MODEL.md
 /// sections 5, 5b and 6; paper values as defaults).
 struct ControllerParams {
   LawId law = 0;           ///< controller.law (default pena2014)
@@ -51,10 +51,10 @@ struct ControllerParams {
   double vn_max = std::numeric_limits<double>::quiet_NaN();  ///< |vn_c| limit; NaN: 5·v*
   double omega_max = 2.0;                                    ///< |ω_c| limit [rad/s]
   bool rho_uses_slip = true;  ///< d/dt v_c along the actual q̇ (true) or along S v (false)
-  // samson (MODEL.md 5b).
+  // samson (docs/MODEL.md 5b).
   double k_d = 1.0;      ///< lateral gain [1/m²]
   double k_alpha = 2.0;  ///< heading gain [1/m]
-  // kanayama (MODEL.md 5b).
+  // kanayama (docs/MODEL.md 5b).
   double k_x = 1.0;    ///< longitudinal gain [1/s]
   double k_y = 1.0;    ///< lateral gain [1/m²]
   double k_psi = 2.0;  ///< heading gain [1/m]
@@ -68,10 +68,10 @@ struct LawInput {
   T t;              ///< time [s]
   T x1, x2;         ///< axle midpoint p [m]
   T psi;            ///< heading ψ = θ + π/2 [rad] (not wrapped)
-  T s, d, alpha;    ///< projection on the active branch (MODEL.md 4), α = wrap(ψ − γ)
+  T s, d, alpha;    ///< projection on the active branch (docs/MODEL.md 4), α = wrap(ψ − γ)
   T kappa, dkappa;  ///< κ, κ' there as the controller uses them (κ = 0 on a vertex)
   /// The moving reference P(s_r(t)), s_r = s(0) + v*·t, on its interval's
-  /// piece (MODEL.md 5b); set only for a law with kMovingReference.
+  /// piece (docs/MODEL.md 5b); set only for a law with kMovingReference.
   PathPointT<T> ref{};
 };
 
@@ -90,7 +90,7 @@ class TrackingLaw {
   /// True if the law tracks a reference point moving along the path at v*
   /// from s(0): the controller then fills LawInput::ref, the command depends
   /// on time (d/dt v_c gains ∂v_c/∂t, the integrators ∂f/∂t), and the
-  /// simulator restarts where the reference crosses a piece start (MODEL.md
+  /// simulator restarts where the reference crosses a piece start (docs/MODEL.md
   /// 5b's scheduled events).
   virtual bool moving_reference() const = 0;
   /// True if the command depends on time explicitly (a moving reference
@@ -135,7 +135,7 @@ const TrackingLaw& law(LawId id);
 /// name is taken.
 LawId register_law(const TrackingLaw& law);
 
-/// sin α / α, with value 1 and derivative 0 at 0 (MODEL.md 5b): the series
+/// sin α / α, with value 1 and derivative 0 at 0 (docs/MODEL.md 5b): the series
 /// below |α| < 1e-4, whose truncation error (α⁶/5040) is below rounding.
 template <class T>
 T sinc(const T& a) {

@@ -1,22 +1,22 @@
-// Reference paths and the curvilinear coordinates (s, d, α) of MODEL.md
+// Reference paths and the curvilinear coordinates (s, d, α) of docs/MODEL.md
 // section 4.
 //
 // A Path is a closed (or, for `line`, infinite) planar curve parameterized by
 // arc length s and traversed towards increasing s. It is stored as a sequence
 // of pieces (segments, circular arcs, cubic spline pieces); a sharp rhombus
-// vertex is an arc of radius 0 (MODEL.md section 4: its outer wedge projects
+// vertex is an arc of radius 0 (docs/MODEL.md section 4: its outer wedge projects
 // onto the vertex, d = −|p − V|, γ ⟂ p − V, κ = 0 for the controller).
 //
 // Two operations matter to the simulator:
-//  * `project`: the projection rules of MODEL.md section 4 (warm start from
+//  * `project`: the projection rules of docs/MODEL.md section 4 (warm start from
 //    the last accepted s, window |s − s_prev| ≤ W, nearest wins, ties keep
 //    the previous branch, global fallback). It returns the *branch* (piece and
 //    lap) the point belongs to.
 //  * `foot`: the foot point on one fixed branch, with that piece extended
 //    smoothly beyond its ends. It is a template over the scalar so that the
-//    controller can differentiate through it (dual numbers, MODEL.md section 6):
+//    controller can differentiate through it (dual numbers, docs/MODEL.md section 6):
 //    the closed loop evaluates its right-hand side on a frozen branch and the
-//    integrator restarts where `project` changes branch (MODEL.md section 6a).
+//    integrator restarts where `project` changes branch (docs/MODEL.md section 6a).
 //
 // s is unwrapped: on closed paths it keeps increasing from lap to lap, and a
 // branch id is `lap · piece_count + piece`. Paths are immutable values;
@@ -71,7 +71,7 @@ struct Piece {
   // a full circle, which then has no ends).
   double cx = 0, cy = 0, radius = 0, phi0 = 0, sweep = 0;
   // Cubic: P(t) = a0 + a1 t + a2 t² + a3 t³ for t ∈ [0, h] (chord-length
-  // parameter, MODEL.md section 4).
+  // parameter, docs/MODEL.md section 4).
   double ax[4] = {0, 0, 0, 0}, ay[4] = {0, 0, 0, 0}, h = 0;
   /// Cubic: arc length from t = 0 to t = k·h/kArcPanels, k = 0..kArcPanels
   /// (Path::cubic_arclength integrates only from the nearest node).
@@ -85,13 +85,13 @@ struct PathPoint {
 };
 
 /// The same over a scalar T (Dual: differentiated along s's tangent), for a
-/// reference point moving along the path (MODEL.md 5b, `kanayama`).
+/// reference point moving along the path (docs/MODEL.md 5b, `kanayama`).
 template <class T>
 struct PathPointT {
   T x, y, gamma, kappa;
 };
 
-/// The path shapes of MODEL.md section 4 (the study key path.kind, parsed
+/// The path shapes of docs/MODEL.md section 4 (the study key path.kind, parsed
 /// once into this enum: nothing downstream compares kind strings).
 enum class PathKind { kRhombus, kCircle, kSpline, kLine };
 /// "rhombus", "circle", "spline", "line".
@@ -101,7 +101,7 @@ const char* path_kind_name(PathKind k);
 /// computes it; nothing else decides it). It decides which Lemma 1
 /// statistics a run enters (report.cpp): Lemma 1 assumes a continuous κ
 /// (Assumptions 4 and 6); where κ jumps, ω_c jumps and the velocity loop
-/// must absorb it (MODEL.md 6); a sharp vertex breaks the law's hypotheses.
+/// must absorb it (docs/MODEL.md 6); a sharp vertex breaks the law's hypotheses.
 enum class Smoothness {
   kSmooth,      ///< κ continuous (circle, line, periodic C² spline: κ' may jump)
   kKappaJumps,  ///< κ jumps between pieces (a filleted rhombus's tangent points)
@@ -147,7 +147,7 @@ class Path {
   /// Position, γ (unwrapped on the piece) and κ at arc length s on one fixed
   /// branch, the piece extended smoothly beyond its ends (a segment
   /// continued straight, an arc as its circle, a spline piece's cubic as the
-  /// same polynomial): MODEL.md 5b's moving reference, which must not
+  /// same polynomial): docs/MODEL.md 5b's moving reference, which must not
   /// straddle a curvature jump within an interval. κ = 0 on a vertex. For
   /// T = Dual the tangent parts are the exact derivatives along s's tangent.
   template <class T>
@@ -158,7 +158,7 @@ class Path {
   /// Arc lengths of the pieces' starts on the first lap (every curvature
   /// jump is one; vertices included), ascending, in [s_begin, s_begin + length).
   std::vector<double> piece_starts() const;
-  /// Projection rules of MODEL.md section 4.
+  /// Projection rules of docs/MODEL.md section 4.
   Projection project(double x, double y, double s_prev, int branch_prev, double window) const;
 
   /// Foot on a fixed branch (piece extended beyond its ends). `s_hint` is the

@@ -1,4 +1,4 @@
-// The singularly perturbed slip plant of MODEL.md section 3, in (q, v, μ)
+// The singularly perturbed slip plant of docs/MODEL.md section 3, in (q, v, μ)
 // coordinates, written once as E(ε) ẏ = f(y, u) for every ε ≥ 0.
 //
 // State layout y ∈ R^10:  q = (x1, x2, θ, φ1, φ2) at 0..4,  v = (vn, ω) at
@@ -18,7 +18,7 @@
 
 namespace slipbench {
 
-/// Contact parameters (MODEL.md section 3). The model depends on the
+/// Contact parameters (docs/MODEL.md section 3). The model depends on the
 /// stiffnesses D = D0/ε, G = G0/ε only; ε = 0 is the rigid model.
 struct ContactParams {
   double eps = 0.0;     ///< ε, inverse contact stiffness scale [1/N]
@@ -54,11 +54,11 @@ class Plant {
   /// Slip velocities σ = Aᵀ q̇ = ε AᵀA μ [m/s]: σ1 lateral, σ2, σ3 wheels.
   Vec3 slip_velocity(const State& y) const;
 
-  /// The right-hand side f of E ẏ = f(y, u) (MODEL.md section 3).
+  /// The right-hand side f of E ẏ = f(y, u) (docs/MODEL.md section 3).
   void rhs(const State& y, const Vec2& u, State& f) const;
 
   /// The exact partial derivatives of rhs: Jy = ∂f/∂y at fixed u, Ju =
-  /// ∂f/∂u (MODEL.md section 3 differentiated by hand; tests/sim/jacobian_test
+  /// ∂f/∂u (docs/MODEL.md section 3 differentiated by hand; tests/sim/jacobian_test
   /// checks them against finite differences). At V_w = 0, where |q̇| is not
   /// differentiable, the one-sided derivative along V_w's zero gradient is
   /// taken (the contact force's speed dependence is then dropped).
@@ -76,7 +76,7 @@ class Plant {
   /// Kinetic energy ½ q̇ᵀ M q̇ [J].
   double kinetic_energy(const State& y) const;
 
-  /// ‖(SᵀB)⁻¹‖-style helpers for the computed-torque law (MODEL.md section 6):
+  /// ‖(SᵀB)⁻¹‖-style helpers for the computed-torque law (docs/MODEL.md section 6):
   /// SᵀMS (2×2, constant) and (SᵀB)⁻¹ (2×2, constant).
   const Eigen::Matrix2d& StMS() const { return StMS_; }
   const Eigen::Matrix2d& StB_inv() const { return StB_inv_; }
@@ -86,7 +86,7 @@ class Plant {
   RobotParams robot_;
   ContactParams contact_;
   // θ-independent products, precomputed once (they are constant for this
-  // robot: see MODEL.md section 2).
+  // robot: see docs/MODEL.md section 2).
   Eigen::Matrix<double, 5, 1> Mdiag_, Minv_;
   Eigen::Matrix2d StS_inv_;
   Eigen::Matrix3d AtA_, AtA_inv_;

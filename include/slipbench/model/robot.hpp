@@ -1,5 +1,5 @@
 // Robot geometry and inertia, and the constraint matrices S(θ), A(θ) of
-// MODEL.md sections 1 and 2.
+// docs/MODEL.md sections 1 and 2.
 #pragma once
 
 #include <Eigen/Core>
@@ -7,7 +7,7 @@
 
 namespace slipbench {
 
-/// The differential-drive robot of MODEL.md section 1 (paper values as
+/// The differential-drive robot of docs/MODEL.md section 1 (paper values as
 /// defaults). Units: kg, kg·m², m.
 struct RobotParams {
   double m = 1000.0;  ///< mass [kg]
@@ -30,7 +30,7 @@ struct Trig {
   explicit Trig(double theta) : s(std::sin(theta)), c(std::cos(theta)) {}
 };
 
-/// S(θ): columns are the admissible motions (MODEL.md section 2).
+/// S(θ): columns are the admissible motions (docs/MODEL.md section 2).
 inline Mat52 matrix_S(const Trig& tr, const RobotParams& p) {
   const double s = tr.s, c = tr.c;
   Mat52 S;
@@ -63,7 +63,7 @@ inline Mat52 matrix_ddS(const Trig& tr) {
   return d;
 }
 
-/// A(θ): columns are the constrained directions (MODEL.md section 2).
+/// A(θ): columns are the constrained directions (docs/MODEL.md section 2).
 inline Mat53 matrix_A(const Trig& tr, const RobotParams& p) {
   const double s = tr.s, c = tr.c;
   Mat53 A;

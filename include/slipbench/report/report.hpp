@@ -1,4 +1,4 @@
-// The study report of INTERFACE.md "Report" (`slipbench report`, the end of
+// The study report of docs/INTERFACE.md "Report" (`slipbench report`, the end of
 // `slipbench run`).
 //
 // Contract of write_report:

@@ -19,7 +19,7 @@ std::string fmt(double v, const char* f = "%.6g");
 /// falsify's result in words: the best value, its run, the counter-examples.
 std::string falsify_line(const FalsifySummary& f);
 
-/// falsify's result as the JSON member `"falsify": {...}` (INTERFACE.md
+/// falsify's result as the JSON member `"falsify": {...}` (docs/INTERFACE.md
 /// "falsify --json").
 std::string falsify_json(const FalsifySummary& f);
 

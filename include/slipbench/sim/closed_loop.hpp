@@ -1,9 +1,9 @@
-// The closed loop: plant (MODEL.md 3) driven by the computed-torque
-// controller (MODEL.md 6) on a *frozen* projection branch, as the system an
+// The closed loop: plant (docs/MODEL.md 3) driven by the computed-torque
+// controller (docs/MODEL.md 6) on a *frozen* projection branch, as the system an
 // integrator sees: E ẏ = f(t, y), y ∈ R^10 (t enters only through a
-// moving-reference law, MODEL.md 5b).
+// moving-reference law, docs/MODEL.md 5b).
 //
-// The closed-loop right-hand side is only piecewise smooth (MODEL.md 6a): it
+// The closed-loop right-hand side is only piecewise smooth (docs/MODEL.md 6a): it
 // jumps where the projection changes branch. The branch is therefore a mode
 // held fixed during a step (all stages use the same, smoothly extended
 // piece); the simulation driver detects a change of branch after each
@@ -49,7 +49,7 @@ class ClosedLoop {
   void set_sat_mode(const SatMode& m) { sat_ = m; }
   const SatMode& sat_mode() const { return sat_; }
   double s_hint() const { return s_hint_; }
-  /// Freezes the moving reference's branch (MODEL.md 5b intervals).
+  /// Freezes the moving reference's branch (docs/MODEL.md 5b intervals).
   void set_ref_branch(int b) { ref_branch_ = b; }
   int ref_branch() const { return ref_branch_; }
   /// True if f depends on t (a moving-reference law).
@@ -92,7 +92,7 @@ class ClosedLoop {
   /// (Tikhonov), and resolving it would force steps of its own length.
   State restart_state(double t, const State& y) const;
   /// Slowest time constant of the boundary layer at y: 1/|λ| for the fast
-  /// eigenvalue of least magnitude of −(AᵀM⁻¹A)K0(AᵀA)/(ε(δ+V_w)) (MODEL.md 3,
+  /// eigenvalue of least magnitude of −(AᵀM⁻¹A)K0(AᵀA)/(ε(δ+V_w)) (docs/MODEL.md 3,
   /// Condition 2). ∞ at ε = 0 is not used (the layer is then instantaneous).
   double fast_time_constant(const State& y) const;
   static constexpr double kLayerSnap = 1e-6;  ///< [s]

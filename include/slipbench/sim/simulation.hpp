@@ -1,6 +1,6 @@
 // One closed-loop run: scenario → run record (+ optional trajectory).
 //
-// Algorithm (MODEL.md 4–6a, 5b, INTERFACE.md "/runs fields"):
+// Algorithm (docs/MODEL.md 4–6a, 5b, docs/INTERFACE.md "/runs fields"):
 //   build the path (random splines from the run's own stream);
 //   start at P(0) + d0 N(0), ψ0 = γ(0) + alpha0, v(0) = v_c(q(0)),
 //     μ(0) = 0 (ε > 0) or μ̄ (ε = 0);
@@ -36,7 +36,7 @@
 
 namespace slipbench {
 
-/// Outcomes of a run (INTERFACE.md).
+/// Outcomes of a run (docs/MODEL.md 9).
 enum class Outcome {
   kOk,
   kLeftTube,
@@ -64,7 +64,8 @@ const std::vector<std::string>& outcome_names();
 /// The outcome of a name (outcome_names()); throws std::invalid_argument.
 Outcome outcome_from_name(const std::string& name);
 
-/// The metrics of one run (INTERFACE.md "/runs fields"). NaN where undefined.
+/// The metrics of one run (docs/MODEL.md 8; docs/INTERFACE.md "/runs fields"). NaN where
+/// undefined.
 struct RunRecord {
   Outcome outcome = Outcome::kOk;
   std::string message;  ///< detail of a failure (not stored in /runs)
@@ -72,12 +73,12 @@ struct RunRecord {
   double d_star = NAN;  ///< (2R/π) atan(π r*/(2R)): |d| bound inside the ball
   double e_ult = NAN, bound_ratio = NAN, envelope_ratio = NAN;
   double d_max = NAN, d_ult = NAN, alpha_ult = NAN, speed_err_ult = NAN;
-  /// d_ult / d_star (MODEL.md 5b): the law-neutral lateral bound ratio.
+  /// d_ult / d_star (docs/MODEL.md 5b): the law-neutral lateral bound ratio.
   double d_bound_ratio = NAN;
   double corner_dev = NAN;
   double slip_lat_max = NAN, slip_max = NAN;
   bool assumption1_held = false;
-  bool assumption4_held = false;  ///< |κ| < 1/R on the whole path (MODEL.md 5)
+  bool assumption4_held = false;  ///< |κ| < 1/R on the whole path (docs/MODEL.md 5)
   double path_kappa_max = NAN;    ///< max |κ| of the path (∞ with a sharp vertex)
   /// The path's curvature class (Path::smoothness): which Lemma 1 statistics
   /// the run enters in a report.
@@ -91,11 +92,11 @@ struct RunRecord {
   double t_reached = 0;
   long steps = 0, rejected_steps = 0, rhs_evals = 0, jac_evals = 0;
   long branch_switches = 0;  ///< restarts at projection-branch changes
-  long time_events = 0;      ///< restarts at scheduled times (MODEL.md 5b reference pieces)
+  long time_events = 0;      ///< restarts at scheduled times (docs/MODEL.md 5b reference pieces)
   double cpu_seconds = 0;
 };
 
-/// Columns of the trajectory (INTERFACE.md "Trajectory file").
+/// Columns of the trajectory (docs/INTERFACE.md "Trajectory file").
 inline constexpr std::array<const char*, 23> kTrajectoryColumns = {
     "t", "x1",    "x2", "theta", "phi1", "phi2", "vn",      "omega", "mu1", "mu2", "mu3", "s",
     "d", "alpha", "e2", "e3",    "V",    "vn_c", "omega_c", "u1",    "u2",  "y1",  "y2"};
@@ -108,7 +109,7 @@ struct Trajectory {
 /// Lemma 1's ρ = W₀(1/e) (Boost.Math), the root of ρ = e^−(ρ+1).
 double lemma1_rho();
 
-/// Lemma 1's radius r* = sqrt(2ρδ1 / c0), c0 = min(k2, k3)·v* (MODEL.md 6).
+/// Lemma 1's radius r* = sqrt(2ρδ1 / c0), c0 = min(k2, k3)·v* (docs/MODEL.md 5.4).
 double lemma1_r_star(const ControllerParams& c);
 
 /// Builds the scenario's path. Random splines are drawn from the run's own

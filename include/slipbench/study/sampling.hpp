@@ -1,7 +1,7 @@
 // Studies: distributions over study keys, samplers, and the map
 // run index → Scenario.
 //
-// Value syntax (INTERFACE.md):
+// Value syntax (docs/INTERFACE.md):
 //   0.05                          fixed
 //   uniform(a, b)  loguniform(a, b)  normal(mu, sigma)  truncnormal(mu, sigma, a, b)
 //   choice(x, y, ...)             numbers or words, equally likely

@@ -1,5 +1,5 @@
 // One run's parameters, every one fixed (the output of sampling a study, the
-// input of a simulation), and the table of study keys of INTERFACE.md that
+// input of a simulation), and the table of study keys of docs/INTERFACE.md that
 // sets them.
 //
 // Each key has a name `section.key`, a type, a default (as text, exactly as a
@@ -111,7 +111,7 @@ struct SimSpec {
   double projection_window = 1.0;  ///< [m]
 };
 
-/// All parameters of one closed-loop run (INTERFACE.md's study keys).
+/// All parameters of one closed-loop run (docs/INTERFACE.md's study keys).
 struct Scenario {
   std::string name = "study";
   RobotParams robot;
@@ -131,7 +131,7 @@ struct Scenario {
 
 enum class KeyType { kReal, kInt, kBool, kWord };
 
-/// A study key of INTERFACE.md.
+/// A study key of docs/INTERFACE.md.
 struct KeyInfo {
   std::string name;  ///< section.key
   KeyType type;
@@ -139,7 +139,7 @@ struct KeyInfo {
   std::string allowed;  ///< human-readable description of valid values
 };
 
-/// Every key a study file may set, in INTERFACE.md's order (study.* keys
+/// Every key a study file may set, in docs/INTERFACE.md's order (study.* keys
 /// included; they are not part of a Scenario).
 const std::vector<KeyInfo>& study_keys();
 /// The KeyInfo of a name, or nullptr.

@@ -1,6 +1,6 @@
 // controller.law = kanayama: trajectory tracking of Kanayama, Kimura,
 // Miyazaki & Noguchi (ICRA 1990) of a reference point moving along the path
-// at v*, MODEL.md 5b. With p_r = P(s_r), ψ_r = γ(s_r), ω_r = v* κ(s_r):
+// at v*, docs/MODEL.md 5b. With p_r = P(s_r), ψ_r = γ(s_r), ω_r = v* κ(s_r):
 //   e_x =  cos ψ (p_r − p)₁ + sin ψ (p_r − p)₂
 //   e_y = −sin ψ (p_r − p)₁ + cos ψ (p_r − p)₂
 //   e_ψ = wrap(ψ_r − ψ)

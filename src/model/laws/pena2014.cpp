@@ -1,4 +1,4 @@
-// controller.law = pena2014 (the default): the paper's law, MODEL.md
+// controller.law = pena2014 (the default): the paper's law, docs/MODEL.md
 // section 5 (kinematic_law in controller.hpp, shared with the metrics).
 #include "slipbench/model/controller.hpp"
 

@@ -1,5 +1,5 @@
 // controller.law = samson: path following of Micaelli & Samson (1993) with
-// the forward speed held, MODEL.md 5b:
+// the forward speed held, docs/MODEL.md 5b:
 //   vn_c = v*,  ω_c = v* (κ cos α / c − k_d d sinc α − k_α α),  c = 1 − κ d.
 // With σ = 0 its kinematic loop has V_s = ½ k_d d² + ½ α², V̇_s = −k_α v* α²
 // (tests/model/law_test.cpp). Defined at cos α = 0; singular only at c → 0.
