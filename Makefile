@@ -2,8 +2,10 @@
 # packages first (scripts/deps.sh), then builds incrementally.
 BUILD      ?= build
 JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
-# WERROR=ON (set by .ci/run): warnings fail the build. Read when a build
-# directory is first configured.
+# WERROR=ON (set by .ci/run): warnings fail the release build. Read when a
+# build directory is first configured. Not the sanitizer build: with ASan at
+# -O2, GCC 12 reports -Wmaybe-uninitialized false positives inside Boost
+# headers (boost::optional in property_tree).
 WERROR     ?= OFF
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
@@ -39,7 +41,7 @@ test-fast: build
 # binary is covered by the other tests, and the studies' simulations under
 # ASan took 6-13 minutes of CI's 30).
 test-sanitize: deps
-	cmake -S . -B build-sanitize -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSLIPBENCH_SANITIZE=ON -DSLIPBENCH_WERROR=$(WERROR)
+	cmake -S . -B build-sanitize -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSLIPBENCH_SANITIZE=ON
 	cmake --build build-sanitize -j $(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -LE 'readme|studies'
 

@@ -235,8 +235,8 @@ py::dict estimate_py(const std::string& study, bool is_path,
   return d;
 }
 
-/// /runs of a results file, column by column (schema order): float64,
-/// int64 and bool arrays, and lists of str; with the file's metadata.
+/// A results file's metadata (ResultsMeta, its row count and its stored
+/// trajectories) as a dict.
 py::dict meta_dict(const ResultsReader& r) {
   const ResultsMeta& m = r.meta();
   py::dict meta;
@@ -254,6 +254,8 @@ py::dict meta_dict(const ResultsReader& r) {
   return meta;
 }
 
+/// /runs of a results file, column by column (schema order): float64,
+/// int64 and bool arrays, and lists of str; with the file's metadata.
 py::tuple read_runs_py(const std::string& path) {
   std::unique_ptr<ResultsReader> r;
   {
