@@ -47,12 +47,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import slipbench
+from slipbench import _core
 
 PROG = "slipbench plot"
 
 # The report's stratum-key rules (include/slipbench/report/report.hpp).
 EPS_DECADE, VSTAR_BIN = "eps decade", "v_star bin"
-MAX_DISTINCT = 8  # more distinct numbers than this: four equal-width bins
 
 # Above this many report strata the outcome bars are summed over the first
 # stratum key: a hundred bars carry no more than the table below them.
@@ -130,22 +130,6 @@ def _num(x) -> str:
 # ---------------------------------------------------------- stratum labels
 
 
-# 10^e as the double nearest the literal "1eE" (what a user writes), for
-# e = -323 .. 308: log10 alone may misplace a decade boundary by one.
-_POW10 = np.array([float(f"1e{e}") for e in range(-323, 309)])
-
-
-def _decades(x: np.ndarray) -> np.ndarray:
-    """floor(log10 x) for x > 0, exact at the decimal boundaries as the
-    report computes it (decade_of in report.cpp)."""
-    with np.errstate(divide="ignore"):
-        d = np.clip(np.floor(np.log10(x)), -323, 308).astype(int)
-    up = (d < 308) & (x >= _POW10[np.minimum(d + 1, 308) + 323])
-    d = d + up
-    down = (d > -323) & (x < _POW10[d + 323])
-    return d - down
-
-
 def _field_of(key: str) -> str:
     """The /runs field a stratum key reads ('eps decade' → contact.eps)."""
     return {EPS_DECADE: "contact.eps", VSTAR_BIN: "controller.v_star"}.get(key, key)
@@ -153,69 +137,16 @@ def _field_of(key: str) -> str:
 
 def stratum_labels(df: pd.DataFrame, key: str) -> Tuple[pd.Series, List[str]]:
     """Each run's stratum label for `key` and the labels in the report's
-    order, by the report's rules: contact.eps / "eps decade" by decade
-    ("rigid" for 0); controller.v_star / "v_star bin" in four equal-width
-    bins over the file's [min, max]; text as is; other numbers one stratum
-    per value when at most 8 distinct, else four bins; NaN is "NaN", last.
-
-    The rules are reproduced (not read from the JSON) because the heat map
-    needs a label per run, and the JSON only has per-stratum totals; the
-    tests check the two agree cell by cell."""
-    key = key.strip()
-    field = _field_of(key)
-    if field not in df.columns:
-        raise UsageError(f"unknown field '{key}'")
-    col = df[field]
-    if col.dtype == object or isinstance(col.dtype, pd.CategoricalDtype):
-        labels = col.astype(str)
-        return labels, sorted(set(labels))
-
-    v = col.to_numpy(dtype=float)
-    finite = ~np.isnan(v)
-    cells: Dict[str, float] = {}  # label → sort number
-    out = np.empty(len(v), dtype=object)
-    out[~finite] = "NaN"
-    if field == "contact.eps":
-        mode = "decade"
-    elif field == "controller.v_star":
-        mode = "bins"
-    else:
-        mode = "bins" if len(np.unique(v[finite])) > MAX_DISTINCT else "values"
-
-    if mode == "decade":
-        pos = finite & (v > 0)
-        out[finite & (v == 0)] = "rigid"
-        out[finite & (v < 0)] = "negative"  # not a valid study value; shown, not hidden
-        for lab in ("rigid", "negative"):
-            if (out == lab).any():
-                cells[lab] = -math.inf
-        dec = _decades(v[pos])
-        out[pos] = ["1e%+03d" % d for d in dec]
-        cells.update({"1e%+03d" % d: float(d) for d in np.unique(dec)})
-    elif mode == "bins":
-        if finite.any():
-            lo, hi = float(v[finite].min()), float(v[finite].max())
-            w = (hi - lo) / 4
-            nbins = 4 if lo < hi else 1  # one cell when all values are equal
-            edges = np.array([lo + b * w for b in range(nbins)])
-            names = []
-            for b, a in enumerate(edges):
-                last = b == nbins - 1
-                e = hi if last else lo + (b + 1) * w
-                names.append(f"[{_g4(a)}, {_g4(e)}{']' if last else ')'}")
-                cells[names[-1]] = float(a)
-            # The largest bin whose lower edge (computed as labelled) is <= v.
-            b = np.clip(np.searchsorted(edges, v[finite], side="right") - 1, 0, nbins - 1)
-            out[finite] = np.array(names, dtype=object)[b]
-    else:
-        text = {x: _shortest(x) for x in np.unique(v[finite])}
-        cells.update({t: float(x) for x, t in text.items()})
-        out[finite] = [text[x] for x in v[finite]]
-    if (~finite).any():
-        cells["NaN"] = math.nan
-    order = sorted(cells, key=lambda lab: (math.isnan(cells[lab]),
-                                           0.0 if math.isnan(cells[lab]) else cells[lab], lab))
-    return pd.Series(out, index=df.index, name=key), order
+    order, computed by the report itself (slipbench._core.key_strata: the
+    rules of include/slipbench/report/report.hpp, "Stratum keys") on the
+    file `df` was read from (read_runs records it in df.attrs); rows of `df`
+    are picked by its index, the row number in the file."""
+    path = df.attrs.get("slipbench", {}).get("path")
+    if path is None:
+        raise UsageError("stratum_labels needs a DataFrame from slipbench.read_runs")
+    of_row, order = _core.key_strata(path, key.strip())
+    labels = pd.Series(of_row, dtype=object, name=key.strip())
+    return labels.iloc[df.index.to_numpy()].set_axis(df.index), list(order)
 
 
 # --------------------------------------------------------------- the counts
@@ -273,19 +204,9 @@ def outside_table(df: pd.DataFrame, key1: str, key2: str) -> OutsideTable:
 
 
 def study_entries(study_text: str) -> List[Tuple[str, str]]:
-    """(section.key, value) of a study text (the canonical text a results
-    file stores: '[section]' headers, 'key = value' lines, # or ; comments)."""
-    out, section = [], ""
-    for line in study_text.splitlines():
-        t = line.strip()
-        if not t or t[0] in "#;":
-            continue
-        if t.startswith("[") and t.endswith("]"):
-            section = t[1:-1].strip()
-        elif "=" in t and section:
-            k, v = t.split("=", 1)
-            out.append((f"{section}.{k.strip()}", v.strip()))
-    return out
+    """(section.key, value) of a study text, in file order, as the study
+    reader parses it (slipbench._core.study_entries)."""
+    return [tuple(e) for e in _core.study_entries(study_text)]
 
 
 def grid_keys(study_text: str) -> List[str]:

@@ -400,13 +400,6 @@ int cmd_merge(const std::vector<std::string>& args) {
   return 0;
 }
 
-/// --require: true for lemma1, false for none.
-bool parse_require(const std::string& require) {
-  if (require != "lemma1" && require != "none")
-    throw InputError("--require '" + require + "': expected lemma1 or none");
-  return require == "lemma1";
-}
-
 /// The study file of falsify or estimate, with --seed (if given) and --set applied.
 StudyFile study_with_overrides(const std::string& path, const po::variables_map& vm, long long seed,
                                const std::vector<std::string>& sets) {
@@ -471,7 +464,7 @@ int cmd_falsify(const std::vector<std::string>& args) {
   }
   if (study.empty())
     throw InputError("falsify: give a study file (its distributions are searched)");
-  fo.require_lemma1 = parse_require(require);
+  fo.require_lemma1 = parse_require(require, "--require");
   fo.minimize = vm.count("minimize") > 0;
   if (vm.count("threshold")) {
     if (!std::isfinite(threshold)) throw InputError("--threshold: expected a finite number");
@@ -536,7 +529,7 @@ int cmd_estimate(const std::vector<std::string>& args) {
   if (study.empty())
     throw InputError("estimate: give a study file (its distributions are integrated over)");
   if (eo.event.empty()) throw InputError("estimate: --event 'METRIC > X' is required");
-  eo.require_lemma1 = parse_require(require);
+  eo.require_lemma1 = parse_require(require, "--require");
   const StudyFile f = study_with_overrides(study, vm, seed, sets);
   const Study st = make_study(f);
   check_estimate(st, eo);

@@ -181,9 +181,7 @@ py::dict falsify_py(const std::string& study, bool is_path,
   FalsifyOptions fo;
   fo.objective = objective;
   fo.minimize = minimize;
-  if (require != "lemma1" && require != "none")
-    throw InputError("require='" + require + "': expected lemma1 or none");
-  fo.require_lemma1 = require == "lemma1";
+  fo.require_lemma1 = parse_require(require, "require");
   fo.budget = budget;
   fo.method = method;
   if (!std::isnan(threshold)) {
@@ -213,9 +211,7 @@ py::dict estimate_py(const std::string& study, bool is_path,
                      bool progress, bool resume, bool force) {
   EstimateOptions eo;
   eo.event = event;
-  if (require != "lemma1" && require != "none")
-    throw InputError("require='" + require + "': expected lemma1 or none");
-  eo.require_lemma1 = require == "lemma1";
+  eo.require_lemma1 = parse_require(require, "require");
   eo.method = method;
   eo.p0 = p0;
   eo.per_level = per_level;
@@ -408,6 +404,17 @@ PYBIND11_MODULE(_core, m) {
         py::arg("force"));
   m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
+      "key_strata",
+      [](const std::string& path, const std::string& key) {
+        KeyStrata k;
+        {
+          py::gil_scoped_release nogil;
+          k = key_strata(ResultsReader(path), key);
+        }
+        return py::make_tuple(k.of_row, k.labels);
+      },
+      py::arg("path"), py::arg("key"));
+  m.def(
       "results_meta",
       [](const std::string& path) {
         std::unique_ptr<ResultsReader> r;
@@ -434,6 +441,15 @@ PYBIND11_MODULE(_core, m) {
   m.def("path_of_run", &path_of_run, py::arg("results"), py::arg("run"), py::arg("n"),
         py::arg("s_max"));
   m.def("path_of_study", &path_of_study, py::arg("study_text"), py::arg("n"), py::arg("s_max"));
+  m.def(
+      "study_entries",
+      [](const std::string& text) {
+        std::vector<std::pair<std::string, std::string>> v;
+        for (const StudyEntry& e : parse_study_text(text, "<study text>").entries)
+          v.emplace_back(e.key, e.value);
+        return v;
+      },
+      py::arg("study_text"));
   m.def("outcome_names", &outcome_names);
   m.def("path_kinds", [] {
     std::vector<std::string> v;

@@ -912,6 +912,23 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta,
 
 }  // namespace
 
+KeyStrata key_strata(const ResultsReader& in, const std::string& key) {
+  const RowSchema& s = in.schema();
+  KeyColumn k = resolve_key(s, key);
+  std::vector<unsigned char> buf;
+  for (long first = 0; first < in.rows(); first += kBlock) {
+    const long count = std::min(kBlock, in.rows() - first);
+    in.read(first, count, buf);
+    for (long j = 0; j < count; ++j) add_value(k, s, buf.data() + j * s.row_size());
+  }
+  classify(k);
+  KeyStrata out;
+  for (const Cell& c : k.cells) out.labels.push_back(c.label);
+  out.of_row.reserve(k.cell_of_run.size());
+  for (const int c : k.cell_of_run) out.of_row.push_back(out.labels[static_cast<std::size_t>(c)]);
+  return out;
+}
+
 void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt) {
   const Report rep = build(in, opt);
   if (opt.json)

@@ -290,6 +290,12 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
   return sum;
 }
 
+bool parse_require(const std::string& value, const std::string& option) {
+  if (value != "lemma1" && value != "none")
+    throw InputError(option + " '" + value + "': expected lemma1 or none");
+  return value == "lemma1";
+}
+
 FalsifySummary summarize_falsify(const ResultsReader& in) {
   FalsifyOptions o;
   if (!parse_falsify_strategy(in.meta().strategy, o))

@@ -100,6 +100,15 @@ struct ReportOptions {
 /// Writes the report of `in` to `os` (see the contract above).
 void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt);
 
+/// The strata of one key by the rules above ("Stratum keys"), as the
+/// report forms them: `labels` in the report's order, `of_row` each /runs
+/// row's label in file order (slipbench.plot's heat map needs them per
+/// run). Throws InputError for an unknown key, as the report does.
+struct KeyStrata {
+  std::vector<std::string> of_row, labels;
+};
+KeyStrata key_strata(const ResultsReader& in, const std::string& key);
+
 /// `report --compare KEY[,KEY...]`: the settings (value combinations) of the
 /// compared keys, paired by the /runs field replicate and the other grid
 /// keys (common random numbers, sampling.hpp). Per stratum (by; default

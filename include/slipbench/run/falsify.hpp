@@ -84,6 +84,11 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
 /// not one).
 FalsifySummary summarize_falsify(const ResultsReader& in);
 
+/// The value of falsify's and estimate's `require` option: true for
+/// "lemma1", false for "none"; InputError naming `option` (`--require`, or
+/// `require` from Python) otherwise.
+bool parse_require(const std::string& value, const std::string& option);
+
 /// Lemma 1's requirements on a /runs row (outcome ok, Assumption 1 and 4
 /// held, sat_fraction = 0).
 bool lemma1_requirements_held(const RowSchema& s, const unsigned char* row);
