@@ -1,4 +1,4 @@
-#include "slipbench/io/file_safety.hpp"
+#include "io/file_safety.hpp"
 
 #include <dirent.h>
 #include <fcntl.h>

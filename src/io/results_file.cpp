@@ -11,8 +11,10 @@
 #include <functional>
 
 #include "h5_attr.hpp"
-#include "slipbench/io/file_safety.hpp"
-#include "slipbench/io/journal.hpp"
+#include "io/file_safety.hpp"
+#include "io/journal.hpp"
+#include "io/results_file_internal.hpp"
+#include "io/trajectory_file_internal.hpp"
 
 namespace slipbench {
 

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "io/row_schema_internal.hpp"
+
 namespace slipbench {
 
 namespace {

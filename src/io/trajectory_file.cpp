@@ -8,7 +8,8 @@
 #include <filesystem>
 
 #include "h5_attr.hpp"
-#include "slipbench/io/file_safety.hpp"
+#include "io/file_safety.hpp"
+#include "io/trajectory_file_internal.hpp"
 
 namespace slipbench {
 

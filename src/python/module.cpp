@@ -26,13 +26,12 @@
 #include <sstream>
 #include <thread>
 
+#include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
-#include "slipbench/run/engine.hpp"
 #include "slipbench/run/estimate.hpp"
 #include "slipbench/run/falsify.hpp"
 #include "slipbench/run/runner.hpp"
-#include "slipbench/run/summary_text.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"

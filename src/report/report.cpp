@@ -15,6 +15,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "io/row_schema_internal.hpp"
 #include "paired_stats.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/sampling.hpp"

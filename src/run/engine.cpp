@@ -1,4 +1,4 @@
-#include "slipbench/run/engine.hpp"
+#include "run/engine.hpp"
 
 #include <tbb/concurrent_queue.h>
 #include <tbb/task_arena.h>
@@ -15,8 +15,9 @@
 #include <mutex>
 #include <thread>
 
-#include "slipbench/io/file_safety.hpp"
-#include "slipbench/io/journal.hpp"
+#include "io/file_safety.hpp"
+#include "io/journal.hpp"
+#include "io/row_schema_internal.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/sim/stepper.hpp"
 

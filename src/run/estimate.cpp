@@ -9,10 +9,11 @@
 #include <map>
 #include <sstream>
 
+#include "run/engine.hpp"
+#include "run/falsify_internal.hpp"
+#include "search/subset.hpp"
 #include "slipbench/report/report.hpp"
-#include "slipbench/run/engine.hpp"
 #include "slipbench/run/falsify.hpp"
-#include "slipbench/search/subset.hpp"
 #include "slipbench/study/rng.hpp"
 #include "util/text.hpp"
 

@@ -7,8 +7,9 @@
 #include <memory>
 #include <sstream>
 
-#include "slipbench/run/engine.hpp"
-#include "slipbench/search/cmaes.hpp"
+#include "run/engine.hpp"
+#include "run/falsify_internal.hpp"
+#include "search/cmaes.hpp"
 #include "slipbench/study/rng.hpp"
 
 namespace slipbench {

@@ -5,8 +5,10 @@
 #include <cstdio>
 #include <cstring>
 
-#include "slipbench/io/file_safety.hpp"
-#include "slipbench/run/engine.hpp"
+#include "io/file_safety.hpp"
+#include "io/results_file_internal.hpp"
+#include "run/engine.hpp"
+#include "run/runner_internal.hpp"
 #include "slipbench/sim/simulation.hpp"
 
 namespace slipbench {

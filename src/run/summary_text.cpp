@@ -1,4 +1,4 @@
-#include "slipbench/run/summary_text.hpp"
+#include "run/summary_text.hpp"
 
 #include <cmath>
 #include <cstdio>

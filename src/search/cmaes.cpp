@@ -1,4 +1,4 @@
-#include "slipbench/search/cmaes.hpp"
+#include "search/cmaes.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "slipbench/search/subset.hpp"
+#include "search/subset.hpp"
 
 #include <algorithm>
 #include <cmath>

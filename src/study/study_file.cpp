@@ -7,7 +7,7 @@
 #include <map>
 #include <sstream>
 
-#include "slipbench/io/file_safety.hpp"
+#include "io/file_safety.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {

@@ -13,7 +13,7 @@
 //   - values worked out by hand in the comments;
 //   - properties (symmetry, monotonicity) and a seeded Monte Carlo check of
 //     the interval's coverage.
-#include "../../src/report/paired_stats.hpp"
+#include "report/paired_stats.hpp"
 
 #include <gtest/gtest.h>
 

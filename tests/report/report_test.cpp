@@ -19,7 +19,9 @@
 #include <string>
 #include <vector>
 
-#include "../../src/report/paired_stats.hpp"
+#include "io/results_file_internal.hpp"
+#include "io/row_schema_internal.hpp"
+#include "report/paired_stats.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/scenario.hpp"

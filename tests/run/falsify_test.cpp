@@ -12,6 +12,7 @@
 
 #include "../support/files.hpp"
 #include "../support/proc.hpp"
+#include "run/falsify_internal.hpp"
 
 using namespace slipbench;
 using namespace slipbench::test;

@@ -24,7 +24,9 @@
 
 #include "../support/files.hpp"
 #include "../support/proc.hpp"
-#include "slipbench/io/journal.hpp"
+#include "io/journal.hpp"
+#include "io/results_file_internal.hpp"
+#include "run/runner_internal.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/study/study_file.hpp"

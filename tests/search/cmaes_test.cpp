@@ -1,6 +1,6 @@
 // Our CMA-ES (search/cmaes.hpp) on analytic functions with known optima, and
 // against pagmo2's cmaes (the library as an oracle) at the same budget.
-#include "slipbench/search/cmaes.hpp"
+#include "search/cmaes.hpp"
 
 #include <gtest/gtest.h>
 

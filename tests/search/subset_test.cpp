@@ -1,7 +1,7 @@
 // Subset simulation (search/subset.hpp) on analytic limit states with known
 // failure probabilities, and against OpenTURNS' SubsetSampling (the library
 // as an oracle, through python3-openturns).
-#include "slipbench/search/subset.hpp"
+#include "search/subset.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,20 +1,22 @@
-// The results file of docs/INTERFACE.md:
+// Reading the results file of docs/INTERFACE.md section 4:
 //   /                     attributes format = "slipbench-results", format_version,
 //                         slipbench_version, created, seed, runs_planned, shard, complete
 //   /study                the study text exactly as run (string)
 //   /runs                 compound, chunked, deflate-compressed, extendible; one row per
-//                         completed run in increasing `index` (row_schema.hpp)
+//                         completed run in increasing `index` (RowSchema, row_schema.hpp)
 //   /trajectories/run_K   trajectories of the study.trajectories worst runs
 //
-// ResultsWriter streams rows into a private temporary file beside the target
-// and renames it into place on commit(), so the target is always either the
-// old file or the complete new one. ResultsReader validates that a file is ours
-// and reads rows in blocks, checking them: /runs chunks carry Fletcher-32
-// checksums, headers are checksummed (HDF5 1.8 object formats), /study is
-// checked against the `study_fnv1a` attribute, and every row's index must
-// increase and stay below runs_planned. Errors: IoError (missing, unreadable, unwritable:
-// exit 3) and InputError (not HDF5, not a slipbench results file, wrong
-// version: exit 2).
+// Results files are written by run_study, merge_results, falsify and
+// estimate (runner.hpp, falsify.hpp, estimate.hpp), never directly by a user
+// of the library: the writer is internal (src/io/results_file_internal.hpp).
+//
+// ResultsReader validates that a file is ours and reads rows in blocks,
+// checking them: /runs chunks carry Fletcher-32 checksums, headers are
+// checksummed (HDF5 1.10 object formats), /study is checked against the
+// `study_fnv1a` attribute, and every row's index must increase and stay below
+// runs_planned. Errors: IoError (missing, unreadable: exit 3) and InputError
+// (not HDF5, not a slipbench results file, wrong version, damaged: exit 2);
+// both are declared in study/scenario.hpp.
 #pragma once
 
 #include <cstdint>
@@ -26,6 +28,8 @@
 
 namespace slipbench {
 
+/// The root attributes and /study of a results file (docs/INTERFACE.md 4.1,
+/// 4.2), as read back.
 struct ResultsMeta {
   std::string study_text;
   std::uint64_t seed = 0;
@@ -44,68 +48,51 @@ struct ResultsMeta {
   int format_version = 4;
 };
 
-class ResultsWriter {
- public:
-  /// Starts the file in a private temporary beside `path` (AtomicOutput,
-  /// file_safety.hpp). An existing `path` is replaced at commit() only if
-  /// `replace` (and only if it is a regular file). Throws IoError, or
-  /// InputError for an existing output without `replace`.
-  ResultsWriter(const std::string& path, const ResultsMeta& meta, const RowSchema& schema,
-                bool replace);
-  ~ResultsWriter();  // removes the temporary file unless committed
-  ResultsWriter(const ResultsWriter&) = delete;
-  ResultsWriter& operator=(const ResultsWriter&) = delete;
-
-  /// Appends n rows (n·row_size bytes), indices increasing.
-  void append(const unsigned char* rows, std::size_t n);
-  void add_trajectory(long index, const Trajectory& traj, const RunFields& fields);
-  /// Adds the dataset `name`: a table of float64 `columns` (`values` row
-  /// after row), chunked with Fletcher-32 like /runs, with fixed-length
-  /// string attributes `attrs` (a strategy's own output, e.g. /search).
-  void add_table(const std::string& name, const std::vector<std::string>& columns,
-                 const std::vector<double>& values,
-                 const std::vector<std::pair<std::string, std::string>>& attrs = {});
-  /// Closes and renames into place.
-  void commit();
-
- private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-};
-
+/// An open results file, read-only. The constructor validates the whole
+/// header (format, version, /study against its checksum, the /runs type
+/// against RowSchema::standard()); rows are checked as they are read.
+///
+/// Thread-safety: not even the const methods may be called concurrently on
+/// one reader: read() records where it ended (the order check of the next
+/// block). Separate readers, of the same file or others, may be used from
+/// different threads as far as this class goes; whether HDF5 itself may be
+/// entered from several threads depends on its build (Debian 12's libhdf5
+/// is built thread-safe, H5_HAVE_THREADSAFE, and serializes its calls).
+/// The file stays open, read-only, for the reader's lifetime.
 class ResultsReader {
  public:
+  /// Opens and validates `path`. Throws IoError (no such file, not
+  /// readable) or InputError (not a regular file, not HDF5, not a slipbench
+  /// results file, a format_version no longer or not yet read, a damaged
+  /// header or /study; the message names the file).
   explicit ResultsReader(const std::string& path);
   ~ResultsReader();
+
   const ResultsMeta& meta() const;
   /// RowSchema::standard() followed by the file's other numeric fields (its
   /// u.<key> coordinates and strategy columns) in file order: rows are read
   /// into this layout by name, whatever the file's field order.
   const RowSchema& schema() const;
+  /// Rows in /runs.
   long rows() const;
-  /// Reads rows [first, first+count) into buf (resized).
+  /// Reads rows [first, first+count) into buf (resized to count ·
+  /// schema().row_size() bytes; count ≤ 0 reads nothing). Requires 0 ≤ first
+  /// and first + count ≤ rows(). Throws InputError for a damaged block (a
+  /// failed Fletcher-32 check, an index out of order or ≥ runs_planned),
+  /// also across consecutive blocks read in order.
   void read(long first, long count, std::vector<unsigned char>& buf) const;
   /// False for a field of schema() that the file lacks (written by a
   /// slipbench before the field existed): read() gives it as "not recorded"
   /// (NaN, 0 or "").
   bool has_field(const std::string& name) const;
-  /// Indices of stored trajectories.
+  /// Indices of stored trajectories, in HDF5 name order (run_10 before
+  /// run_3), not sorted. Never throws: an unreadable /trajectories gives
+  /// what was listed before the error.
   std::vector<long> trajectory_indices() const;
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-/// The `study_fnv1a` attribute: FNV-1a of the study text, 16 hex digits.
-std::string study_checksum(const std::string& text);
-
-/// True once an HDF5 file failed to close (a flush that hit a full disk).
-/// libhdf5 1.10 then crashes in its exit-time cleanup of that file, so a
-/// program should leave with _exit() after reporting the error.
-bool hdf5_close_failed();
-
-/// Current time as ISO 8601 UTC.
-std::string utc_now();
 
 }  // namespace slipbench

@@ -1,9 +1,16 @@
-// The fixed binary layout of one /runs row: the same bytes go to the
+// The fixed binary layout of one /runs row (docs/INTERFACE.md 4.3): the rows
+// ResultsReader::read() returns are in this layout; the same bytes go to the
 // crash-safety journal and, as an HDF5 compound type, to /runs.
 //
 // Field kinds: float64, int64, int8 (booleans) and fixed-length strings
 // (NUL-padded). The schema is derived from run_fields()' names, so every
 // study key and metric becomes a field named as in docs/INTERFACE.md.
+//
+// Thread-safety: a RowSchema is an immutable value once built; its const
+// methods are safe to call concurrently. Rows are plain bytes owned by the
+// caller; the accessors below do not check bounds: `row` must hold
+// row_size() bytes and `field` must be a valid index (0 ≤ field <
+// fields().size(), e.g. from find() ≥ 0).
 #pragma once
 
 #include <cstdint>
@@ -15,16 +22,7 @@
 
 namespace slipbench {
 
-/// Widths of the fixed-length string fields (bytes, the terminating NUL
-/// included; part of the results format: changing one changes the file's
-/// compound type). A word key's value (law, path kind, integrator, ...) and
-/// path_smoothness: kWordFieldBytes; outcome: kOutcomeFieldBytes (the longest
-/// outcome name, integrator_failure, is 18); path.waypoints:
-/// kMaxWaypointsChars + 1 (scenario.hpp). A value that does not fit is
-/// refused when the study is read, never cut (RowSchema::pack).
-inline constexpr std::size_t kWordFieldBytes = 32;
-inline constexpr std::size_t kOutcomeFieldBytes = 24;
-
+/// One field of a row.
 struct RowField {
   enum class Kind { kF64, kI64, kI8, kStr };
   std::string name;
@@ -36,6 +34,7 @@ struct RowField {
   bool optional = false;
 };
 
+/// The layout of a row: its fields in order, packed without padding.
 class RowSchema {
  public:
   /// The schema of run_fields() rows.
@@ -43,7 +42,8 @@ class RowSchema {
   /// standard() followed by the float64 fields `extra` (a study's u.<key>
   /// coordinates, a strategy's own columns).
   static RowSchema with_columns(const std::vector<std::string>& extra);
-  /// From fields read back from a file (for validation and reading).
+  /// From fields read back from a file (for validation and reading); the
+  /// offsets are recomputed, packed in the given order.
   explicit RowSchema(std::vector<RowField> fields);
   RowSchema() = default;
 
@@ -54,10 +54,14 @@ class RowSchema {
   /// True if both schemas have the same names, kinds and sizes in order.
   bool same_as(const RowSchema& o) const;
 
-  /// Serializes run_fields() output into a row of row_size() bytes.
-  /// Throws InputError if a text does not fit its field.
+  /// Serializes run_fields() output into a row of row_size() bytes (names
+  /// the schema lacks are skipped; fields `f` lacks are zero). Throws
+  /// InputError if a text does not fit its field.
   void pack(const RunFields& f, unsigned char* row) const;
+  /// A numeric field as a double (an int64 converted, a boolean 0 or 1);
+  /// NaN for a string field.
   double number(const unsigned char* row, int field) const;
+  /// A string field up to its first NUL; "" for a numeric field.
   std::string text(const unsigned char* row, int field) const;
   /// Field 0, `index` (an int64: read as such, never through a double).
   long index(const unsigned char* row) const {
@@ -78,16 +82,5 @@ class RowSchema {
   std::vector<RowField> fields_;
   std::size_t size_ = 0;
 };
-
-/// The ranking of runs by how badly they did (docs/INTERFACE.md "Report": the
-/// report's worst runs and the study.trajectories stored).
-struct RunRank {
-  long index;
-  bool ok;             ///< outcome == "ok"
-  double bound_ratio;  ///< may be NaN
-};
-/// Strict weak order "a is worse than b": runs not ok first (by index), then
-/// ok runs by bound_ratio descending (NaN last), ties by lower index.
-bool ranks_worse(const RunRank& a, const RunRank& b);
 
 }  // namespace slipbench

@@ -1,12 +1,14 @@
-// The trajectory file of docs/INTERFACE.md:
+// The trajectory file of docs/INTERFACE.md section 5:
 //   /trajectory/{t, x1, ..., y2}   one-dimensional float64 datasets on the output grid
 //   /trajectory attributes         the run's /runs fields (metrics and every study key)
 //   /study                         the study text as run
 //   /  attributes                  format = "slipbench-trajectory", format_version,
 //   slipbench_version
-// The file is written through an AtomicOutput (file_safety.hpp): a private
-// temporary beside the target, renamed into place, so a failure never leaves
-// a partial file and nothing is written through a link or onto a device.
+// The file is written through an AtomicOutput (src/io/file_safety.hpp): a
+// private temporary beside the target, renamed into place, so a failure never
+// leaves a partial file and nothing is written through a link or onto a
+// device. The library has no C++ reader of it: Python reads it with h5py
+// (slipbench.read_trajectory, docs/INTERFACE.md section 8).
 #pragma once
 
 #include <string>
@@ -23,22 +25,17 @@ struct RunFields {
   std::vector<std::pair<std::string, double>> numbers;
   std::vector<std::pair<std::string, std::string>> texts;
 };
-/// index, every study key (section.key) and every metric of `rec`.
+/// index, every study key (section.key) and every metric of `rec`, named as
+/// the /runs fields (docs/INTERFACE.md 4.3; booleans as 0 or 1, counts as
+/// doubles). Pure function.
 RunFields run_fields(long index, const Scenario& sc, const RunRecord& rec);
 
-/// Writes a trajectory file. An existing `path` is replaced only if
-/// `replace` (and only if it is a regular file). Throws IoError, or
-/// InputError for an existing output without `replace`.
+/// Writes a trajectory file (`traj` from simulate(), `fields` from
+/// run_fields(), `study_text` stored as /study). An existing `path` is
+/// replaced only if `replace` (and only if it is a regular file). Throws
+/// IoError (unwritable, disk full), or InputError for an existing output
+/// without `replace`.
 void write_trajectory_file(const std::string& path, const Trajectory& traj, const RunFields& fields,
                            const std::string& study_text, bool replace);
-
-}  // namespace slipbench
-namespace H5 {
-class Group;
-}
-namespace slipbench {
-/// Writes the trajectory datasets and the record attributes into `g` (shared
-/// by trajectory files and /trajectories/run_K of results files).
-void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields);
 
 }  // namespace slipbench

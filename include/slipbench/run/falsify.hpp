@@ -89,8 +89,4 @@ FalsifySummary summarize_falsify(const ResultsReader& in);
 /// `require` from Python) otherwise.
 bool parse_require(const std::string& value, const std::string& option);
 
-/// Lemma 1's requirements on a /runs row (outcome ok, Assumption 1 and 4
-/// held, sat_fraction = 0).
-bool lemma1_requirements_held(const RowSchema& s, const unsigned char* row);
-
 }  // namespace slipbench

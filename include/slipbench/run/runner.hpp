@@ -48,7 +48,7 @@ class StopToken {
 struct RunOptions {
   std::string out;
   /// Files the command read (the study file): the output, its journal and
-  /// temporaries may never be one of them (file_safety.hpp).
+  /// temporaries may never be one of them (README "File safety").
   std::vector<std::string> inputs;
   int threads = 0;  ///< 0: all cores
   int shard_i = 0, shard_n = 1;
@@ -79,10 +79,6 @@ struct RunSummary {
 /// the message says so) and std::runtime_error for a bug of ours inside the
 /// pool (the same guarantee; exit 4).
 RunSummary run_study(const Study& study, const RunOptions& opt);
-
-/// The run record fields and packed row of run i (pure function).
-void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
-                 Trajectory* traj = nullptr);
 
 /// Run K of a results file as replay makes it again: the study, the stored
 /// row (empty if the file holds none) and the point u of the unit cube the

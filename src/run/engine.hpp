@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "io/results_file_internal.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/study/sampling.hpp"

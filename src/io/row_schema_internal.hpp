@@ -1,0 +1,33 @@
+// The row schema's internals (the public layout is
+// include/slipbench/io/row_schema.hpp): the widths of its string fields and
+// the ranking of runs by how badly they did.
+#pragma once
+
+#include <cstddef>
+
+#include "slipbench/io/row_schema.hpp"
+
+namespace slipbench {
+
+/// Widths of the fixed-length string fields (bytes, the terminating NUL
+/// included; part of the results format: changing one changes the file's
+/// compound type). A word key's value (law, path kind, integrator, ...) and
+/// path_smoothness: kWordFieldBytes; outcome: kOutcomeFieldBytes (the longest
+/// outcome name, integrator_failure, is 18); path.waypoints:
+/// kMaxWaypointsChars + 1 (scenario.hpp). A value that does not fit is
+/// refused when the study is read, never cut (RowSchema::pack).
+inline constexpr std::size_t kWordFieldBytes = 32;
+inline constexpr std::size_t kOutcomeFieldBytes = 24;
+
+/// The ranking of runs by how badly they did (docs/INTERFACE.md "Report": the
+/// report's worst runs and the study.trajectories stored).
+struct RunRank {
+  long index;
+  bool ok;             ///< outcome == "ok"
+  double bound_ratio;  ///< may be NaN
+};
+/// Strict weak order "a is worse than b": runs not ok first (by index), then
+/// ok runs by bound_ratio descending (NaN last), ties by lower index.
+bool ranks_worse(const RunRank& a, const RunRank& b);
+
+}  // namespace slipbench
