@@ -492,10 +492,10 @@ def outcome_bars(rep: dict) -> Drawn:
 
 
 def worst_order(df: pd.DataFrame, runs: Sequence[int]) -> List[int]:
-    """`runs` sorted as the runner ranks the worst (row_schema.hpp
-    ranks_worse): runs not ok first by index, then ok runs by bound_ratio
-    descending, NaN last, ties by index. (The file lists its stored
-    trajectories in HDF5 name order, run_10 before run_3.)"""
+    """`runs` sorted as the runner ranks the worst (ranks_worse,
+    src/io/row_schema_internal.hpp): runs not ok first by index, then ok
+    runs by bound_ratio descending, NaN last, ties by index. (The file lists
+    its stored trajectories in HDF5 name order, run_10 before run_3.)"""
     rec = df.set_index("index")
 
     def rank(k):

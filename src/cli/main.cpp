@@ -658,7 +658,7 @@ int main(int argc, char** argv) {
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";
     if (hdf5_close_failed()) {
-      // libhdf5 would crash closing the failed file at exit (results_file.hpp).
+      // libhdf5 would crash closing the failed file at exit (io/results_file_internal.hpp).
       std::cout.flush();
       std::cerr.flush();
       _exit(3);

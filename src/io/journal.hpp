@@ -24,6 +24,9 @@ namespace slipbench {
 /// FNV-1a 64-bit hash (study identity, record checksums).
 std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h = 0xcbf29ce484222325ULL);
 
+/// The writer (and reader, for --resume) of one journal. Not thread-safe,
+/// not even read_record() (const, it reads through the writer's buffer): the
+/// engine serializes every call with a mutex.
 class JournalWriter {
  public:
   /// Opens (creating with a header if absent) for appending and locks it.

@@ -17,8 +17,8 @@
 
 namespace slipbench {
 
-/// Writes one results file. One thread at a time (HDF5 file handles are not
-/// shared); not copyable.
+/// Writes one results file. Not thread-safe: one thread drives a writer
+/// (the engine writes from its calling thread only). Not copyable.
 class ResultsWriter {
  public:
   /// Starts the file in a private temporary beside `path` (AtomicOutput,
@@ -38,10 +38,13 @@ class ResultsWriter {
   /// Adds the dataset `name`: a table of float64 `columns` (`values` row
   /// after row), chunked with Fletcher-32 like /runs, with fixed-length
   /// string attributes `attrs` (a strategy's own output, e.g. /search).
+  /// Throws std::logic_error if `values` does not fill whole rows, IoError
+  /// if HDF5 fails.
   void add_table(const std::string& name, const std::vector<std::string>& columns,
                  const std::vector<double>& values,
                  const std::vector<std::pair<std::string, std::string>>& attrs = {});
-  /// Closes and renames into place.
+  /// Closes and renames into place. Throws IoError (a failed close, e.g. a
+  /// full disk: see hdf5_close_failed).
   void commit();
 
  private:

@@ -86,8 +86,8 @@ class ResultsReader {
   /// (NaN, 0 or "").
   bool has_field(const std::string& name) const;
   /// Indices of stored trajectories, in HDF5 name order (run_10 before
-  /// run_3), not sorted. Never throws: an unreadable /trajectories gives
-  /// what was listed before the error.
+  /// run_3), not sorted. An HDF5 error while listing /trajectories is not
+  /// reported: the list then ends where it happened.
   std::vector<long> trajectory_indices() const;
 
  private:

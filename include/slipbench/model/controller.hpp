@@ -8,8 +8,10 @@
 // (law.hpp); with T = Dual it also yields the exact rate of the command
 // along the motion, which `Controller::evaluate` uses for d/dt v_c in
 // (31)–(32).
-// Thread-safety: Controller is immutable after construction; evaluate() is
-// const and reentrant.
+// Thread-safety: Controller is immutable after construction; evaluate() and
+// jacobian() are const and reentrant (the plant, the path and the law it
+// points to are immutable too), so one Controller may serve several threads.
+// Units: SI (m, rad, s, N·m; docs/MODEL.md 5 and 6).
 #pragma once
 
 #include <cmath>
@@ -33,6 +35,9 @@ struct KinematicTerms {
 };
 
 /// docs/MODEL.md section 5 at (d, α, κ, κ'). Pure function; no saturation.
+/// Needs R, v*, δ1 > 0 (ControllerParams); at its singularities (cos α = 0,
+/// |d| → R, 1 − κd = 0: docs/MODEL.md 5.5) the terms are ±∞ or NaN, never
+/// an exception.
 template <class T>
 KinematicTerms<T> kinematic_law(const ControllerParams& p, const T& d, const T& alpha,
                                 const T& kappa, const T& dkappa) {
@@ -124,10 +129,13 @@ struct ControlJacobian {
 };
 
 /// The computed-torque law (30)–(32) on top of the scenario's kinematic law.
-/// Keeps pointers to `plant` and `path`, which must outlive it.
+/// Lifetimes: keeps pointers to `plant` and `path` (not copies), which must
+/// outlive it and every copy of it (a copy shares them); the law it points
+/// to lives in the registry for the program's lifetime (law.hpp).
 class Controller {
  public:
-  /// Throws std::out_of_range if params.law is not a registered law.
+  /// Copies `params`. Throws std::out_of_range if params.law is not a
+  /// registered law.
   Controller(const ControllerParams& params, const Plant& plant, const Path& path)
       : p_(params), plant_(&plant), path_(&path), law_(&law(params.law)) {}
 

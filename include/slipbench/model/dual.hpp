@@ -15,6 +15,10 @@
 // Formulas are written once as templates over a scalar `T` and instantiated
 // with `double`, `Dual` and `DualJet`. `value(x)` returns the real part of
 // any of them, `tangent(x)` the real part of a Dual's tangent.
+//
+// Public because a control law is written over these types (law.hpp). They
+// are plain values (no heap, no shared state): every operation is pure and
+// thread-safe. Comparisons compare the real parts only.
 #pragma once
 
 #include <array>

@@ -19,6 +19,20 @@
 //
 // Laws are parsed once into a LawId (an index into the registry): nothing in
 // the simulation compares law names.
+//
+// Contract of a law's command: a pure function of (params, input), with no
+// state of its own. It is called concurrently by a study's worker threads,
+// at every right-hand side evaluation and integrator stage, so hidden state
+// would be a data race and would make runs depend on thread count and step
+// sequence (sampling.hpp's reproducibility contract). Units: LawInput and
+// Command are SI (m, rad, s; docs/MODEL.md 4, 5b).
+//
+// Thread-safety of the registry: register_law() appends to it without a
+// lock, so it may run only during static initialization (built-in laws and
+// SLIPBENCH_REGISTER_LAW); afterwards the registry is read-only and
+// law_names(), law_list(), find_law() and law() are safe from any thread.
+// The LawId of a law registered outside registry.cpp depends on the order
+// of static initialization (link order); only names are stored in files.
 #pragma once
 
 #include <cmath>
@@ -128,11 +142,14 @@ std::vector<std::string> law_names();
 std::string law_list();
 /// The LawId of a name, or −1.
 LawId find_law(const std::string& name);
-/// The law of an id; throws std::out_of_range for an unregistered id.
+/// The law of an id; throws std::out_of_range for an unregistered id. The
+/// reference stays valid for the program's lifetime (laws have static
+/// storage).
 const TrackingLaw& law(LawId id);
 /// Registers a law (static initialization only, before any study runs: the
 /// registry is not locked). Returns its id; throws std::logic_error if the
-/// name is taken.
+/// name is taken. Keeps a pointer to `law`, which must live until the last
+/// use of the registry: give it static storage (SLIPBENCH_REGISTER_LAW does).
 LawId register_law(const TrackingLaw& law);
 
 /// sin α / α, with value 1 and derivative 0 at 0 (docs/MODEL.md 5b): the series

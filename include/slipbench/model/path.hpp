@@ -21,6 +21,11 @@
 // s is unwrapped: on closed paths it keeps increasing from lap to lap, and a
 // branch id is `lap · piece_count + piece`. Paths are immutable values;
 // every method is const and thread-safe.
+//
+// Units: lengths (s, d, coordinates, radii) in m, angles in rad, κ in 1/m,
+// κ' in 1/m². Any int is a valid branch (laps may be negative). A
+// default-constructed Path has no pieces and must not be queried: only the
+// factories (line, circle, rhombus, spline) make a usable one.
 #pragma once
 
 #include <cmath>
@@ -113,6 +118,8 @@ const char* smoothness_name(Smoothness s);
 /// is kSharp (left out of every Lemma 1 statistic, never guessed smooth).
 Smoothness smoothness_from_name(const std::string& name);
 
+/// A reference path: its pieces, the projection rules and the foot point
+/// (see the top of this file). Built by the factories below; copyable value.
 class Path {
  public:
   /// The x1 axis, κ = 0 (for tests).
@@ -158,7 +165,10 @@ class Path {
   /// Arc lengths of the pieces' starts on the first lap (every curvature
   /// jump is one; vertices included), ascending, in [s_begin, s_begin + length).
   std::vector<double> piece_starts() const;
-  /// Projection rules of docs/MODEL.md section 4.
+  /// Projection rules of docs/MODEL.md section 4.3: the point (x, y), warm
+  /// started from the last accepted (s_prev, branch_prev), searching
+  /// |s − s_prev| ≤ window [m] (sim.projection_window) before the global
+  /// fallback.
   Projection project(double x, double y, double s_prev, int branch_prev, double window) const;
 
   /// Foot on a fixed branch (piece extended beyond its ends). `s_hint` is the

@@ -9,7 +9,8 @@
 // model goes through the same code.
 //
 // Thread-safety: a Plant is an immutable value; every method is const and
-// reentrant.
+// reentrant. It copies its parameters and keeps no pointer or reference.
+// Units: SI throughout (m, rad, s, kg, N, N·m; docs/MODEL.md sections 1-3).
 #pragma once
 
 #include <Eigen/Core>
@@ -34,8 +35,13 @@ using Vec3 = Eigen::Vector3d;
 /// Index names into State.
 enum StateIndex : int { kX1 = 0, kX2, kTheta, kPhi1, kPhi2, kVn, kOmega, kMu1, kMu2, kMu3 };
 
+/// The plant E(ε) ẏ = f(y, u) of docs/MODEL.md 3.1 for one robot and contact
+/// (u: wheel torques [N·m]).
 class Plant {
  public:
+  /// Never throws. Preconditions, not checked here (the study keys check
+  /// them, scenario.hpp): every RobotParams value but L > 0, ε ≥ 0, and D0,
+  /// G0, δ > 0. Outside them the right-hand side may be infinite or NaN.
   Plant(const RobotParams& robot, const ContactParams& contact);
 
   const RobotParams& robot() const { return robot_; }

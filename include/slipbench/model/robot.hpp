@@ -1,5 +1,9 @@
 // Robot geometry and inertia, and the constraint matrices S(θ), A(θ) of
 // docs/MODEL.md sections 1 and 2.
+//
+// Plain values and pure inline functions: thread-safe. Angles in rad. The
+// matrices divide by the wheel radius r, so RobotParams must have r > 0 (the
+// study keys require every parameter but L to be > 0, L ≥ 0: scenario.hpp).
 #pragma once
 
 #include <Eigen/Core>

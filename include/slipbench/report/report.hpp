@@ -12,7 +12,8 @@
 //     counts as outside) with its 95% Clopper–Pearson interval,
 //     p50/p95/p99/max of bound_ratio and p95 of d_ult (NaN excluded), the
 //     fraction with assumption1_held; and the three worst runs of the
-//     stratum (ranks_worse).
+//     stratum (runs not ok first, by index; then ok runs by bound_ratio
+//     descending, NaN last; ties by lower index).
 //   - Stratum keys: "contact.eps" / "eps decade" bin by decade ("rigid" for
 //     ε = 0, "1e-06" for ε in [1e-6, 1e-5)); "controller.v_star" / "v_star
 //     bin" use four equal-width bins over [min, max] of the file's values
@@ -57,6 +58,12 @@
 //       figures. `file` names the results file in those commands
 //       ("RESULTS.h5" if it is empty or too long for the line).
 // Rows are read in blocks; a few numbers per run are kept in memory.
+//
+// write_report and write_compare read every row (ResultsReader::read) before
+// they write to `os`, so a damaged file throws InputError (results_file.hpp)
+// with nothing written. Thread-safety: `in` is used as ResultsReader allows
+// (not concurrently on one reader); clopper_pearson and quantile are pure.
+// docs/INTERFACE.md 7.
 #pragma once
 
 #include <iosfwd>
@@ -84,6 +91,7 @@ ClopperPearson clopper_pearson(long k, long n, double conf = 0.95);
 /// std::invalid_argument unless 0 ≤ p ≤ 1.
 double quantile(std::vector<double> v, double p);
 
+/// What write_report prints (the options of `slipbench report`).
 struct ReportOptions {
   std::vector<std::string> by;  ///< stratum keys; empty: the default three
   bool json = false;
@@ -119,7 +127,7 @@ KeyStrata key_strata(const ResultsReader& in, const std::string& key);
 /// tests on ok and inside-d*, and the median paired ratio of d_ult over the
 /// pairs where both runs are ok, with its distribution-free 95 % CI (its
 /// actual coverage when too few pairs reach 95 %) and the exact sign test
-/// (paired_stats.hpp). --by keys must be shared by the runs of a pair.
+/// (src/report/paired_stats.hpp). --by keys must be shared by the runs of a pair.
 /// Throws InputError (one line) for an unknown key, a key the file does not
 /// vary, an unknown baseline, runs without pairs, ambiguous pairs, or a --by
 /// key that differs within a pair.

@@ -6,7 +6,7 @@
 // over the study's distributions.
 //
 // Methods:
-//   subset  subset simulation (search/subset.hpp) in the standard normal
+//   subset  subset simulation (src/search/subset.hpp) in the standard normal
 //           space of the study's random keys: u_d = Φ(z_d) is a key's
 //           quantile (the scenario map of sampling.hpp). Choice keys are
 //           strata: every combination of their options runs its own subset
@@ -24,7 +24,8 @@
 // its level stands for (P(stratum)·Π_{i<level} p_i / N; a level's seeds are
 // rows of the level before, so level 0's weights sum to 1); /levels: per stratum and level the
 // threshold, the conditional probability, the points above it, γ and the level's CoV. Reproducible
-// and resumable as every strategy (engine.hpp).
+// and resumable as every strategy (the engine, src/run/engine.hpp); blocking
+// and thread-safe as run_study (runner.hpp). docs/INTERFACE.md 2.9, 4.6, 7.5.
 #pragma once
 
 #include <string>
@@ -36,17 +37,20 @@
 
 namespace slipbench {
 
+/// The options of `slipbench estimate` (docs/INTERFACE.md 2.9). check_estimate
+/// fills metric, greater and threshold from `event` and checks the rest.
 struct EstimateOptions {
   std::string event;  ///< as given: "METRIC > X" (also >=, <, <=)
   std::string metric;
   bool greater = true;
   double threshold = 0;
   bool require_lemma1 = true;
-  std::string method = "subset";
-  double p0 = 0.1;
-  long per_level = 1000;
+  std::string method = "subset";  ///< subset or crude
+  double p0 = 0.1;                ///< conditional probability of a level, in (0, 0.5]
+  long per_level = 1000;          ///< points per level N, in [10, 1e7]; subset: N·p0 ≥ 2
 };
 
+/// One stratum (a combination of the choice keys' options) of an estimate.
 struct EstimateStratum {
   std::string label;  ///< e.g. "path.kind=circle, contact.eps=0"
   double weight = 1;  ///< its probability
@@ -58,6 +62,8 @@ struct EstimateStratum {
   double max_value = 0;  ///< the largest metric value seen (event direction)
 };
 
+/// What an estimation found (the JSON of `estimate --json`, docs/INTERFACE.md
+/// 7.5).
 struct EstimateResult {
   EstimateOptions options;
   bool reached = false;  ///< every stratum reached the event
@@ -76,7 +82,9 @@ void check_estimate(const Study& study, EstimateOptions& o);
 /// The strategy text (the file's `strategy` attribute).
 std::string estimate_strategy(const EstimateOptions& o);
 
-/// Runs the estimation into ro.out. Throws as run_study.
+/// Runs the estimation into ro.out (checking `o` first, as check_estimate;
+/// shards are refused). Throws as run_study. `run_summary`, if given,
+/// receives the engine's summary.
 EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions& ro,
                         RunSummary* run_summary = nullptr);
 

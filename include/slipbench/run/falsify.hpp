@@ -5,7 +5,7 @@
 // The search space is the unit cube of the study's random keys (the scenario
 // map of sampling.hpp: each key's distribution gives its range and scale;
 // choice keys are discrete dimensions). Methods:
-//   cmaes   CMA-ES with IPOP restarts (search/cmaes.hpp), one generation per
+//   cmaes   CMA-ES with IPOP restarts (src/search/cmaes.hpp), one generation per
 //           batch of the evaluation engine;
 //   random  uniform random search (the baseline), batches of 64.
 // Evaluation k is run `index` k; the budget is the total number of
@@ -27,7 +27,8 @@
 // evaluation: the best value so far (keeping the requirements), its run, the
 // value and whether it kept them; the trajectories of the best runs.
 // Reproducible (same study text and seed: the same search on any thread
-// count) and resumable (the engine replays the journal).
+// count) and resumable (the engine replays the journal). Blocking and
+// thread-safe as run_study (runner.hpp). docs/INTERFACE.md 2.8, 4.5, 7.4.
 #pragma once
 
 #include <cmath>
@@ -39,11 +40,13 @@
 
 namespace slipbench {
 
+/// The options of `slipbench falsify` (docs/INTERFACE.md 2.8), checked by
+/// check_falsify.
 struct FalsifyOptions {
   std::string objective = "envelope_ratio";  ///< a numeric /runs field
   bool minimize = false;
   bool require_lemma1 = true;  ///< --require lemma1 (else none)
-  long budget = 300;           ///< simulations, > 0
+  long budget = 300;           ///< simulations, in [1, 1e8]
   std::string method = "cmaes";
   double threshold = NAN;  ///< NaN: 1 for a maximized *_ratio, else none
 };
@@ -76,7 +79,9 @@ bool parse_falsify_strategy(const std::string& text, FalsifyOptions& o);
 /// Throws InputError naming the option.
 void check_falsify(const Study& study, const FalsifyOptions& o);
 
-/// Runs the search into ro.out. Throws as run_study.
+/// Runs the search into ro.out (checking `o` first, as check_falsify;
+/// shards are refused). Throws as run_study. `run_summary`, if given,
+/// receives the engine's summary.
 FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOptions& ro,
                        RunSummary* run_summary = nullptr);
 

@@ -14,6 +14,14 @@
 // disk; only (index, offset, rank keys) are kept per run for the final sort.
 // RunOptions::stop (SIGINT/SIGTERM in the CLI, Ctrl-C in Python) stops the
 // scheduling of new runs; the runs done are written.
+//
+// Thread-safety: run_study and the file operations below block the calling
+// thread until done and keep no state between calls. A study runs on its
+// own oneTBB arena of RunOptions::threads threads plus one writer thread.
+// Calls for different outputs may run concurrently; never two on one output
+// (while a study runs, its journal's flock(2) makes a second one on the same
+// output fail with InputError, where the file system supports flock). The
+// Study and options are only read, and only during the call.
 #pragma once
 
 #include <atomic>
@@ -45,12 +53,15 @@ class StopToken {
   std::shared_ptr<std::atomic<bool>> flag_;
 };
 
+/// How a study is run (the CLI's run options, docs/INTERFACE.md 2.3).
 struct RunOptions {
-  std::string out;
+  std::string out;  ///< the results file
   /// Files the command read (the study file): the output, its journal and
   /// temporaries may never be one of them (README "File safety").
   std::vector<std::string> inputs;
-  int threads = 0;  ///< 0: all cores
+  int threads = 0;  ///< 0: all cores; must be ≥ 0
+  /// Shard I/N: only runs with index % N == I. Requires 0 ≤ shard_i <
+  /// shard_n (not checked here: the CLI and the bindings check it).
   int shard_i = 0, shard_n = 1;
   bool resume = false;
   bool force = false;
@@ -62,6 +73,7 @@ struct RunOptions {
   std::function<void(long)> before_run;
 };
 
+/// What run_study, falsify or estimate did.
 struct RunSummary {
   long planned = 0;   ///< runs of this shard
   long already = 0;   ///< found done (resume)
@@ -92,6 +104,7 @@ struct StoredRun {
 };
 StoredRun stored_run(const ResultsReader& r, const std::string& path, long k);
 
+/// What replay_run found.
 struct ReplayResult {
   Outcome outcome = Outcome::kOk;
   bool stored = false;                 ///< the file holds run K's row
@@ -106,11 +119,18 @@ struct ReplayResult {
 ReplayResult replay_run(const std::string& results, long k, const std::string& out,
                         bool force = false);
 
-/// Merges shard files into `out` (same study, seed; no index twice). An
-/// existing `out` is replaced only with `force`; never one of the shards.
+/// Merges shard files into `out` (same study, seed; no index twice) and
+/// returns the number of rows written; the worst runs' trajectories are
+/// re-simulated if the merged file is complete. An existing `out` is
+/// replaced only with `force`; never one of the shards. Throws InputError
+/// (no shards, shards of different studies, strategies or formats, an index
+/// twice) / IoError.
 long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force);
 
-/// Rebuilds a study from a results file's /study text.
+/// Rebuilds a study from a results file's /study text (`path` names the
+/// file in messages). A file written before 0.4 is given sim.jacobian = fd,
+/// the method its runs used. Throws InputError if /study is not a valid
+/// study or its seed differs from the file's seed attribute.
 Study study_from_results(const ResultsReader& r, const std::string& path);
 
 }  // namespace slipbench
@@ -126,6 +146,7 @@ struct BoundaryOptions {
   double rel_tol = 0.02;  ///< stop when hi/lo − 1 (log) or (hi − lo)/hi ≤ rel_tol
   bool inside = false;    ///< criterion: ok and bound_ratio ≤ 1 (else: outcome ok)
 };
+/// What find_boundary found.
 struct BoundaryResult {
   bool bracketed = false;  ///< the criterion holds at lo and fails at hi
   double lo = 0, hi = 0;   ///< final bracket: passes at lo, fails at hi
@@ -134,7 +155,10 @@ struct BoundaryResult {
   int evaluations = 0;
 };
 /// Bisects `opt.key` over [lo, hi] for the study file's fixed scenario
-/// (distributions are an InputError, as for simulate).
+/// (distributions are an InputError, as for simulate), at most 100
+/// bisections plus the two ends, one simulation each on the calling thread.
+/// Throws InputError for an unknown key, a bracket that is not 0 < lo < hi
+/// (log) or lo < hi, or a value of the key the scenario rejects.
 BoundaryResult find_boundary(const StudyFile& file, const BoundaryOptions& opt);
 
 }  // namespace slipbench

@@ -11,7 +11,10 @@
 // moving reference's piece (ref_branch) is a mode of the same kind, switched
 // at scheduled times.
 //
-// Not thread-safe (it counts evaluations and records flags); use one per run.
+// Not thread-safe (it counts evaluations and records flags, and caches the
+// last exact ∂f/∂t): use one per run. Its const methods (control,
+// natural_mode, consistent, restart_state, fast_time_constant) only read.
+// Units: SI (t in s; the state as plant.hpp lays it out).
 #pragma once
 
 #include <Eigen/Core>
@@ -32,12 +35,21 @@ namespace slipbench {
 /// IDA's residual all go through. tests/sim/fault_test.cpp uses it.
 using RhsFault = std::function<void(const State& y, State& f)>;
 
+/// The closed-loop system E ẏ = f(t, y) an integrator steps (the System of
+/// rosenbrock.hpp), on frozen modes; see the top of this file.
 class ClosedLoop {
  public:
   static constexpr int N = 10;
   using Vec = State;
   using Mat = Eigen::Matrix<double, 10, 10>;
 
+  /// Lifetimes: keeps pointers to `plant`, `controller` and `path` (not
+  /// copies); all three must outlive the ClosedLoop and every Stepper made
+  /// for it (make_stepper). `plant` and `path` should be the ones
+  /// `controller` was built with: rhs() integrates `plant` under the torque
+  /// the controller computes from its own plant and path, and path() only
+  /// reports `path`. E(ε) and whether the law is time-dependent are read once
+  /// here. Never throws.
   ClosedLoop(const Plant& plant, const Controller& controller, const Path& path);
 
   /// Freezes the projection branch and the warm-start arc length.

@@ -125,6 +125,10 @@ struct IntegratorStats {
   long decompositions = 0;  ///< LU decompositions
 };
 
+/// The integrator. Not thread-safe (its work arrays are members): one per
+/// run. It keeps no reference to the system, which every call takes, but
+/// keeps a reference to its tableau (Options::tableau), which must outlive
+/// it; rodas4_tableau() and rodas4p_tableau() are static. Times in s.
 template <int N>
 class Rosenbrock {
  public:
@@ -170,7 +174,8 @@ class Rosenbrock {
 
   /// Tries steps from (t, y), first with size h, never past t_limit, until
   /// one is accepted. On kAccepted: t1(), y1(), dense() describe the step and
-  /// h_next() proposes the next size.
+  /// h_next() proposes the next size. On any other status they do not (see
+  /// dense()); the caller keeps its own last accepted point.
   template <class Sys>
   StepStatus step(Sys& sys, double t, const Vec& y, double h) {
     return step_to(sys, t, y, h, std::numeric_limits<double>::infinity());
@@ -275,6 +280,13 @@ class Rosenbrock {
 
   /// Dense output on [t0, t1] of the last accepted step:
   /// y(t0 + θh) = (1−θ) y₀ + θ (y₁ + (1−θ)(rd1 + θ rd2)).
+  /// Valid for t in [t0, t1] only. Nothing is checked: at any other t the
+  /// same polynomial is evaluated (θ outside [0, 1]: extrapolation, with an
+  /// error growing with the distance); before the first accepted step the
+  /// values are indeterminate. Every attempt overwrites y1(), so after a
+  /// step() or step_to() that did not return kAccepted, y1() is the last
+  /// rejected trial's and dense() mixes it with the older step: neither may
+  /// be used until the next accepted step.
   void dense(double t, Vec& out) const {
     const double th = (t - t0_) / h_;
     out = (1.0 - th) * y0_ + th * (y1_ + (1.0 - th) * (rd_[0] + th * rd_[1]));

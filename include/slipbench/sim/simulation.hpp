@@ -21,7 +21,10 @@
 // Metrics are computed on the output grid only, so they do not depend on the
 // integrator's step sequence.
 //
-// Thread-safety: simulate() is reentrant; each call owns all its state.
+// Thread-safety: simulate() is reentrant; each call owns all its state and
+// only reads the law registry (law.hpp), so runs may go on in parallel (the
+// study engine runs one per worker thread). Units: SI, as docs/MODEL.md 8
+// and docs/INTERFACE.md 4.3 state for each metric.
 #pragma once
 
 #include <array>
@@ -114,7 +117,8 @@ double lemma1_r_star(const ControllerParams& c);
 
 /// Builds the scenario's path. Random splines are drawn from the run's own
 /// stream (Scenario::stream_seed); returns std::nullopt with `why` set when
-/// no valid spline exists after 1000 draws (outcome invalid_scenario).
+/// no valid spline exists after 1000 draws, or when a path factory refuses
+/// the parameters (outcome invalid_scenario). Never throws.
 std::optional<Path> build_path(const Scenario& sc, std::string& why);
 
 /// Max |κ| of the scenario's path: 1/radius, 1/fillet (∞ for a sharp
@@ -154,12 +158,18 @@ struct DriverTuning {
   double d_over_R = 0.99;
 };
 
-/// Runs one closed-loop simulation. Never throws for numerical trouble: every
-/// failure becomes the record's outcome. `traj` (optional) receives the
-/// output-grid trajectory.
+/// Runs one closed-loop simulation of `sc`, which must have passed
+/// finalize_scenario (scenario_at, scenario_for and fixed_scenario return
+/// such scenarios). Never throws for numerical trouble: every failure
+/// becomes the record's outcome. Throws IntegratorError if SUNDIALS refuses
+/// a call (sim.integrator = sundials; a study records it as
+/// integrator_failure) and std::out_of_range for an unregistered
+/// controller.law id. `traj` (optional) receives the output-grid
+/// trajectory: its rows are appended (pass an empty one).
 RunRecord simulate(const Scenario& sc, Trajectory* traj = nullptr);
 /// The same with the test seam `fault` installed on the closed loop
-/// (closed_loop.hpp), for tests of the fault classification only.
+/// (closed_loop.hpp), for tests of the fault classification only. An
+/// exception thrown by `fault` propagates.
 RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault);
 
 }  // namespace slipbench

@@ -2,7 +2,13 @@
 // a time, with dense output over it, and a restart after a discontinuity.
 // Two implementations: RosenbrockStepper (the default, sim.integrator =
 // rosenbrock) and IdaStepper (SUNDIALS IDA on the residual E ẏ − f(y),
-// sim.integrator = sundials), the independent cross-check.
+// sim.integrator = sundials), the independent cross-check (docs/MODEL.md
+// 6a.3).
+//
+// Thread-safety and lifetimes: a Stepper is not thread-safe, not even its
+// const methods (IdaStepper's dense() writes a scratch vector of IDA's); use
+// one per run, as its ClosedLoop. It keeps a reference to the ClosedLoop it
+// was made for, which must outlive it. Times in s.
 #pragma once
 
 #include <memory>
@@ -26,21 +32,47 @@ class IntegratorError : public std::runtime_error {
 /// Tolerances and limits common to both integrators.
 struct StepperOptions {
   double rtol = defaults::kRtol;
-  double atol = defaults::kAtol;
-  double h_max = 1e300;
-  long max_steps = defaults::kMaxSteps;
+  double atol = defaults::kAtol;         ///< absolute, in the state's units
+  double h_max = 1e300;                  ///< largest step [s]
+  long max_steps = defaults::kMaxSteps;  ///< see StepStatus::kStepLimit
 };
 
+/// One accepted step at a time. A step runs from t0 (the t1() before the
+/// call: the restart time or the previous step's end) to the new t1().
 class Stepper {
  public:
   virtual ~Stepper() = default;
-  /// Starts (or restarts, after an event) at (t, y); y must be consistent.
+  /// Starts (or restarts, after an event) at (t, y); y must be consistent
+  /// (at ε = 0, μ = μ̄: ClosedLoop::consistent / restart_state). Throws
+  /// IntegratorError if SUNDIALS refuses the (re)initialization or a
+  /// setting (IdaStepper); an exception from ClosedLoop::rhs propagates.
   virtual void restart(double t, const State& y) = 0;
-  /// Advances by one accepted step, never beyond t_limit. On kAccepted,
-  /// t1()/y1() are the new point and dense() interpolates on [t0, t1].
+  /// Advances by one accepted step, never beyond t_limit, which must be
+  /// > t1() (else kStepTooSmall). On kAccepted, t1()/y1() are the new point
+  /// (t1() == t_limit exactly when the step reached it) and dense()
+  /// interpolates on [t0, t1]; any other status leaves t1()/y1() as they
+  /// were. An exception thrown by the system (ClosedLoop::rhs, e.g. its
+  /// RhsFault seam) propagates.
   virtual StepStatus step(double t_limit) = 0;
   virtual double t1() const = 0;
   virtual const State& y1() const = 0;
+  /// The dense output of the last accepted step at t. Valid only for t in
+  /// that step, [t0, t1]: the simulation driver asks nowhere else (event
+  /// location by bisection and the output grid, both inside the step just
+  /// taken). Outside it the implementations differ, and neither reports it:
+  ///  * IdaStepper clamps t into IDA's last step [t1 − h_last, t1]
+  ///    (IDAGetDky refuses t outside it), so it returns the value at the
+  ///    nearer end; after restart() and before the next accepted step it
+  ///    returns the restart point y1() for every t; NaN in `out` if IDA's
+  ///    interpolation fails.
+  ///  * RosenbrockStepper evaluates the step's interpolating polynomial
+  ///    (Rosenbrock::dense) at any t: it extrapolates, with an error that
+  ///    grows with the distance from the step. After restart() and before
+  ///    the next accepted step it still describes the step before the
+  ///    restart (before the first step ever, indeterminate values).
+  /// After a step() that did not return kAccepted, dense() is not defined
+  /// (RosenbrockStepper's interpolant then holds the rejected trial's end
+  /// point); y1() still is the last accepted point.
   virtual void dense(double t, State& out) const = 0;
   /// Accepted steps, rejected steps, Jacobian evaluations.
   virtual IntegratorStats stats() const = 0;
@@ -48,6 +80,8 @@ class Stepper {
 };
 
 /// Makes the stepper `kind` for the closed loop `sys` (which must outlive it).
+/// Call restart() before the first step(). Throws IntegratorError if
+/// SUNDIALS cannot be set up (kSundials).
 std::unique_ptr<Stepper> make_stepper(Integrator kind, ClosedLoop& sys, const StepperOptions& opt);
 
 /// SUNDIALS IDA stepper (src/sim/ida_stepper.cpp).

@@ -4,5 +4,7 @@
 #pragma once
 
 namespace slipbench {
+/// The text of studies/default.ini: a static NUL-terminated string, valid
+/// for the program's lifetime. Thread-safe.
 const char* default_study_text();
-}
+}  // namespace slipbench

@@ -4,6 +4,11 @@
 // count, shard or resume. The conversion to [0, 1) is written out here
 // (53 high bits) so results do not depend on a standard library's
 // distribution implementation.
+//
+// Public because it defines the reproducibility contract that sampling.hpp
+// and docs/INTERFACE.md 3.5 state (Scenario::stream_seed is such a seed).
+// The free functions are pure; a Stream is a plain value: one per thread (or
+// per run), never shared.
 #pragma once
 
 #include <cstdint>
@@ -24,6 +29,7 @@ inline std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t index, std::u
   return splitmix64(splitmix64(splitmix64(seed) ^ index) ^ (salt * 0xD1B54A32D192ED03ULL));
 }
 
+/// A SplitMix64 stream: the same numbers on every machine and compiler.
 class Stream {
  public:
   explicit Stream(std::uint64_t seed) : state_(seed) {}

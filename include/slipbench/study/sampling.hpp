@@ -22,6 +22,10 @@
 // j = the run's replicate: i, or i mod runs for sampler = grid. (Results format 3
 // and older seeded grid runs by i, so grid points did not share draws; a Study
 // read from such a file keeps that: paired_grid = false.)
+//
+// Thread-safety: a Study is a plain value; scenario_at, sampler_point and
+// scenario_for only read it and may be called concurrently on one Study
+// (the engine's workers do). Errors: InputError (scenario.hpp).
 #pragma once
 
 #include <cstdint>
@@ -101,7 +105,10 @@ Study make_study(const StudyFile& file);
 /// take grid point i / runs; `i` also seeds the run's own stream (a random
 /// spline). Pure function. Throws InputError only for values a distribution
 /// can produce but the key rejects (e.g. a normal() draw of a stiffness ≤ 0):
-/// the runner records those runs as invalid_scenario.
+/// the runner records those runs as invalid_scenario. Requires u.size() ==
+/// study.dimensions() (std::logic_error otherwise) and i ≥ 0; i may exceed
+/// total_runs() (a search's evaluations are numbered by its budget) except
+/// with sampler = grid, where i / runs picks the grid point.
 Scenario scenario_at(const Study& study, long i, const std::vector<double>& u);
 
 /// The fixed samplers' point of run i (0 ≤ i < total_runs()): random and

@@ -6,6 +6,14 @@
 // user would write it) and a validity check. `apply_key` parses one textual
 // value and stores it, throwing InputError with a one-line message naming the
 // key, the value given and what is allowed.
+//
+// The library's two error classes are declared here: InputError (bad input:
+// the CLI exits 2, Python raises ValueError) and IoError (I/O failure: exit
+// 3, OSError), docs/INTERFACE.md 2.1. Values are SI; docs/INTERFACE.md 3.2
+// gives each key's unit and meaning. Thread-safety: the key table is built
+// once, on first use (a function-local static), and is read-only after, so
+// every function here may be called from any thread; a Scenario is a plain
+// value. find_key's pointers stay valid for the program's lifetime.
 #pragma once
 
 #include <array>
@@ -49,6 +57,7 @@ inline constexpr std::size_t kMaxWaypointsChars = 1023;
 /// (path.w1 ... path.w12).
 inline constexpr int kSearchableWaypoints = 12;
 
+/// The [path] keys (docs/INTERFACE.md 3.2; docs/MODEL.md 4.2).
 struct PathSpec {
   PathKind kind = PathKind::kRhombus;               ///< path.kind (rhombus, circle, spline, line)
   double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
@@ -64,6 +73,7 @@ struct PathSpec {
                                              NAN, NAN, NAN, NAN, NAN, NAN};
 };
 
+/// The [initial] keys: the start's offset from P(0) (docs/MODEL.md 4.6).
 struct InitialSpec {
   double d0 = 0.0;      ///< initial lateral offset [m]
   double alpha0 = 0.0;  ///< initial heading error [rad]
@@ -91,6 +101,8 @@ enum class JacobianKind {
 /// "fd", "exact".
 const char* jacobian_kind_name(JacobianKind k);
 
+/// The [sim] keys: integration, output grid, budgets and monitors
+/// (docs/INTERFACE.md 3.2; docs/MODEL.md 6a, 8, 9).
 struct SimSpec {
   /// At most this many output-grid points t_k = k·output_dt per run (a
   /// trajectory of 1e6 samples is 184 MB): bounds memory and the sampling

@@ -5,7 +5,12 @@
 // Every entry keeps the line it came from, so that errors name
 // "FILE:LINE: key 'k' = 'v': expected ...". Values stay text here: a value
 // may be a fixed number, a word, or a distribution ("uniform(a, b)", ...);
-// see sampling.hpp (Distribution, parse_distribution) for the latter.
+// see sampling.hpp (Distribution, parse_distribution) for the latter. The
+// syntax is docs/INTERFACE.md 3.1.
+//
+// A StudyFile is a plain value; the functions keep no state of their own
+// and may be called from any thread (on different StudyFiles when they
+// modify one). Errors: InputError and IoError (scenario.hpp).
 #pragma once
 
 #include <string>
@@ -15,12 +20,15 @@
 
 namespace slipbench {
 
+/// One `key = value` of a study file or an override.
 struct StudyEntry {
   std::string key;    ///< section.key
   std::string value;  ///< as written (trimmed, quotes removed)
   std::string where;  ///< "file:line" or "--set"
 };
 
+/// A study file's entries, in the order read (an override of a key already
+/// there replaces its entry in place; a new key is appended).
 struct StudyFile {
   std::string source;  ///< file name, or "<default>" / "<text>"
   std::vector<StudyEntry> entries;
@@ -38,9 +46,10 @@ struct StudyFile {
 /// section or key, or a duplicate key.
 StudyFile parse_study_text(const std::string& text, const std::string& source);
 /// Reads and parses a file: a regular file (or a link to one) of at most
-/// kMaxStudyFileBytes (file_safety.hpp). Throws IoError if it does not exist
-/// or cannot be read, InputError if it is not a regular file, too large, or
-/// not a valid study.
+/// 16 MiB (kMaxStudyFileBytes, src/io/file_safety.hpp); a FIFO or a device
+/// is refused without blocking on it (README "File safety"). Throws IoError
+/// if it does not exist or cannot be read, InputError if it is not a regular
+/// file, too large, or not a valid study.
 StudyFile read_study_file(const std::string& path);
 /// Applies one "--set section.key=value"; `where` names the source in
 /// messages and in the entry ("--set"; "keys" from Python). Throws InputError.
