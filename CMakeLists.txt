@@ -10,10 +10,14 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(SLIPBENCH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(SLIPBENCH_TSAN "Build with ThreadSanitizer (make test-tsan)" OFF)
 option(SLIPBENCH_WERROR "Treat warnings as errors (CI builds)" OFF)
-# The Python module (`import slipbench`): not in the sanitizer build, whose
-# ASan runtime a plain python3 cannot load.
-if(SLIPBENCH_SANITIZE)
+if(SLIPBENCH_SANITIZE AND SLIPBENCH_TSAN)
+  message(FATAL_ERROR "SLIPBENCH_SANITIZE (ASan) and SLIPBENCH_TSAN cannot be combined")
+endif()
+# The Python module (`import slipbench`): not in the sanitizer builds, whose
+# runtimes a plain python3 cannot load.
+if(SLIPBENCH_SANITIZE OR SLIPBENCH_TSAN)
   set(SLIPBENCH_PYTHON_DEFAULT OFF)
 else()
   set(SLIPBENCH_PYTHON_DEFAULT ON)
@@ -28,6 +32,12 @@ if(SLIPBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(SLIPBENCH_TSAN)
+  # The TBB pool, the journal's writer thread and the engine's queue share
+  # state (make test-tsan runs the tests that drive them).
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -142,13 +152,16 @@ slipbench_test(alloc_test tests/sim/alloc_test.cpp)
 slipbench_test(jacobian_test tests/sim/jacobian_test.cpp)
 slipbench_test(sampling_test tests/study/sampling_test.cpp)
 slipbench_test(runner_test tests/run/runner_test.cpp)
+# The engine's task runner tests an internal header (src/run/tasks.hpp).
+slipbench_test(tasks_test tests/run/tasks_test.cpp)
+target_include_directories(tasks_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 add_dependencies(runner_test slipbench)
 slipbench_test(report_test tests/report/report_test.cpp)
 slipbench_test(paired_stats_test tests/report/paired_stats_test.cpp)
 
 # Not in the sanitizer build: timings under ASan mean nothing, and the
 # benchmarks' code paths are the tests' (saves a minute of CI).
-if(NOT SLIPBENCH_SANITIZE)
+if(NOT SLIPBENCH_SANITIZE AND NOT SLIPBENCH_TSAN)
   add_executable(slipbench_bench benchmarks/bench.cpp)
   target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)
 endif()

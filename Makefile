@@ -9,7 +9,7 @@ JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
 WERROR     ?= OFF
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: all deps configure build python test test-fast test-sanitize run bench studies clean format format-check
+.PHONY: all deps configure build python test test-fast test-sanitize run bench studies clean format format-check test-tsan
 
 all: build
 
@@ -45,6 +45,20 @@ test-sanitize: deps
 	cmake --build build-sanitize -j $(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -LE 'readme|studies'
 
+# ThreadSanitizer over the tests that drive the TBB pool, the journal's
+# writer thread and the engine's queue (the runner, journal and engine tests,
+# through the binary, which is built with TSan too). libtbb is not
+# instrumented: src/run/tasks.hpp and tests/tsan.supp say how its hand-offs
+# are stated. Reports of every process go to build-tsan/tsan-report.*; any
+# report fails the target, even one from a child a test expected to fail.
+TSAN_TESTS := tasks_test runner_test falsify_test estimate_test
+test-tsan: deps
+	cmake -S . -B build-tsan -G "$(GENERATOR)" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSLIPBENCH_TSAN=ON
+	cmake --build build-tsan -j $(JOBS) --target slipbench $(TSAN_TESTS)
+	rm -f build-tsan/tsan-report.*
+	cd build-tsan && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$(CURDIR)/tests/tsan.supp:log_path=$(CURDIR)/build-tsan/tsan-report ctest --output-on-failure -j $(JOBS) -R '^($(subst $(eval) ,|,$(TSAN_TESTS)))$$'
+	@if ls build-tsan/tsan-report.* >/dev/null 2>&1; then cat build-tsan/tsan-report.*; echo "test-tsan: ThreadSanitizer reports above"; exit 1; fi
+
 # Exit status 1 of `slipbench run` means "some runs are not ok": a result of
 # the study, not a failure of make.
 run: build python
@@ -70,4 +84,4 @@ format-check: deps
 	clang-format --dry-run --Werror $$(git ls-files '*.hpp' '*.cpp')
 
 clean:
-	rm -rf $(BUILD) build-sanitize
+	rm -rf $(BUILD) build-sanitize build-tsan

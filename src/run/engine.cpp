@@ -2,7 +2,6 @@
 
 #include <tbb/concurrent_queue.h>
 #include <tbb/task_arena.h>
-#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <atomic>
@@ -15,6 +14,7 @@
 #include <mutex>
 #include <thread>
 
+#include "run/tasks.hpp"
 #include "slipbench/io/file_safety.hpp"
 #include "slipbench/io/journal.hpp"
 #include "slipbench/sim/simulation.hpp"
@@ -66,11 +66,8 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ru
     std::vector<RunFields> fields(n);
     std::vector<std::vector<double>> us(n);
     for (std::size_t j = 0; j < n; ++j) us[j] = u_of(pick[b + j]);
-    arena.execute([&] {
-      tbb::task_group g;
-      for (std::size_t j = 0; j < n; ++j)
-        g.run([&, j] { fields[j] = evaluate_fields(study, pick[b + j].index, us[j], &trajs[j]); });
-      g.wait();
+    tasks::run_tasks(arena, n, [&](std::size_t j) {
+      fields[j] = evaluate_fields(study, pick[b + j].index, us[j], &trajs[j]);
     });
     for (std::size_t j = 0; j < n; ++j) w.add_trajectory(pick[b + j].index, trajs[j], fields[j]);
   }
@@ -479,11 +476,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   {
     const int nt = m.opt.threads > 0 ? m.opt.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(nt);
-    arena.execute([&] {
-      tbb::task_group g;
-      for (int k = 0; k < nt; ++k) g.run(work);
-      g.wait();
-    });
+    tasks::run_tasks(arena, static_cast<std::size_t>(nt), [&](std::size_t) { work(); });
   }
   queue.push(Item{-1, {}});
   writer.join();

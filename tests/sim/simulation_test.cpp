@@ -148,8 +148,18 @@ TEST(Simulation, VelocityFeedbackRemovesTheTangentPointError) {
 
 // The two integrators agree (pose to 1e-6 m at the sampled times).
 TEST(Simulation, RosenbrockAndIdaAgree) {
+  // Under ASan (memory and undefined behaviour, not numerics) one ε per path
+  // covers the same code at a third of the cost (this was CI's longest
+  // sanitizer test); the release build checks all nine pairs.
+#if defined(__SANITIZE_ADDRESS__)
+  constexpr bool kAllPairs = false;
+#else
+  constexpr bool kAllPairs = true;
+#endif
+  int case_no = 0;
   for (const char* kind : {"circle", "rhombus", "spline"}) {
     for (double eps : {0.0, 1e-6, 1e-3}) {
+      if (case_no++ % 4 != 0 && !kAllPairs) continue;  // the diagonal: 0, 4, 8
       Scenario sc = base_scenario(kind);
       sc.contact.eps = eps;
       sc.sim.t_end = 80;
