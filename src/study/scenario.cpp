@@ -2,6 +2,7 @@
 
 #include <cctype>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -55,15 +56,36 @@ std::string allowed_text(Check c, KeyType t) {
   return kind;
 }
 
-#define NUM(key, def, check, field)                                                      \
+// A default as a user would write it: the shortest text that reads back as
+// the same double (std::to_chars), integers in full, exponents without '+'
+// or leading zeros (1e5, 1e-6).
+std::string number_text(double v, KeyType t) {
+  if (t == KeyType::kBool) return v != 0 ? "true" : "false";
+  if (t == KeyType::kInt) return std::to_string(static_cast<long long>(v));
+  char b[64];
+  const auto r = std::to_chars(b, b + sizeof b, v);
+  std::string s(b, r.ptr);
+  const auto e = s.find('e');
+  if (e == std::string::npos) return s;
+  std::string x = s.substr(e + 1);
+  const bool neg = x[0] == '-';
+  if (x[0] == '+' || x[0] == '-') x.erase(0, 1);
+  x.erase(0, std::min(x.find_first_not_of('0'), x.size() - 1));
+  return s.substr(0, e) + "e" + (neg ? "-" : "") + x;
+}
+
+struct KeyDef;
+std::string default_text(const KeyDef& d, const Scenario& s0);
+
+#define NUM(key, check, field)                                                           \
   KeyDef {                                                                               \
-    {key, KeyType::kReal, def, allowed_text(check, KeyType::kReal)}, check, {},          \
+    {key, KeyType::kReal, {}, allowed_text(check, KeyType::kReal)}, check, {},           \
         [](Scenario& s, double v) { s.field = v; },                                      \
         [](const Scenario& s) { return static_cast<double>(s.field); }, nullptr, nullptr \
   }
-#define INT(key, def, check, field)                                                      \
+#define INT(key, check, field)                                                           \
   KeyDef {                                                                               \
-    {key, KeyType::kInt, def, allowed_text(check, KeyType::kInt)}, check, {},            \
+    {key, KeyType::kInt, {}, allowed_text(check, KeyType::kInt)}, check, {},             \
         [](Scenario& s, double v) { s.field = static_cast<decltype(s.field)>(v); },      \
         [](const Scenario& s) { return static_cast<double>(s.field); }, nullptr, nullptr \
   }
@@ -73,42 +95,44 @@ const std::vector<KeyDef>& defs() {
     std::vector<KeyDef> v;
     // study.* keys are read by the study layer; they are listed here so that
     // one table validates every key of a file.
-    v.push_back({{"study.runs", KeyType::kInt, "1000", "an integer >= 1"},
+    v.push_back({{"study.runs", KeyType::kInt, {}, "an integer >= 1"},
                  Check::kAtLeast1,
                  {},
                  [](Scenario&, double) {},
                  [](const Scenario&) { return NAN; },
                  nullptr,
                  nullptr});
-    v.push_back({{"study.seed", KeyType::kInt, "1", "an integer >= 0"},
+    v.push_back({{"study.seed", KeyType::kInt, {}, "an integer >= 0"},
                  Check::kNonNegative,
                  {},
                  [](Scenario&, double) {},
                  [](const Scenario&) { return NAN; },
                  nullptr,
                  nullptr});
-    v.push_back({{"study.sampler", KeyType::kWord, "random", "one of: random, sobol, lhs, grid"},
+    v.push_back({{"study.sampler", KeyType::kWord, {}, "one of: random, sobol, lhs, grid"},
                  Check::kAny,
                  {"random", "sobol", "lhs", "grid"},
                  nullptr,
                  nullptr,
                  [](Scenario&, const std::string&) {},
                  [](const Scenario&) { return ""; }});
-    v.push_back({{"study.grid_sampler", KeyType::kWord, "random", "one of: random, sobol, lhs"},
+    v.push_back({{"study.grid_sampler", KeyType::kWord, {}, "one of: random, sobol, lhs"},
                  Check::kAny,
                  {"random", "sobol", "lhs"},
                  nullptr,
                  nullptr,
                  [](Scenario&, const std::string&) {},
                  [](const Scenario&) { return ""; }});
-    v.push_back({{"study.trajectories", KeyType::kInt, "0", "an integer >= 0"},
+    v.push_back({{"study.trajectories", KeyType::kInt, {}, "an integer >= 0"},
                  Check::kNonNegative,
                  {},
                  [](Scenario&, double) {},
                  [](const Scenario&) { return NAN; },
                  nullptr,
                  nullptr});
-    v.push_back({{"study.name", KeyType::kWord, "study",
+    v.push_back({{"study.name",
+                  KeyType::kWord,
+                  {},
                   "up to 200 letters, digits, '_', '-' and '.', starting with a letter, digit or "
                   "'_', no '..'"},
                  Check::kAny,
@@ -117,28 +141,28 @@ const std::vector<KeyDef>& defs() {
                  nullptr,
                  [](Scenario& s, const std::string& t) { s.name = t; },
                  [](const Scenario& s) { return s.name; }});
-    v.push_back(NUM("robot.m", "1000", Check::kPositive, robot.m));
-    v.push_back(NUM("robot.Ic", "500", Check::kPositive, robot.Ic));
-    v.push_back(NUM("robot.Iw", "1.6", Check::kPositive, robot.Iw));
-    v.push_back(NUM("robot.b", "1", Check::kPositive, robot.b));
-    v.push_back(NUM("robot.r", "0.35", Check::kPositive, robot.r));
-    v.push_back(NUM("robot.L", "1", Check::kNonNegative, robot.L));
-    v.push_back(NUM("contact.eps", "0", Check::kNonNegative, contact.eps));
-    v.push_back(NUM("contact.D0", "1", Check::kPositive, contact.D0));
-    v.push_back(NUM("contact.G0", "1", Check::kPositive, contact.G0));
-    v.push_back(NUM("contact.D", "", Check::kPositive, D));
-    v.push_back(NUM("contact.G", "", Check::kPositive, G));
-    v.push_back(NUM("contact.delta", "1e-3", Check::kPositive, contact.delta));
-    v.push_back(NUM("controller.v_star", "0.0234", Check::kPositive, controller.v_star));
-    v.push_back(NUM("controller.k2", "1", Check::kPositive, controller.k2));
-    v.push_back(NUM("controller.k3", "1", Check::kPositive, controller.k3));
-    v.push_back(NUM("controller.delta1", "0.01", Check::kPositive, controller.delta1));
-    v.push_back(NUM("controller.R", "1e5", Check::kPositive, controller.R));
-    v.push_back(NUM("controller.xi", "1e-3", Check::kNonNegative, controller.xi));
-    v.push_back(NUM("controller.kv", "1", Check::kNonNegative, controller.kv));
-    v.push_back(NUM("controller.vn_max", "", Check::kPositive, controller.vn_max));
-    v.push_back(NUM("controller.omega_max", "2", Check::kPositive, controller.omega_max));
-    v.push_back({{"controller.rho_uses_slip", KeyType::kBool, "true", "true or false"},
+    v.push_back(NUM("robot.m", Check::kPositive, robot.m));
+    v.push_back(NUM("robot.Ic", Check::kPositive, robot.Ic));
+    v.push_back(NUM("robot.Iw", Check::kPositive, robot.Iw));
+    v.push_back(NUM("robot.b", Check::kPositive, robot.b));
+    v.push_back(NUM("robot.r", Check::kPositive, robot.r));
+    v.push_back(NUM("robot.L", Check::kNonNegative, robot.L));
+    v.push_back(NUM("contact.eps", Check::kNonNegative, contact.eps));
+    v.push_back(NUM("contact.D0", Check::kPositive, contact.D0));
+    v.push_back(NUM("contact.G0", Check::kPositive, contact.G0));
+    v.push_back(NUM("contact.D", Check::kPositive, D));
+    v.push_back(NUM("contact.G", Check::kPositive, G));
+    v.push_back(NUM("contact.delta", Check::kPositive, contact.delta));
+    v.push_back(NUM("controller.v_star", Check::kPositive, controller.v_star));
+    v.push_back(NUM("controller.k2", Check::kPositive, controller.k2));
+    v.push_back(NUM("controller.k3", Check::kPositive, controller.k3));
+    v.push_back(NUM("controller.delta1", Check::kPositive, controller.delta1));
+    v.push_back(NUM("controller.R", Check::kPositive, controller.R));
+    v.push_back(NUM("controller.xi", Check::kNonNegative, controller.xi));
+    v.push_back(NUM("controller.kv", Check::kNonNegative, controller.kv));
+    v.push_back(NUM("controller.vn_max", Check::kPositive, controller.vn_max));
+    v.push_back(NUM("controller.omega_max", Check::kPositive, controller.omega_max));
+    v.push_back({{"controller.rho_uses_slip", KeyType::kBool, {}, "true or false"},
                  Check::kAny,
                  {},
                  [](Scenario& s, double x) { s.controller.rho_uses_slip = x != 0; },
@@ -147,19 +171,19 @@ const std::vector<KeyDef>& defs() {
                  nullptr});
     // The registered laws (law.hpp); the allowed list is read when a value
     // is refused, so that a law registered by a test is listed too.
-    v.push_back({{"controller.law", KeyType::kWord, "pena2014", "one of the registered laws"},
+    v.push_back({{"controller.law", KeyType::kWord, {}, "one of the registered laws"},
                  Check::kAny,
                  {},
                  nullptr,
                  nullptr,
                  [](Scenario& s, const std::string& t) { s.controller.law = find_law(t); },
                  [](const Scenario& s) { return std::string(law(s.controller.law).name()); }});
-    v.push_back(NUM("controller.k_d", "1", Check::kPositive, controller.k_d));
-    v.push_back(NUM("controller.k_alpha", "2", Check::kPositive, controller.k_alpha));
-    v.push_back(NUM("controller.k_x", "1", Check::kPositive, controller.k_x));
-    v.push_back(NUM("controller.k_y", "1", Check::kPositive, controller.k_y));
-    v.push_back(NUM("controller.k_psi", "2", Check::kPositive, controller.k_psi));
-    v.push_back({{"path.kind", KeyType::kWord, "rhombus", "one of: rhombus, circle, spline, line"},
+    v.push_back(NUM("controller.k_d", Check::kPositive, controller.k_d));
+    v.push_back(NUM("controller.k_alpha", Check::kPositive, controller.k_alpha));
+    v.push_back(NUM("controller.k_x", Check::kPositive, controller.k_x));
+    v.push_back(NUM("controller.k_y", Check::kPositive, controller.k_y));
+    v.push_back(NUM("controller.k_psi", Check::kPositive, controller.k_psi));
+    v.push_back({{"path.kind", KeyType::kWord, {}, "one of: rhombus, circle, spline, line"},
                  Check::kAny,
                  {"rhombus", "circle", "spline", "line"},
                  nullptr,
@@ -170,23 +194,25 @@ const std::vector<KeyDef>& defs() {
                      if (t == path_kind_name(k)) s.path.kind = k;
                  },
                  [](const Scenario& s) { return std::string(path_kind_name(s.path.kind)); }});
-    v.push_back(NUM("path.diag1", "6.28", Check::kPositive, path.diag1));
-    v.push_back(NUM("path.diag2", "6.28", Check::kPositive, path.diag2));
-    v.push_back(NUM("path.fillet", "0", Check::kNonNegative, path.fillet));
-    v.push_back(NUM("path.radius", "3", Check::kPositive, path.radius));
-    v.push_back({{"path.waypoints", KeyType::kWord, "", "\"x y; x y; ...\" (at least 3 points)"},
+    v.push_back(NUM("path.diag1", Check::kPositive, path.diag1));
+    v.push_back(NUM("path.diag2", Check::kPositive, path.diag2));
+    v.push_back(NUM("path.fillet", Check::kNonNegative, path.fillet));
+    v.push_back(NUM("path.radius", Check::kPositive, path.radius));
+    v.push_back({{"path.waypoints", KeyType::kWord, {}, "\"x y; x y; ...\" (at least 3 points)"},
                  Check::kAny,
                  {},
                  nullptr,
                  nullptr,
                  [](Scenario& s, const std::string& t) { s.path.waypoints = t; },
                  [](const Scenario& s) { return s.path.waypoints; }});
-    v.push_back(INT("path.spline_points", "8", Check::kAtLeast3, path.spline_points));
-    v.push_back(NUM("path.spline_radius", "3", Check::kPositive, path.spline_radius));
-    v.push_back(NUM("path.spline_jitter", "0.2", Check::kUnitInterval, path.spline_jitter));
-    v.push_back(NUM("path.kappa_max", "2", Check::kPositive, path.kappa_max));
+    v.push_back(INT("path.spline_points", Check::kAtLeast3, path.spline_points));
+    v.push_back(NUM("path.spline_radius", Check::kPositive, path.spline_radius));
+    v.push_back(NUM("path.spline_jitter", Check::kUnitInterval, path.spline_jitter));
+    v.push_back(NUM("path.kappa_max", Check::kPositive, path.kappa_max));
     for (int k = 0; k < kSearchableWaypoints; ++k)
-      v.push_back({{"path.w" + std::to_string(k + 1), KeyType::kReal, "",
+      v.push_back({{"path.w" + std::to_string(k + 1),
+                    KeyType::kReal,
+                    {},
                     allowed_text(Check::kPlusMinus1, KeyType::kReal)},
                    Check::kPlusMinus1,
                    {},
@@ -194,11 +220,11 @@ const std::vector<KeyDef>& defs() {
                    [k](const Scenario& s) { return s.path.w[k]; },
                    nullptr,
                    nullptr});
-    v.push_back(NUM("initial.d0", "0", Check::kAny, initial.d0));
-    v.push_back(NUM("initial.alpha0", "0", Check::kAny, initial.alpha0));
-    v.push_back(NUM("sim.t_end", "60", Check::kPositive, sim.t_end));
-    v.push_back(NUM("sim.laps", "0", Check::kNonNegative, sim.laps));
-    v.push_back({{"sim.integrator", KeyType::kWord, "rosenbrock", "one of: rosenbrock, sundials"},
+    v.push_back(NUM("initial.d0", Check::kAny, initial.d0));
+    v.push_back(NUM("initial.alpha0", Check::kAny, initial.alpha0));
+    v.push_back(NUM("sim.t_end", Check::kPositive, sim.t_end));
+    v.push_back(NUM("sim.laps", Check::kNonNegative, sim.laps));
+    v.push_back({{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, sundials"},
                  Check::kAny,
                  {"rosenbrock", "sundials"},
                  nullptr,
@@ -209,7 +235,7 @@ const std::vector<KeyDef>& defs() {
                  },
                  [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(
-        {{"sim.jacobian", KeyType::kWord, "exact", "one of: exact, fd"},
+        {{"sim.jacobian", KeyType::kWord, {}, "one of: exact, fd"},
          Check::kAny,
          {"exact", "fd"},
          nullptr,
@@ -218,18 +244,38 @@ const std::vector<KeyDef>& defs() {
            s.sim.jacobian = t == "exact" ? JacobianKind::kExact : JacobianKind::kFiniteDifference;
          },
          [](const Scenario& s) { return std::string(jacobian_kind_name(s.sim.jacobian)); }});
-    v.push_back(NUM("sim.rtol", "1e-6", Check::kPositive, sim.rtol));
-    v.push_back(NUM("sim.atol", "1e-9", Check::kPositive, sim.atol));
-    v.push_back(NUM("sim.output_dt", "0.1", Check::kPositive, sim.output_dt));
-    v.push_back(INT("sim.max_steps", "2000000", Check::kAtLeast1, sim.max_steps));
-    v.push_back(NUM("sim.max_cpu_seconds", "60", Check::kPositive, sim.max_cpu_seconds));
-    v.push_back(NUM("sim.ult_fraction", "0.5", Check::kUnitInterval, sim.ult_fraction));
-    v.push_back(NUM("sim.d_limit", "5", Check::kPositive, sim.d_limit));
-    v.push_back(NUM("sim.corner_window", "1", Check::kPositive, sim.corner_window));
-    v.push_back(NUM("sim.projection_window", "1", Check::kPositive, sim.projection_window));
+    v.push_back(NUM("sim.rtol", Check::kPositive, sim.rtol));
+    v.push_back(NUM("sim.atol", Check::kPositive, sim.atol));
+    v.push_back(NUM("sim.output_dt", Check::kPositive, sim.output_dt));
+    v.push_back(INT("sim.max_steps", Check::kAtLeast1, sim.max_steps));
+    v.push_back(NUM("sim.max_cpu_seconds", Check::kPositive, sim.max_cpu_seconds));
+    v.push_back(NUM("sim.ult_fraction", Check::kUnitInterval, sim.ult_fraction));
+    v.push_back(NUM("sim.d_limit", Check::kPositive, sim.d_limit));
+    v.push_back(NUM("sim.corner_window", Check::kPositive, sim.corner_window));
+    v.push_back(NUM("sim.projection_window", Check::kPositive, sim.projection_window));
+    // The defaults as text, from where each is defined (never a second
+    // copy here): a default-constructed Scenario, study_defaults for study.*.
+    const Scenario s0{};
+    for (KeyDef& d : v) d.info.def = default_text(d, s0);
     return v;
   }();
   return d;
+}
+
+std::string default_text(const KeyDef& d, const Scenario& s0) {
+  namespace sd = study_defaults;
+  const std::string& n = d.info.name;
+  if (n == "study.name") return sd::kName;
+  if (n == "study.runs") return std::to_string(sd::kRuns);
+  if (n == "study.seed") return std::to_string(sd::kSeed);
+  if (n == "study.sampler") return sd::kSampler;
+  if (n == "study.grid_sampler") return sd::kGridSampler;
+  if (n == "study.trajectories") return std::to_string(sd::kTrajectories);
+  if (d.get_text) return d.get_text(s0);  // "" (path.waypoints): unset
+  const double v = d.get_num(s0);
+  // NaN: the key has no default value (contact.D/G, controller.vn_max,
+  // path.wK); docs/INTERFACE.md says what holds when it is unset.
+  return std::isnan(v) ? "" : number_text(v, d.info.type);
 }
 
 const KeyDef* find_def(const std::string& name) {

@@ -10,6 +10,7 @@
 #include <boost/random/sobol.hpp>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <map>
 #include <set>
 #include <string>
@@ -732,4 +733,73 @@ TEST(SamplingGrid, ReplicatesMayBeDrawnBySobolOrLhs) {
               std::string::npos)
         << e.what();
   }
+}
+
+// Issue 15: the key table's defaults are derived from a default-constructed
+// Scenario and study_defaults. Each default read back through apply_key is
+// bit for bit the Scenario's own value, every key of a study file that sets
+// nothing equals it too (the study path adds no default of its own), and
+// the study.* defaults are the Study's.
+TEST(Keys, TableDefaultsEqualADefaultConstructedScenario) {
+  const Scenario s0{};
+  int scenario_keys = 0, unset = 0;
+  for (const KeyInfo& k : study_keys()) {
+    if (k.name.rfind("study.", 0) == 0) continue;
+    ++scenario_keys;
+    if (k.def.empty()) {
+      ++unset;
+      // No default value: the Scenario leaves the key unset (NaN or empty).
+      if (k.type == KeyType::kWord) {
+        EXPECT_EQ(scenario_text(s0, k.name), "") << k.name;
+      } else if (k.name == "controller.vn_max") {  // reported as its limit 5·v*
+        EXPECT_TRUE(std::isnan(s0.controller.vn_max));
+      } else if (k.name == "contact.D" || k.name == "contact.G") {  // reported from ε
+        EXPECT_FALSE(s0.physical_stiffness);
+        EXPECT_TRUE(std::isnan(k.name == "contact.D" ? s0.D : s0.G));
+      } else {
+        EXPECT_TRUE(std::isnan(scenario_number(s0, k.name))) << k.name;
+      }
+      continue;
+    }
+    Scenario s;
+    apply_key(s, k.name, k.def, "test");
+    for (const KeyInfo& other : study_keys()) {
+      if (other.name.rfind("study.", 0) == 0) continue;
+      EXPECT_EQ(scenario_text(s, other.name), scenario_text(s0, other.name))
+          << "applying " << k.name << " = " << k.def << " changed " << other.name;
+      if (other.type != KeyType::kWord) {
+        const double a = scenario_number(s, other.name), b = scenario_number(s0, other.name);
+        EXPECT_TRUE(std::memcmp(&a, &b, sizeof a) == 0) << k.name << " -> " << other.name;
+      }
+    }
+  }
+  EXPECT_GT(scenario_keys, 50);
+  EXPECT_EQ(unset, 4 + kSearchableWaypoints);  // D, G, vn_max, waypoints, w1..w12
+
+  // A study that sets nothing: run 0 is the default Scenario, key for key.
+  const Study st = study_from("");
+  Scenario r = scenario_at(st, 0, sampler_point(st, 0));
+  Scenario d = s0;
+  finalize_scenario(d);
+  for (const KeyInfo& k : study_keys()) {
+    if (k.name.rfind("study.", 0) == 0) continue;
+    const double a = scenario_number(r, k.name), b = scenario_number(d, k.name);
+    EXPECT_EQ(scenario_text(r, k.name), scenario_text(d, k.name)) << k.name;
+    EXPECT_TRUE(std::memcmp(&a, &b, sizeof a) == 0 || k.type == KeyType::kWord) << k.name;
+  }
+  // study.*: the table's text is the Study's value, and reads back as it.
+  auto def = [](const char* name) { return find_key(name)->def; };
+  EXPECT_EQ(def("study.runs"), std::to_string(st.runs));
+  EXPECT_EQ(def("study.seed"), std::to_string(st.seed));
+  EXPECT_EQ(def("study.sampler"), st.sampler);
+  EXPECT_EQ(def("study.grid_sampler"), st.grid_sampler);
+  EXPECT_EQ(def("study.trajectories"), std::to_string(st.trajectories));
+  EXPECT_EQ(def("study.name"), st.name);
+  const Study st2 = study_from(
+      "[study]\nruns = " + def("study.runs") + "\nseed = " + def("study.seed") +
+      "\ntrajectories = " + def("study.trajectories") + "\nname = " + def("study.name") + "\n");
+  EXPECT_EQ(st2.runs, st.runs);
+  EXPECT_EQ(st2.seed, st.seed);
+  EXPECT_EQ(st2.trajectories, st.trajectories);
+  EXPECT_EQ(st2.name, st.name);
 }

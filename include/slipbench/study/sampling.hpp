@@ -55,12 +55,12 @@ Distribution parse_distribution(const std::string& key, const std::string& text,
 struct Study {
   StudyFile file;    ///< entries after --set overrides
   std::string text;  ///< canonical study text (file.canonical_text())
-  std::string name = "study";
-  long runs = 1000;  ///< study.runs (per grid point for sampler = grid)
-  std::uint64_t seed = 1;
-  std::string sampler = "random";
+  std::string name = study_defaults::kName;
+  long runs = study_defaults::kRuns;  ///< study.runs (per grid point for sampler = grid)
+  std::uint64_t seed = study_defaults::kSeed;
+  std::string sampler = study_defaults::kSampler;
   /// sampler = grid: the sampler of the replicates (random, sobol, lhs).
-  std::string grid_sampler = "random";
+  std::string grid_sampler = study_defaults::kGridSampler;
   /// Grid replicates share their draws (results format 4); false for a study
   /// read from an older results file, whose grid runs drew by run index.
   bool paired_grid = true;
@@ -68,7 +68,7 @@ struct Study {
   const std::string& point_sampler() const { return sampler == "grid" ? grid_sampler : sampler; }
   /// Run i's replicate: i mod runs for a (paired) grid, else i.
   long replicate_of(long i) const;
-  long trajectories = 0;
+  long trajectories = study_defaults::kTrajectories;
   std::vector<std::string> keys;    ///< all scenario keys that are set, in key-table order
   std::vector<Distribution> dists;  ///< parallel to keys
   /// sampler = lhs: for the d-th random key (uniform, loguniform, normal, truncnormal,

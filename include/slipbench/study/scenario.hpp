@@ -111,9 +111,21 @@ struct SimSpec {
   double projection_window = 1.0;  ///< [m]
 };
 
+/// The study.* keys' defaults (docs/INTERFACE.md 3): Study's members
+/// (sampling.hpp) start from these and the key table states them, so each
+/// is written once.
+namespace study_defaults {
+inline constexpr const char* kName = "study";
+inline constexpr long kRuns = 1000;
+inline constexpr long kSeed = 1;
+inline constexpr const char* kSampler = "random";
+inline constexpr const char* kGridSampler = "random";
+inline constexpr long kTrajectories = 0;
+}  // namespace study_defaults
+
 /// All parameters of one closed-loop run (docs/INTERFACE.md's study keys).
 struct Scenario {
-  std::string name = "study";
+  std::string name = study_defaults::kName;
   RobotParams robot;
   ContactParams contact;
   ControllerParams controller;
@@ -121,7 +133,7 @@ struct Scenario {
   InitialSpec initial;
   SimSpec sim;
   bool physical_stiffness = false;  ///< contact.D/G were given (Assumption 2 normalization)
-  double D = 0, G = 0;              ///< physical stiffnesses when given [N]
+  double D = NAN, G = NAN;          ///< physical stiffnesses when given [N]; NaN: unset
   std::uint64_t stream_seed = 0;    ///< seed of this run's own random stream (random spline)
   /// The replicate of a grid point (sampler = grid: run index mod
   /// study.runs; every grid point's replicate j sees the same values of the
@@ -135,7 +147,10 @@ enum class KeyType { kReal, kInt, kBool, kWord };
 struct KeyInfo {
   std::string name;  ///< section.key
   KeyType type;
-  std::string def;      ///< default, as text ("" for unset keys)
+  /// The default as text ("" for a key with no default value), derived
+  /// from a default-constructed Scenario and study_defaults (the one
+  /// source); it reads back through apply_key as exactly that value.
+  std::string def;
   std::string allowed;  ///< human-readable description of valid values
 };
 
