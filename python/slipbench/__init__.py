@@ -219,14 +219,20 @@ def run(
     return s["out"], s
 
 
+# The options' defaults are the C++ structs' (falsify.hpp, estimate.hpp),
+# as the command line's are.
+_FALSIFY = _core.option_defaults()["falsify"]
+_ESTIMATE = _core.option_defaults()["estimate"]
+
+
 def falsify(
     study,
     out: Optional[str] = None,
-    objective: str = "envelope_ratio",
-    minimize: bool = False,
-    require: str = "lemma1",
-    budget: int = 300,
-    method: str = "cmaes",
+    objective: str = _FALSIFY["objective"],
+    minimize: bool = _FALSIFY["minimize"],
+    require: str = _FALSIFY["require"],
+    budget: int = _FALSIFY["budget"],
+    method: str = _FALSIFY["method"],
     threshold: Optional[float] = None,
     threads: Optional[int] = None,
     progress: bool = True,
@@ -256,10 +262,10 @@ def estimate(
     study,
     event: str,
     out: Optional[str] = None,
-    require: str = "lemma1",
-    method: str = "subset",
-    p0: float = 0.1,
-    per_level: int = 1000,
+    require: str = _ESTIMATE["require"],
+    method: str = _ESTIMATE["method"],
+    p0: float = _ESTIMATE["p0"],
+    per_level: int = _ESTIMATE["per_level"],
     threads: Optional[int] = None,
     progress: bool = True,
     resume: bool = False,

@@ -340,11 +340,12 @@ int cmd_boundary(const std::vector<std::string>& args) {
   std::string study;
   BoundaryOptions bo;
   opts.add_options()("help,h", "show this help")(
-      "key", po::value<std::string>(&bo.key)->default_value("contact.eps"), "the key to bisect")(
-      "lo", po::value<double>(&bo.lo)->default_value(1e-9), "lower end (the criterion must hold)")(
-      "hi", po::value<double>(&bo.hi)->default_value(1.0), "upper end (the criterion must fail)")(
+      "key", po::value<std::string>(&bo.key)->default_value(bo.key), "the key to bisect")(
+      "lo", po::value<double>(&bo.lo)->default_value(bo.lo), "lower end (the criterion must hold)")(
+      "hi", po::value<double>(&bo.hi)->default_value(bo.hi), "upper end (the criterion must fail)")(
       "linear", "bisect linearly (default: in log space)")(
-      "tol", po::value<double>(&bo.rel_tol)->default_value(0.02), "relative width to stop at")(
+      "tol", po::value<double>(&bo.rel_tol)->default_value(bo.rel_tol),
+      "relative width to stop at")(
       "inside", "criterion: outcome ok and bound_ratio <= 1 (default: outcome ok)")(
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)");
@@ -434,18 +435,19 @@ RunOptions writer_options(const po::variables_map& vm, const std::string& out,
 int cmd_falsify(const std::vector<std::string>& args) {
   po::options_description opts("falsify options");
   std::vector<std::string> sets;
-  std::string out, study, require = "lemma1";
+  // Every default below is the options struct's own (falsify.hpp).
   FalsifyOptions fo;
+  std::string out, study, require = require_name(fo.require_lemma1);
   long long seed = -1;
   int threads = 0;
   double threshold = NAN;
   opts.add_options()("help,h", "show this help")(
-      "objective", po::value<std::string>(&fo.objective)->default_value("envelope_ratio"),
+      "objective", po::value<std::string>(&fo.objective)->default_value(fo.objective),
       "the /runs metric to drive to its worst value")("minimize", "search for its minimum")(
-      "require", po::value<std::string>(&require)->default_value("lemma1"),
+      "require", po::value<std::string>(&require)->default_value(require),
       "lemma1: rank evaluations breaking Lemma 1's hypotheses last; none")(
-      "budget", po::value<long>(&fo.budget)->default_value(300), "total simulations")(
-      "method", po::value<std::string>(&fo.method)->default_value("cmaes"), "cmaes or random")(
+      "budget", po::value<long>(&fo.budget)->default_value(fo.budget), "total simulations")(
+      "method", po::value<std::string>(&fo.method)->default_value(fo.method), "cmaes or random")(
       "threshold", po::value<double>(&threshold),
       "counter-example beyond this value (default 1 for a maximized *_ratio)")(
       "seed", po::value<long long>(&seed), "override study.seed (the search's seed)")(
@@ -499,17 +501,18 @@ int cmd_falsify(const std::vector<std::string>& args) {
 int cmd_estimate(const std::vector<std::string>& args) {
   po::options_description opts("estimate options");
   std::vector<std::string> sets;
-  std::string out, study, require = "lemma1";
+  // Every default below is the options struct's own (estimate.hpp).
   EstimateOptions eo;
+  std::string out, study, require = require_name(eo.require_lemma1);
   long long seed = -1;
   int threads = 0;
   opts.add_options()("help,h", "show this help")("event", po::value<std::string>(&eo.event),
                                                  "'METRIC > X' or 'METRIC < X'")(
-      "require", po::value<std::string>(&require)->default_value("lemma1"),
+      "require", po::value<std::string>(&require)->default_value(require),
       "lemma1: the event needs Lemma 1's hypotheses held; none")(
-      "method", po::value<std::string>(&eo.method)->default_value("subset"), "subset or crude")(
-      "p0", po::value<double>(&eo.p0)->default_value(0.1), "conditional probability per level")(
-      "per-level", po::value<long>(&eo.per_level)->default_value(1000),
+      "method", po::value<std::string>(&eo.method)->default_value(eo.method), "subset or crude")(
+      "p0", po::value<double>(&eo.p0)->default_value(eo.p0), "conditional probability per level")(
+      "per-level", po::value<long>(&eo.per_level)->default_value(eo.per_level),
       "simulations per level (crude: in all)")("seed", po::value<long long>(&seed),
                                                "override study.seed")(
       "threads", po::value<int>(&threads), "worker threads (default: all cores)")(

@@ -450,6 +450,26 @@ PYBIND11_MODULE(_core, m) {
         return v;
       },
       py::arg("study_text"));
+  m.def("option_defaults", [] {
+    // The defaults of falsify's and estimate's options, from their structs
+    // (falsify.hpp, estimate.hpp): __init__.py's signatures take them from
+    // here, as the CLI's options do, so each is written once.
+    const FalsifyOptions f;
+    const EstimateOptions e;
+    py::dict fd, ed, out;
+    fd["objective"] = f.objective;
+    fd["minimize"] = f.minimize;
+    fd["require"] = require_name(f.require_lemma1);
+    fd["budget"] = f.budget;
+    fd["method"] = f.method;
+    ed["require"] = require_name(e.require_lemma1);
+    ed["method"] = e.method;
+    ed["p0"] = e.p0;
+    ed["per_level"] = e.per_level;
+    out["falsify"] = fd;
+    out["estimate"] = ed;
+    return out;
+  });
   m.def("outcome_names", &outcome_names);
   m.def("path_kinds", [] {
     std::vector<std::string> v;

@@ -197,6 +197,23 @@ def test_falsify_and_estimate_equal_cli(cli, root, tmp_path):
     assert s["estimate"] == ref
 
 
+def test_option_defaults_are_the_clis(cli):
+    """falsify's and estimate's keyword defaults are the command's (both read
+    them from the C++ options structs): parsed from `--help`'s (=value)."""
+    import inspect
+    import re
+
+    for command, names in (("falsify", ["objective", "require", "budget", "method"]),
+                           ("estimate", ["require", "method", "p0", "per_level"])):
+        helptext = cli(command, "--help").stdout
+        params = inspect.signature(getattr(slipbench, command)).parameters
+        for name in names:
+            m = re.search(r"--%s arg \(=([^)]*)\)" % name.replace("_", "-"), helptext)
+            assert m, f"{command} --help has no default for --{name}"
+            want = params[name].default
+            assert type(want)(m.group(1)) == want, (command, name, m.group(1), want)
+
+
 def test_simulate_releases_the_gil():
     """While one thread integrates, the main thread keeps running Python: it
     could not if the GIL were held (an ordering check, not a timing)."""

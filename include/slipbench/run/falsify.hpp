@@ -88,6 +88,10 @@ FalsifySummary summarize_falsify(const ResultsReader& in);
 /// "lemma1", false for "none"; InputError naming `option` (`--require`, or
 /// `require` from Python) otherwise.
 bool parse_require(const std::string& value, const std::string& option);
+/// The `require` value parse_require reads as `lemma1`: "lemma1" or "none".
+inline const char* require_name(bool lemma1) {
+  return lemma1 ? "lemma1" : "none";
+}
 
 /// Lemma 1's requirements on a /runs row (outcome ok, Assumption 1 and 4
 /// held, sat_fraction = 0).
