@@ -93,5 +93,9 @@ FalsifySummary summarize_falsify(const ResultsReader& in);
 /// "lemma1", false for "none"; InputError naming `option` (`--require`, or
 /// `require` from Python) otherwise.
 bool parse_require(const std::string& value, const std::string& option);
+/// The `require` value parse_require reads as `lemma1`: "lemma1" or "none".
+inline const char* require_name(bool lemma1) {
+  return lemma1 ? "lemma1" : "none";
+}
 
 }  // namespace slipbench
