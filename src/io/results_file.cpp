@@ -471,7 +471,15 @@ std::vector<long> ResultsReader::trajectory_indices() const {
     H5::Group g = impl_->file->openGroup("trajectories");
     for (hsize_t i = 0; i < g.getNumObjs(); ++i) {
       const std::string n = g.getObjnameByIdx(i);
-      if (n.rfind("run_", 0) == 0) v.push_back(std::stol(n.substr(4)));
+      if (n.rfind("run_", 0) != 0) continue;
+      // Only run_<index> (what write_trajectory_group names): anything else
+      // under /trajectories is not ours, and a file that is not ours is
+      // refused by name (std::stol would have escaped as a bare "stol").
+      const std::string d = n.substr(4);
+      if (d.empty() || d.size() > 18 || d.find_first_not_of("0123456789") != std::string::npos)
+        throw InputError(impl_->path + ": /trajectories/" + one_line_message(n) +
+                         " is not a stored run (expected run_<index>); not a slipbench file?");
+      v.push_back(std::stol(d));
     }
   } catch (const H5::Exception&) {
   }

@@ -119,3 +119,18 @@ def test_flips_anywhere_are_refused_or_harmless(stored, tmp_path):
             seen[x] += 1
     assert seen["refused"] > 0
     print(seen)
+
+
+@pytest.mark.parametrize("name", ["run_x", "run_", "run_-1", "run_99999999999999999999"])
+def test_a_foreign_trajectory_group_is_refused_by_name(stored, tmp_path, name):
+    """A group under /trajectories that write_trajectory_group would not name
+    (run_<index>) makes the file not ours: a one-line ValueError naming the
+    file and the group (it was a bare 'stol' from std::stol)."""
+    path = str(tmp_path / "foreign.h5")
+    shutil.copy(stored[0], path)
+    with h5py.File(path, "a") as f:
+        f["trajectories"].create_group(name)
+    with pytest.raises(ValueError) as e:
+        slipbench.read_runs(path)
+    msg = str(e.value)
+    assert "\n" not in msg and path in msg and name in msg, msg
