@@ -65,8 +65,10 @@ run: build python
 	@mkdir -p results
 	$(BUILD)/slipbench run --force --out results/default.h5 || [ $$? -eq 1 ]
 
+# BENCH_ARGS: .ci/run shortens the micro-benchmarks' minimum time (CI only
+# checks that the suite and its table run; its timings are not kept).
 bench: build
-	$(BUILD)/slipbench_bench --benchmark_out=$(BUILD)/bench.json --benchmark_out_format=json
+	$(BUILD)/slipbench_bench $(BENCH_ARGS) --benchmark_out=$(BUILD)/bench.json --benchmark_out_format=json
 	/usr/bin/python3 scripts/bench_table.py $(BUILD)/bench.json
 
 # Runs the studies and regenerates docs/RESULTS.md and docs/figures/.
