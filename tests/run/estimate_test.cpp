@@ -72,7 +72,10 @@ TEST(Estimate, SameOnOneAndTwoThreadsAndAfterKillNine) {
   EXPECT_GE(kills, 1);
   EXPECT_TRUE(rows_without_timing(out) == rows_without_timing(d + "/1.h5"));
   // SIGINT: exit 130 with the simulations done written, then --resume
-  // completes the identical estimation.
+  // completes the identical estimation. Not under ThreadSanitizer, which
+  // defers a signal landing on a thread asleep in libtbb's futex wait (see
+  // falsify_test); the release and ASan builds run it.
+#if !defined(__SANITIZE_THREAD__)
   {
     const std::string si = d + "/si.h5";
     Child c(with({"--threads", "1", "--out", si}), d + "/o", d + "/e");
@@ -86,6 +89,7 @@ TEST(Estimate, SameOnOneAndTwoThreadsAndAfterKillNine) {
     EXPECT_EQ(json_of(with({"--resume", "--out", si}), d), one);
     EXPECT_TRUE(rows_without_timing(si) == rows_without_timing(d + "/1.h5"));
   }
+#endif
   // The finished file: --resume replays it to the same result, unchanged.
   const std::string before = bytes(out);
   EXPECT_EQ(json_of(with({"--resume", "--out", out}), d), one);

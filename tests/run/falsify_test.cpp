@@ -107,6 +107,14 @@ TEST(Falsify, KillNineAndResumeGiveTheIdenticalSearch) {
   std::printf("[figures] falsify kill -9: %d trials, %d kills, every search identical\n", trials,
               kills);
   EXPECT_GE(kills, 1);
+#if defined(__SANITIZE_THREAD__)
+  // Not under ThreadSanitizer: it defers a signal that lands on a thread
+  // blocked in a call it does not intercept (a TBB worker or the journal
+  // writer asleep in libtbb's futex wait) until that thread wakes, so the
+  // stop can come after the last evaluation (exit 0; 2 of 6 trials under
+  // load). The release and ASan builds run this part.
+  return;
+#endif
   // SIGINT: exit 130 with the evaluations done written, then --resume.
   fs::remove(out);
   Child c({"falsify", study, "--budget", "120", "--threads", "1", "--quiet", "--out", out},
