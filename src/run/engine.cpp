@@ -11,6 +11,7 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <thread>
 
@@ -377,7 +378,12 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
     long index;
     std::vector<unsigned char> row;
   };
-  tbb::concurrent_bounded_queue<Item> queue;
+  // Pages from std::allocator (malloc), not TBB's cache_aligned_allocator:
+  // that one takes memory from libtbbmalloc, whose reuse of a page freed by
+  // the writer thread ThreadSanitizer cannot see (a false race between the
+  // writer's pop and a worker's push, make test-tsan). One item per run:
+  // cache alignment buys nothing here.
+  tbb::concurrent_bounded_queue<Item, std::allocator<Item>> queue;
   queue.set_capacity(512);
   std::atomic<long> computed{0}, failed{0};
   std::atomic<bool> abort{false};
