@@ -94,45 +94,49 @@ const std::vector<KeyDef>& defs() {
   static const std::vector<KeyDef> d = [] {
     std::vector<KeyDef> v;
     // study.* keys are read by the study layer; they are listed here so that
-    // one table validates every key of a file.
-    v.push_back({{"study.runs", KeyType::kInt, {}, "an integer >= 1"},
-                 Check::kAtLeast1,
-                 {},
-                 [](Scenario&, double) {},
-                 [](const Scenario&) { return NAN; },
-                 nullptr,
-                 nullptr});
-    v.push_back({{"study.seed", KeyType::kInt, {}, "an integer >= 0"},
-                 Check::kNonNegative,
-                 {},
-                 [](Scenario&, double) {},
-                 [](const Scenario&) { return NAN; },
-                 nullptr,
-                 nullptr});
-    v.push_back({{"study.sampler", KeyType::kWord, {}, "one of: random, sobol, lhs, grid"},
+    // one table validates every key of a file. Their defaults are
+    // study_defaults' (Study's members start from them too).
+    v.push_back(
+        {{"study.runs", KeyType::kInt, std::to_string(study_defaults::kRuns), "an integer >= 1"},
+         Check::kAtLeast1,
+         {},
+         [](Scenario&, double) {},
+         [](const Scenario&) { return NAN; },
+         nullptr,
+         nullptr});
+    v.push_back(
+        {{"study.seed", KeyType::kInt, std::to_string(study_defaults::kSeed), "an integer >= 0"},
+         Check::kNonNegative,
+         {},
+         [](Scenario&, double) {},
+         [](const Scenario&) { return NAN; },
+         nullptr,
+         nullptr});
+    v.push_back({{"study.sampler", KeyType::kWord, study_defaults::kSampler,
+                  "one of: random, sobol, lhs, grid"},
                  Check::kAny,
                  {"random", "sobol", "lhs", "grid"},
                  nullptr,
                  nullptr,
                  [](Scenario&, const std::string&) {},
                  [](const Scenario&) { return ""; }});
-    v.push_back({{"study.grid_sampler", KeyType::kWord, {}, "one of: random, sobol, lhs"},
+    v.push_back({{"study.grid_sampler", KeyType::kWord, study_defaults::kGridSampler,
+                  "one of: random, sobol, lhs"},
                  Check::kAny,
                  {"random", "sobol", "lhs"},
                  nullptr,
                  nullptr,
                  [](Scenario&, const std::string&) {},
                  [](const Scenario&) { return ""; }});
-    v.push_back({{"study.trajectories", KeyType::kInt, {}, "an integer >= 0"},
+    v.push_back({{"study.trajectories", KeyType::kInt,
+                  std::to_string(study_defaults::kTrajectories), "an integer >= 0"},
                  Check::kNonNegative,
                  {},
                  [](Scenario&, double) {},
                  [](const Scenario&) { return NAN; },
                  nullptr,
                  nullptr});
-    v.push_back({{"study.name",
-                  KeyType::kWord,
-                  {},
+    v.push_back({{"study.name", KeyType::kWord, study_defaults::kName,
                   "up to 200 letters, digits, '_', '-' and '.', starting with a letter, digit or "
                   "'_', no '..'"},
                  Check::kAny,
@@ -253,24 +257,17 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("sim.d_limit", Check::kPositive, sim.d_limit));
     v.push_back(NUM("sim.corner_window", Check::kPositive, sim.corner_window));
     v.push_back(NUM("sim.projection_window", Check::kPositive, sim.projection_window));
-    // The defaults as text, from where each is defined (never a second
-    // copy here): a default-constructed Scenario, study_defaults for study.*.
+    // The scenario keys' defaults as text, from a default-constructed
+    // Scenario (never a second copy here).
     const Scenario s0{};
-    for (KeyDef& d : v) d.info.def = default_text(d, s0);
+    for (KeyDef& d : v)
+      if (d.info.name.rfind("study.", 0) != 0) d.info.def = default_text(d, s0);
     return v;
   }();
   return d;
 }
 
 std::string default_text(const KeyDef& d, const Scenario& s0) {
-  namespace sd = study_defaults;
-  const std::string& n = d.info.name;
-  if (n == "study.name") return sd::kName;
-  if (n == "study.runs") return std::to_string(sd::kRuns);
-  if (n == "study.seed") return std::to_string(sd::kSeed);
-  if (n == "study.sampler") return sd::kSampler;
-  if (n == "study.grid_sampler") return sd::kGridSampler;
-  if (n == "study.trajectories") return std::to_string(sd::kTrajectories);
   if (d.get_text) return d.get_text(s0);  // "" (path.waypoints): unset
   const double v = d.get_num(s0);
   // NaN: the key has no default value (contact.D/G, controller.vn_max,
