@@ -236,6 +236,8 @@ add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(estimate_test tests/run/estimate_test.cpp)
 add_dependencies(estimate_test slipbench)
+slipbench_test(hardening3_test tests/run/hardening3_test.cpp)
+add_dependencies(hardening3_test slipbench)
 slipbench_test(cmaes_test tests/search/cmaes_test.cpp tests/search/pagmo_oracle.cpp)
 target_link_libraries(cmaes_test PRIVATE Pagmo::pagmo)
 # pagmo's objects are made and destroyed with Eigen configured as libpagmo

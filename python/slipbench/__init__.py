@@ -105,6 +105,12 @@ def _threads(threads: Optional[int]) -> int:
     return int(threads)
 
 
+def _budget(budget) -> int:
+    if int(budget) < 1:
+        raise ValueError(f"budget={budget}: expected an integer >= 1 or None (no limit)")
+    return int(budget)
+
+
 def _typed_record(record: Mapping[str, Any]) -> Dict[str, Any]:
     """A run's fields with /runs' types: ints, bools, floats and str."""
     out = {}
@@ -266,6 +272,7 @@ def estimate(
     method: str = _ESTIMATE["method"],
     p0: float = _ESTIMATE["p0"],
     per_level: int = _ESTIMATE["per_level"],
+    budget: Optional[int] = None,
     threads: Optional[int] = None,
     progress: bool = True,
     resume: bool = False,
@@ -276,14 +283,15 @@ def estimate(
     """The probability of a rare event ``'METRIC > X'`` (``slipbench
     estimate``). Returns (path, summary): the run counts and ``estimate``,
     the result as ``slipbench estimate --json`` gives it (p, cov, upper,
-    strata, ...)."""
+    not_rare, budget_exhausted, strata, ...). budget: at most this many
+    simulations in all (None: no limit), as ``--budget``."""
     text, is_path = _study(study)
     if not text:
         raise ValueError("estimate: give a study file (its distributions are integrated over)")
     s = _core.estimate(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
         event, require, method, float(p0), int(per_level),
-        _threads(threads), bool(progress), bool(resume), bool(force),
+        0 if budget is None else _budget(budget), _threads(threads), bool(progress), bool(resume), bool(force),
     )
     s["estimate"] = json.loads(s.pop("estimate_json"))
     return s["out"], s

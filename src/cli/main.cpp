@@ -55,7 +55,8 @@ const char* kUsage =
     "      [--out F.h5] [--resume] [--force] [--set ...] [--json]\n"
     "      search the study's distributions for the worst value of a /runs metric\n"
     "  estimate STUDY.ini --event 'METRIC > X' [--require lemma1|none] [--method subset|crude]\n"
-    "      [--p0 0.1] [--per-level N] [--seed S] [--threads T] [--out F.h5] [--resume] [--json]\n"
+    "      [--p0 0.1] [--per-level N] [--budget N] [--seed S] [--threads T] [--out F.h5]\n"
+    "      [--resume] [--json]\n"
     "      the probability of a rare event of a /runs metric (subset simulation)\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
@@ -514,8 +515,10 @@ int cmd_estimate(const std::vector<std::string>& args) {
       "method", po::value<std::string>(&eo.method)->default_value(eo.method), "subset or crude")(
       "p0", po::value<double>(&eo.p0)->default_value(eo.p0), "conditional probability per level")(
       "per-level", po::value<long>(&eo.per_level)->default_value(eo.per_level),
-      "simulations per level (crude: in all)")("seed", po::value<long long>(&seed),
-                                               "override study.seed")(
+      "simulations per level (crude: in all)")(
+      "budget", po::value<long>(&eo.budget),
+      "at most this many simulations in all (default: no limit)")(
+      "seed", po::value<long long>(&seed), "override study.seed")(
       "threads", po::value<int>(&threads), "worker threads (default: all cores)")(
       "out,o", po::value<std::string>(&out), "results file (default: <study.name>.estimate.h5)")(
       "resume", "continue an interrupted estimation into --out")(
@@ -534,6 +537,8 @@ int cmd_estimate(const std::vector<std::string>& args) {
     throw InputError("estimate: give a study file (its distributions are integrated over)");
   if (eo.event.empty()) throw InputError("estimate: --event 'METRIC > X' is required");
   eo.require_lemma1 = parse_require(require, "--require");
+  if (vm.count("budget") && eo.budget < 1)
+    throw InputError("--budget " + std::to_string(eo.budget) + ": expected an integer >= 1");
   const StudyFile f = study_with_overrides(study, vm, seed, sets);
   const Study st = make_study(f);
   check_estimate(st, eo);
@@ -543,8 +548,11 @@ int cmd_estimate(const std::vector<std::string>& args) {
   const EstimateResult r = estimate(st, eo, o, &sum);
   for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
   if (sum.interrupted) {
-    std::cout << "slipbench estimate: " << f.source << " -> " << o.out << ": interrupted after "
-              << sum.written << " simulations\n";
+    if (vm.count("json"))
+      std::cout << estimate_json(r, sum, o.out) << "\n";
+    else
+      std::cout << "slipbench estimate: " << f.source << " -> " << o.out << ": interrupted after "
+                << sum.written << " simulations\n";
     std::cerr << "interrupted: continue with  slipbench estimate ... --out " << o.out
               << " --resume\n";
     return 130;
@@ -559,13 +567,24 @@ int cmd_estimate(const std::vector<std::string>& args) {
   std::cout << "slipbench estimate: " << f.source << " -> " << o.out << "\n  " << r.simulations
             << " simulations (" << sum.computed << " now), " << fmt(sum.wall_seconds, "%.1f")
             << " s wall\n";
-  if (r.reached) {
+  if (r.budget_exhausted && r.options.method == "subset") {
+    std::cout << ev << ": not estimated: the budget of " << r.options.budget
+              << " simulations ran out; p < " << fmt(r.upper, "%.3g")
+              << " (approximate 95% bound from the levels finished)\n";
+  } else if (r.reached) {
+    const bool crude = r.options.method == "crude" || r.not_rare;
     std::cout << ev << " = " << fmt(r.p, "%.4g") << ", CoV " << fmt(r.cov, "%.3f") << " ("
-              << (r.options.method == "crude" ? "crude Monte Carlo" : "subset simulation");
-    if (r.options.method == "crude")
+              << (crude ? "crude Monte Carlo" : "subset simulation");
+    if (crude && (r.options.method == "crude" || r.strata.size() == 1))
       std::cout << ", 95% CI [" << fmt(r.ci_lo, "%.4g") << ", " << fmt(r.ci_hi, "%.4g") << "]";
     std::cout << ")\n";
-    if (r.options.method == "subset" && r.cov > 0)
+    if (r.options.method == "crude" && r.budget_exhausted)
+      std::cout << "  from " << r.simulations << " points, the budget (not --per-level "
+                << r.options.per_level << ")\n";
+    if (r.not_rare)
+      std::cout << "  the event is not rare (p >= p0 = " << fmt(r.options.p0)
+                << " at level 0): subset simulation is crude Monte Carlo here\n";
+    if (r.options.method == "subset" && !r.not_rare && r.cov > 0)
       std::cout << "  crude Monte Carlo would need (1 - p)/(p CoV^2) = "
                 << fmt((1 - r.p) / (r.p * r.cov * r.cov), "%.3g") << " simulations for this CoV\n";
   } else if (r.p > 0) {
@@ -584,8 +603,10 @@ int cmd_estimate(const std::vector<std::string>& args) {
   if (r.strata.size() > 1)
     for (const EstimateStratum& stt : r.strata)
       std::cout << "  " << stt.label << " (weight " << fmt(stt.weight, "%.3g") << "): "
-                << (stt.reached ? fmt(stt.p, "%.4g") + ", CoV " + fmt(stt.cov, "%.3f")
-                                : "not reached, p < " + fmt(stt.upper, "%.3g"))
+                << (!stt.finished ? "not finished (budget), p < " + fmt(stt.upper, "%.3g")
+                    : stt.reached ? fmt(stt.p, "%.4g") + ", CoV " + fmt(stt.cov, "%.3f") +
+                                        (stt.not_rare ? " (not rare: crude Monte Carlo)" : "")
+                                  : "not reached, p < " + fmt(stt.upper, "%.3g"))
                 << ", " << stt.simulations << " simulations\n";
   return 0;
 }

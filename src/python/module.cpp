@@ -206,7 +206,7 @@ py::dict falsify_py(const std::string& study, bool is_path,
 py::dict estimate_py(const std::string& study, bool is_path,
                      const std::vector<std::string>& overrides, const std::string& out_arg,
                      const std::string& event, const std::string& require,
-                     const std::string& method, double p0, long per_level, int threads,
+                     const std::string& method, double p0, long per_level, long budget, int threads,
                      bool progress, bool resume, bool force) {
   EstimateOptions eo;
   eo.event = event;
@@ -214,6 +214,9 @@ py::dict estimate_py(const std::string& study, bool is_path,
   eo.method = method;
   eo.p0 = p0;
   eo.per_level = per_level;
+  if (budget < 0)
+    throw InputError("budget=" + std::to_string(budget) + ": expected an integer >= 1 or None");
+  eo.budget = budget;
   if (eo.event.empty()) throw InputError("estimate: event='METRIC > X' is required");
   const StudyFile f = study_of(study, is_path, false, overrides);
   const Study st = make_study(f);
@@ -399,8 +402,8 @@ PYBIND11_MODULE(_core, m) {
         py::arg("progress"), py::arg("resume"), py::arg("force"));
   m.def("estimate", &estimate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"),
         py::arg("out"), py::arg("event"), py::arg("require"), py::arg("method"), py::arg("p0"),
-        py::arg("per_level"), py::arg("threads"), py::arg("progress"), py::arg("resume"),
-        py::arg("force"));
+        py::arg("per_level"), py::arg("budget"), py::arg("threads"), py::arg("progress"),
+        py::arg("resume"), py::arg("force"));
   m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
       "key_strata",

@@ -21,6 +21,7 @@
 #include "slipbench/study/sampling.hpp"
 #include "slipbench/study/scenario.hpp"
 #include "slipbench/study/study_file.hpp"
+#include "util/text.hpp"
 
 namespace slipbench {
 
@@ -50,6 +51,8 @@ double quantile(std::vector<double> v, double p) {
 
 namespace {
 
+using text::json_str;
+
 constexpr long kBlock = 4096;
 constexpr std::size_t kWorst = 3;
 constexpr int kMaxDistinct = 8;  // more distinct numbers than this: four bins
@@ -78,39 +81,6 @@ std::string shortest(double x) {
 
 std::string json_num(double x) {
   return std::isfinite(x) ? shortest(x) : "null";
-}
-
-std::string json_str(const std::string& s) {
-  std::string o = "\"";
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (c) {
-      case '"':
-        o += "\\\"";
-        break;
-      case '\\':
-        o += "\\\\";
-        break;
-      case '\n':
-        o += "\\n";
-        break;
-      case '\t':
-        o += "\\t";
-        break;
-      case '\r':
-        o += "\\r";
-        break;
-      default:
-        if (c < 0x20) {
-          char b[8];
-          std::snprintf(b, sizeof b, "\\u%04x", c);
-          o += b;
-        } else {
-          o += ch;
-        }
-    }
-  }
-  return o + "\"";
 }
 
 std::string pad(const std::string& s, std::size_t w) {

@@ -1,6 +1,7 @@
 #include "run/engine.hpp"
 
 #include <tbb/concurrent_queue.h>
+#include <tbb/info.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -46,6 +47,23 @@ std::string shard_text(const RunOptions& o) {
 
 }  // namespace
 
+int worker_threads(int requested, std::vector<std::string>* warnings) {
+  // The cores this process may run on (its affinity mask: a SLURM or cgroup
+  // limit counts), not the machine's. More workers than that cannot run a
+  // simulation sooner, and an arena of tens of thousands of slots crashed
+  // inside libtbbmalloc (issue 21, point 1) after TBB's multi-line warning.
+  const int cores = std::max(1, tbb::info::default_concurrency());
+  if (requested <= 0) return cores;
+  if (requested > cores) {
+    if (warnings)
+      warnings->push_back("threads = " + std::to_string(requested) + " is more than the " +
+                          std::to_string(cores) + " cores this process may use; used " +
+                          std::to_string(cores));
+    return cores;
+  }
+  return requested;
+}
+
 void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RunRef> refs,
                             int threads,
                             const std::function<std::vector<double>(const RunRef&)>& u_of,
@@ -60,7 +78,7 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ru
   // In batches of the thread count: memory holds at most that many
   // trajectories (each up to SimSpec::kMaxSamples rows), whatever
   // study.trajectories is. Each is re-simulated from its point u.
-  tbb::task_arena arena(threads > 0 ? threads : tbb::this_task_arena::max_concurrency());
+  tbb::task_arena arena(worker_threads(threads, nullptr));
   const std::size_t batch = static_cast<std::size_t>(arena.max_concurrency());
   for (std::size_t b = 0; b < pick.size(); b += batch) {
     const std::size_t n = std::min(batch, pick.size() - b);
@@ -117,11 +135,21 @@ struct Engine::Impl {
   long complete_rows = 0, complete_failed = 0;
   long computed = 0;
   std::vector<std::string> warnings;
+  std::string status;  // set_status: shown by the progress line instead of an ETA
   std::chrono::steady_clock::time_point t0;
+  std::chrono::steady_clock::time_point last_progress;  // the writer thread's, during evaluate
+  bool progress_shown = false;  // a progress line is on the terminal, not yet ended
+
+  /// Ends the progress line (before a message, the summary, or the end).
+  void end_progress() {
+    if (progress_shown) std::fprintf(stderr, "\n");
+    progress_shown = false;
+  }
 
   Impl(const Study& s, const RunOptions& o) : study(s), opt(o) {}
 
   ~Impl() {
+    end_progress();
     // A journal this engine created and never wrote a run to is removed
     // again, so a refused or failed start leaves nothing behind.
     if (jw && jw->created() && jw->records() == 0) {
@@ -193,6 +221,8 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
     : impl_(std::make_unique<Impl>(study, opt)) {
   Impl& m = *impl_;
   m.t0 = std::chrono::steady_clock::now();
+  m.last_progress = m.t0;
+  m.opt.threads = worker_threads(opt.threads, &m.warnings);
   m.strategy = strategy;
   m.shard = shard_text(opt);
   m.journal = opt.out + ".journal";
@@ -361,6 +391,23 @@ bool Engine::done(long index) const {
 long Engine::finished() const {
   return static_cast<long>(impl_->done.size());
 }
+void Engine::set_status(std::string status) {
+  impl_->status = std::move(status);
+}
+
+bool Engine::evaluate_blocks(long n, const std::function<bool(long, Proposal&)>& propose,
+                             const std::function<void(long, const unsigned char*)>& take) {
+  std::vector<unsigned char> rows;
+  for (long first = 0; first < n; first += kBlockPositions) {
+    const long m = std::min(kBlockPositions, n - first);
+    if (!evaluate(
+            m, [&](long k, Proposal& p) { return propose(first + k, p); }, &rows))
+      return false;
+    for (long k = 0; k < m; ++k)
+      take(first + k, rows.data() + static_cast<std::size_t>(k) * impl_->rs);
+  }
+  return true;
+}
 
 bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propose,
                       std::vector<unsigned char>* rows) {
@@ -394,7 +441,9 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   // Written by the writer thread only, read after it is joined.
   std::vector<std::pair<long, long>> journaled;
   std::thread writer([&] {
-    auto last = std::chrono::steady_clock::now();
+    // The engine's clock, not this call's: an adaptive strategy calls
+    // evaluate for every chain step, each shorter than the line's period.
+    auto& last = m.last_progress;
     for (;;) {
       Item it{-1, {}};
       queue.pop(it);
@@ -418,10 +467,18 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
           const double el = std::chrono::duration<double>(now - m.t0).count();
           const long done_now = m.already + m.computed + c;
           const double rate = (m.computed + c) / std::max(el, 1e-9);
-          const double eta = static_cast<double>(m.of_shard - done_now) / std::max(rate, 1e-9);
-          std::fprintf(stderr, "\r  %ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s   ",
-                       done_now, m.of_shard, failed.load(), rate, eta);
+          if (!m.status.empty()) {
+            // An adaptive strategy's plan is only an upper bound (estimate's
+            // levels): its own status instead of an ETA against it.
+            std::fprintf(stderr, "\r  %ld runs   %ld failed   %.1f runs/s   %s   ", done_now,
+                         failed.load(), rate, m.status.c_str());
+          } else {
+            const double eta = static_cast<double>(m.of_shard - done_now) / std::max(rate, 1e-9);
+            std::fprintf(stderr, "\r  %ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s   ",
+                         done_now, m.of_shard, failed.load(), rate, eta);
+          }
           std::fflush(stderr);
+          m.progress_shown = true;
         }
       } catch (...) {
         writer_error = std::current_exception();
@@ -481,7 +538,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
     }
   };
   {
-    const int nt = m.opt.threads > 0 ? m.opt.threads : tbb::this_task_arena::max_concurrency();
+    const int nt = worker_threads(m.opt.threads, nullptr);
     tbb::task_arena arena(nt);
     tasks::run_tasks(arena, static_cast<std::size_t>(nt), [&](std::size_t) { work(); });
   }
@@ -490,7 +547,10 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   m.computed += computed.load();
   m.done.insert(m.done.end(), journaled.begin(), journaled.end());
   std::sort(m.done.begin(), m.done.end());
-  if (m.opt.progress) std::fprintf(stderr, "\n");
+  // The line ends when the strategy is done with the engine (finish), not
+  // after each call, unless a message follows now.
+  const bool stopped = taken.load() < n || m.opt.stop.stop_requested();
+  if (writer_error || worker_error || stopped) m.end_progress();
   if (writer_error) {
     try {
       std::rethrow_exception(writer_error);
@@ -519,12 +579,13 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   }
   if (m.jw->restore_if_unlinked())
     m.warnings.push_back(m.journal + " was removed during the run; re-created it");
-  return taken.load() >= n && !m.opt.stop.stop_requested();
+  return !stopped;
 }
 
 RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&)>& extra,
                           const std::vector<long>* keep) {
   Impl& m = *impl_;
+  m.end_progress();
   RunSummary sum;
   auto mine = [&](long i) { return i >= 0 && i < m.planned && i % m.opt.shard_n == m.opt.shard_i; };
   sum.planned = m.of_shard;

@@ -27,7 +27,10 @@
 //    throws std::runtime_error naming the run, the journal kept (exit 4).
 //  * RunOptions::stop (SIGINT/SIGTERM in the CLI) stop the scheduling of new runs;
 //    evaluate() returns false and finish() writes what is done.
-// Memory: the proposals of one evaluate() call and 16 bytes per finished run.
+// Memory: the proposals and rows of one evaluate() call (one block with
+// evaluate_blocks) and 16 bytes per finished run.
+// Threads: RunOptions::threads, at most the cores the process may use
+// (worker_threads: a larger request is cut, with a warning).
 // Not thread-safe: one thread drives an Engine.
 #pragma once
 
@@ -80,8 +83,16 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ru
 /// recompute them with sim.jacobian = fd; --resume refuses such a file.
 bool computed_with_fd_before_0_4(const ResultsReader& r);
 
+/// The worker threads a request of `requested` gives: 0 (or less) all the
+/// cores this process may use (its affinity mask), a larger request than
+/// that the cores, with a line in `warnings` (if given) saying so.
+int worker_threads(int requested, std::vector<std::string>* warnings);
+
 class Engine {
  public:
+  /// The positions evaluate_blocks evaluates at once: its memory bound.
+  static constexpr long kBlockPositions = 4096;
+
   /// Opens the evaluation of `study` into opt.out for the strategy named
   /// `strategy` ("sample", or e.g. "falsify cmaes envelope_ratio max 300":
   /// a study's journal and results file belong to one strategy text, and
@@ -118,6 +129,20 @@ class Engine {
   /// evaluated. Throws as described above.
   bool evaluate(long n, const std::function<bool(long, Proposal&)>& propose,
                 std::vector<unsigned char>* rows = nullptr);
+
+  /// As evaluate, in blocks of at most kBlockPositions positions, handing
+  /// position k's row to take(k, row) in position order once its block is
+  /// done. Memory is one block of rows whatever n is, so a budget of 1e8 or
+  /// a subset level of 1e6 points is never held as rows at once (issue 21,
+  /// point 2). Returns false if stopped; the rows of the block under way
+  /// are then journaled but not handed on.
+  bool evaluate_blocks(long n, const std::function<bool(long, Proposal&)>& propose,
+                       const std::function<void(long, const unsigned char*)>& take);
+
+  /// A status the progress line shows instead of an ETA against `planned`
+  /// (which an adaptive strategy only bounds), e.g. "stratum 2/4, level 3".
+  /// Set between evaluate calls only (the writer thread reads it during one).
+  void set_status(std::string status);
 
   /// Writes the results file: the journal's rows sorted by index, `complete`
   /// as given, the worst runs' trajectories if complete (or, if `keep` is

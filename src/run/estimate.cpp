@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <map>
+#include <memory>
 #include <sstream>
 
 #include "run/engine.hpp"
@@ -23,6 +24,8 @@ namespace {
 
 constexpr long kMaxStrata = 256;
 constexpr int kMaxLevels = 40;
+constexpr long kMaxSubsetPerLevel = 1000000;
+constexpr long kMaxCrudePoints = 10000000;
 
 using text::trim;
 
@@ -69,11 +72,11 @@ std::string fmt17(double x) {
 }  // namespace
 
 void check_estimate(const Study& study, EstimateOptions& o) {
-  // --event 'METRIC > X' (>=, <, <= too).
-  const std::string e = o.event;
+  // --event 'METRIC > X' (>=, <, <= too). Messages quote an excerpt of it.
+  const std::string e = text::excerpt(o.event);
   std::size_t at = std::string::npos, len = 1;
   for (const char* op : {">=", "<=", ">", "<"}) {
-    const auto p = e.find(op);
+    const auto p = o.event.find(op);
     if (p != std::string::npos) {
       at = p;
       len = std::strlen(op);
@@ -85,23 +88,35 @@ void check_estimate(const Study& study, EstimateOptions& o) {
     throw InputError("--event '" + e +
                      "': expected 'METRIC > THRESHOLD' or 'METRIC < THRESHOLD', e.g. "
                      "'envelope_ratio > 1.5'");
-  o.metric = trim(e.substr(0, at));
-  const std::string num = trim(e.substr(at + len));
+  o.metric = trim(o.event.substr(0, at));
+  const std::string num = trim(o.event.substr(at + len));
   if (!parse_finite_number(num, o.threshold))
-    throw InputError("--event '" + e + "': the threshold '" + num + "' is not a finite number");
+    throw InputError("--event '" + e + "': the threshold '" + text::excerpt(num) +
+                     "' is not a finite number");
   const RowSchema& s = RowSchema::standard();
   const int f = s.find(o.metric);
   if (f < 0 || s.fields()[f].kind == RowField::Kind::kStr || o.metric == "index")
-    throw InputError("--event '" + e + "': '" + o.metric +
+    throw InputError("--event '" + e + "': '" + text::excerpt(o.metric) +
                      "' is not a numeric /runs metric (e.g. envelope_ratio, bound_ratio, "
                      "d_ult, u_max)");
+  if (RowSchema::is_timing(o.metric))
+    throw InputError("--event '" + e + "': '" + o.metric +
+                     "' is the run's CPU time, which depends on the machine: an estimate of it "
+                     "would not replay or resume; choose a metric of the run");
   if (o.method != "subset" && o.method != "crude")
-    throw InputError("--method '" + o.method + "': expected subset or crude");
+    throw InputError("--method '" + text::excerpt(o.method) + "': expected subset or crude");
   if (!(o.p0 > 0 && o.p0 <= 0.5))
     throw InputError("--p0 " + fmt6(o.p0) + ": expected a number in (0, 0.5]");
-  if (o.per_level < 10 || o.per_level > 10000000)
-    throw InputError("--per-level " + std::to_string(o.per_level) +
-                     ": expected an integer in [10, 1e7]");
+  // A subset level's N points are held in memory (its chains' states), about
+  // 100 + 24·dim bytes each; crude Monte Carlo streams its points.
+  const long max_n = o.method == "subset" ? kMaxSubsetPerLevel : kMaxCrudePoints;
+  if (o.per_level < 10 || o.per_level > max_n)
+    throw InputError(
+        "--per-level " + std::to_string(o.per_level) + ": expected an integer in [10, " +
+        (o.method == "subset" ? "1e6] with --method subset" : "1e7] with --method crude"));
+  if (o.budget < 0)
+    throw InputError("--budget " + std::to_string(o.budget) +
+                     ": expected an integer >= 1 (simulations in all; 0 or none: no limit)");
   if (o.method == "subset" && o.per_level * o.p0 < 2)
     throw InputError("--per-level " + std::to_string(o.per_level) + " with --p0 " + fmt6(o.p0) +
                      ": N·p0 must be at least 2 (chains to grow)");
@@ -128,6 +143,9 @@ std::string estimate_strategy(const EstimateOptions& o) {
      << " op=" << (o.greater ? ">" : "<") << " threshold=" << fmt17(o.threshold)
      << " require=" << (o.require_lemma1 ? "lemma1" : "none") << " p0=" << fmt17(o.p0)
      << " per_level=" << o.per_level;
+  // Only when set: the strategy texts of files written before --budget
+  // existed stay the same, so they resume.
+  if (o.budget > 0) os << " budget=" << o.budget;
   return os.str();
 }
 
@@ -139,38 +157,42 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
   long n_strata = 1;
   if (o.method == "subset")
     for (const ChoiceDim& c : choices) n_strata *= static_cast<long>(c.options);
+  // Crude Monte Carlo's points: per_level, or fewer within the budget.
+  const long n_crude = o.budget > 0 ? std::min(o.per_level, o.budget) : o.per_level;
   const long planned =
-      o.method == "crude" ? o.per_level : n_strata * o.per_level * static_cast<long>(kMaxLevels);
+      o.method == "crude" ? n_crude : n_strata * o.per_level * static_cast<long>(kMaxLevels);
   Engine engine(study, ro, estimate_strategy(o), {"stratum", "level", "chain", "weight"}, planned);
   const RowSchema& schema = engine.schema();
   const std::size_t rs = schema.row_size();
   const int f_metric = schema.find(o.metric);
 
-  // A finished file is re-read: the same algorithm replays on its rows.
-  std::map<long, std::vector<unsigned char>> stored;
-  if (engine.complete_already()) {
-    const ResultsReader r(ro.out);
-    std::vector<unsigned char> buf;
-    for (long first = 0; first < r.rows(); first += 4096) {
-      const long n = std::min<long>(4096, r.rows() - first);
-      r.read(first, n, buf);
-      for (long j = 0; j < n; ++j)
-        stored[r.schema().index(buf.data() + j * rs)].assign(buf.begin() + j * rs,
-                                                             buf.begin() + (j + 1) * rs);
-    }
-  }
+  // A finished file is re-read: the same algorithm replays on its rows,
+  // read block by block (indices are given out in order, 0, 1, 2, ..., so
+  // run i is row i of /runs).
+  std::unique_ptr<ResultsReader> stored;
+  if (engine.complete_already()) stored = std::make_unique<ResultsReader>(ro.out);
+  // Evaluates positions 0..n-1 (in blocks: memory is one block of rows) and
+  // hands each row to take(k, row) in order; false if stopped.
   auto evaluate = [&](long n, const std::function<bool(long, Proposal&)>& propose,
-                      std::vector<unsigned char>& rows) {
-    if (!engine.complete_already()) return engine.evaluate(n, propose, &rows);
-    rows.assign(static_cast<std::size_t>(n) * rs, 0);
+                      const std::function<void(long, const unsigned char*)>& take) {
+    if (!stored) return engine.evaluate_blocks(n, propose, take);
+    std::vector<unsigned char> buf;
     Proposal p;
-    for (long k = 0; k < n; ++k) {
-      propose(k, p);
-      const auto it = stored.find(p.index);
-      if (it == stored.end())
-        throw InputError(ro.out + ": run " + std::to_string(p.index) +
+    for (long first = 0; first < n; first += Engine::kBlockPositions) {
+      const long m = std::min(Engine::kBlockPositions, n - first);
+      propose(first, p);
+      const long i0 = p.index;
+      if (i0 < 0 || i0 + m > stored->rows())
+        throw InputError(ro.out + ": run " + std::to_string(i0 + m - 1) +
                          " of the estimation is missing (damaged file)");
-      std::memcpy(rows.data() + static_cast<std::size_t>(k) * rs, it->second.data(), rs);
+      stored->read(i0, m, buf);
+      for (long k = 0; k < m; ++k) {
+        const unsigned char* row = buf.data() + static_cast<std::size_t>(k) * rs;
+        if (schema.index(row) != i0 + k)
+          throw InputError(ro.out + ": run " + std::to_string(i0 + k) +
+                           " of the estimation is missing (damaged file)");
+        take(first + k, row);
+      }
     }
     return true;
   };
@@ -188,26 +210,25 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
   std::vector<double> levels_table;  // /levels rows
   long used = 0;
   bool stopped = false;
-  std::vector<unsigned char> rows;
   if (o.method == "crude") {
     long hits = 0;
-    while (used < o.per_level && !stopped) {
-      const long n = std::min<long>(4096, o.per_level - used);
-      stopped = !evaluate(
-          n,
-          [&](long k, Proposal& p) {
-            p.index = used + k;
-            Stream s(stream_seed(study.seed, static_cast<std::uint64_t>(p.index), 16));
-            p.u.assign(dim, 0);
-            for (double& x : p.u) x = s.uniform();
-            p.columns = {0, 0, -1, 1.0 / static_cast<double>(o.per_level)};
-            return true;
-          },
-          rows);
-      for (long k = 0; k < n && !stopped; ++k) hits += g_of(rows.data() + k * rs) > b;
-      used += n;
-    }
-    const long n = o.per_level;
+    engine.set_status("crude Monte Carlo, " + std::to_string(n_crude) + " points");
+    stopped = !evaluate(
+        n_crude,
+        [&](long k, Proposal& p) {
+          p.index = k;
+          Stream s(stream_seed(study.seed, static_cast<std::uint64_t>(p.index), 16));
+          p.u.assign(dim, 0);
+          for (double& x : p.u) x = s.uniform();
+          p.columns = {0, 0, -1, 1.0 / static_cast<double>(n_crude)};
+          return true;
+        },
+        [&](long, const unsigned char* row) {
+          hits += g_of(row) > b;
+          ++used;
+        });
+    res.budget_exhausted = o.budget > 0 && o.budget < o.per_level;
+    const long n = n_crude;
     const ClopperPearson ci = clopper_pearson(hits, n);
     res.simulations = used;
     res.ci_lo = ci.lo;
@@ -222,31 +243,40 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
     res.strata.push_back(st);
     levels_table.insert(levels_table.end(), {0, 0, b, st.p, static_cast<double>(hits), 0, st.cov});
   } else {
-    for (long s = 0; s < n_strata && !stopped; ++s) {
-      // The stratum's options, the last choice key varying fastest.
-      std::vector<std::size_t> opt(choices.size());
+    // Stratum s: its options (the last choice key varying fastest), label
+    // and probability.
+    auto stratum = [&](long s, std::vector<std::size_t>& opt) {
+      opt.assign(choices.size(), 0);
       EstimateStratum st;
-      {
-        long r = s;
-        for (std::size_t c = choices.size(); c-- > 0;) {
-          opt[c] = static_cast<std::size_t>(r % static_cast<long>(choices[c].options));
-          r /= static_cast<long>(choices[c].options);
-        }
-        st.weight = 1;
-        for (std::size_t c = 0; c < choices.size(); ++c) {
-          st.weight /= static_cast<double>(choices[c].options);
-          st.label += (c ? ", " : "") + choices[c].key + "=" + choices[c].labels[opt[c]];
-        }
-        if (st.label.empty()) st.label = "all";
+      long r = s;
+      for (std::size_t c = choices.size(); c-- > 0;) {
+        opt[c] = static_cast<std::size_t>(r % static_cast<long>(choices[c].options));
+        r /= static_cast<long>(choices[c].options);
       }
+      st.weight = 1;
+      for (std::size_t c = 0; c < choices.size(); ++c) {
+        st.weight /= static_cast<double>(choices[c].options);
+        st.label += (c ? ", " : "") + choices[c].key + "=" + choices[c].labels[opt[c]];
+      }
+      if (st.label.empty()) st.label = "all";
+      return st;
+    };
+    for (long s = 0; s < n_strata && !stopped; ++s) {
+      std::vector<std::size_t> opt;
+      EstimateStratum st = stratum(s, opt);
       SubsetSimulation::Options so;
       so.p0 = o.p0;
       so.n = o.per_level;
       so.threshold = b;
       so.max_levels = kMaxLevels;
       SubsetSimulation ss(dim, stream_seed(study.seed, static_cast<std::uint64_t>(s), 15), so);
+      bool cut = false;  // the budget ran out inside this stratum
       while (!ss.done()) {
-        const auto pts = ss.ask();
+        if (o.budget > 0 && used >= o.budget) {
+          cut = true;
+          break;
+        }
+        const auto& pts = ss.ask();
         if (ss.done()) break;
         const double level = ss.level();
         const std::vector<long> chains = ss.asked_chains();
@@ -254,8 +284,16 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
         double weight = st.weight / static_cast<double>(o.per_level);
         for (const auto& l : ss.result().levels) weight *= l.p;
         const long n = static_cast<long>(pts.size());
+        // Within the budget: its last simulations are made and recorded, the
+        // level is left unfinished.
+        const long take = o.budget > 0 ? std::min(n, o.budget - used) : n;
+        engine.set_status((n_strata > 1 ? "stratum " + std::to_string(s + 1) + "/" +
+                                              std::to_string(n_strata) + ", "
+                                        : std::string()) +
+                          "level " + std::to_string(ss.level()));
+        std::vector<double> g(static_cast<std::size_t>(take));
         if (!evaluate(
-                n,
+                take,
                 [&](long k, Proposal& p) {
                   p.index = used + k;
                   p.u.resize(dim);
@@ -272,31 +310,58 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
                                weight};
                   return true;
                 },
-                rows)) {
+                [&](long k, const unsigned char* row) { g[k] = g_of(row); })) {
           stopped = true;
           break;
         }
-        std::vector<double> g(n);
-        for (long k = 0; k < n; ++k) g[k] = g_of(rows.data() + k * rs);
+        used += take;
+        if (take < n) {
+          cut = true;
+          break;
+        }
         ss.tell(g);
-        used += n;
       }
       if (stopped) break;
       const SubsetSimulation::Result r = ss.result();
-      st.reached = r.reached;
-      st.p = r.p;
-      st.cov = r.cov;
-      st.upper = r.upper;
       st.simulations = r.simulations;
       st.levels = static_cast<int>(r.levels.size());
-      st.stalled = r.stalled;
       st.max_value = o.greater ? r.max_g : -r.max_g;
+      if (cut) {
+        // Not an estimate: the bound of the levels finished (1 before the first).
+        st.finished = false;
+        st.upper = ss.upper_bound();
+        res.budget_exhausted = true;
+      } else {
+        st.reached = r.reached;
+        st.p = r.p;
+        st.cov = r.cov;
+        st.upper = r.upper;
+        st.stalled = r.stalled;
+        // Ended at level 0 with the event reached: at least N·p0 of N
+        // independent points are in it, so this is crude Monte Carlo.
+        if (r.reached && r.levels.size() == 1) {
+          st.not_rare = true;
+          const ClopperPearson ci = clopper_pearson(r.levels[0].above, o.per_level);
+          st.ci_lo = ci.lo;
+          st.ci_hi = ci.hi;
+          st.upper = ci.hi;
+        }
+      }
       for (std::size_t j = 0; j < r.levels.size(); ++j) {
         const auto& l = r.levels[j];
         levels_table.insert(levels_table.end(), {static_cast<double>(s), static_cast<double>(j),
                                                  o.greater ? l.threshold : -l.threshold, l.p,
                                                  static_cast<double>(l.above), l.gamma, l.cov});
       }
+      res.strata.push_back(st);
+      if (cut) break;
+    }
+    // Strata the budget left unstarted: nothing known of them.
+    for (long s = static_cast<long>(res.strata.size()); res.budget_exhausted && s < n_strata; ++s) {
+      std::vector<std::size_t> opt;
+      EstimateStratum st = stratum(s, opt);
+      st.finished = false;
+      st.upper = 1;
       res.strata.push_back(st);
     }
     res.simulations = used;
@@ -309,13 +374,21 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
     if (st.reached) {
       res.p += st.weight * st.p;
       var += std::pow(st.weight * st.p * st.cov, 2);
-      res.upper += st.weight * (o.method == "crude" ? st.upper : st.p * (1 + 2 * st.cov));
+      res.upper += st.weight * (o.method == "crude" ? st.upper
+                                : st.not_rare       ? st.ci_hi
+                                                    : st.p * (1 + 2 * st.cov));
     } else {
       res.reached = false;
       res.upper += st.weight * st.upper;
     }
   }
   res.cov = res.p > 0 ? std::sqrt(var) / res.p : 0;
+  res.not_rare = !res.strata.empty() && o.method == "subset";
+  for (const EstimateStratum& st : res.strata) res.not_rare = res.not_rare && st.not_rare;
+  if (res.not_rare && res.strata.size() == 1) {
+    res.ci_lo = res.strata[0].ci_lo;
+    res.ci_hi = res.strata[0].ci_hi;
+  }
   const bool complete = !stopped;
   const RunSummary sum = engine.finish(complete, [&](ResultsWriter& w) {
     w.add_table("levels", {"stratum", "level", "threshold", "p", "above", "gamma", "cov"},

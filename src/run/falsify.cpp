@@ -11,6 +11,7 @@
 #include "run/falsify_internal.hpp"
 #include "search/cmaes.hpp"
 #include "slipbench/study/rng.hpp"
+#include "util/text.hpp"
 
 namespace slipbench {
 
@@ -141,17 +142,21 @@ void check_falsify(const Study& study, const FalsifyOptions& o) {
     for (const char* n : {"envelope_ratio", "bound_ratio", "e_ult", "d_ult", "d_max", "corner_dev",
                           "u_max", "sat_fraction", "alpha_ult", "speed_err_ult"})
       names += std::string(names.empty() ? "" : ", ") + n;
-    throw InputError("--objective '" + o.objective +
+    throw InputError("--objective '" + text::excerpt(o.objective) +
                      "': not a numeric /runs metric; allowed are the record's numeric fields, "
                      "e.g. " +
                      names);
   }
+  if (RowSchema::is_timing(o.objective))
+    throw InputError("--objective '" + o.objective +
+                     "': the run's CPU time depends on the machine, so a search driven by it "
+                     "would not replay or resume; choose a metric of the run");
   if (o.budget <= 0)
     throw InputError("--budget " + std::to_string(o.budget) + ": expected an integer >= 1");
   if (o.budget > 100000000)
     throw InputError("--budget " + std::to_string(o.budget) + ": at most 1e8 simulations");
   if (o.method != "cmaes" && o.method != "random")
-    throw InputError("--method '" + o.method + "': expected cmaes or random");
+    throw InputError("--method '" + text::excerpt(o.method) + "': expected cmaes or random");
   if (study.sampler == "grid")
     throw InputError(study.file.source +
                      ": falsify searches the study's distributions; grid(...) keys need "
@@ -175,8 +180,6 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
   const int n = static_cast<int>(study.dimensions());
   const std::uint64_t seed = stream_seed(study.seed, 0, 11);
   Tracker track(o, engine.schema());
-  const std::size_t rs = engine.schema().row_size();
-  std::vector<unsigned char> rows;
   // Evaluation k's own uniform point (the random method, and CMA-ES's
   // space-filling start): the same points whatever the batches.
   auto uniform_point = [&](long k) {
@@ -214,15 +217,20 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
   long used = 0, batch_no = 0;
   bool stopped = false;
   while (used < o.budget) {
+    // This batch's points, made as the engine asks for them: the
+    // exploration of a large budget is never held whole (a budget of 1e8
+    // explores 1e7 points: 20 GB of points and rows before the first
+    // simulation, issue 21 point 2). A point is a pure function of its
+    // evaluation index (or of the generation CMA-ES asked), so making it
+    // twice gives it bit for bit.
     std::vector<std::vector<double>> pts;
     double restart = 0, generation = 0;
+    long m = 0;
     const bool exploring = o.method == "random" || used < n_init;
     if (exploring) {
       generation = static_cast<double>(batch_no);
       restart = -1;  // the uniform phase
-      const long m = o.method == "random" ? kRandomBatch : n_init - used;
-      for (long k = 0; k < m; ++k)
-        pts.push_back(o.method == "random" ? uniform_point(used + k) : explore_point(used + k));
+      m = o.method == "random" ? kRandomBatch : n_init - used;
     } else {
       if (!es) {
         Cmaes::Options co;
@@ -233,32 +241,38 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
       restart = es->restarts();
       generation = static_cast<double>(es->generation());
       pts = es->ask();
+      m = static_cast<long>(pts.size());
     }
-    const long take = std::min<long>(static_cast<long>(pts.size()), o.budget - used);
-    const bool whole = engine.evaluate(
+    const long first = used;
+    auto point = [&](long k) {
+      if (!exploring) return pts[k];
+      return o.method == "random" ? uniform_point(first + k) : explore_point(first + k);
+    };
+    const long take = std::min<long>(m, o.budget - used);
+    std::vector<double> keys;
+    if (es) keys.reserve(static_cast<std::size_t>(take));
+    const bool whole = engine.evaluate_blocks(
         take,
         [&](long k, Proposal& p) {
-          p.index = used + k;
-          p.u = pts[k];
+          p.index = first + k;
+          p.u = point(k);
           p.columns = {restart, generation};
           return true;
         },
-        &rows);
+        [&](long k, const unsigned char* row) {
+          track.add(engine.schema(), row);
+          const double v = engine.schema().number(row, track.f_obj);
+          const double key =
+              search_key(o, v, !o.require_lemma1 || lemma1_requirements_held(engine.schema(), row));
+          if (es) keys.push_back(key);
+          if (key < best_key || best_u.empty()) {
+            best_key = key;
+            best_u = point(k);
+          }
+        });
     if (!whole) {
       stopped = true;
       break;
-    }
-    std::vector<double> keys;
-    for (long k = 0; k < take; ++k) {
-      const unsigned char* row = rows.data() + static_cast<std::size_t>(k) * rs;
-      track.add(engine.schema(), row);
-      const double v = engine.schema().number(row, track.f_obj);
-      keys.push_back(
-          search_key(o, v, !o.require_lemma1 || lemma1_requirements_held(engine.schema(), row)));
-      if (keys.back() < best_key || best_u.empty()) {
-        best_key = keys.back();
-        best_u = pts[k];
-      }
     }
     if (es && take == static_cast<long>(pts.size())) es->tell(keys);
     used += take;

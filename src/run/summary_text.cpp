@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <sstream>
 
+#include "util/text.hpp"
+
 namespace slipbench {
 
 std::string fmt(double v, const char* f) {
@@ -68,27 +70,40 @@ ReportOptions report_options_for(const ResultsReader& r, bool json) {
 }
 
 std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out) {
+  using text::json_str;
   auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  auto flag = [](bool b) { return b ? "true" : "false"; };
   std::ostringstream os;
-  os << "{\"event\": \"" << r.options.metric << (r.options.greater ? " > " : " < ")
-     << fmt(r.options.threshold, "%.17g") << "\", \"require\": \""
-     << (r.options.require_lemma1 ? "lemma1" : "none") << "\", \"method\": \"" << r.options.method
-     << "\", \"reached\": " << (r.reached ? "true" : "false")
-     << ", \"p\": " << (r.reached ? num(r.p) : std::string("null"))
-     << ", \"cov\": " << (r.reached ? num(r.cov) : std::string("null"))
-     << ", \"upper\": " << num(r.upper) << ", \"simulations\": " << r.simulations;
-  if (r.options.method == "crude")
+  // An interrupted estimation has no result yet: its counts only, so that a
+  // script reading --json still reads JSON (issue 21, point 9).
+  const bool result = !sum.interrupted;
+  os << "{\"event\": "
+     << json_str(r.options.metric + (r.options.greater ? " > " : " < ") +
+                 fmt(r.options.threshold, "%.17g"))
+     << ", \"require\": \"" << (r.options.require_lemma1 ? "lemma1" : "none")
+     << "\", \"method\": \"" << r.options.method << "\", \"budget\": "
+     << (r.options.budget > 0 ? std::to_string(r.options.budget) : std::string("null"))
+     << ", \"reached\": " << flag(result && r.reached)
+     << ", \"p\": " << (result && r.reached ? num(r.p) : std::string("null"))
+     << ", \"cov\": " << (result && r.reached ? num(r.cov) : std::string("null"))
+     << ", \"upper\": " << (result ? num(r.upper) : std::string("null"))
+     << ", \"not_rare\": " << flag(result && r.not_rare)
+     << ", \"budget_exhausted\": " << flag(result && r.budget_exhausted)
+     << ", \"simulations\": " << (result ? r.simulations : sum.written);
+  if (result && (r.options.method == "crude" || (r.not_rare && r.strata.size() == 1)))
     os << ", \"ci\": [" << num(r.ci_lo) << ", " << num(r.ci_hi) << "]";
   os << ", \"strata\": [";
-  for (std::size_t i = 0; i < r.strata.size(); ++i) {
+  for (std::size_t i = 0; result && i < r.strata.size(); ++i) {
     const EstimateStratum& st = r.strata[i];
-    os << (i ? ", " : "") << "{\"stratum\": \"" << st.label << "\", \"weight\": " << num(st.weight)
-       << ", \"reached\": " << (st.reached ? "true" : "false") << ", \"p\": " << num(st.p)
-       << ", \"cov\": " << num(st.cov) << ", \"upper\": " << num(st.upper)
-       << ", \"levels\": " << st.levels << ", \"stalled\": " << (st.stalled ? "true" : "false")
-       << ", \"simulations\": " << st.simulations << "}";
+    os << (i ? ", " : "") << "{\"stratum\": " << json_str(st.label)
+       << ", \"weight\": " << num(st.weight) << ", \"reached\": " << flag(st.reached)
+       << ", \"p\": " << num(st.p) << ", \"cov\": " << num(st.cov)
+       << ", \"upper\": " << num(st.upper) << ", \"levels\": " << st.levels
+       << ", \"stalled\": " << flag(st.stalled) << ", \"not_rare\": " << flag(st.not_rare);
+    if (st.not_rare) os << ", \"ci\": [" << num(st.ci_lo) << ", " << num(st.ci_hi) << "]";
+    os << ", \"finished\": " << flag(st.finished) << ", \"simulations\": " << st.simulations << "}";
   }
-  os << "], \"out\": \"" << out << "\", \"interrupted\": " << (sum.interrupted ? "true" : "false")
+  os << "], \"out\": " << json_str(out) << ", \"interrupted\": " << flag(sum.interrupted)
      << ", \"wall_seconds\": " << fmt(sum.wall_seconds, "%.3f") << "}";
   return os.str();
 }

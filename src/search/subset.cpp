@@ -1,6 +1,7 @@
 #include "search/subset.hpp"
 
 #include <algorithm>
+#include <boost/math/special_functions/beta.hpp>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -33,7 +34,26 @@ std::vector<double> normals(std::uint64_t seed, std::uint64_t salt, long k, int 
   return z;
 }
 
+/// One-sided upper confidence bound of level 1 − alpha on a binomial
+/// proportion with k successes in n trials (Clopper–Pearson; k and n may be
+/// effective, non-integer counts).
+double cp_upper(double k, double n, double alpha) {
+  if (!(n > 0) || k >= n) return 1.0;
+  if (k <= 0) return 1.0 - std::pow(alpha, 1.0 / n);
+  return boost::math::ibeta_inv(k + 1.0, n - k, 1.0 - alpha);
+}
+
 }  // namespace
+
+double SubsetSimulation::upper_bound() const {
+  const double alpha = 0.05 / static_cast<double>(std::max<std::size_t>(1, levels_.size()));
+  double u = 1.0;
+  for (const Level& l : levels_) {
+    const double n = static_cast<double>(opt_.n) / (1.0 + std::max(l.gamma, 0.0));
+    u *= cp_upper(static_cast<double>(l.above) * n / static_cast<double>(opt_.n), n, alpha);
+  }
+  return u;
+}
 
 SubsetSimulation::SubsetSimulation(int dim, std::uint64_t seed, const Options& opt)
     : dim_(dim), seed_(seed), opt_(opt) {
@@ -189,13 +209,9 @@ void SubsetSimulation::finish_level() {
     done_ = true;
     reached_ = last && above > 0;
     if (!reached_) {
-      // Π of the levels before, times: the last region's probability (an
-      // upper bound, the event lies inside it) or, with no point above it,
-      // the one-sided 95 % bound 1 − 0.05^(1/N) on 0 of N.
-      double before = 1;
-      for (std::size_t j = 0; j + 1 < levels_.size(); ++j) before *= levels_[j].p;
-      upper_ =
-          before * (above > 0 && !last ? pj : 1 - std::pow(0.05, 1.0 / static_cast<double>(n)));
+      // The event lies inside the last level's region {g > b_j} (b_j < b),
+      // or, with no point above b_j, its bound is that of 0 of N points.
+      upper_ = upper_bound();
       stalled_ = stalled || (above == 0 && !last);  // ties at the top: no level above
     }
     return;

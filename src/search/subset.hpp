@@ -19,7 +19,7 @@
 //   thresholds stall (two levels in a row rising by less than 1e-4 of their
 //   size: they close in on the supremum of g, below b), or max_levels; in
 //   those the event is not reached: result().reached = false, with an upper
-//   bound (the last region's probability, which holds the event).
+//   bound on p (upper_bound(), below).
 // p = Π p_j; its coefficient of variation is Au & Beck's (eqs. 26-29): per
 // level δ_j² = (1 − p_j)/(N p_j)·(1 + γ_j), γ_j = 2 Σ_τ (n_τ/N) ρ_j(τ) from
 // the chains' indicator autocorrelation ρ_j at lag τ (n_τ pairs), γ_0 = 0,
@@ -77,6 +77,15 @@ class SubsetSimulation {
   int level() const { return static_cast<int>(levels_.size()); }
   const std::vector<long>& asked_chains() const { return asked_chain_; }
   Result result() const;
+  /// An approximate 95 % upper bound on P(g > b_L) for the last finished
+  /// level L (so on p, whose event lies inside it), from the finished
+  /// levels only: Π_j of the one-sided Clopper–Pearson bound on level j's
+  /// p_j at confidence 1 − 0.05/L (Bonferroni over the L factors), each
+  /// from the level's effective sample N/(1 + max(γ_j, 0)) (its chains are
+  /// correlated). 1 before the first level. A bound of the levels' point
+  /// estimates alone (Π p_j) is no bound: 161 simulations of 10 a level
+  /// printed p < 1.4e-9 (issue 21, point 9); this one is ≈ 1e-3 there.
+  double upper_bound() const;
 
  private:
   struct Chain {

@@ -208,3 +208,42 @@ TEST(Subset, UnreachableEventGivesAnUpperBound) {
   EXPECT_TRUE(r.stalled);  // the thresholds close in on sup g = 1, below 2
   EXPECT_LT(r.levels.size(), 20u);
 }
+
+// The bound of an unfinished estimate must be one its simulations support
+// (issue 21, point 9: 161 simulations printed p < 1.4e-9). Over many
+// seeds, a search cut after at most 4 levels of 20 points bounds P(g > b_last),
+// the probability of its last level's region (known exactly for a linear
+// g), at least 95 % of the time. The levels' point estimate Π p_j, which
+// the old bound was, covers it about half the time: this test fails on it.
+TEST(Subset, UpperBoundOfACutSearchCoversItsRegion) {
+  const int seeds = 400;
+  int covered = 0, covered_by_estimate = 0;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    SubsetSimulation::Options o;
+    o.n = 20;
+    o.p0 = 0.2;
+    o.threshold = 8.0;  // out of reach in 4 levels
+    o.max_levels = 4;
+    SubsetSimulation ss(2, static_cast<std::uint64_t>(seed), o);
+    while (!ss.done()) {
+      const auto& pts = ss.ask();
+      if (ss.done()) break;
+      std::vector<double> v;
+      for (const auto& z : pts) v.push_back(linear(z));
+      ss.tell(v);
+    }
+    const auto r = ss.result();
+    ASSERT_FALSE(r.reached);
+    ASSERT_GE(r.levels.size(), 1u);  // 4, or fewer where ties end it (above = 0)
+    const double truth = phi_upper(r.levels.back().threshold);
+    double estimate = 1;
+    for (const auto& l : r.levels) estimate *= l.p;
+    covered += r.upper >= truth;
+    covered_by_estimate += estimate >= truth;
+    EXPECT_DOUBLE_EQ(r.upper, ss.upper_bound());
+  }
+  std::printf("[figures] cut search: bound covers %d of %d, the levels' estimate %d\n", covered,
+              seeds, covered_by_estimate);
+  EXPECT_GE(covered, static_cast<int>(0.95 * seeds));
+  EXPECT_LT(covered_by_estimate, static_cast<int>(0.8 * seeds));
+}

@@ -48,8 +48,11 @@ class Child {
   /// Starts SLIPBENCH_BINARY with `args`. fsize_limit >= 0 sets RLIMIT_FSIZE
   /// (bytes) in the child: writes past it fail with EFBIG, as on a full disk.
   /// `cwd`: the child's working directory ("" keeps the parent's).
+  /// as_limit >= 0 sets RLIMIT_AS (bytes of address space): an allocation
+  /// past it fails (std::bad_alloc) instead of taking the machine's memory.
   Child(const std::vector<std::string>& args, const std::string& out_file,
-        const std::string& err_file, long fsize_limit = -1, const std::string& cwd = "")
+        const std::string& err_file, long fsize_limit = -1, const std::string& cwd = "",
+        long as_limit = -1)
       : out_(out_file), err_(err_file) {
     std::vector<std::string> a = {binary_under_test()};
     a.insert(a.end(), args.begin(), args.end());
@@ -66,6 +69,10 @@ class Child {
       if (fsize_limit >= 0) {
         rlimit rl{static_cast<rlim_t>(fsize_limit), static_cast<rlim_t>(fsize_limit)};
         setrlimit(RLIMIT_FSIZE, &rl);
+      }
+      if (as_limit >= 0) {
+        rlimit rl{static_cast<rlim_t>(as_limit), static_cast<rlim_t>(as_limit)};
+        setrlimit(RLIMIT_AS, &rl);
       }
       if (!cwd.empty() && chdir(cwd.c_str()) != 0) _exit(126);
       const int o = open(out_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);

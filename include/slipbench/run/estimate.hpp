@@ -15,9 +15,12 @@
 //           p = Σ P(stratum)·p_stratum, Var = Σ P(stratum)²·Var_stratum.
 //   crude   plain Monte Carlo: --per-level N uniform points; p = k/N with its
 //           Clopper-Pearson interval.
-// Where no sample reaches the event (a stratum, or all of it), the result is
-// an approximate 95 % upper bound, never a number that looks like an
-// estimate.
+// Where no sample reaches the event (a stratum, or all of it), or the budget
+// runs out first, the result is an approximate 95 % upper bound that its
+// simulations support (SubsetSimulation::upper_bound), never a number that
+// looks like an estimate. An event that is not rare (at least N·p0 of the
+// first N points) ends at level 0: that is crude Monte Carlo, said so
+// (EstimateStratum::not_rare) with its Clopper–Pearson interval.
 //
 // Output (strategy "estimate ..."): every simulation in /runs with columns
 // stratum, level, chain (−1: level 0) and weight, the probability a point of
@@ -47,7 +50,12 @@ struct EstimateOptions {
   bool require_lemma1 = true;
   std::string method = "subset";  ///< subset or crude
   double p0 = 0.1;                ///< conditional probability of a level, in (0, 0.5]
-  long per_level = 1000;          ///< points per level N, in [10, 1e7]; subset: N·p0 ≥ 2
+  long per_level =
+      1000;  ///< points per level N: subset in [10, 1e6] with N·p0 ≥ 2; crude [10, 1e7]
+  /// At most this many simulations in all (0: no limit). A subset estimate
+  /// that runs out is reported as not estimated, with the bound its levels
+  /// support; crude Monte Carlo takes min(per_level, budget) points.
+  long budget = 0;
 };
 
 /// One stratum (a combination of the choice keys' options) of an estimate.
@@ -60,6 +68,12 @@ struct EstimateStratum {
   int levels = 0;
   bool stalled = false;  ///< not reached: the thresholds stalled below the event's
   double max_value = 0;  ///< the largest metric value seen (event direction)
+  /// The event is not rare here: at least N·p0 of level 0's points are in
+  /// it, so the estimate is crude Monte Carlo on those N points, with its
+  /// Clopper–Pearson 95 % interval ci_lo, ci_hi.
+  bool not_rare = false;
+  double ci_lo = 0, ci_hi = 0;
+  bool finished = true;  ///< false: the budget ran out before this stratum ended
 };
 
 /// What an estimation found (the JSON of `estimate --json`, docs/INTERFACE.md
@@ -70,8 +84,10 @@ struct EstimateResult {
   double p = 0;          ///< Σ over reached strata
   double cov = 0;
   double upper = 0;             ///< approximate 95 % upper bound (strata not reached added)
-  double ci_lo = 0, ci_hi = 0;  ///< crude: Clopper-Pearson 95 %
+  double ci_lo = 0, ci_hi = 0;  ///< crude (or one stratum not rare): Clopper-Pearson 95 %
   long simulations = 0;
+  bool budget_exhausted = false;  ///< --budget ran out: not an estimate (see upper)
+  bool not_rare = false;          ///< every stratum is not_rare
   std::vector<EstimateStratum> strata;
 };
 
