@@ -64,6 +64,7 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS studies/default.i
 add_library(slipbench_core
   ${CMAKE_CURRENT_BINARY_DIR}/default_study.cpp
   src/model/plant.cpp
+  src/model/contact_law.cpp
   src/model/path.cpp
   src/model/controller.cpp
   src/model/laws/registry.cpp
@@ -198,6 +199,7 @@ add_dependencies(cli_test slipbench)
 slipbench_test(lemma1_test tests/sim/lemma1_test.cpp)
 slipbench_test(alloc_test tests/sim/alloc_test.cpp)
 slipbench_test(jacobian_test tests/sim/jacobian_test.cpp)
+slipbench_test(realism_test tests/sim/realism_test.cpp)
 slipbench_test(sampling_test tests/study/sampling_test.cpp)
 slipbench_test(runner_test tests/run/runner_test.cpp)
 # The engine's task runner, an internal header (src/run/tasks.hpp).

@@ -330,6 +330,33 @@ void BM_LapTight(benchmark::State& st) {
 }
 BENCHMARK(BM_LapTight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->MinTime(0.2);
 
+// Sampled-data control (docs/MODEL.md 6c): the lap of BM_Lap (Rosenbrock,
+// exact Jacobian) continuous (rate 0) and at 20 and 100 Hz, rigid and soft
+// (ε = 1e-3). Issue 22 asks the 100 Hz lap to cost at most 3 continuous laps.
+const double kRates[] = {0, 20, 100};
+void BM_LapSampled(benchmark::State& st) {
+  const double eps = st.range(1) == 0 ? 0.0 : 1e-3;
+  Scenario sc = lap_scenario(eps, "rosenbrock");
+  const double f = kRates[st.range(0)];
+  if (f > 0) sc.controller.rate = f;
+  RunRecord r;
+  for (auto _ : st) {
+    r = simulate(sc);
+    benchmark::DoNotOptimize(r);
+  }
+  st.counters["steps"] = static_cast<double>(r.steps);
+  st.counters["rejected"] = static_cast<double>(r.rejected_steps);
+  st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
+  char label[64];
+  std::snprintf(label, sizeof label, "%s eps=%g",
+                f > 0 ? (std::to_string(static_cast<int>(f)) + " Hz").c_str() : "continuous", eps);
+  st.SetLabel(label);
+}
+BENCHMARK(BM_LapSampled)
+    ->ArgsProduct({{0, 1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(0.2);
+
 std::string tmp_out(const char* name) {
   return "/tmp/slipbench_bench_" + std::to_string(getpid()) + "_" + name + ".h5";
 }

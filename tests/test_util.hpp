@@ -38,6 +38,8 @@ inline std::map<std::string, std::vector<double>> read_reference(const std::stri
   H5::H5File f(data_path(file), H5F_ACC_RDONLY);
   std::map<std::string, std::vector<double>> out;
   for (const char* c : kTrajectoryColumns) {
+    // Reference files written before 0.5 lack the measurement columns.
+    if (!H5Lexists(f.getId(), (std::string("trajectory/") + c).c_str(), H5P_DEFAULT)) continue;
     H5::DataSet ds = f.openDataSet(std::string("trajectory/") + c);
     hsize_t n = 0;
     ds.getSpace().getSimpleExtentDims(&n);

@@ -9,6 +9,8 @@
 namespace slipbench {
 
 namespace {
+// The run's counters. Study keys are float64 whatever their type
+// (path.spline_points, controller.delay): one kind for every key column.
 bool is_integer_field(const std::string& n) {
   return n == "index" || n == "replicate" || n == "steps" || n == "rejected_steps" ||
          n == "rhs_evals" || n == "jac_evals" || n == "branch_switches" || n == "time_events";
@@ -62,6 +64,13 @@ RowSchema RowSchema::standard() {
         f.name.rfind("controller.k_", 0) == 0 ||
         // 0.4: the speed issue.
         f.name == "sim.jacobian" ||
+        // 0.5: realistic uncertainty (docs/MODEL.md 3b, 6b, 6c).
+        f.name == "contact.model" || f.name == "contact.mu" || f.name == "contact.C" ||
+        f.name == "contact.axle_load" || f.name == "controller.m_hat" ||
+        f.name == "controller.Ic_hat" || f.name == "controller.Iw_hat" ||
+        f.name == "controller.rate" || f.name == "controller.delay" ||
+        f.name.rfind("sensor.", 0) == 0 || f.name == "friction_use_max" ||
+        f.name == "beyond_peak_fraction" ||
         (f.name.rfind("path.w", 0) == 0 && f.name.size() > 6 && std::isdigit(f.name[6])))
       f.optional = true;
   return RowSchema(std::move(v));

@@ -46,6 +46,8 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
       {"transient_ratio", r.transient_ratio},
       {"sat_fraction", r.sat_fraction},
       {"u_max", r.u_max},
+      {"friction_use_max", r.friction_use_max},
+      {"beyond_peak_fraction", r.beyond_peak_fraction},
       {"t_end_used", r.t_end},
       {"path_length", r.path_length},
       {"t_reached", r.t_reached},
@@ -94,7 +96,9 @@ void write_trajectory_file(const std::string& path, const Trajectory& traj, cons
     h5::put_str_attr(*file, "format", "slipbench-trajectory");
     // 2: string attributes are fixed-length, as in results files (1 wrote
     // variable-length ones; readers take either).
-    h5::put_num_attr<int>(*file, "format_version", H5::PredType::NATIVE_INT, 2);
+    // 3: the measurement columns x1_meas, x2_meas, theta_meas (0.5); a
+    // reader fills them with NaN in format 2 files.
+    h5::put_num_attr<int>(*file, "format_version", H5::PredType::NATIVE_INT, 3);
     h5::put_str_attr(*file, "slipbench_version", SLIPBENCH_VERSION);
     {
       H5::DataSet s = file->createDataSet("study", str, scalar);

@@ -17,6 +17,20 @@ Vec5 rate_direction(const State& y, const Trig& tr, const Mat52& S, const Plant&
 }
 }  // namespace
 
+Controller::Controller(const ControllerParams& params, const Plant& plant, const Path& path)
+    : p_(params), plant_(&plant), path_(&path), law_(&law(params.law)) {
+  // docs/MODEL.md 6b. Without hats these are the plant's own bits (the same
+  // products in the same order as Plant's constructor), so the default run
+  // is unchanged.
+  const RobotParams& rb = plant.robot();
+  const auto or_true = [](double hat, double truth) { return std::isnan(hat) ? truth : hat; };
+  const double m = or_true(params.m_hat, rb.m), Ic = or_true(params.Ic_hat, rb.Ic),
+               Iw = or_true(params.Iw_hat, rb.Iw);
+  Mhat_ << m, m, Ic, Iw, Iw;
+  const Mat52 S = matrix_S(0.0, rb);
+  StMShat_ = S.transpose() * Mhat_.asDiagonal() * S;
+}
+
 template <class T>
 Command<T> Controller::command_at(const T& x1, const T& x2, const T& theta, const T& t,
                                   const EvalPoint& at, Foot<T>* foot, T* alpha_out) const {
@@ -34,7 +48,7 @@ Command<T> Controller::command_at(const T& x1, const T& x2, const T& theta, cons
 }
 
 ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const SatMode* frozen,
-                                   bool metrics) const {
+                                   bool metrics, const Vec5* rate) const {
   ControlOutput out;
   const RobotParams& rb = plant_->robot();
   const double th = y[kTheta];
@@ -42,7 +56,8 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   const Eigen::Vector2d v = y.segment<2>(kVn);
   // The direction along which d/dt v_c is taken (32); time's own tangent is 1.
   const Mat52 S = matrix_S(tr, rb);
-  const Vec5 qd = rate_direction(y, tr, S, *plant_, p_.rho_uses_slip && plant_->eps() != 0.0);
+  const Vec5 qd =
+      rate ? *rate : rate_direction(y, tr, S, *plant_, p_.rho_uses_slip && plant_->eps() != 0.0);
 
   const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]), t(at.t, 1.0);
   Foot<Dual> f;
@@ -82,8 +97,8 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   const Eigen::Vector2d vc(out.vn_c, out.omega_c);
   const Eigen::Vector2d rho = Eigen::Vector2d(out.dvn_c, out.domega_c) - p_.kv * (v - vc);
   const Vec5 Sdot_v = v[1] * (matrix_dS(tr) * v);
-  const Eigen::Vector2d StMSdv = S.transpose() * plant_->M_diag().cwiseProduct(Sdot_v);
-  const Eigen::Vector2d u = plant_->StB_inv() * (plant_->StMS() * rho + StMSdv);
+  const Eigen::Vector2d StMSdv = S.transpose() * Mhat_.cwiseProduct(Sdot_v);
+  const Eigen::Vector2d u = plant_->StB_inv() * (StMShat_ * rho + StMSdv);
   out.u1 = u[0];
   out.u2 = u[1];
   return out;
@@ -159,7 +174,7 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
   const Eigen::Vector2d drho_dt = dr_dt + p_.kv * dvc_dt;
 
   // g = Sᵀ M Ṡ v with Ṡ = ω ∂S/∂θ (30), and its derivatives in θ and v.
-  const Vec5& Md = plant_->M_diag();
+  const Vec5& Md = Mhat_;  // the controller's model (docs/MODEL.md 6b)
   const Vec5 a = dS * v;
   const Vec5 Sdot_v = v[1] * a;
   const Eigen::Vector2d g = S.transpose() * Md.cwiseProduct(Sdot_v);
@@ -171,11 +186,11 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
   dg.col(kOmega) = S.transpose() * Md.cwiseProduct(a + v[1] * dS.col(1));
 
   const Eigen::Matrix2d& Binv = plant_->StB_inv();
-  const Eigen::Vector2d u = Binv * (plant_->StMS() * rho + g);
+  const Eigen::Vector2d u = Binv * (StMShat_ * rho + g);
   out.u1 = u[0];
   out.u2 = u[1];
-  out.du_dy = Binv * (plant_->StMS() * drho + dg);
-  out.du_dt = Binv * (plant_->StMS() * drho_dt);
+  out.du_dy = Binv * (StMShat_ * drho + dg);
+  out.du_dt = Binv * (StMShat_ * drho_dt);
   return out;
 }
 

@@ -6,7 +6,15 @@
 namespace slipbench {
 
 Plant::Plant(const RobotParams& robot, const ContactParams& contact)
-    : robot_(robot), contact_(contact) {
+    : robot_(robot),
+      contact_(contact),
+      law_(&slipbench::contact_law(contact.model)),
+      saturating_(law_->saturates()) {
+  // F_max = μ_f W (1, ½, ½), W = λ m g: the axle's lateral force and each
+  // wheel's longitudinal force, half the axle load each (docs/MODEL.md 3b).
+  const double W = contact.axle_load * robot.m * kGravity;
+  limit_ = {ContactLimit{contact.mu * W, contact.C}, ContactLimit{0.5 * contact.mu * W, contact.C},
+            ContactLimit{0.5 * contact.mu * W, contact.C}};
   Mdiag_ << robot.m, robot.m, robot.Ic, robot.Iw, robot.Iw;
   Minv_ = Mdiag_.cwiseInverse();
   // SᵀS and AᵀA do not depend on θ; evaluate them at θ = 0.
@@ -35,7 +43,15 @@ double Plant::wheel_speed(const State& y) const {
 }
 
 Vec3 Plant::contact_force(const State& y) const {
-  return -(K0_ * (AtA_ * y.segment<3>(kMu1))) / (contact_.delta + wheel_speed(y));
+  if (!saturating_) return -(K0_ * (AtA_ * y.segment<3>(kMu1))) / (contact_.delta + wheel_speed(y));
+  const Vec3 x = contact_load(y);
+  Vec3 F;
+  for (int i = 0; i < 3; ++i) F[i] = -law_->force(x[i], limit_[static_cast<std::size_t>(i)]);
+  return F;
+}
+
+Vec3 Plant::contact_load(const State& y) const {
+  return (K0_ * (AtA_ * y.segment<3>(kMu1))) / (contact_.delta + wheel_speed(y));
 }
 
 Vec3 Plant::slip_velocity(const State& y) const {
@@ -53,7 +69,14 @@ void Plant::rhs(const State& y, const Vec2& u, State& f) const {
   const Vec5 qd = S * v + eps * (A * mu);
   const double thdot = qd[2];
   const double Vw = std::sqrt(qd[0] * qd[0] + qd[1] * qd[1] + thdot * thdot);
-  const Vec3 F = -(K0_ * (AtA_ * mu)) / (contact_.delta + Vw);
+  Vec3 F;
+  if (!saturating_) {
+    F = -(K0_ * (AtA_ * mu)) / (contact_.delta + Vw);
+  } else {
+    // docs/MODEL.md 3b: F_i = −φ(x_i), x = K0 AᵀA μ / (δ + V_w).
+    const Vec3 x = (K0_ * (AtA_ * mu)) / (contact_.delta + Vw);
+    for (int i = 0; i < 3; ++i) F[i] = -law_->force(x[i], limit_[static_cast<std::size_t>(i)]);
+  }
 
   // acc = M⁻¹(B u + A F) − Ṡ v − ε Ȧ μ, with Ṡ = ∂S/∂θ θ̇ (actual θ̇).
   Vec5 force = A * F;
@@ -98,10 +121,26 @@ void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10
   if (Vw > 0) dVw = (qd.head<3>().transpose() * Dq.topRows<3>()) / Vw;
   const double den = contact_.delta + Vw;
 
-  // F = −K0 AᵀA μ / (δ + V_w).
-  const Vec3 F = -(K0_ * (AtA_ * mu)) / den;
-  Mat3z dF = (-F / den) * dVw;
-  dF.middleCols<3>(zMu) -= K0_ * AtA_ / den;
+  // F = −K0 AᵀA μ / (δ + V_w) (linear), or F_i = −φ(x_i) with that x
+  // (docs/MODEL.md 3b): dF = −diag(φ'(x)) dx, dx = −x dV_w/den + K0 AᵀA dμ/den.
+  Vec3 F;
+  Mat3z dF;
+  if (!saturating_) {
+    F = -(K0_ * (AtA_ * mu)) / den;
+    dF = (-F / den) * dVw;
+    dF.middleCols<3>(zMu) -= K0_ * AtA_ / den;
+  } else {
+    const Vec3 x = (K0_ * (AtA_ * mu)) / den;
+    Vec3 slope;
+    for (int i = 0; i < 3; ++i) {
+      const ContactLimit& l = limit_[static_cast<std::size_t>(i)];
+      F[i] = -law_->force(x[i], l);
+      slope[i] = law_->slope(x[i], l);
+    }
+    dF = (x / den) * dVw;
+    dF.middleCols<3>(zMu) -= K0_ * AtA_ / den;
+    dF = slope.asDiagonal() * dF;
+  }
 
   // force = A F + B u; acc = M⁻¹ force − θ̇ q_θ (the −Ṡv − εθ̇Ȧμ terms).
   Vec5 force = A * F;

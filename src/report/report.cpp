@@ -140,6 +140,15 @@ std::string decade_label(int d) {
   return b;
 }
 
+/// The label of a key's NaN value: what "unset" means for the keys of
+/// docs/MODEL.md 6b, 6c (continuous control, the robot's own inertia).
+std::string nan_label(const std::string& key) {
+  if (key == "controller.rate") return "continuous";
+  if (key == "controller.m_hat" || key == "controller.Ic_hat" || key == "controller.Iw_hat")
+    return "exact";
+  return "NaN";
+}
+
 std::string bin_label(double a, double b, bool last) {
   return "[" + g4(a) + ", " + g4(b) + (last ? "]" : ")");
 }
@@ -159,7 +168,7 @@ void classify(KeyColumn& k) {
     return slot;
   };
   int nan_cell = -1;
-  auto nan_id = [&] { return intern(nan_cell, {kNaN, "NaN"}); };
+  auto nan_id = [&] { return intern(nan_cell, {kNaN, nan_label(k.name)}); };
 
   Mode mode = k.mode;
   std::set<double> distinct;
@@ -381,8 +390,12 @@ struct Report {
   std::vector<long> outcome_totals;        // per display position
   std::vector<int> outcome_pos;            // outcome id → display position
   long total = 0;
-  long head_k = 0, head_n = 0;      // the headline (smooth paths): inside / tested
-  long other_laws = 0;              // runs of laws for which Lemma 1 is no theorem (left out)
+  long head_k = 0, head_n = 0;  // the headline (smooth paths): inside / tested
+  long other_laws = 0;          // runs of laws for which Lemma 1 is no theorem (left out)
+  // Runs outside Lemma 1's own setting for another reason (docs/MODEL.md 6c):
+  // a friction-limited contact, a controller model unlike the robot, or
+  // sampled-data control; a run may count under several.
+  long friction_limited = 0, model_mismatch = 0, sampled = 0, left_out = 0;
   long fillet_k = 0, fillet_n = 0;  // the same on filleted rhombi
   // Lemma 1's envelope (envelope_ratio <= 1) on the same runs, and the runs
   // outside the ball whose envelope transient at the ultimate window's start
@@ -411,6 +424,14 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   // runs are measured against the same ball by report --compare, not counted
   // in the headline. Files before format 4 hold the paper's law only.
   const int f_law = in.has_field("controller.law") ? s.find("controller.law") : -1;
+  // Lemma 1's own setting (docs/MODEL.md 6c) also needs the linear contact
+  // law, the exact model and continuous noise-free control; files before
+  // 0.5 hold only such runs.
+  auto field = [&](const char* name) { return in.has_field(name) ? s.find(name) : -1; };
+  const int f_model = field("contact.model"), f_rate = field("controller.rate");
+  const int f_hat[3] = {field("controller.m_hat"), field("controller.Ic_hat"),
+                        field("controller.Iw_hat")};
+  const int f_true[3] = {field("robot.m"), field("robot.Ic"), field("robot.Iw")};
   rep.by = opt.by;
   rep.by.erase(std::remove_if(rep.by.begin(), rep.by.end(),
                               [](const std::string& b) {
@@ -446,8 +467,21 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
               s.number(row, f_dult),
               s.number(row, f_env)};
       runs.push_back(run);
-      const bool theorem = f_law < 0 || find_law(s.text(row, f_law)) == kPena2014;
-      if (!theorem) ++rep.other_laws;
+      const bool paper_law = f_law < 0 || find_law(s.text(row, f_law)) == kPena2014;
+      const bool linear = f_model < 0 || s.text(row, f_model) == "linear";
+      bool exact = true;
+      for (int h = 0; h < 3; ++h)
+        if (f_hat[h] >= 0 && f_true[h] >= 0) {
+          const double hat = s.number(row, f_hat[h]);
+          exact = exact && (std::isnan(hat) || hat == s.number(row, f_true[h]));
+        }
+      const bool continuous = f_rate < 0 || std::isnan(s.number(row, f_rate));
+      const bool theorem = paper_law && linear && exact && continuous;
+      rep.other_laws += !paper_law;
+      rep.friction_limited += !linear;
+      rep.model_mismatch += !exact;
+      rep.sampled += !continuous;
+      rep.left_out += !theorem;
       if (run.ok && run.a1 && theorem) {
         const PathClass pc = f_smooth >= 0
                                  ? path_class(smoothness_from_name(s.text(row, f_smooth)))
@@ -613,9 +647,24 @@ std::string headline(const Report& rep) {
   if (rep.fillet_n > 0)
     h += "\n  and in " + share(rep.fillet_k, rep.fillet_n) +
          " on filleted rhombi\n  (curvature jumps at the tangent points)";
-  if (rep.other_laws > 0)
+  if (rep.left_out > 0 && rep.left_out == rep.other_laws) {
     h += "\n  (runs of controller.law = pena2014 only, whose theorem it is;\n  the " +
          std::to_string(rep.other_laws) + " runs of other laws: report --compare controller.law)";
+  } else if (rep.left_out > 0) {
+    // docs/MODEL.md 6c: the lemma's own setting only; say what is left out.
+    std::string why;
+    auto add = [&](long n, const char* what) {
+      if (n > 0) why += (why.empty() ? "" : ", ") + std::to_string(n) + " " + what;
+    };
+    add(rep.other_laws, "of other laws");
+    add(rep.friction_limited, "with friction-limited contact");
+    add(rep.model_mismatch, "with a controller model unlike the robot");
+    add(rep.sampled, "with sampled-data control");
+    h += "\n  (Lemma 1's own setting only: pena2014, linear contact, exact model,\n  continuous "
+         "noise-free control; " +
+         std::to_string(rep.left_out) + " runs left out:\n  " + why +
+         "; report --compare shows them)";
+  }
   return h;
 }
 
@@ -849,12 +898,14 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta,
      << ", \"complete\": " << (meta.complete ? "true" : "false")
      << ",\n \"outcomes\": " << json_outcomes(rep, rep.outcome_totals)
      << ",\n \"headline\": {\"inside\": " << rep.head_k << ", \"n\": " << rep.head_n
-     << ", \"other_law_runs\": " << rep.other_laws << ", \"fraction\": " << json_num(frac)
-     << ", \"ci\": [" << json_num(hci.lo) << ", " << json_num(hci.hi)
-     << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k << ", \"n\": " << rep.fillet_n
-     << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": [" << json_num(fci.lo) << ", "
-     << json_num(fci.hi) << "]},\n \"headline_envelope\": {\"kept\": " << rep.head_env
-     << ", \"n\": " << rep.head_n
+     << ", \"other_law_runs\": " << rep.other_laws << ", \"left_out\": {\"runs\": " << rep.left_out
+     << ", \"other_laws\": " << rep.other_laws << ", \"friction_limited\": " << rep.friction_limited
+     << ", \"model_mismatch\": " << rep.model_mismatch << ", \"sampled\": " << rep.sampled
+     << "}, \"fraction\": " << json_num(frac) << ", \"ci\": [" << json_num(hci.lo) << ", "
+     << json_num(hci.hi) << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k
+     << ", \"n\": " << rep.fillet_n << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": ["
+     << json_num(fci.lo) << ", " << json_num(fci.hi)
+     << "]},\n \"headline_envelope\": {\"kept\": " << rep.head_env << ", \"n\": " << rep.head_n
      << "}, \"headline_filleted_envelope\": {\"kept\": " << rep.fillet_env
      << ", \"n\": " << rep.fillet_n << "}, \"unconverged_outside\": "
      << (rep.has_transient ? std::to_string(rep.unconverged) : std::string("null"))
@@ -1091,8 +1142,9 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
   }
 
   auto value_text = [&](const unsigned char* row, int field) {
-    return s.fields()[field].kind == RowField::Kind::kStr ? s.text(row, field)
-                                                          : shortest(s.number(row, field));
+    if (s.fields()[field].kind == RowField::Kind::kStr) return s.text(row, field);
+    const double v = s.number(row, field);
+    return std::isnan(v) ? nan_label(s.fields()[field].name) : shortest(v);
   };
   std::vector<std::string> settings;
   std::map<std::string, int> setting_id;

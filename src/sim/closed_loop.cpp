@@ -14,6 +14,12 @@ ClosedLoop::ClosedLoop(const Plant& plant, const Controller& controller, const P
 
 void ClosedLoop::rhs(double t, const State& y, State& f) {
   ++rhs_evals_;
+  if (held_) {
+    // Sampled-data control (docs/MODEL.md 6c): the plant alone between samples.
+    plant_->rhs(y, u_held_, f);
+    if (fault_) fault_(y, f);
+    return;
+  }
   const ControlOutput c = controller_->evaluate(y, at(t), &sat_, false);
   // A NaN command at a finite state is a singularity of the law; at a
   // non-finite stage state (the integrator trying a step on which the
@@ -25,6 +31,13 @@ void ClosedLoop::rhs(double t, const State& y, State& f) {
 
 void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
   if (jac_method_ == JacobianKind::kFiniteDifference) return jacobian_fd(t, y, f, J);
+  if (held_) {
+    // The held torque does not depend on y (docs/MODEL.md 6c).
+    Eigen::Matrix<double, 10, 2> Ju;
+    plant_->jacobian(y, u_held_, J, Ju);
+    ft_cached_ = false;
+    return;
+  }
   // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (docs/MODEL.md 3 and 6 on the frozen modes).
   const ControlJacobian c = controller_->jacobian(y, at(t), sat_);
   if (c.singular && y.allFinite()) singular_ = true;
@@ -40,7 +53,7 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
 }
 
 bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {
-  if (!time_dependent_) return false;
+  if (!time_dependent()) return false;
   if (jac_method_ == JacobianKind::kFiniteDifference) return time_derivative_fd(t, y, f, ft);
   if (!(ft_cached_ && t == jac_t_ && y == jac_y_)) {
     Mat J;  // the same evaluation fills the cache
@@ -69,7 +82,7 @@ void ClosedLoop::jacobian_fd(double t, const State& y, const State& f, Mat& J) {
 }
 
 bool ClosedLoop::time_derivative_fd(double t, const State& y, const State& f, State& ft) {
-  if (!time_dependent_) return false;
+  if (!time_dependent()) return false;
   // Time scales of the reference are path lengths / v*: seconds at least.
   const double t1 = t + kSqrtEps * std::max(std::abs(t), kFdTimeScale);
   rhs(t1, y, ftmp_);
@@ -89,8 +102,12 @@ SatMode ClosedLoop::natural_mode(double t, const State& y, int branch, double s_
 State ClosedLoop::on_slow_manifold(double t, const State& y) const {
   // μ̄ for the torque at y; at ε = 0 the command does not depend on μ
   // (q̇ = S v), so this is exact, and for ε > 0 it is the O(ε) slow manifold.
-  const ControlOutput c = controller_->evaluate(y, at(t), &sat_, false);
   State z = y;
+  if (held_) {
+    z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, u_held_);
+    return z;
+  }
+  const ControlOutput c = controller_->evaluate(y, at(t), &sat_, false);
   z.segment<3>(kMu1) = plant_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
   return z;
 }
@@ -119,6 +136,7 @@ double ClosedLoop::fast_time_constant(const State& y) const {
 }
 
 State ClosedLoop::restart_state(double t, const State& y) const {
+  if (plant_->contact_law().saturates()) return y;  // ε > 0 (docs/MODEL.md 3b)
   if (plant_->eps() == 0.0 || fast_time_constant(y) < kLayerSnap) return on_slow_manifold(t, y);
   return y;
 }

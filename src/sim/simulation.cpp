@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <boost/math/special_functions/lambert_w.hpp>
 #include <cmath>
+#include <optional>
 
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/stepper.hpp"
@@ -130,9 +131,16 @@ class Metrics {
     const ControllerParams& c = sc.controller;
     c0_ = std::min(c.k2, c.k3) * c.v_star;
     rho_delta_ = lemma1_rho() * c.delta1;
+    saturating_ = plant.contact_law().saturates();
+    for (int i = 0; i < 3; ++i) peak_[i] = plant.contact_law().peak(plant.contact_limit(i));
+    has_peak_ = std::isfinite(peak_[0]);
   }
 
-  void add(double t, const State& y, const ControlOutput& c, Trajectory* traj) {
+  /// One output sample: the true state y, the controller's view `c` of it
+  /// (its u1, u2 and saturation as applied), and the controller's last pose
+  /// measurement (nullptr: the true pose, continuous control).
+  void add(double t, const State& y, const ControlOutput& c, Trajectory* traj,
+           const double* meas = nullptr) {
     const double e = std::hypot(c.e2, c.e3);
     if (n_ == 0) V0_ = c.V;
     ++n_;
@@ -159,6 +167,17 @@ class Metrics {
     }
     if (c.sat_v || c.sat_omega) ++n_sat_;
     u_max_ = std::max({u_max_, std::abs(c.u1), std::abs(c.u2)});
+    if (saturating_) {
+      // docs/MODEL.md 3b: the share of the friction limit used, and whether
+      // a component is past the tyre curve's peak.
+      const Vec3 x = plant_.contact_load(y), F = plant_.contact_force(y);
+      bool beyond = false;
+      for (int i = 0; i < 3; ++i) {
+        friction_use_ = std::max(friction_use_, std::abs(F[i]) / plant_.contact_limit(i).fmax);
+        beyond = beyond || std::abs(x[i]) > peak_[i];
+      }
+      n_beyond_ += beyond;
+    }
     if (traj) {
       const double th = y[kTheta];
       const double L = sc_.robot.L;
@@ -184,7 +203,10 @@ class Metrics {
                             c.u1,
                             c.u2,
                             y[0] - L * std::sin(th),
-                            y[1] + L * std::cos(th)});
+                            y[1] + L * std::cos(th),
+                            meas ? meas[0] : y[0],
+                            meas ? meas[1] : y[1],
+                            meas ? meas[2] : y[2]});
     }
   }
 
@@ -210,6 +232,8 @@ class Metrics {
     r.transient_ratio = n_ ? V0_ * std::exp(-2.0 * c0_ * t_ult_) / (rho_delta_ / c0_) : NAN;
     r.sat_fraction = n_ ? static_cast<double>(n_sat_) / n_ : NAN;
     r.u_max = n_ ? u_max_ : NAN;
+    r.friction_use_max = saturating_ && n_ ? friction_use_ : NAN;
+    r.beyond_peak_fraction = has_peak_ && n_ ? static_cast<double>(n_beyond_) / n_ : NAN;
   }
 
  private:
@@ -220,6 +244,10 @@ class Metrics {
   long n_ = 0, n_ult_ = 0, n_sat_ = 0;
   double d_max_ = 0, env_ratio_ = 0, e_ult_ = 0, d_ult_ = 0, alpha_ult_ = 0, speed_ult_ = 0;
   double corner_ = -1, slip_lat_ = 0, slip_ = 0, u_max_ = 0;
+  bool saturating_ = false, has_peak_ = false;
+  double peak_[3] = {INFINITY, INFINITY, INFINITY};
+  double friction_use_ = 0;
+  long n_beyond_ = 0;
 };
 
 /// Scheduled events (docs/MODEL.md 5b): for a law with a moving reference, the
@@ -284,17 +312,72 @@ class ScheduledEvents {
   int branch_ = 0;
 };
 
+/// Sampled-data control's view of an output sample (docs/MODEL.md 6c): the
+/// metrics are of the true state, projected afresh at each sample (warm
+/// started at the last one: no state event steers the true projection
+/// between control samples), saturation included (the commands vn_c, ω_c
+/// shown are the true state's); u1, u2 are the torque applied, and the
+/// pose columns the controller's last measurement.
+class SampledView {
+ public:
+  SampledView(const Path& path, const Controller& ctl, double window, const Projection& p0)
+      : path_(path), ctl_(ctl), window_(window), branch_(p0.branch), s_(p0.s) {}
+  ControlOutput control(double t, const State& y) {
+    const Projection p = path_.project(y[kX1], y[kX2], s_, branch_, window_);
+    branch_ = p.branch;
+    s_ = p.s;
+    const int ref = ctl_.tracking_law().moving_reference() ? path_.branch_at(ctl_.ref_s(t)) : 0;
+    ControlOutput c = ctl_.evaluate(y, EvalPoint{t, p.branch, p.s, ref}, nullptr, true);
+    c.u1 = u_[0];
+    c.u2 = u_[1];
+    return c;
+  }
+  /// The torque the plant receives from now on.
+  void apply(const Vec2& u) { u_ = u; }
+  void measured(const State& ym) {
+    meas_[0] = ym[kX1];
+    meas_[1] = ym[kX2];
+    meas_[2] = ym[kTheta];
+  }
+  const double* meas() const { return meas_; }
+
+ private:
+  const Path& path_;
+  const Controller& ctl_;
+  double window_;
+  int branch_;
+  double s_;
+  Vec2 u_ = Vec2::Zero();
+  double meas_[3] = {0, 0, 0};
+};
+
 /// Samples the output grid t_k = k·output_dt into the metrics (and the
 /// trajectory) as the run commits time.
 class OutputGrid {
  public:
-  OutputGrid(double dt, double t_end, ClosedLoop& sys, Metrics& metrics, Trajectory* traj)
+  OutputGrid(double dt, double t_end, ClosedLoop& sys, Metrics& metrics, Trajectory* traj,
+             SampledView* view = nullptr)
       : dt_(dt),
         t_end_(t_end),
         k_last_(static_cast<long>(std::floor(t_end / dt + 1e-9))),
         sys_(sys),
         metrics_(metrics),
-        traj_(traj) {}
+        traj_(traj),
+        view_(view) {}
+  /// The grid points within `tol` of t (not yet recorded), as the state y
+  /// at t: a control sample's time t = k/f and a grid time j·output_dt that
+  /// are equal in exact arithmetic differ by rounding (3·0.05 ≠ 3/20).
+  void sample_near(double t, double tol, const State& y) {
+    while (k_next_ <= k_last_) {
+      const double tk = std::min(k_next_ * dt_, t_end_);
+      if (tk > t + tol) break;
+      if (view_)
+        metrics_.add(tk, y, view_->control(tk, y), traj_, view_->meas());
+      else
+        metrics_.add(tk, y, sys_.control(tk, y), traj_);
+      ++k_next_;
+    }
+  }
   /// The grid points t_k ≤ t_hi (< t_hi unless inclusive), interpolated on
   /// the stepper's last step (the point y_end itself at t_hi).
   void sample_until(double t_hi, const Stepper* st, const State& y_end, bool inclusive) {
@@ -307,7 +390,10 @@ class OutputGrid {
       else
         yk = y_end;
       if (tk == t_hi) yk = y_end;
-      metrics_.add(tk, yk, sys_.control(tk, yk), traj_);
+      if (view_)
+        metrics_.add(tk, yk, view_->control(tk, yk), traj_, view_->meas());
+      else
+        metrics_.add(tk, yk, sys_.control(tk, yk), traj_);
       ++k_next_;
     }
   }
@@ -318,6 +404,7 @@ class OutputGrid {
   ClosedLoop& sys_;
   Metrics& metrics_;
   Trajectory* traj_;
+  SampledView* view_;
 };
 
 /// The monitors' verdict at an accepted point: the run's outcome if it
@@ -382,6 +469,167 @@ class ZenoMonitor {
   long count_ = 0;
   double span_;
 };
+
+/// n standard normals' worth of Box–Muller pairs from `s` (docs/MODEL.md
+/// 6c's ζ): written out, so that the noise does not depend on a standard
+/// library's distribution.
+void normal_pair(Stream& s, double& a, double& b) {
+  double u1 = s.uniform();
+  while (u1 <= 0) u1 = s.uniform();
+  const double u2 = s.uniform();
+  const double r = std::sqrt(-2.0 * std::log(u1));
+  a = r * std::cos(2.0 * kPi * u2);
+  b = r * std::sin(2.0 * kPi * u2);
+}
+
+/// The closed loop under sampled-data control (docs/MODEL.md 6c), from (0, y)
+/// to t_end: at each sample t_k = k/f the controller measures the pose with
+/// noise, computes u_k by (30)–(32) at the measurement, and the plant gets
+/// u_(k−n) (u_0 while k < n) held until t_(k+1); every sample is a
+/// scheduled restart of the integrator (the plant alone is smooth between
+/// samples: no state events). The monitors are the continuous loop's.
+/// Leaves t at the time reached; returns the verdict.
+Verdict run_sampled(const Scenario& sc, const Path& path, const Plant& plant,
+                    const Controller& controller, ClosedLoop& sys, Stepper& stepper,
+                    OutputGrid& grid, SampledView& view, double t_end, double cpu0, State y,
+                    double& t, RunRecord& rec) {
+  const ControllerParams& cp = sc.controller;
+  const double W = sc.sim.projection_window;
+  const double f = cp.rate;
+  const long n = cp.delay;
+  const bool noisy = sc.sensor.noisy();
+  const bool moving = controller.tracking_law().moving_reference();
+  // u_k at k mod (n + 1): u_(k−n) is the oldest entry (one allocation per run).
+  std::vector<Vec2> history(static_cast<std::size_t>(n) + 1, Vec2::Zero());
+  Stream noise(sc.sensor_seed);
+  // Warm starts: the measured pose's projection (the controller's) and the
+  // true state's (the tube monitor's).
+  Projection pm = path.project(y[kX1], y[kX2], sys.s_hint(), sys.branch(), W);
+  int mon_branch = pm.branch;
+  double mon_s = pm.s;
+  const double vn_lim = cp.vn_limit(), om_lim = cp.omega_max;
+  long cpu_checks = 0, stall_mark = 0;
+  double stall_t = 0.0;
+  t = 0.0;
+  for (long k = 0;; ++k) {
+    const double tk = static_cast<double>(k) / f;  // k/f, not accumulated (6c)
+    // A grid time within this of t_k is t_k (rounding of j·output_dt).
+    const double tol = 1e-12 * std::max(1.0, tk);
+    // 1. The measurement q̃_k = q(t_k) + n_k, ṽ_k = v(t_k).
+    State ym = y;
+    if (noisy) {
+      double z1, z2, z3, unused;
+      normal_pair(noise, z1, z2);
+      normal_pair(noise, z3, unused);
+      ym[kX1] += sc.sensor.position_sigma * z1;
+      ym[kX2] += sc.sensor.position_sigma * z2;
+      ym[kTheta] += sc.sensor.heading_sigma * z3;
+    }
+    view.measured(ym);
+    // The run ends at t_end: its last output, at a sample time, records the
+    // measurement there and the torque before it.
+    if (tk >= t_end - tol) {
+      grid.sample_near(tk, tol, y);
+      break;
+    }
+    // 2. u_k by (30)–(32) at (t_k, q̃_k, ṽ_k): the projection of the measured
+    // pose, the law, d/dt v_c along the true q̇ (rho_uses_slip) or S(θ̃) ṽ.
+    pm = path.project(ym[kX1], ym[kX2], pm.s, pm.branch, W);
+    const int ref = moving ? path.branch_at(controller.ref_s(tk)) : 0;
+    const Vec5 rate = cp.rho_uses_slip
+                          ? plant.qdot(y)
+                          : Vec5(matrix_S(ym[kTheta], plant.robot()) * ym.segment<2>(kVn));
+    const ControlOutput c =
+        controller.evaluate(ym, EvalPoint{tk, pm.branch, pm.s, ref}, nullptr, false, &rate);
+    if (c.singular) {
+      grid.sample_near(tk, tol, y);
+      return {Outcome::kSingularCommand, "NaN command at control sample " + std::to_string(k)};
+    }
+    history[static_cast<std::size_t>(k % (n + 1))] = Vec2(c.u1, c.u2);
+    const Vec2& u = k < n ? history[0] : history[static_cast<std::size_t>((k - n) % (n + 1))];
+    // An output time equal to t_k records the left limit of u (the torque
+    // applied before the sample; u_0 at t = 0) with the new measurement.
+    if (k == 0) view.apply(u);
+    grid.sample_near(tk, tol, y);
+    // 3. u_(k−n) held on [t_k, t_(k+1)).
+    view.apply(u);
+    sys.hold_torque(u);
+    sys.set_branch(mon_branch, mon_s);
+    ++rec.time_events;
+    const double t_sample = static_cast<double>(k + 1) / f;
+    // The last interval may end at t_end, not at a sample: its end point is
+    // recorded here (a sample's is recorded by the sample, above).
+    const bool ends_at_sample = t_sample <= t_end + 1e-12 * std::max(1.0, t_sample);
+    const double t_next = std::min(t_sample, t_end);
+    const double tol_next = 1e-12 * std::max(1.0, t_next);
+    y = sys.restart_state(tk, y);
+    if (k == 0)
+      stepper.restart(tk, y);
+    else
+      stepper.resume(tk, y);
+    while (t < t_next) {
+      if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds)
+        return {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
+      const StepStatus st = stepper.step(t_next);
+      if (st != StepStatus::kAccepted) return failed_step(st, sys, stepper, cp, t);
+      if (const IntegratorStats& is = stepper.stats();
+          is.steps + is.rejected - stall_mark >= kTune.stall_window) {
+        if (stepper.t1() - stall_t < kTune.stall_progress * t_end) {
+          Verdict v = failed_step(StepStatus::kStepTooSmall, sys, stepper, cp, t);
+          v.message = "stalled: " + v.message;
+          return v;
+        }
+        stall_mark = is.steps + is.rejected;
+        stall_t = stepper.t1();
+      }
+      double t1 = stepper.t1();
+      State y1 = stepper.y1();
+      if (!y1.allFinite()) return {Outcome::kNonFinite, ""};
+      Projection p1 = path.project(y1[kX1], y1[kX2], mon_s, mon_branch, W);
+      // Leaving the tube (docs/MODEL.md 9), located on the dense output as
+      // in continuous control.
+      auto outside = [&](const Projection& pp) {
+        return std::abs(pp.d) >= cp.R || std::abs(pp.d) >= sc.sim.d_limit;
+      };
+      const bool left = outside(p1);
+      if (left) {
+        double lo = t, hi = t1;
+        State yb;
+        for (int it = 0;
+             it < kTune.event_bisections && hi - lo > kTune.event_rel_width * std::max(1.0, hi);
+             ++it) {
+          const double mid = 0.5 * (lo + hi);
+          stepper.dense(mid, yb);
+          if (outside(path.project(yb[kX1], yb[kX2], mon_s, mon_branch, W)))
+            hi = mid;
+          else
+            lo = mid;
+        }
+        if (hi < t1) {
+          t1 = hi;
+          stepper.dense(t1, y1);
+        }
+      }
+      // Grid points up to t1; those within rounding of the next sample are
+      // the sample's (its left limit, recorded there).
+      if (left || t1 < t_next || !ends_at_sample)
+        grid.sample_until(t1, &stepper, y1, true);
+      else
+        grid.sample_until(t_next - tol_next, &stepper, y1, false);
+      t = t1;
+      y = y1;
+      if (left) return {Outcome::kLeftTube, ""};
+      if (std::abs(y1[kVn]) > kTune.divergence_factor * vn_lim ||
+          std::abs(y1[kOmega]) > kTune.divergence_factor * om_lim)
+        return {Outcome::kDiverged, "|vn| or |omega| beyond ten times its command limit"};
+      mon_branch = p1.branch;
+      mon_s = p1.s;
+      sys.set_branch(mon_branch, mon_s);
+    }
+    if (!ends_at_sample) break;
+  }
+  return {};
+}
 
 }  // namespace
 
@@ -456,8 +704,12 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   y = sys.consistent(0.0, y);
 
   Metrics metrics(sc, plant, path, t_end);
-  OutputGrid grid(sc.sim.output_dt, t_end, sys, metrics, traj);
-  grid.sample_until(0.0, nullptr, y, true);
+  // Sampled-data control (docs/MODEL.md 6c) records its output samples
+  // through its own view of the controller.
+  std::optional<SampledView> view;
+  if (cp.sampled()) view.emplace(path, controller, W, pr);
+  OutputGrid grid(sc.sim.output_dt, t_end, sys, metrics, traj, view ? &*view : nullptr);
+  if (!cp.sampled() || rec.outcome != Outcome::kOk) grid.sample_until(0.0, nullptr, y, true);
   if (rec.outcome != Outcome::kOk) {
     metrics.finish(rec);
     rec.cpu_seconds = thread_cpu_seconds() - cpu0;
@@ -499,7 +751,10 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   // (failed_step). Counted in attempts, so reproducible.
   long stall_mark = 0;
   double stall_t = 0.0;
-  while (t < t_end) {
+  if (cp.sampled())
+    verdict = run_sampled(sc, path, plant, controller, sys, *stepper, grid, *view, t_end, cpu0, y,
+                          t, rec);
+  while (!cp.sampled() && t < t_end) {
     if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds) {
       verdict = {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
       break;

@@ -25,6 +25,12 @@ class RosenbrockStepper final : public Stepper {
     h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
   }
 
+  void resume(double t, const State& y) override {
+    if (!(h_ > 0)) return restart(t, y);
+    t_ = t;
+    y_ = y;
+  }
+
   StepStatus step(double t_limit) override {
     const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
     if (st == StepStatus::kAccepted) {

@@ -617,6 +617,7 @@ Scenario scenario_at(const Study& st, long i, const std::vector<double>& u) {
   // The run's own stream (a random spline) is the replicate's too.
   sc.replicate = st.replicate_of(i);
   sc.stream_seed = stream_seed(st.seed, static_cast<std::uint64_t>(sc.replicate), 3);
+  sc.sensor_seed = stream_seed(st.seed, static_cast<std::uint64_t>(sc.replicate), kSensorSalt);
   finalize_scenario(sc, st.file.source);
   return sc;
 }

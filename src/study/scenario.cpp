@@ -22,7 +22,9 @@ enum class Check {
   kUnitInterval,
   kAtLeast1,
   kAtLeast3,
-  kPlusMinus1
+  kPlusMinus1,
+  kMagicShape,  // (1, 2]
+  kShare        // (0, 1]
 };
 
 struct KeyDef {
@@ -52,6 +54,10 @@ std::string allowed_text(Check c, KeyType t) {
       return std::string(kind) + " >= 3";
     case Check::kPlusMinus1:
       return std::string(kind) + " in [-1, 1]";
+    case Check::kMagicShape:
+      return std::string(kind) + " in (1, 2]";
+    case Check::kShare:
+      return std::string(kind) + " in (0, 1]";
   }
   return kind;
 }
@@ -157,6 +163,22 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("contact.D", Check::kPositive, D));
     v.push_back(NUM("contact.G", Check::kPositive, G));
     v.push_back(NUM("contact.delta", Check::kPositive, contact.delta));
+    // docs/MODEL.md 3b: the friction-limited laws.
+    v.push_back(
+        {{"contact.model", KeyType::kWord, {}, "one of: linear, tanh, magic"},
+         Check::kAny,
+         contact_model_names(),
+         nullptr,
+         nullptr,
+         [](Scenario& s, const std::string& t) {
+           for (int m = 0; m < static_cast<int>(contact_model_names().size()); ++m)
+             if (t == contact_model_names()[static_cast<std::size_t>(m)])
+               s.contact.model = static_cast<ContactModel>(m);
+         },
+         [](const Scenario& s) { return std::string(contact_model_name(s.contact.model)); }});
+    v.push_back(NUM("contact.mu", Check::kPositive, contact.mu));
+    v.push_back(NUM("contact.C", Check::kMagicShape, contact.C));
+    v.push_back(NUM("contact.axle_load", Check::kShare, contact.axle_load));
     v.push_back(NUM("controller.v_star", Check::kPositive, controller.v_star));
     v.push_back(NUM("controller.k2", Check::kPositive, controller.k2));
     v.push_back(NUM("controller.k3", Check::kPositive, controller.k3));
@@ -187,6 +209,15 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("controller.k_x", Check::kPositive, controller.k_x));
     v.push_back(NUM("controller.k_y", Check::kPositive, controller.k_y));
     v.push_back(NUM("controller.k_psi", Check::kPositive, controller.k_psi));
+    // docs/MODEL.md 6b and 6c.
+    v.push_back(NUM("controller.m_hat", Check::kPositive, controller.m_hat));
+    v.push_back(NUM("controller.Ic_hat", Check::kPositive, controller.Ic_hat));
+    v.push_back(NUM("controller.Iw_hat", Check::kPositive, controller.Iw_hat));
+    v.push_back(NUM("controller.rate", Check::kPositive, controller.rate));
+    // `inf` is continuous control, the limit f → ∞ (docs/MODEL.md 6c), so that
+    // a grid or a choice can hold it beside finite rates.
+    v.back().info.allowed = "a finite number > 0, or inf (continuous control)";
+    v.push_back(INT("controller.delay", Check::kNonNegative, controller.delay));
     v.push_back({{"path.kind", KeyType::kWord, {}, "one of: rhombus, circle, spline, line"},
                  Check::kAny,
                  {"rhombus", "circle", "spline", "line"},
@@ -226,6 +257,8 @@ const std::vector<KeyDef>& defs() {
                    nullptr});
     v.push_back(NUM("initial.d0", Check::kAny, initial.d0));
     v.push_back(NUM("initial.alpha0", Check::kAny, initial.alpha0));
+    v.push_back(NUM("sensor.position_sigma", Check::kNonNegative, sensor.position_sigma));
+    v.push_back(NUM("sensor.heading_sigma", Check::kNonNegative, sensor.heading_sigma));
     v.push_back(NUM("sim.t_end", Check::kPositive, sim.t_end));
     v.push_back(NUM("sim.laps", Check::kNonNegative, sim.laps));
     v.push_back({{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, sundials"},
@@ -404,6 +437,10 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
     d->set_num(sc, v);
     return;
   }
+  if (key == "controller.rate" && (text == "inf" || text == "+inf")) {
+    d->set_num(sc, NAN);  // continuous control, as when unset
+    return;
+  }
   if (!parse_finite_number(text, v)) bad(where, key, text, k.allowed);
   if (k.type == KeyType::kInt && (v != std::floor(v) || std::abs(v) > 9.0e15))
     bad(where, key, text, k.allowed);
@@ -429,6 +466,12 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
     case Check::kPlusMinus1:
       ok = v >= -1 && v <= 1;
       break;
+    case Check::kMagicShape:
+      ok = v > 1 && v <= 2;
+      break;
+    case Check::kShare:
+      ok = v > 0 && v <= 1;
+      break;
   }
   if (!ok) bad(where, key, text, k.allowed);
   if (key == "contact.D" || key == "contact.G") sc.physical_stiffness = true;
@@ -445,6 +488,37 @@ void finalize_scenario(Scenario& sc, const std::string& where) {
     sc.contact.eps = std::min(1.0 / sc.D, 1.0 / sc.G);
     sc.contact.D0 = sc.contact.eps * sc.D;
     sc.contact.G0 = sc.contact.eps * sc.G;
+  }
+  // docs/MODEL.md 3b: a friction-limited contact has no rigid limit in this
+  // model (it is a stick–slip complementarity problem).
+  if (contact_law(sc.contact.model).saturates() && sc.contact.eps == 0)
+    throw InputError(prefix(where) + "key 'contact.model' = '" +
+                     contact_model_name(sc.contact.model) +
+                     "' with contact.eps = 0: a friction-limited contact needs a finite stiffness "
+                     "(eps > 0, or contact.D and contact.G); the rigid limit is stick-slip, not "
+                     "this model");
+  // docs/MODEL.md 6c: noise and delay act on samples; continuous white noise
+  // is not an ODE.
+  if (!sc.controller.sampled()) {
+    const char* key = sc.sensor.position_sigma > 0  ? "sensor.position_sigma"
+                      : sc.sensor.heading_sigma > 0 ? "sensor.heading_sigma"
+                      : sc.controller.delay > 0     ? "controller.delay"
+                                                    : nullptr;
+    if (key)
+      throw InputError(prefix(where) + "key '" + key + "' = '" + scenario_text(sc, key) +
+                       "' without controller.rate: sensor noise and delay need sampled-data "
+                       "control (set controller.rate, Hz)");
+  }
+  // A sample period longer than the run is allowed (one sample, at t = 0);
+  // more samples than output points is the user's choice. The count is
+  // bounded like the output grid's.
+  if (sc.controller.sampled() && sc.sim.laps == 0 &&
+      !(sc.sim.t_end * sc.controller.rate <= SimSpec::kMaxSamples * 10)) {
+    std::ostringstream os;
+    os << prefix(where) << "keys 'sim.t_end' = '" << sc.sim.t_end << "' and 'controller.rate' = '"
+       << sc.controller.rate << "': " << sc.sim.t_end * sc.controller.rate
+       << " control samples; at most 1e7 allowed";
+    throw InputError(os.str());
   }
   if (sc.sim.laps == 0 && !(sc.sim.t_end / sc.sim.output_dt <= SimSpec::kMaxSamples)) {
     std::ostringstream os;

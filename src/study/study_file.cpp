@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "io/file_safety.hpp"
+#include "slipbench/study/rng.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {
@@ -22,7 +23,8 @@ std::string unquote(const std::string& s) {
     return s.substr(1, s.size() - 2);
   return s;
 }
-const char* kSections[] = {"study", "robot", "contact", "controller", "path", "initial", "sim"};
+const char* kSections[] = {"study", "robot",   "contact", "controller",
+                           "path",  "initial", "sensor",  "sim"};
 }  // namespace
 
 const StudyEntry* StudyFile::find(const std::string& key) const {
@@ -79,8 +81,9 @@ StudyFile parse_study_text(const std::string& text, const std::string& source) {
                            "'");
         section = trim(t.substr(1, t.size() - 2));
         if (std::find(std::begin(kSections), std::end(kSections), section) == std::end(kSections))
-          throw InputError(source + ":" + std::to_string(n) + ": unknown section [" + section +
-                           "]; allowed: study, robot, contact, controller, path, initial, sim");
+          throw InputError(
+              source + ":" + std::to_string(n) + ": unknown section [" + section +
+              "]; allowed: study, robot, contact, controller, path, initial, sensor, sim");
         continue;
       }
       const auto eq = t.find('=');
@@ -166,6 +169,11 @@ Scenario fixed_scenario(const StudyFile& f) {
                        "': simulate needs a fixed value (distributions are for `run`)");
     apply_key(sc, e.key, e.value, e.where);
   }
+  // Sensor noise as run 0 of a study of these fixed values draws it
+  // (sampling.cpp): from study.seed, replicate 0 (docs/MODEL.md 6c).
+  double seed = study_defaults::kSeed;  // apply_key checked it: an integer >= 0
+  if (const StudyEntry* e = f.find("study.seed")) parse_finite_number(e->value, seed);
+  sc.sensor_seed = stream_seed(static_cast<std::uint64_t>(seed), 0, kSensorSalt);
   finalize_scenario(sc, f.source);
   return sc;
 }

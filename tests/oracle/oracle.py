@@ -6,7 +6,9 @@ of docs/INTERFACE.md; it shares no code with the C++ implementation.
 Layers, bottom up:
 
 * ``Dual``            forward-mode automatic differentiation (one direction).
-* ``Robot``           S(theta), A(theta), the pseudo-slip plant (MODEL 1-3).
+* ``Robot``           S(theta), A(theta), the pseudo-slip plant (MODEL 1-3)
+                      with the friction-limited contact laws (MODEL 3b) and
+                      the controller's model M-hat (MODEL 6b).
 * paths               circle, rhombus (fillet >= 0, sharp vertices), explicit
                       periodic cubic spline re-parameterised by arc length,
                       line (MODEL 4); each path is a list of *pieces* (segment,
@@ -21,6 +23,9 @@ Layers, bottom up:
                       every branch switch of the projection (located as an
                       event) and, for kanayama, at the scheduled times where
                       the reference crosses a piece start (MODEL 5b, 6a).
+                      With controller.rate set: sampled-data control with
+                      held torques, delay and measurement noise, restarted
+                      at every sample time (MODEL 6c).
 * metrics             the docs/INTERFACE.md run metrics on the output grid.
 
 The code favours plainness over speed: it is a test oracle.
@@ -189,9 +194,18 @@ DEFAULTS = {
     "sim.t_end": 60.0, "sim.laps": 0.0, "sim.rtol": 1e-6, "sim.atol": 1e-9,
     "sim.output_dt": 0.1, "sim.max_steps": 2000000, "sim.ult_fraction": 0.5,
     "sim.d_limit": 5.0, "sim.corner_window": 1.0, "sim.projection_window": 1.0,
+    # MODEL 3b: friction-limited contact.
+    "contact.model": "linear", "contact.mu": 1.0, "contact.C": 1.9, "contact.axle_load": 1.0,
+    # MODEL 6b: the controller's model (None: the robot's true value).
+    "controller.m_hat": None, "controller.Ic_hat": None, "controller.Iw_hat": None,
+    # MODEL 6c: sampled-data control (rate None: continuous), delay, sensor noise.
+    "controller.rate": None, "controller.delay": 0,
+    "sensor.position_sigma": 0.0, "sensor.heading_sigma": 0.0,
 }
 
-_STRING_KEYS = {"controller.law", "path.kind", "path.waypoints"}
+_STRING_KEYS = {"controller.law", "path.kind", "path.waypoints", "contact.model"}
+G_ACCEL = 9.81                     # m/s^2 (MODEL 3b)
+CONTACT_MODELS = ("linear", "tanh", "magic")
 
 
 def make_params(keys):
@@ -202,9 +216,41 @@ def make_params(keys):
             raise KeyError(f"unknown study key {k}")
         if k == "controller.rho_uses_slip":
             v = v if isinstance(v, bool) else str(v).lower() == "true"
+        elif k == "controller.delay":
+            v = float(v)
+            if v != math.floor(v) or v < 0:
+                raise ValueError(f"controller.delay = {v}: expected an integer >= 0 (MODEL 6c)")
+            v = int(v)
         elif k not in _STRING_KEYS and v is not None:
             v = float(v)
         p[k] = v
+    # MODEL 3b: the contact law and its parameters.
+    if p["contact.model"] not in CONTACT_MODELS:
+        raise ValueError(f"contact.model = {p['contact.model']}: expected one of {CONTACT_MODELS}")
+    if not p["contact.mu"] > 0:
+        raise ValueError("contact.mu must be > 0 (MODEL 3b)")
+    if not 1.0 < p["contact.C"] <= 2.0:
+        raise ValueError("contact.C must be in (1, 2] (MODEL 3b)")
+    if not 0.0 < p["contact.axle_load"] <= 1.0:
+        raise ValueError("contact.axle_load must be in (0, 1] (MODEL 3b)")
+    # MODEL 6b: unset hats are the robot's true values.
+    for hat, true in (("controller.m_hat", "robot.m"), ("controller.Ic_hat", "robot.Ic"),
+                      ("controller.Iw_hat", "robot.Iw")):
+        if p[hat] is None:
+            p[hat] = p[true]
+        elif not p[hat] > 0:
+            raise ValueError(f"{hat} must be > 0 (MODEL 6b)")
+    # MODEL 6c: sampled-data control. sensor.* and controller.delay without
+    # controller.rate are refused (read literally: given at all, whatever the value).
+    if p["controller.rate"] is None:
+        given = [k for k in ("controller.delay", "sensor.position_sigma", "sensor.heading_sigma") if k in keys]
+        if given:
+            raise ValueError(f"{', '.join(given)} without controller.rate (MODEL 6c: continuous "
+                             "white noise is not an ODE)")
+    elif not p["controller.rate"] > 0:
+        raise ValueError("controller.rate must be > 0 (MODEL 6c)")
+    if not (p["sensor.position_sigma"] >= 0 and p["sensor.heading_sigma"] >= 0):
+        raise ValueError("sensor sigmas must be >= 0 (MODEL 6c)")
     if p["controller.vn_max"] is None:
         p["controller.vn_max"] = 5.0 * p["controller.v_star"]
     # (D, G) instead of (eps, D0, G0): eps = min(1/D, 1/G), D0 = eps D (MODEL 3).
@@ -212,7 +258,26 @@ def make_params(keys):
         D, G = p["contact.D"], p["contact.G"]
         eps = min(1.0 / D, 1.0 / G)
         p["contact.eps"], p["contact.D0"], p["contact.G0"] = eps, eps * D, eps * G
+    if p["contact.model"] != "linear" and p["contact.eps"] == 0.0:
+        # MODEL 3b: the rigid limit of a friction-limited contact is not this model.
+        raise ValueError(f"contact.eps = 0 with contact.model = {p['contact.model']} is refused (MODEL 3b)")
     return p
+
+
+def contact_law(x, model, Fmax, C):
+    """F = law(x) componentwise (MODEL 3b); x = K0 A^T A mu / (delta + V_w), the
+    force magnitude (N) that the linear law (10) would give."""
+    if model == "linear":
+        return -x
+    if model == "tanh":
+        return -Fmax * np.tanh(x / Fmax)
+    # Pacejka's Magic Formula with E = 0, D = F_max, B = 1/(C F_max).
+    return -Fmax * np.sin(C * np.arctan(x / (C * Fmax)))
+
+
+def magic_peak(C):
+    """x / F_max at the peak of the magic law: C tan(pi / (2C)) (MODEL 3b)."""
+    return C * math.tan(PI / (2.0 * C))
 
 
 # =========================================================================
@@ -230,6 +295,14 @@ class Robot:
         self.M = np.diag([self.m, self.m, self.Ic, self.Iw, self.Iw])
         self.Minv = np.diag(1.0 / np.diag(self.M))
         self.B = np.vstack([np.zeros((3, 2)), np.eye(2)])
+        # MODEL 6b: the controller's belief M-hat (used only in (30)).
+        mh, ich, iwh = p["controller.m_hat"], p["controller.Ic_hat"], p["controller.Iw_hat"]
+        self.Mhat = np.diag([mh, mh, ich, iwh, iwh])
+        # MODEL 3b: F_max = mu_f W (1, 1/2, 1/2), W = lambda m g (true mass).
+        self.contact_model = p["contact.model"]
+        self.C = p["contact.C"]
+        W = p["contact.axle_load"] * self.m * G_ACCEL
+        self.Fmax = p["contact.mu"] * W * np.array([1.0, 0.5, 0.5])
 
     def S(self, th):
         b, r = self.b, self.r
@@ -262,15 +335,28 @@ class Robot:
         return qd
 
     def computed_torque(self, th, v, rho):
-        """u = (S^T B)^-1 [S^T M S rho + S^T M Sdot v], Sdot with theta' = omega (MODEL 6)."""
+        """u = (S^T B)^-1 [S^T M^ S rho + S^T M^ Sdot v], Sdot with theta' = omega (MODEL 6);
+        M^ = M-hat, the controller's model, in both occurrences (MODEL 6b)."""
         S = self.S(th)
         Sdot = self.dS(th) * v[1]
-        rhs = S.T @ self.M @ S @ rho + S.T @ self.M @ Sdot @ v
+        rhs = S.T @ self.Mhat @ S @ rho + S.T @ self.Mhat @ Sdot @ v
         return np.linalg.solve(S.T @ self.B, rhs)
 
     def _contact_force(self, A, mu, qd):
         Vw = math.sqrt(qd[0] ** 2 + qd[1] ** 2 + qd[2] ** 2)
-        return -(self.K0 @ (A.T @ A) @ mu) / (self.delta + Vw)
+        if self.contact_model == "linear":
+            return -(self.K0 @ (A.T @ A) @ mu) / (self.delta + Vw)
+        # MODEL 3b: x = K0 A^T A mu / (delta + V_w) (N), F_i = -law(x_i).
+        x = (self.K0 @ (A.T @ A) @ mu) / (self.delta + Vw)
+        return contact_law(x, self.contact_model, self.Fmax, self.C)
+
+    def contact_terms(self, th, v, mu):
+        """(x, F) of MODEL 3b at a state (eps > 0; at eps = 0 from mu-bar, linear law)."""
+        A = self.A(th)
+        qd = self.S(th) @ v + (self.eps * (A @ mu) if self.eps > 0 else 0.0)
+        Vw = math.sqrt(qd[0] ** 2 + qd[1] ** 2 + qd[2] ** 2)
+        x = (self.K0 @ (A.T @ A) @ mu) / (self.delta + Vw)
+        return x, contact_law(x, self.contact_model, self.Fmax, self.C)
 
     def quasi_steady_mu(self, th, v, u):
         """mu-bar: the slip of the rigid constraint force at eps = 0 (MODEL 3)."""
@@ -943,6 +1029,10 @@ class ClosedLoop:
         self.anchor = 0.0
         self.ref_branch = self.path.locate(0.0)
         self.rhs_evals = 0
+        # MODEL 6c: sampled-data control when controller.rate is set.
+        self.sampled = self.p["controller.rate"] is not None
+        self.u_held = np.zeros(2)
+        self.sample_log = None
 
     # --- geometry -------------------------------------------------------
     def projection(self, x1, x2, th, branch=None):
@@ -1051,16 +1141,47 @@ class ClosedLoop:
         return self.path.locate(s_mid)
 
     # --- per-sample outputs ---------------------------------------------
-    def sample(self, t, y, proj_state):
+    def sample(self, t, y, proj_state, held=None):
         """The docs/INTERFACE.md trajectory columns at one instant; proj_state
-        carries the metric projection's warm start (s, branch)."""
+        carries the metric projection's warm start (s, branch). held (sampled
+        mode, MODEL 6c): {"u": torque applied at t (the left limit at a sample
+        time), "meas": last measured (x1, x2, theta), "ref_branch": kanayama's
+        reference piece at t (left limit)}; v_c is then evaluated at the true state."""
         p = self.p
         q, v = y[0:5], y[5:7]
         x1, x2, th = q[0], q[1], q[2]
-        u, vc, dvc, qd, mu, raw, sat = self.controls(t, y)
+        if held is None:
+            u, vc, dvc, qd, mu, raw, sat = self.controls(t, y)
+            meas = (x1, x2, th)           # continuous mode: the controller sees the exact state
+        else:
+            u, meas = held["u"], held["meas"]
+            mu = y[7:10] if self.eps > 0 else np.zeros(3)
+            qd = self.robot.qdot(th, v, mu)
+            qd_c = qd if p["controller.rho_uses_slip"] else self.robot.S(th) @ v
+            saved = (self.branch, self.anchor, self.ref_branch)
+            if self.law == "kanayama":
+                self.ref_branch = held["ref_branch"]
+            else:
+                # The metric projection of the true pose (same warm start as below).
+                self.branch, self.anchor = self.path.project(x1, x2, proj_state["s"], proj_state["branch"],
+                                                             p["sim.projection_window"])
+            try:
+                vc, dvc, raw, sat = self.command(q, t, qd_c)
+            except SingularCommand:
+                # The controller acts on its measurement; v_c at the true state
+                # is only recorded: NaN there is a column value, not an outcome.
+                vc = dvc = np.array([math.nan, math.nan])
+                raw, sat = (math.nan, math.nan), (False, False)
+            if self.law != "kanayama":
+                s_, d_, gamma_, kappa_, dkappa_ = self.path.locked(x1, x2, self.branch, self.anchor)
+                alpha_ = wrap(th + PI / 2 - gamma_)
+                proj_state["s"], proj_state["branch"] = s_, self.branch
+            self.branch, self.anchor, self.ref_branch = saved
         if self.eps == 0:
             mu = self.robot.quasi_steady_mu(th, v, u)
-        if self.law == "kanayama":
+        if held is not None and self.law != "kanayama":
+            s, d, alpha, kappa, dkappa = s_, d_, alpha_, kappa_, dkappa_
+        elif self.law == "kanayama":
             br, anchor = self.path.project(x1, x2, proj_state["s"], proj_state["branch"],
                                            p["sim.projection_window"])
             s, d, gamma, kappa, dkappa = self.path.locked(x1, x2, br, anchor)
@@ -1082,9 +1203,18 @@ class ClosedLoop:
             "y1": x1 - self.robot.L * math.sin(th), "y2": x2 + self.robot.L * math.cos(th),
             "saturated": bool(sat[0] or sat[1]),
             "sigma": (self.eps * (self.robot.A(th).T @ self.robot.A(th)) @ mu) if self.eps > 0 else np.zeros(3),
+            # MODEL 6c: the last measurement.
+            "x1_meas": meas[0], "x2_meas": meas[1], "theta_meas": meas[2],
         }
+        # MODEL 3b: x (the linear law's force) and F (the applied force).
+        out["xF"], out["F"] = self.robot.contact_terms(th, v, mu)
         if self.law == "kanayama":
+            if held is not None:
+                saved = self.ref_branch
+                self.ref_branch = held["ref_branch"]
             ref = self.reference(t)
+            if held is not None:
+                self.ref_branch = saved
             ex, ey, epsi = kanayama_errors(x1, x2, th, ref)
             out.update({"e_x": ex, "e_y": ey, "e_psi": epsi, "x_r": ref[0][0], "y_r": ref[0][1],
                         "psi_r": ref[1], "omega_r": p["controller.v_star"] * ref[2]})
@@ -1114,6 +1244,8 @@ class ClosedLoop:
         for the wheel angles (nothing depends on them) and may overflow there
         harmlessly: that warning is silenced."""
         with np.errstate(over="ignore"):
+            if self.sampled:
+                return self._simulate_sampled(*args, **kwargs)
             return self._simulate(*args, **kwargs)
 
     def _simulate(self, t_end=None, output_dt=None, rtol=None, atol=None, verbose=False):
@@ -1197,13 +1329,217 @@ class ClosedLoop:
             if not switched and outcome == "ok":
                 t, y = solver.t, solver.y.copy()
         self.t_reached = t
-        traj = {k: np.array([smp[k] for smp in samples]) for k in samples[0] if k != "sigma"}
-        traj["sigma"] = np.array([smp["sigma"] for smp in samples])
+        traj = self._columns(samples)
         summary = self.metrics(traj, t_end, outcome)
         summary.update({"message": message, "t_reached": t, "steps": stats["steps"],
                         "segments": stats["segments"], "rhs_evals": self.rhs_evals,
                         "branch_switches": len(stats["switches"]),
                         "projection_check_mismatches": stats["check_mismatch"]})
+        self.stats = stats
+        return traj, summary
+
+    @staticmethod
+    def _columns(samples):
+        """Samples (list of dicts) -> columns; sigma, xF, F are (n, 3) arrays."""
+        vec = ("sigma", "xF", "F")
+        traj = {k: np.array([smp[k] for smp in samples]) for k in samples[0] if k not in vec}
+        for k in vec:
+            traj[k] = np.array([smp[k] for smp in samples])
+        return traj
+
+    # --- sampled-data control (MODEL 6c) ------------------------------------
+    def rhs_held(self, t, y):
+        """y' of the plant with the torque held between samples (MODEL 6c)."""
+        self.rhs_evals += 1
+        mu = y[7:10] if self.eps > 0 else np.zeros(3)
+        qd = self.robot.qdot(y[2], y[5:7], mu)
+        vdot, mudot = self.robot.accelerations(y[2], y[5:7], mu, self.u_held)
+        if self.eps > 0:
+            return np.concatenate([qd, vdot, mudot])
+        return np.concatenate([qd, vdot])
+
+    def _noise_source(self, zeta, noise, noise_seed):
+        """k -> n_k = (n1, n2, n3) in (m, m, rad) (MODEL 6c step 1). noise: the
+        n_k themselves (callable k -> 3 values, or an array (K, 3)); zeta: the
+        standard normal zeta_k (same forms), scaled by sensor.position_sigma and
+        sensor.heading_sigma. With neither and a sigma > 0, zeta is drawn from
+        numpy's default_rng(noise_seed) (not the C++ stream). None: noise-free."""
+        p = self.p
+        sig = np.array([p["sensor.position_sigma"], p["sensor.position_sigma"], p["sensor.heading_sigma"]])
+
+        def as_fn(src):
+            if callable(src):
+                return lambda k: np.asarray(src(k), dtype=float).reshape(3)
+            arr = np.asarray(src, dtype=float).reshape(-1, 3)
+            return lambda k: arr[k]
+        if noise is not None:
+            return as_fn(noise)
+        if not np.any(sig > 0):
+            return None
+        if zeta is None:
+            rng = np.random.default_rng(noise_seed)
+            drawn = []
+
+            def zeta_fn(k):
+                while len(drawn) <= k:
+                    drawn.append(rng.standard_normal(3))
+                return drawn[k]
+        else:
+            zeta_fn = as_fn(zeta)
+        return lambda k: sig * zeta_fn(k)
+
+    def _ref_piece_at(self, t, taus, left):
+        """Kanayama's reference piece at t for the sampled mode: the piece of
+        the reference interval [tau_j, tau_j+1] containing t (MODEL 5b), taken
+        from the right at a sample (u_k acts after t_k) and from the left at an
+        output time (the left limit, as at kanayama's events)."""
+        import bisect
+        j = (bisect.bisect_left(taus, t) if left else bisect.bisect_right(taus, t)) - 1
+        j = min(max(j, 0), len(taus) - 2)
+        return self.ref_piece_for_interval(taus[j], taus[j + 1])
+
+    def _sampled_control(self, t_k, y, q_meas, v_meas, ctrl, taus):
+        """u_k of MODEL 6c step 2: (30)-(32) at (t_k, q~_k, v~_k). The projection
+        of the measured pose follows MODEL 4's rules, warm-started from the
+        controller's previous sample (ctrl = its s and branch); d/dt v_c along
+        the true q'(t_k) (rho_uses_slip) or S(theta~_k) v~_k."""
+        p = self.p
+        if self.law == "kanayama":
+            self.ref_branch = self._ref_piece_at(t_k, taus, left=False)
+        else:
+            self.branch, self.anchor = self.path.project(q_meas[0], q_meas[1], ctrl["s"], ctrl["branch"],
+                                                         p["sim.projection_window"])
+            ctrl["s"] = self.path.locked(q_meas[0], q_meas[1], self.branch, self.anchor)[0]
+            ctrl["branch"] = self.branch
+        mu = y[7:10] if self.eps > 0 else np.zeros(3)
+        if p["controller.rho_uses_slip"]:
+            qd_c = self.robot.qdot(y[2], y[5:7], mu)
+        else:
+            qd_c = self.robot.S(q_meas[2]) @ v_meas
+        vc, dvc, raw, sat = self.command(q_meas, t_k, qd_c)
+        rho = dvc - p["controller.kv"] * (v_meas - vc)
+        return self.robot.computed_torque(q_meas[2], v_meas, rho)
+
+    def _check_step_sampled(self, t, y, tube):
+        """After an accepted step (sampled mode): the true pose's projection
+        (warm start from the last accepted step) and the run-ending outcomes."""
+        if not np.all(np.isfinite(y)):
+            return "nonfinite", f"t={t}"
+        br, anchor = self.path.project(y[0], y[1], self.true_proj[1], self.true_proj[0],
+                                       self.p["sim.projection_window"])
+        s, d = self.path.locked(y[0], y[1], br, anchor)[:2]
+        self.true_proj = (br, s)
+        if abs(d) >= tube:
+            return "left_tube", f"|d|={abs(d)} at t={t}"
+        vmax, wmax = self.p["controller.vn_max"], self.p["controller.omega_max"]
+        if abs(y[5]) > 10 * vmax or abs(y[6]) > 10 * wmax:
+            return "diverged", f"t={t}"
+        return "ok", ""
+
+    def _simulate_sampled(self, t_end=None, output_dt=None, rtol=None, atol=None, verbose=False,
+                          zeta=None, noise=None, noise_seed=0):
+        """MODEL 6c: the controller acts at t_k = k/f only; the plant gets
+        u_(k-n) (u_0 while k < n) on [t_k, t_k+1), integrated by Radau restarted
+        at every t_k. Output samples in (t_k, t_k+1] come from that interval, so
+        a sample at t_k records the left limit of u and of the measurement
+        (t = 0: u_0 and the measurement at 0). Noise: see _noise_source.
+        self.sample_log: per sample k: t, q_meas, v_meas, u (computed), u_applied."""
+        p = self.p
+        if t_end is None:
+            t_end = p["sim.t_end"]
+            if p["sim.laps"] > 0:
+                t_end = p["sim.laps"] * self.path.length / p["controller.v_star"]
+        output_dt = p["sim.output_dt"] if output_dt is None else output_dt
+        rtol = p["sim.rtol"] if rtol is None else rtol
+        atol = p["sim.atol"] if atol is None else atol
+        f, n_delay = p["controller.rate"], p["controller.delay"]
+        noise_fn = self._noise_source(zeta, noise, noise_seed)
+        self.rhs_evals = 0
+        y = self.initial_state()                      # v(0) = v_c at the true q(0) (MODEL 4)
+        self.true_proj = (self.branch, self.anchor)
+        ctrl = {"s": 0.0, "branch": self.path.locate(0.0)}   # controller's projection, from s = 0
+        taus = ([0.0] + self.kanayama_schedule(t_end) + [t_end]) if self.law == "kanayama" else None
+        n_out = int(math.floor(t_end / output_dt + 1e-9))
+        grid = [j * output_dt for j in range(n_out + 1)]
+        proj_state = {"s": 0.0, "branch": self.path.locate(0.0)}
+        samples = []
+        next_j = 1
+        log = {"t": [], "q_meas": [], "v_meas": [], "u": [], "u_applied": []}
+        stats = {"steps": 0, "rejected": 0, "segments": 0, "switches": [], "check_mismatch": 0}
+        outcome, message = "ok", ""
+        tube = min(p["controller.R"], p["sim.d_limit"])
+        t, k = 0.0, 0
+        end_tol = 1e-12 * max(1.0, t_end)
+
+        def held_at(tt, u_app, meas):
+            h = {"u": u_app, "meas": meas}
+            if taus is not None:
+                h["ref_branch"] = self._ref_piece_at(tt, taus, left=True)
+            return h
+
+        def emit_until(t_hi, dense, u_app, meas):
+            nonlocal next_j
+            while next_j <= n_out and grid[next_j] <= t_hi + 1e-12 * max(1.0, t_hi):
+                tj = grid[next_j]
+                samples.append(self.sample(tj, dense(tj), proj_state, held_at(tj, u_app, meas)))
+                next_j += 1
+
+        while outcome == "ok":
+            t_k = k / f                                # computed as k/f, not by accumulation
+            # 1. measure
+            q_meas = y[0:5].copy()
+            if noise_fn is not None:
+                n_k = noise_fn(k)
+                q_meas[0:3] = q_meas[0:3] + n_k
+            v_meas = y[5:7].copy()
+            # 2. compute u_k
+            try:
+                u_k = self._sampled_control(t_k, y, q_meas, v_meas, ctrl, taus)
+            except SingularCommand as exc:
+                outcome, message = "singular_command", str(exc)
+                break
+            # 3. apply u_(k-n), u_0 while k < n
+            log["t"].append(t_k)
+            log["q_meas"].append(q_meas.copy())
+            log["v_meas"].append(v_meas)
+            log["u"].append(u_k)
+            u_app = log["u"][k - n_delay] if k >= n_delay else log["u"][0]
+            log["u_applied"].append(u_app)
+            meas = (q_meas[0], q_meas[1], q_meas[2])
+            if k == 0:
+                samples.append(self.sample(0.0, y, proj_state, held_at(0.0, u_app, meas)))
+            t_next = (k + 1) / f
+            last = t_next >= t_end - end_tol
+            if last:
+                t_next = t_end
+            self.u_held = u_app
+            stats["segments"] += 1
+            solver = Radau(self.rhs_held, t, y, t_next, rtol=rtol, atol=atol)
+            while solver.status == "running":
+                msg = solver.step()
+                if solver.status == "failed":
+                    outcome, message = "integrator_failure", str(msg)
+                    break
+                stats["steps"] += 1
+                if stats["steps"] > p["sim.max_steps"]:
+                    outcome = "step_limit"
+                    break
+                emit_until(solver.t, solver.dense_output(), u_app, meas)
+                t, y = solver.t, solver.y.copy()
+                outcome, message = self._check_step_sampled(t, y, tube)
+                if outcome != "ok":
+                    break
+            if outcome != "ok" or last:
+                break
+            t, k = t_next, k + 1
+        self.t_reached = t
+        self.sample_log = {kk: np.array(vv) for kk, vv in log.items()}
+        traj = self._columns(samples)
+        summary = self.metrics(traj, t_end, outcome)
+        summary.update({"message": message, "t_reached": t, "steps": stats["steps"],
+                        "segments": stats["segments"], "rhs_evals": self.rhs_evals,
+                        "branch_switches": 0, "projection_check_mismatches": 0,
+                        "samples": len(log["t"])})
         self.stats = stats
         return traj, summary
 
@@ -1328,6 +1664,21 @@ class ClosedLoop:
             "u_max": float(max(np.max(np.abs(tr["u1"])), np.max(np.abs(tr["u2"])))),
         }
         summary["assumption1_held"] = bool(summary["slip_lat_max"] <= p["controller.xi"])
+        # MODEL 3b: friction use and the share of samples beyond the magic peak.
+        model = p["contact.model"]
+        Fmax = self.robot.Fmax
+        summary["friction_use_max"] = (float(np.max(np.abs(tr["F"]) / Fmax)) if model != "linear"
+                                       else math.nan)
+        if model == "magic":
+            beyond = np.any(np.abs(tr["xF"]) > magic_peak(p["contact.C"]) * Fmax, axis=1)
+            summary["beyond_peak_fraction"] = float(np.mean(beyond))
+        else:
+            summary["beyond_peak_fraction"] = math.nan
+        # MODEL 6c: the per-run record of the sampling set-up, as used.
+        summary["controller.rate"] = p["controller.rate"] if self.sampled else math.nan
+        summary["controller.delay"] = p["controller.delay"]
+        summary["sensor.position_sigma"] = p["sensor.position_sigma"]
+        summary["sensor.heading_sigma"] = p["sensor.heading_sigma"]
         if self.path.corner_s is not None:
             first = (tr["s"] < self.path.length) & (np.abs(tr["s"] - self.path.corner_s) <= p["sim.corner_window"])
             summary["corner_dev"] = float(np.max(np.abs(tr["d"][first]))) if first.any() else math.nan
@@ -1385,3 +1736,5 @@ def evaluate_state(keys, state, t=0.0, s_prev=None, branch=None):
 
 TRAJ_COLUMNS = ["t", "x1", "x2", "theta", "phi1", "phi2", "vn", "omega", "mu1", "mu2", "mu3",
                 "s", "d", "alpha", "e2", "e3", "V", "vn_c", "omega_c", "u1", "u2", "y1", "y2"]
+# MODEL 6c: the last measurement (continuous mode: the exact state).
+MEAS_COLUMNS = ["x1_meas", "x2_meas", "theta_meas"]

@@ -774,7 +774,8 @@ TEST(Keys, TableDefaultsEqualADefaultConstructedScenario) {
     }
   }
   EXPECT_GT(scenario_keys, 50);
-  EXPECT_EQ(unset, 4 + kSearchableWaypoints);  // D, G, vn_max, waypoints, w1..w12
+  // D, G, vn_max, waypoints, w1..w12; the hats and controller.rate (0.5).
+  EXPECT_EQ(unset, 4 + kSearchableWaypoints + 4);
 
   // A study that sets nothing: run 0 is the default Scenario, key for key.
   const Study st = study_from("");

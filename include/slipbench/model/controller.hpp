@@ -136,10 +136,14 @@ class Controller {
  public:
   /// Copies `params`. Throws std::out_of_range if params.law is not a
   /// registered law.
-  Controller(const ControllerParams& params, const Plant& plant, const Path& path)
-      : p_(params), plant_(&plant), path_(&path), law_(&law(params.law)) {}
+  Controller(const ControllerParams& params, const Plant& plant, const Path& path);
 
   const ControllerParams& params() const { return p_; }
+  /// The controller's model of the inertias (docs/MODEL.md 6b): M̂ =
+  /// diag(m̂, m̂, Îc, Îw, Îw), the robot's own where a hat is unset, and
+  /// SᵀM̂S. The computed torque (30) uses these; the plant keeps its M.
+  const Vec5& M_hat() const { return Mhat_; }
+  const Eigen::Matrix2d& StMS_hat() const { return StMShat_; }
   const TrackingLaw& tracking_law() const { return *law_; }
   /// s(0) of a moving reference: the start point's arc length, 0 (docs/MODEL.md 5b).
   static constexpr double kRefS0 = 0.0;
@@ -152,8 +156,11 @@ class Controller {
   /// commands are clamped as that mode says (an unclamped command may pass
   /// its limit until the mode is switched); without it, as the raw values
   /// call for. `metrics` = false skips e2, e3, V (the plant needs only u).
+  /// `rate`, if given, is the direction q̇ of d/dt v_c instead (sampled-data
+  /// control, docs/MODEL.md 6c: the controller acts on a measured pose, the
+  /// rate is the true q̇ or S(θ̃) ṽ).
   ControlOutput evaluate(const State& y, const EvalPoint& at, const SatMode* frozen = nullptr,
-                         bool metrics = true) const;
+                         bool metrics = true, const Vec5* rate = nullptr) const;
   /// u and its exact derivatives ∂u/∂y, ∂u/∂t at (y, at) with the commands
   /// clamped as `frozen` says (required: the Jacobian is taken on the frozen
   /// modes the integrator steps on). The law is evaluated once in DualJet
@@ -177,6 +184,8 @@ class Controller {
   const Plant* plant_;
   const Path* path_;
   const TrackingLaw* law_;
+  Vec5 Mhat_;
+  Eigen::Matrix2d StMShat_;
 };
 
 }  // namespace slipbench

@@ -72,6 +72,16 @@ struct ControllerParams {
   double k_x = 1.0;    ///< longitudinal gain [1/s]
   double k_y = 1.0;    ///< lateral gain [1/m²]
   double k_psi = 2.0;  ///< heading gain [1/m]
+  // The controller's model of the robot (docs/MODEL.md 6b): the inertias the
+  // computed torque (30) uses in M̂; NaN (unset): the robot's own.
+  double m_hat = std::numeric_limits<double>::quiet_NaN();   ///< m̂ [kg]
+  double Ic_hat = std::numeric_limits<double>::quiet_NaN();  ///< Îc [kg·m²]
+  double Iw_hat = std::numeric_limits<double>::quiet_NaN();  ///< Îw [kg·m²]
+  // Sampled-data control (docs/MODEL.md 6c), read by the simulation driver.
+  double rate = std::numeric_limits<double>::quiet_NaN();  ///< f [Hz]; NaN: continuous
+  long delay = 0;                                          ///< n samples of delay (rate set)
+
+  bool sampled() const { return !std::isnan(rate); }
 
   double vn_limit() const { return std::isnan(vn_max) ? 5.0 * v_star : vn_max; }
 };

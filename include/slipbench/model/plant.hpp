@@ -14,18 +14,25 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 
+#include "slipbench/model/contact_law.hpp"
 #include "slipbench/model/robot.hpp"
 
 namespace slipbench {
 
-/// Contact parameters (docs/MODEL.md section 3). The model depends on the
-/// stiffnesses D = D0/ε, G = G0/ε only; ε = 0 is the rigid model.
+/// Contact parameters (docs/MODEL.md sections 3 and 3b). The model depends on
+/// the stiffnesses D = D0/ε, G = G0/ε only; ε = 0 is the rigid model.
 struct ContactParams {
   double eps = 0.0;     ///< ε, inverse contact stiffness scale [1/N]
   double D0 = 1.0;      ///< lateral stiffness times ε [-]
   double G0 = 1.0;      ///< longitudinal stiffness times ε [-]
   double delta = 1e-3;  ///< δ in F = −Kσ/(δ+V_w) [m/s]
+  /// contact.model: the force law of section 3b (linear: (10), no limit).
+  ContactModel model = ContactModel::kLinear;
+  double mu = 1.0;         ///< friction coefficient μ_f, > 0 (saturating laws)
+  double C = 1.9;          ///< Magic Formula shape factor, in (1, 2]
+  double axle_load = 1.0;  ///< share λ of the weight on the driven axle, in (0, 1]
 };
 
 using State = Eigen::Matrix<double, 10, 1>;
@@ -41,7 +48,9 @@ class Plant {
  public:
   /// Never throws. Preconditions, not checked here (the study keys check
   /// them, scenario.hpp): every RobotParams value but L > 0, ε ≥ 0, and D0,
-  /// G0, δ > 0. Outside them the right-hand side may be infinite or NaN.
+  /// G0, δ > 0; for a saturating contact law also ε > 0, μ_f > 0, λ in
+  /// (0, 1], C in (1, 2]. Outside them the right-hand side may be infinite
+  /// or NaN.
   Plant(const RobotParams& robot, const ContactParams& contact);
 
   const RobotParams& robot() const { return robot_; }
@@ -54,8 +63,17 @@ class Plant {
   /// Wheel-centre speed V_w = sqrt(ẋ1² + ẋ2² + θ̇²) from the actual q̇ (10).
   double wheel_speed(const State& y) const;
 
-  /// Contact force F = −K0 AᵀA μ / (δ + V_w) [N] (order one in ε).
+  /// Contact force [N] (order one in ε): F = −K0 AᵀA μ / (δ + V_w) for the
+  /// linear law, F_i = −φ(x_i) of docs/MODEL.md 3b otherwise.
   Vec3 contact_force(const State& y) const;
+
+  /// The pseudo-slip force x = K0 AᵀA μ / (δ + V_w) [N]: the force (10)
+  /// would give, the argument of the contact law (docs/MODEL.md 3b).
+  Vec3 contact_load(const State& y) const;
+
+  /// The contact law and each component's limit (F_max = μ_f λ m g (1, ½, ½)).
+  const ContactLaw& contact_law() const { return *law_; }
+  const ContactLimit& contact_limit(int i) const { return limit_[static_cast<std::size_t>(i)]; }
 
   /// Slip velocities σ = Aᵀ q̇ = ε AᵀA μ [m/s]: σ1 lateral, σ2, σ3 wheels.
   Vec3 slip_velocity(const State& y) const;
@@ -71,9 +89,11 @@ class Plant {
   void jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
                 Eigen::Matrix<double, 10, 2>& Ju) const;
 
-  /// The quasi-steady slip μ̄(q, v, u): the root of the last three rows of f
-  /// with V_w taken from the nominal q̇ = S v (the rigid model's constraint
-  /// force expressed as slip). Exact at ε = 0, where it makes y consistent.
+  /// The quasi-steady slip μ̄(q, v, u) of the linear law: the root of the
+  /// last three rows of f with V_w taken from the nominal q̇ = S v (the rigid
+  /// model's constraint force expressed as slip). Exact at ε = 0, where it
+  /// makes y consistent; a saturating law has no rigid limit (ε = 0 is
+  /// refused for it) and is never put on this manifold (ClosedLoop).
   Vec3 quasi_steady_slip(const State& y, const Vec2& u) const;
 
   /// Diagonal of E(ε): seven ones and three ε.
@@ -98,6 +118,9 @@ class Plant {
   Eigen::Matrix3d AtA_, AtA_inv_;
   Eigen::Matrix3d K0_;
   Eigen::Matrix2d StMS_, StB_inv_;
+  const ContactLaw* law_;  // the registry's (program lifetime)
+  bool saturating_;        // law_->saturates(): the linear law keeps (10)'s code bit for bit
+  std::array<ContactLimit, 3> limit_;
 };
 
 }  // namespace slipbench

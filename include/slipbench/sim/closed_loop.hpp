@@ -65,8 +65,20 @@ class ClosedLoop {
   /// Freezes the moving reference's branch (docs/MODEL.md 5b intervals).
   void set_ref_branch(int b) { ref_branch_ = b; }
   int ref_branch() const { return ref_branch_; }
-  /// True if f depends on t (a moving-reference law).
-  bool time_dependent() const { return time_dependent_; }
+  /// True if f depends on t (a moving-reference law, under continuous
+  /// control).
+  bool time_dependent() const { return time_dependent_ && !held_; }
+  /// Sampled-data control (docs/MODEL.md 6c): holds the wheel torques at u
+  /// between samples, so that f(t, y) = plant f(y, u) with ∂u/∂y = 0 and no
+  /// t-dependence, and the slow manifold is the one of u. release_torque()
+  /// returns to continuous control.
+  void hold_torque(const Vec2& u) {
+    held_ = true;
+    u_held_ = u;
+  }
+  void release_torque() { held_ = false; }
+  bool torque_held() const { return held_; }
+  const Vec2& held_torque() const { return u_held_; }
 
   /// f(t, y) of E ẏ = f(t, y) with u = controller(t, y) on the frozen modes.
   void rhs(double t, const State& y, State& f);
@@ -103,6 +115,9 @@ class ClosedLoop {
   /// kLayerSnap seconds (see fast_time_constant): such a layer is invisible
   /// at any output resolution, jumping it changes the slow state by O(ε)
   /// (Tikhonov), and resolving it would force steps of its own length.
+  /// Never for a saturating contact law (docs/MODEL.md 3b): its slip leaves
+  /// the fast time scale where it saturates, and the linear law's manifold
+  /// is not its own; the integrator resolves the layer.
   State restart_state(double t, const State& y) const;
   /// Slowest time constant of the boundary layer at y: 1/|λ| for the fast
   /// eigenvalue of least magnitude of −(AᵀM⁻¹A)K0(AᵀA)/(ε(δ+V_w)) (docs/MODEL.md 3,
@@ -120,6 +135,7 @@ class ClosedLoop {
   static constexpr double kLayerSnap = 1e-6;   ///< [s]
 
   const Plant& plant() const { return *plant_; }
+  const Controller& controller() const { return *controller_; }
   const Path& path() const { return *path_; }
 
   long rhs_evals() const { return rhs_evals_; }
@@ -141,6 +157,8 @@ class ClosedLoop {
   double s_hint_ = 0;
   int ref_branch_ = 0;
   bool time_dependent_ = false;
+  bool held_ = false;  // hold_torque(): sampled-data control
+  Vec2 u_held_ = Vec2::Zero();
   SatMode sat_;
   long rhs_evals_ = 0;
   bool singular_ = false;

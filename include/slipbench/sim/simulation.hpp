@@ -90,6 +90,10 @@ struct RunRecord {
   /// of the ultimate window, relative to the ball (> 0.01: unconverged).
   double transient_ratio = NAN;
   double sat_fraction = NAN, u_max = NAN;
+  /// docs/MODEL.md 3b (NaN for the linear law): max over output samples of
+  /// max_i |F_i| / F_max,i; and (magic only) the share of output samples at
+  /// which some |x_i| is beyond the tyre curve's peak.
+  double friction_use_max = NAN, beyond_peak_fraction = NAN;
   double t_end = NAN;  ///< the horizon actually used (from sim.laps if set)
   double path_length = NAN;
   double t_reached = 0;
@@ -99,14 +103,20 @@ struct RunRecord {
   double cpu_seconds = 0;
 };
 
-/// Columns of the trajectory (docs/INTERFACE.md "Trajectory file").
-inline constexpr std::array<const char*, 23> kTrajectoryColumns = {
-    "t", "x1",    "x2", "theta", "phi1", "phi2", "vn",      "omega", "mu1", "mu2", "mu3", "s",
-    "d", "alpha", "e2", "e3",    "V",    "vn_c", "omega_c", "u1",    "u2",  "y1",  "y2"};
+/// Columns of the trajectory (docs/INTERFACE.md "Trajectory file"). The last
+/// three (docs/MODEL.md 6c) are the controller's last pose measurement: the
+/// true pose under continuous control.
+inline constexpr std::size_t kTrajectoryWidth = 26;
+inline constexpr std::array<const char*, kTrajectoryWidth> kTrajectoryColumns = {
+    "t",       "x1",  "x2", "theta", "phi1",  "phi2",    "vn",      "omega",     "mu1",
+    "mu2",     "mu3", "s",  "d",     "alpha", "e2",      "e3",      "V",         "vn_c",
+    "omega_c", "u1",  "u2", "y1",    "y2",    "x1_meas", "x2_meas", "theta_meas"};
+/// The columns that trajectory files written before 0.5 lack (NaN when read).
+inline constexpr std::size_t kTrajectoryColumnsBefore05 = 23;
 
 /// Trajectory on the output grid, one row per grid point.
 struct Trajectory {
-  std::vector<std::array<double, 23>> rows;
+  std::vector<std::array<double, kTrajectoryWidth>> rows;
 };
 
 /// Lemma 1's ρ = W₀(1/e) (Boost.Math), the root of ρ = e^−(ρ+1).

@@ -47,6 +47,12 @@ class Stepper {
   /// IntegratorError if SUNDIALS refuses the (re)initialization or a
   /// setting (IdaStepper); an exception from ClosedLoop::rhs propagates.
   virtual void restart(double t, const State& y) = 0;
+  /// A restart after a bounded jump of a held input (a sampled-data
+  /// controller's new torque, docs/MODEL.md 6c), tens of thousands of times
+  /// a run: the same as restart() but for the start-up work a one-step
+  /// method need not redo (the Rosenbrock stepper keeps the step size it
+  /// reached and skips the starting-step heuristic's right-hand side).
+  virtual void resume(double t, const State& y) { restart(t, y); }
   /// Advances by one accepted step, never beyond t_limit, which must be
   /// > t1() (else kStepTooSmall). On kAccepted, t1()/y1() are the new point
   /// (t1() == t_limit exactly when the step reached it) and dense()

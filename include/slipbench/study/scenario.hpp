@@ -79,6 +79,19 @@ struct InitialSpec {
   double alpha0 = 0.0;  ///< initial heading error [rad]
 };
 
+/// The [sensor] keys: the pose measurement's noise in sampled-data control
+/// (docs/MODEL.md 6c; only with controller.rate).
+struct SensorSpec {
+  double position_sigma = 0.0;  ///< σ_p of x1 and x2 [m]
+  double heading_sigma = 0.0;   ///< σ_θ of θ [rad]
+  bool noisy() const { return position_sigma > 0 || heading_sigma > 0; }
+};
+
+/// Salt of a run's sensor-noise stream (stream_seed(seed, replicate, salt)):
+/// the bytes of the word "sensor" (docs/MODEL.md 6c), a stream of its own, so
+/// that noise changes no other key's draw.
+inline constexpr std::uint64_t kSensorSalt = 0x73656e736f72ULL;
+
 /// The integrators (sim.integrator), parsed once.
 enum class Integrator { kRosenbrock, kSundials };
 /// "rosenbrock", "sundials".
@@ -144,9 +157,13 @@ struct Scenario {
   PathSpec path;
   InitialSpec initial;
   SimSpec sim;
+  SensorSpec sensor;
   bool physical_stiffness = false;  ///< contact.D/G were given (Assumption 2 normalization)
   double D = NAN, G = NAN;          ///< physical stiffnesses when given [N]; NaN: unset
   std::uint64_t stream_seed = 0;    ///< seed of this run's own random stream (random spline)
+  /// Seed of this run's sensor-noise stream (docs/MODEL.md 6c): from the
+  /// study seed, the replicate and kSensorSalt.
+  std::uint64_t sensor_seed = 0;
   /// The replicate of a grid point (sampler = grid: run index mod
   /// study.runs; every grid point's replicate j sees the same values of the
   /// non-grid keys); the run index for the other samplers.

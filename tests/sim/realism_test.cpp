@@ -1,0 +1,531 @@
+// Realistic uncertainty (issue 22; docs/MODEL.md 3b, 6b, 6c): friction-limited
+// contact, the controller's model of the robot, sampled-data control with
+// sensor noise and delay.
+//
+// Independent references: the Python oracle's runs of these sections
+// (tests/oracle, written from the model document alone, scipy's Radau;
+// tests/data/oracle/realism_trajectories.json); the code before the issue
+// (golden trajectory hashes of runs that must not change); central finite
+// differences for the Jacobian; Boost's χ² distribution for the noise; the
+// first-order convergence of sampled-data control as f → ∞ (a theorem:
+// zero-order hold of a Lipschitz feedback).
+#include <gtest/gtest.h>
+
+#include <boost/math/distributions/chi_squared.hpp>
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "../test_util.hpp"
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/report/report.hpp"
+#include "slipbench/run/runner.hpp"
+#include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/simulation.hpp"
+#include "slipbench/study/sampling.hpp"
+#include "slipbench/study/study_file.hpp"
+
+using namespace slipbench;
+
+namespace {
+
+int col(const char* name) {
+  return test::traj_col(name);
+}
+
+Scenario scenario(const std::vector<std::pair<std::string, std::string>>& keys) {
+  Scenario sc;
+  for (const auto& [k, v] : keys) apply_key(sc, k, v, "test");
+  finalize_scenario(sc, "test");
+  return sc;
+}
+
+std::uint64_t fnv_rows(const Trajectory& tr, std::size_t columns) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (const auto& row : tr.rows)
+    for (std::size_t c = 0; c < columns; ++c) {
+      unsigned char b[8];
+      std::memcpy(b, &row[c], 8);
+      for (unsigned char x : b) {
+        h ^= x;
+        h *= 0x100000001b3ULL;
+      }
+    }
+  return h;
+}
+
+bool same_rows(const Trajectory& a, const Trajectory& b) {
+  if (a.rows.size() != b.rows.size()) return false;
+  for (std::size_t i = 0; i < a.rows.size(); ++i)
+    if (std::memcmp(a.rows[i].data(), b.rows[i].data(), sizeof a.rows[i]) != 0) return false;
+  return true;
+}
+
+// A light, fast robot (20 kg) on a circle, as the realism study's.
+const std::vector<std::pair<std::string, std::string>> kLight = {{"robot.m", "20"},
+                                                                 {"robot.Ic", "0.8"},
+                                                                 {"robot.Iw", "0.02"},
+                                                                 {"path.kind", "circle"},
+                                                                 {"path.radius", "1.5"},
+                                                                 {"controller.R", "1.2"},
+                                                                 {"controller.v_star", "0.8"},
+                                                                 {"initial.d0", "0.1"},
+                                                                 {"initial.alpha0", "0.1"},
+                                                                 {"contact.eps", "1e-3"},
+                                                                 {"sim.t_end", "5"},
+                                                                 {"sim.output_dt", "0.05"}};
+
+std::vector<std::pair<std::string, std::string>> with(
+    std::vector<std::pair<std::string, std::string>> keys,
+    const std::vector<std::pair<std::string, std::string>>& more) {
+  keys.insert(keys.end(), more.begin(), more.end());
+  return keys;
+}
+
+}  // namespace
+
+// The linear law is (10) bit for bit: runs that existed before the issue give
+// the trajectories they gave then (hashes of the 23 columns of 0.4, written
+// by the code of c612ce4's `slipbench simulate`), also with the new keys
+// present at values that leave the model as it was. Not under the
+// sanitizers, whose builds may round differently.
+TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "golden bits are of the release build";
+#endif
+  struct Golden {
+    const char* name;
+    std::vector<std::string> sets;
+    std::size_t rows;
+    std::uint64_t hash;
+  };
+  const std::vector<Golden> golden = {
+      {"default", {}, 601, 0x06b5e2aab18909d7ULL},
+      {"kanayama_fillet_soft",
+       {"controller.law=kanayama", "path.fillet=0.5", "contact.eps=1e-4", "sim.t_end=30"},
+       301,
+       0xa6d72a554d408d15ULL},
+      {"samson_spline_fd",
+       {"controller.law=samson", "path.kind=spline",
+        "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6",
+        "contact.eps=1e-6", "sim.jacobian=fd", "sim.t_end=30"},
+       301,
+       0x0338e0c4be8bebc0ULL},
+      {"pena_circle_ida",
+       {"path.kind=circle", "sim.integrator=sundials", "contact.eps=1e-5", "initial.d0=0.2",
+        "sim.t_end=30"},
+       301,
+       0xfb4570f2b2579c55ULL},
+  };
+  // Keys that must change nothing: the linear law ignores the friction
+  // keys, and hats equal to the robot's values are the exact model.
+  const std::vector<std::string> neutral = {"contact.model=linear",  "contact.mu=0.05",
+                                            "contact.C=1.5",         "contact.axle_load=0.7",
+                                            "controller.m_hat=1000", "controller.Ic_hat=500",
+                                            "controller.Iw_hat=1.6"};
+  for (const Golden& g : golden)
+    for (bool extra : {false, true}) {
+      StudyFile f = parse_study_text("", "<test>");
+      for (const auto& s : g.sets) apply_override(f, s);
+      if (extra)
+        for (const auto& s : neutral) apply_override(f, s);
+      Trajectory tr;
+      const RunRecord r = simulate(fixed_scenario(f), &tr);
+      ASSERT_EQ(tr.rows.size(), g.rows) << g.name;
+      EXPECT_EQ(fnv_rows(tr, kTrajectoryColumnsBefore05), g.hash)
+          << g.name << (extra ? " +keys" : "");
+      EXPECT_TRUE(std::isnan(r.friction_use_max)) << g.name;
+      EXPECT_TRUE(std::isnan(r.beyond_peak_fraction)) << g.name;
+      // Continuous control: the measurement columns are the true pose.
+      for (const auto& row : tr.rows) {
+        ASSERT_EQ(row[col("x1_meas")], row[col("x1")]);
+        ASSERT_EQ(row[col("theta_meas")], row[col("theta")]);
+      }
+    }
+}
+
+// MODEL 3b, 6b, 6c against the oracle: 11 noise-free runs (light and heavy
+// robots, soft and stiff contact, tanh and magic past their limits and
+// peaks, hats ±30 %, 20 and 100 Hz with delays 0 and 1, every law). The
+// oracle's own error is below 3e-10 m (its tighter re-run); asked: 1e-7 m
+// of pose, 1e-6 relative torque, and the friction metrics to 1e-6.
+TEST(Realism, ReproduceTheOracle) {
+  const auto root = test::load_json("oracle/realism_trajectories.json");
+  int cases = 0;
+  for (const auto& kv : root) {
+    const Scenario sc = test::scenario_from_keys(kv.second.get_child("keys"));
+    Trajectory tr;
+    const RunRecord r = simulate(sc, &tr);
+    std::vector<double> t, x1, x2, th, u1, u2;
+    for (const auto& [vec, name] : std::vector<std::pair<std::vector<double>*, const char*>>{
+             {&t, "t"}, {&x1, "x1"}, {&x2, "x2"}, {&th, "theta"}, {&u1, "u1"}, {&u2, "u2"}})
+      for (const auto& v : kv.second.get_child(name)) vec->push_back(v.second.get_value<double>());
+    ASSERT_EQ(tr.rows.size(), t.size()) << kv.first;
+    double pose = 0, torque = 0, scale = 0;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      const auto& row = tr.rows[i];
+      ASSERT_EQ(row[0], t[i]) << kv.first;
+      pose = std::max({pose, std::abs(row[col("x1")] - x1[i]), std::abs(row[col("x2")] - x2[i]),
+                       std::abs(row[col("theta")] - th[i])});
+      torque =
+          std::max({torque, std::abs(row[col("u1")] - u1[i]), std::abs(row[col("u2")] - u2[i])});
+      scale = std::max({scale, std::abs(u1[i]), std::abs(u2[i])});
+    }
+    EXPECT_LT(pose, 1e-7) << kv.first;
+    EXPECT_LT(torque, 1e-6 * scale) << kv.first;
+    const auto& s = kv.second.get_child("summary");
+    EXPECT_EQ(outcome_name(r.outcome), s.get<std::string>("outcome")) << kv.first;
+    for (const char* m : {"friction_use_max", "beyond_peak_fraction"}) {
+      const auto v = s.get_optional<std::string>(m);
+      const double mine =
+          std::string(m) == "friction_use_max" ? r.friction_use_max : r.beyond_peak_fraction;
+      if (!v || *v == "null" || *v == "NaN" || *v == "nan")
+        EXPECT_TRUE(std::isnan(mine)) << kv.first << " " << m;
+      else
+        EXPECT_NEAR(mine, std::stod(*v), 1e-6) << kv.first << " " << m;
+    }
+    ++cases;
+  }
+  EXPECT_EQ(cases, 11);
+}
+
+// MODEL 3b: every law is (10) for small slip, so a friction limit far above
+// any force gives the linear run; both saturating laws keep x φ(x) ≥ 0 (the
+// contact dissipates); the magic formula peaks at F_max where 3b says.
+TEST(Realism, SaturatingLawsTendToLinearAndDissipate) {
+  Trajectory lin;
+  simulate(scenario(kLight), &lin);
+  for (const char* m : {"tanh", "magic"}) {
+    Trajectory tr;
+    const RunRecord r =
+        simulate(scenario(with(kLight, {{"contact.model", m}, {"contact.mu", "1e9"}})), &tr);
+    ASSERT_EQ(tr.rows.size(), lin.rows.size());
+    double dev = 0;
+    for (std::size_t i = 0; i < tr.rows.size(); ++i)
+      for (const char* c : {"x1", "x2", "theta"})
+        dev = std::max(dev, std::abs(tr.rows[i][col(c)] - lin.rows[i][col(c)]));
+    EXPECT_LT(dev, 1e-8) << m;
+    EXPECT_LT(r.friction_use_max, 1e-6) << m;
+  }
+  // Dissipation, at random states of every regime (below, at and past the
+  // peak): q̇ᵀ A F ≤ 0.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (ContactModel m : {ContactModel::kLinear, ContactModel::kTanh, ContactModel::kMagic}) {
+    ContactParams cp;
+    cp.eps = 1e-3;
+    cp.model = m;
+    cp.mu = 0.05;
+    RobotParams rb;
+    rb.m = 20;
+    const Plant plant(rb, cp);
+    int past_peak = 0;
+    for (int trial = 0; trial < 400; ++trial) {
+      State y;
+      for (int i = 0; i < 10; ++i) y[i] = u(rng);
+      y.segment<3>(kMu1) *= 2.0;
+      const Vec3 F = plant.contact_force(y), x = plant.contact_load(y);
+      const double power = plant.qdot(y).dot(matrix_A(y[kTheta], rb) * F);
+      EXPECT_LE(power, 1e-12 * (1 + std::abs(power))) << contact_model_name(m);
+      for (int i = 0; i < 3; ++i)
+        past_peak += std::abs(x[i]) > plant.contact_law().peak(plant.contact_limit(i));
+    }
+    if (m == ContactModel::kMagic) {
+      EXPECT_GT(past_peak, 20);
+    }
+  }
+  const ContactLimit l{10.0, 1.9};
+  const ContactLaw& magic = contact_law(ContactModel::kMagic);
+  EXPECT_NEAR(magic.force(magic.peak(l), l), 10.0, 1e-12);
+  EXPECT_NEAR(magic.slope(magic.peak(l), l), 0.0, 1e-12);
+  EXPECT_NEAR(magic.peak(l) / 10.0, 2.06, 0.01);  // 3b: 2.06 F_max at C = 1.9
+}
+
+// MODEL 3b: the exact Jacobian covers the saturating laws, in every regime.
+TEST(Realism, PlantJacobianOfSaturatingLawsMatchesFiniteDifferences) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const double scale[10] = {1, 1, 1, 1, 1, 1e-1, 1e-1, 0.3, 0.3, 0.3};
+  for (ContactModel m : {ContactModel::kTanh, ContactModel::kMagic})
+    for (double eps : {1e-5, 1e-3}) {
+      ContactParams cp;
+      cp.eps = eps;
+      cp.model = m;
+      cp.mu = 0.05;
+      cp.C = 1.7;
+      RobotParams rb;
+      rb.m = 20;
+      rb.Ic = 0.8;
+      rb.Iw = 0.02;
+      const Plant plant(rb, cp);
+      for (int trial = 0; trial < 40; ++trial) {
+        State y;
+        for (int i = 0; i < 10; ++i) y[i] = scale[i] * u(rng);
+        const Vec2 uu(u(rng), u(rng));
+        ClosedLoop::Mat Jy, Jfd;
+        Eigen::Matrix<double, 10, 2> Ju;
+        plant.jacobian(y, uu, Jy, Ju);
+        for (int j = 0; j < 10; ++j) {
+          const double h = 1e-5 * scale[j];
+          auto cd = [&](double hh) {
+            State yp = y, ym = y, fp, fm;
+            yp[j] += hh;
+            ym[j] -= hh;
+            plant.rhs(yp, uu, fp);
+            plant.rhs(ym, uu, fm);
+            return State((fp - fm) / (2 * hh));
+          };
+          Jfd.col(j) = (4.0 * cd(h / 2) - cd(h)) / 3.0;
+        }
+        for (int i = 0; i < 10; ++i) {
+          const double rs = Jfd.row(i).cwiseAbs().maxCoeff() + 1e-300;
+          for (int j = 0; j < 10; ++j) {
+            EXPECT_LT(std::abs(Jy(i, j) - Jfd(i, j)) / rs, 1e-6)
+                << contact_model_name(m) << " eps " << eps << " trial " << trial << " (" << i << ","
+                << j << ")";
+          }
+        }
+      }
+    }
+}
+
+// MODEL 3b: the fast subsystem loses its stiffness where a component
+// saturates. The step control stays sound on both sides: few rejected steps
+// at the transition into sliding, and no step-size collapse in sliding
+// (no more steps than the linear law's run, which never slides, times 2).
+TEST(Realism, StepControlStaysSoundIntoAndInSliding) {
+  for (const char* m : {"tanh", "magic"}) {
+    const auto keys = with(kLight, {{"contact.model", m},
+                                    {"contact.mu", "0.05"},
+                                    {"initial.d0", "0.3"},
+                                    {"initial.alpha0", "0.4"},
+                                    {"controller.law", "samson"}});
+    const RunRecord r = simulate(scenario(keys));
+    const RunRecord lin = simulate(scenario(with(keys, {{"contact.model", "linear"}})));
+    ASSERT_EQ(r.outcome, Outcome::kOk) << m;
+    EXPECT_GT(r.friction_use_max, 0.99) << m << ": the run must reach the limit";
+    EXPECT_LT(r.rejected_steps, 0.05 * r.steps + 5) << m;
+    EXPECT_LT(r.steps, 2 * lin.steps) << m << " vs linear " << lin.steps;
+    std::printf("[figures] %s sliding: %ld steps (%ld rejected), linear %ld (%ld)\n", m, r.steps,
+                r.rejected_steps, lin.steps, lin.rejected_steps);
+  }
+  // ε = 0 with a saturating law: refused with one line (no rigid limit).
+  try {
+    scenario({{"contact.model", "tanh"}, {"contact.eps", "0"}});
+    ADD_FAILURE() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("contact.model"), std::string::npos) << e.what();
+  }
+}
+
+// MODEL 6b: hats scale the computed torque's inertia terms, and the plant
+// keeps its M: at the start (v = v_c, no slip, circle) u is linear in M̂.
+TEST(Realism, ControllerModelScalesOnlyTheComputedTorque) {
+  const Scenario a = scenario(kLight);
+  const Scenario b = scenario(with(
+      kLight,
+      {{"controller.m_hat", "26"}, {"controller.Ic_hat", "1.04"}, {"controller.Iw_hat", "0.026"}}));
+  Trajectory ta, tb;
+  simulate(a, &ta);
+  simulate(b, &tb);
+  EXPECT_NEAR(tb.rows[0][col("u1")], 1.3 * ta.rows[0][col("u1")],
+              1e-12 * std::abs(ta.rows[0][col("u1")]));
+  EXPECT_NEAR(tb.rows[0][col("u2")], 1.3 * ta.rows[0][col("u2")],
+              1e-12 * std::abs(ta.rows[0][col("u2")]));
+  EXPECT_EQ(tb.rows[0][col("x1")], ta.rows[0][col("x1")]);
+  // And k_v absorbs the mismatch: the run still tracks.
+  EXPECT_FALSE(same_rows(ta, tb));
+}
+
+// MODEL 6c: as the rate grows, the sampled run approaches the continuous one
+// at first order in 1/f (zero-order hold of a Lipschitz feedback).
+TEST(Realism, SampledControlConvergesAtFirstOrderInThePeriod) {
+  const auto base = with(kLight, {{"contact.eps", "0"}, {"sim.t_end", "3"}});
+  Trajectory cont;
+  simulate(scenario(base), &cont);
+  std::vector<double> lf, le;
+  for (double f : {10.0, 20.0, 40.0, 80.0, 160.0}) {
+    Trajectory tr;
+    char rate[32];
+    std::snprintf(rate, sizeof rate, "%g", f);
+    const RunRecord r = simulate(scenario(with(base, {{"controller.rate", rate}})), &tr);
+    ASSERT_EQ(r.outcome, Outcome::kOk);
+    ASSERT_EQ(tr.rows.size(), cont.rows.size());
+    double e = 0;
+    for (std::size_t i = 0; i < tr.rows.size(); ++i)
+      e = std::max(e, std::hypot(tr.rows[i][col("x1")] - cont.rows[i][col("x1")],
+                                 tr.rows[i][col("x2")] - cont.rows[i][col("x2")]));
+    lf.push_back(std::log(f));
+    le.push_back(std::log(e));
+    EXPECT_EQ(r.time_events, static_cast<long>(std::ceil(3.0 * f - 1e-9))) << f;
+  }
+  // Least-squares slope of log error against log f.
+  const double n = static_cast<double>(lf.size());
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (std::size_t i = 0; i < lf.size(); ++i) {
+    sx += lf[i];
+    sy += le[i];
+    sxx += lf[i] * lf[i];
+    sxy += lf[i] * le[i];
+  }
+  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+  std::printf("[figures] sampled vs continuous: slope %.3f (10..160 Hz)\n", slope);
+  EXPECT_NEAR(slope, -1.0, 0.1);
+}
+
+// MODEL 6c: noise of σ gives measurement residuals (x1_meas − x1, ... at the
+// sample times) of standard deviation σ: Σ (r/σ)² is χ² with as many degrees
+// of freedom as samples (two-sided test at 0.1 %).
+TEST(Realism, SensorNoiseHasTheStatedStandardDeviation) {
+  const double sp = 0.01, sth = 0.02;
+  const Scenario sc = scenario(with(kLight, {{"controller.rate", "20"},
+                                             {"sensor.position_sigma", "0.01"},
+                                             {"sensor.heading_sigma", "0.02"},
+                                             {"sim.t_end", "20"}}));
+  Trajectory tr;
+  ASSERT_EQ(simulate(sc, &tr).outcome, Outcome::kOk);
+  // Every output time (0.05 s) is a sample time (20 Hz): each row holds the
+  // measurement taken at its own time.
+  double q1 = 0, q2 = 0, q3 = 0, cross = 0;
+  const double k = static_cast<double>(tr.rows.size());
+  for (const auto& row : tr.rows) {
+    const double r1 = (row[col("x1_meas")] - row[col("x1")]) / sp;
+    const double r2 = (row[col("x2_meas")] - row[col("x2")]) / sp;
+    const double r3 = (row[col("theta_meas")] - row[col("theta")]) / sth;
+    q1 += r1 * r1;
+    q2 += r2 * r2;
+    q3 += r3 * r3;
+    cross += r1 * r2;
+  }
+  const boost::math::chi_squared chi(k);
+  for (double q : {q1, q2, q3}) {
+    const double p = boost::math::cdf(chi, q);
+    EXPECT_GT(p, 0.0005) << q << " of " << k;
+    EXPECT_LT(p, 0.9995) << q << " of " << k;
+  }
+  // Independent components: the correlation's standard error is 1/√k.
+  EXPECT_LT(std::abs(cross / k), 4.0 / std::sqrt(k));
+}
+
+// MODEL 6c: the noise has a stream of its own (turning it on changes no other
+// key's draw), and a noisy run is a pure function of the study and its index.
+TEST(Realism, NoiseChangesNoOtherDrawAndReplaysBitForBit) {
+  const std::string base =
+      "[study]\nruns = 6\nseed = 9\n[robot]\nm = 20\nIc = 0.8\nIw = 0.02\n[path]\nkind = spline\n"
+      "[controller]\nv_star = uniform(0.3, 0.8)\nR = 0.4\nrate = 20\n[initial]\nd0 = "
+      "uniform(-0.1, 0.1)\n[contact]\neps = 1e-3\n[sim]\nt_end = 2\noutput_dt = 0.05\n";
+  const Study quiet = make_study(parse_study_text(base, "<quiet>"));
+  const Study noisy = make_study(parse_study_text(
+      base + "[sensor]\nposition_sigma = 0.01\nheading_sigma = 0.01\n", "<noisy>"));
+  for (long i = 0; i < 6; ++i) {
+    const Scenario a = scenario_for(quiet, i), b = scenario_for(noisy, i);
+    EXPECT_EQ(a.controller.v_star, b.controller.v_star);
+    EXPECT_EQ(a.initial.d0, b.initial.d0);
+    EXPECT_EQ(a.stream_seed, b.stream_seed);  // the random spline's
+    EXPECT_EQ(a.sensor_seed, b.sensor_seed);
+    Trajectory ta, tb, tb2;
+    simulate(a, &ta);
+    const RunRecord rb = simulate(b, &tb), rb2 = simulate(scenario_for(noisy, i), &tb2);
+    // The same spline (the reference path is drawn from the run's stream).
+    EXPECT_EQ(ta.rows[0][col("x1")], tb.rows[0][col("x1")]);
+    EXPECT_FALSE(same_rows(ta, tb)) << i << ": the noise must act";
+    EXPECT_TRUE(same_rows(tb, tb2)) << i;
+    EXPECT_EQ(rb.outcome, rb2.outcome);
+    EXPECT_EQ(rb.steps, rb2.steps);
+  }
+  // Without controller.rate, noise and delay are refused with one line.
+  for (const char* k : {"sensor.position_sigma", "sensor.heading_sigma", "controller.delay"}) {
+    try {
+      scenario({{k, "1"}});
+      ADD_FAILURE() << k << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("controller.rate"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// MODEL 6c: the plant receives u_(k−n), u_0 while k < n; a run with delay n
+// equals one with delay n' until the first sample at which they differ.
+TEST(Realism, DelayAppliesTheTorqueOfNSamplesBefore) {
+  const auto base =
+      with(kLight, {{"controller.rate", "10"}, {"sim.output_dt", "0.1"}, {"sim.t_end", "2"}});
+  Trajectory d0, d2;
+  simulate(scenario(base), &d0);
+  simulate(scenario(with(base, {{"controller.delay", "2"}})), &d2);
+  ASSERT_EQ(d0.rows.size(), d2.rows.size());
+  // Row j is t = 0.1 j = sample j, recording the torque held before it (its
+  // left limit; u_0 at t = 0). Delay 2: u_0 on [0, 0.3), then u_(k−2).
+  for (int j = 0; j <= 3; ++j) EXPECT_EQ(d2.rows[j][col("u1")], d0.rows[0][col("u1")]) << j;
+  EXPECT_NE(d2.rows[4][col("u1")], d2.rows[3][col("u1")]);
+  // The poses agree while the torques applied did (up to t = 0.1).
+  EXPECT_EQ(d2.rows[1][col("x1")], d0.rows[1][col("x1")]);
+  EXPECT_NE(d2.rows[3][col("x1")], d0.rows[3][col("x1")]);
+}
+
+// Issue 22 point 4: the new keys are sampleable and comparable like the
+// others, and the report's Lemma 1 headline counts only runs in the lemma's
+// own setting (docs/MODEL.md 6c), naming by reason the runs it leaves out
+// (the counts recomputed here from /runs itself).
+TEST(Realism, HeadlineCountsOnlyTheLemmasSettingAndCompareWorksOnNewKeys) {
+  const std::string dir = testing::TempDir() + "/realism_report";
+  std::filesystem::create_directories(dir);
+  const std::string text =
+      "[study]\nruns = 3\nseed = 4\nsampler = grid\n[robot]\nm = 20\nIc = 0.7\nIw = 0.01\n"
+      "[contact]\neps = 3e-4\nmodel = grid(linear, tanh)\nmu = loguniform(0.05, 1)\n"
+      "[controller]\nv_star = uniform(0.2, 0.6)\nR = 0.5\nrate = grid(inf, 20)\n"
+      "m_hat = choice(20, 26)\n[path]\nkind = circle\nradius = 1.5\n[sim]\nt_end = 4\n";
+  const Study st = make_study(parse_study_text(text, "<grid>"));
+  RunOptions o;
+  o.out = dir + "/g.h5";
+  o.force = true;
+  ASSERT_EQ(run_study(st, o).written, 12);
+  const ResultsReader r(o.out);
+  std::vector<unsigned char> rows;
+  r.read(0, r.rows(), rows);
+  const RowSchema& s = r.schema();
+  long friction = 0, sampled = 0, mismatch = 0, left = 0;
+  for (long i = 0; i < r.rows(); ++i) {
+    const unsigned char* row = rows.data() + i * s.row_size();
+    const bool f = s.text(row, s.find("contact.model")) != "linear";
+    const bool sm = !std::isnan(s.number(row, s.find("controller.rate")));
+    const bool mm = s.number(row, s.find("controller.m_hat")) != 20;
+    friction += f;
+    sampled += sm;
+    mismatch += mm;
+    left += f || sm || mm;
+  }
+  ASSERT_GT(left, 0);
+  ASSERT_LT(left, 12);
+  std::ostringstream js;
+  ReportOptions ro;
+  ro.json = true;
+  write_report(js, r, ro);
+  const std::string j = js.str();
+  EXPECT_NE(j.find("\"left_out\": {\"runs\": " + std::to_string(left) +
+                   ", \"other_laws\": 0, \"friction_limited\": " + std::to_string(friction) +
+                   ", \"model_mismatch\": " + std::to_string(mismatch) +
+                   ", \"sampled\": " + std::to_string(sampled) + "}"),
+            std::string::npos)
+      << j.substr(0, 600);
+  // The headline's n: the rest, on this smooth path (if ok with A1 held).
+  std::ostringstream txt;
+  write_report(txt, r, ReportOptions{});
+  EXPECT_NE(txt.str().find(std::to_string(left) + " runs left out"), std::string::npos)
+      << txt.str();
+  EXPECT_NE(txt.str().find("with friction-limited contact"), std::string::npos);
+  // Paired comparisons of the new keys; continuous control is a setting.
+  for (const char* key : {"controller.rate", "contact.model"}) {
+    std::ostringstream cmp;
+    CompareOptions co;
+    co.keys = {key};
+    write_compare(cmp, r, co);
+    EXPECT_NE(
+        cmp.str().find(std::string(key) == "controller.rate" ? "settings: continuous (baseline), 20"
+                                                             : "settings: linear (baseline), tanh"),
+        std::string::npos)
+        << cmp.str();
+  }
+}
