@@ -244,6 +244,9 @@ set_source_files_properties(tests/search/pagmo_oracle.cpp PROPERTIES
   COMPILE_DEFINITIONS EIGEN_MALLOC_ALREADY_ALIGNED=1)
 slipbench_test(subset_test tests/search/subset_test.cpp)
 add_dependencies(hardening2_test slipbench)
+# Issue 21: NUL bytes in paths, damaged files and study-file comments.
+slipbench_test(hardening3_test tests/run/hardening3_test.cpp)
+add_dependencies(hardening3_test slipbench)
 if(SLIPBENCH_PYTHON)
   add_test(NAME python
     COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests/python

@@ -84,6 +84,23 @@ def _overrides(keys: Optional[Mapping[str, Any]], kwargs: Mapping[str, Any]) -> 
     return out
 
 
+def _one_line(text: str) -> str:
+    """An error message's text as the C++ library writes it (one_line_message):
+    control characters, a NUL included, as \\xNN."""
+    return "".join(f"\\x{ord(c):02x}" if ord(c) < 0x20 or ord(c) == 0x7F else c for c in text)
+
+
+def _path(path) -> str:
+    """`path` (str, bytes or os.PathLike) as str, refused if it holds a NUL
+    byte, with the C++ library's message (check_path, src/io/file_safety.hpp):
+    the C library ends a file name at the first NUL, so "f.h5\\x00x" would
+    read f.h5. For the places where Python opens a file itself (h5py, os)."""
+    p = os.fsdecode(os.fspath(path))
+    if "\x00" in p:
+        raise ValueError(f"'{_one_line(p)}': a path may not contain a NUL byte")
+    return p
+
+
 def _study(study: Any) -> Tuple[str, bool]:
     """(text or path, is_path). A str with a newline or '=' is study text."""
     if study is None:
@@ -330,7 +347,7 @@ def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
     file that is not ours or a run the file does not hold."""
     import h5py
 
-    p = os.fspath(path)
+    p = _path(path)
     if not os.path.exists(p):
         raise FileNotFoundError(f"{p}: no such file")
     if not h5py.is_hdf5(p):

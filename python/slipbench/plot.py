@@ -922,6 +922,10 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
                log=print) -> List[str]:
     """Writes the figures and index.html; returns the files written.
     Raises UsageError/ValueError for bad input, OSError for I/O failures."""
+    try:
+        path, outdir = slipbench._path(path), slipbench._path(outdir)
+    except ValueError as e:  # a NUL byte: the name would be cut short
+        raise UsageError(str(e)) from None
     if os.path.exists(outdir) and not os.path.isdir(outdir):
         raise UsageError(f"{outdir}: exists and is not a directory")
     if worst < 0:

@@ -40,7 +40,14 @@ std::string errno_text() {
 
 }  // namespace
 
+void check_path(const std::string& path) {
+  // one_line_message (InputError) shows the NUL as \x00.
+  if (path.find('\0') != std::string::npos)
+    throw InputError("'" + path + "': a path may not contain a NUL byte");
+}
+
 std::string read_regular_file(const std::string& path, std::size_t max_bytes, const char* what) {
+  check_path(path);
   // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer.
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
   if (fd < 0) {
@@ -84,6 +91,8 @@ std::string read_regular_file(const std::string& path, std::size_t max_bytes, co
 }
 
 bool same_file(const std::string& a, const std::string& b) {
+  // A name cut at a NUL is not the file named (check_path): no file is.
+  if (a.find('\0') != std::string::npos || b.find('\0') != std::string::npos) return false;
   struct stat sa {
   }, sb{};
   return ::stat(a.c_str(), &sa) == 0 && ::stat(b.c_str(), &sb) == 0 && sa.st_dev == sb.st_dev &&
@@ -92,6 +101,8 @@ bool same_file(const std::string& a, const std::string& b) {
 
 void check_output(const std::string& path, bool replace, const std::vector<std::string>& inputs) {
   if (path.empty()) throw InputError("output: empty file name");
+  check_path(path);
+  for (const auto& in : inputs) check_path(in);
   const std::string dir = dir_of(path);
   struct stat ds {};
   if (::stat(dir.c_str(), &ds) != 0 || !S_ISDIR(ds.st_mode))

@@ -43,6 +43,14 @@ namespace slipbench {
 /// shipped is 1 kB), small enough that a wrong file cannot exhaust memory.
 inline constexpr std::size_t kMaxStudyFileBytes = 16u << 20;
 
+/// Throws InputError if `path` holds a NUL byte ("'victim\x00.h5': a path
+/// may not contain a NUL byte"). Every system call takes a path as a C
+/// string, which ends at the first NUL: "victim\0.h5" would open, replace or
+/// remove "victim", a different file from the one named (issue 21). The
+/// file functions below call it first; a caller that opens a path itself
+/// (HDF5, std::filesystem) calls it before.
+void check_path(const std::string& path);
+
 /// The whole content of the regular file `path` (`what` names it in
 /// messages, e.g. "study file"). Throws IoError if it does not exist or
 /// cannot be read, InputError if it is not a regular file or is larger than

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <vector>
 
+#include "io/file_safety.hpp"
 #include "slipbench/study/scenario.hpp"
 
 namespace slipbench {
@@ -52,6 +53,7 @@ std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h) {
 JournalWriter::JournalWriter(const std::string& path, std::uint64_t study_hash,
                              std::size_t row_size)
     : path_(path), row_size_(row_size) {
+  check_path(path);  // a name cut at a NUL would be another file's
   // Never through a symbolic link (O_NOFOLLOW: a link planted at OUT.journal
   // is refused, not written through) and only a regular file of ours: a
   // FIFO, a device or a hard link to another file is refused before anything
@@ -202,6 +204,7 @@ bool JournalWriter::append(long index, const unsigned char* row) {
 
 bool read_journal(const std::string& path, std::uint64_t study_hash, std::size_t row_size,
                   const std::function<void(long, const unsigned char*)>& f) {
+  check_path(path);
   const int fd = ::open(path.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
     if (errno == ENOENT) return false;

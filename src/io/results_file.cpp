@@ -277,6 +277,7 @@ struct ResultsReader::Impl {
 
 ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
   impl_->path = path;
+  check_path(path);  // "f.h5\0x" would read f.h5
   H5::Exception::dontPrint();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw IoError(path + ": no such file");

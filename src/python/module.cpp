@@ -26,6 +26,7 @@
 #include <sstream>
 #include <thread>
 
+#include "io/file_safety.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
@@ -106,6 +107,9 @@ py::dict summary_dict(const RunSummary& s, const std::string& out) {
 
 RunOptions writer_options(const std::string& out, const std::string& study, bool is_path,
                           int threads, bool progress, bool resume, bool force) {
+  // Before the engine looks at `out` and `out`.journal by name (a NUL
+  // would make them name another file), with the library's message.
+  check_path(out);
   RunOptions o;
   o.out = out;
   if (is_path) o.inputs.push_back(study);

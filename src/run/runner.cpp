@@ -19,6 +19,10 @@ void compute_row(const Study& study, long i, const RowSchema& schema, unsigned c
 }
 
 RunSummary run_study(const Study& study, const RunOptions& opt) {
+  // Before the engine looks for the output and its journal by name: with a
+  // NUL in it they would name another file (check_output refuses it too,
+  // but only after the engine's "exists" check has quoted the wrong name).
+  check_path(opt.out);
   const long total = study.total_runs();
   Engine engine(study, opt, "sample", {}, total);
   if (engine.complete_already()) return engine.finish(true);

@@ -1,0 +1,139 @@
+// Issue 21: findings of a second hostile-user campaign on the files
+// slipbench reads and writes, each a test that failed on the code before its
+// fix (the through-the-binary ones can be run against an earlier build with
+// SLIPBENCH_UNDER_TEST=path):
+//
+//  3. a NUL byte in a path: the C library ends a name at the first NUL, so
+//     "victim\0.h5" wrote (and with --force first removed) "victim", and
+//     "f.h5\0x" read f.h5. Refused by the library wherever a path reaches a
+//     file function, whoever calls it (tests/python/test_hostile_inputs.py
+//     has the Python side).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "../support/files.hpp"
+#include "../support/proc.hpp"
+#include "io/file_safety.hpp"
+#include "io/journal.hpp"
+#include "slipbench/io/results_file.hpp"
+#include "slipbench/io/trajectory_file.hpp"
+#include "slipbench/run/falsify.hpp"
+#include "slipbench/run/runner.hpp"
+#include "slipbench/study/sampling.hpp"
+#include "slipbench/study/study_file.hpp"
+
+using namespace slipbench;
+using namespace slipbench::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* kSmall = R"([study]
+name = h3
+runs = 6
+seed = 5
+[contact]
+eps = choice(0, 1e-6)
+[controller]
+v_star = uniform(0.03, 0.08)
+[path]
+kind = circle
+[sim]
+t_end = 5
+output_dt = 0.5
+)";
+
+std::string dir_for(const std::string& name) {
+  return fresh_dir("hard3_", name);
+}
+
+/// The message of the InputError `f` throws ("" if it throws none, or
+/// another exception's "other: ...").
+template <class F>
+std::string input_error(F f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("other: ") + e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// 3. NUL bytes in paths.
+
+// An output named "victim\0.h5" is refused before anything is touched: with
+// --force, run and falsify removed "victim" (taking it for the journal
+// "victim\0.h5.journal") and wrote their journal there.
+TEST(NulPaths, AnOutputWithANulIsRefusedAndNothingIsTouched) {
+  const std::string d = dir_for("out");
+  const std::string victim = write_file(d + "/victim", "precious\n");
+  const std::string out = d + "/victim" + std::string(1, '\0') + ".h5";
+  const std::string shown = "'" + d + "/victim\\x00.h5': a path may not contain a NUL byte";
+  const Study st = make_study(parse_study_text(kSmall, "<test>"));
+  for (const bool force : {false, true}) {
+    RunOptions o;
+    o.out = out;
+    o.threads = 1;
+    o.force = force;
+    EXPECT_EQ(input_error([&] { run_study(st, o); }), shown) << "run, force " << force;
+    FalsifyOptions fo;
+    fo.budget = 3;
+    RunSummary sum;
+    // Without force the engine (src/run/engine.cpp) first refuses the output
+    // as existing, quoting the name with its NUL; either way it is refused
+    // before anything is written.
+    const std::string f = input_error([&] { falsify(st, fo, o, &sum); });
+    if (force)
+      EXPECT_EQ(f, shown) << "falsify";
+    else
+      EXPECT_TRUE(f.rfind(d + "/victim\\x00.h5: ", 0) == 0) << "falsify: " << f;
+    EXPECT_EQ(input_error([&] { check_output(out, force); }), shown);
+    EXPECT_EQ(
+        input_error([&] { write_trajectory_file(out, Trajectory{}, RunFields{}, kSmall, force); }),
+        shown);
+    EXPECT_EQ(bytes(victim), "precious\n") << "force " << force;
+    EXPECT_EQ(listing(d), std::set<std::string>{"victim"}) << "force " << force;
+  }
+  // Also a name that is nothing yet: "n\0.h5" left a stray file "n".
+  RunOptions o;
+  o.out = d + "/n" + std::string(1, '\0') + ".h5";
+  o.threads = 1;
+  EXPECT_NE(input_error([&] { run_study(st, o); }).find("a path may not contain a NUL byte"),
+            std::string::npos);
+  EXPECT_EQ(listing(d), std::set<std::string>{"victim"});
+}
+
+// Inputs: "f.h5\0x" read f.h5, "s.ini\0x" read s.ini.
+TEST(NulPaths, AnInputWithANulIsRefusedNotCutShort) {
+  const std::string d = dir_for("in");
+  const std::string study = write_file(d + "/s.ini", kSmall);
+  RunOptions o;
+  o.out = d + "/f.h5";
+  o.threads = 1;
+  run_study(make_study(read_study_file(study)), o);
+  const std::string nul(1, '\0');
+  EXPECT_EQ(input_error([&] { ResultsReader r(o.out + nul + "x"); }),
+            "'" + o.out + "\\x00x': a path may not contain a NUL byte");
+  EXPECT_EQ(input_error([&] { read_study_file(study + nul + "x"); }),
+            "'" + study + "\\x00x': a path may not contain a NUL byte");
+  EXPECT_NE(input_error([&] {
+              merge_results(d + "/m.h5", {o.out + nul}, false);
+            }).find("a path may not contain a NUL byte"),
+            std::string::npos);
+  EXPECT_NE(input_error([&] {
+              replay_run(o.out + nul, 0, d + "/t.h5", false);
+            }).find("a path may not contain a NUL byte"),
+            std::string::npos);
+  EXPECT_NE(input_error([&] {
+              JournalWriter j(o.out + nul + ".journal", 1, 8);
+            }).find("a path may not contain a NUL byte"),
+            std::string::npos);
+  EXPECT_EQ(listing(d), (std::set<std::string>{"s.ini", "f.h5"}));
+}
