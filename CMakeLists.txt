@@ -247,6 +247,7 @@ add_dependencies(hardening2_test slipbench)
 # Issue 21: NUL bytes in paths, damaged files and study-file comments.
 slipbench_test(hardening3_test tests/run/hardening3_test.cpp)
 add_dependencies(hardening3_test slipbench)
+target_link_libraries(hardening3_test PRIVATE ${HDF5_CXX_LIBRARIES})
 if(SLIPBENCH_PYTHON)
   add_test(NAME python
     COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests/python

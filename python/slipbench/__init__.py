@@ -314,8 +314,20 @@ def read_runs(path):
     run in index order: numbers as float64 or int64, flags as bool, texts as
     str, ``outcome`` and ``path.kind`` categorical (every possible value a
     category, so counts show zeros). ``df.attrs["slipbench"]`` holds the
-    file's metadata (study text, seed, strategy, ...). A file that is not a
-    slipbench results file raises ValueError; a missing one OSError."""
+    file's metadata (study text, seed, strategy, stored trajectories, ...).
+    A file that is not a slipbench results file, or is damaged (its
+    /trajectories group included), raises ValueError; a missing one OSError."""
+    df = _runs_frame(path)
+    error = df.attrs["slipbench"].pop("trajectories_error")
+    if error:
+        raise ValueError(error)
+    return df
+
+
+def _runs_frame(path):
+    """read_runs without refusing a damaged /trajectories group: its error is
+    in attrs["slipbench"]["trajectories_error"] ("" if none), for a caller
+    that can do without the trajectories (slipbench.plot)."""
     import pandas as pd
 
     cols, order, meta = _core.read_runs(os.fspath(path))
@@ -359,6 +371,8 @@ def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
         raise ValueError(f"{p}: not a readable HDF5 file: {' '.join(str(e).split())}")
     if fmt == "slipbench-results":
         meta = _core.results_meta(p)  # the C++ reader's checks: ours, not damaged
+        if meta["trajectories_error"]:
+            raise ValueError(meta["trajectories_error"])
         if run is None:
             raise ValueError(
                 f"{p}: a results file: give run=K (stored trajectories: {meta['trajectories']})"

@@ -524,11 +524,16 @@ def search_order(df: pd.DataFrame, runs: Sequence[int], falsify: dict) -> List[i
 
 
 def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
-               rep: dict) -> Drawn:
-    """Small panels of the stored trajectories over their reference paths."""
+               rep: dict, trajectories_error: str = "") -> Drawn:
+    """Small panels of the stored trajectories over their reference paths.
+    `trajectories_error`: why the file's /trajectories cannot be listed
+    (a damaged group), which is not the same as storing none."""
     d = Drawn("worst_runs", "Stored trajectories over their reference paths")
     if n <= 0:
         d.skipped = "--worst 0."
+        return d
+    if trajectories_error:
+        d.skipped = f"{trajectories_error}."
         return d
     if not stored:
         d.skipped = ("the file stores no trajectories (study.trajectories = 0; "
@@ -546,15 +551,15 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
     ncol = min(3, len(runs))
     nrow = math.ceil(len(runs) / ncol)
     fig = _figure(4.2 * ncol, 3.9 * nrow)
-    notes = []
+    notes, damaged = [], []
     for i, k in enumerate(runs):
         ax = fig.add_subplot(nrow, ncol, i + 1)
         try:
             traj = slipbench.read_trajectory(path, run=k)
         except (ValueError, OSError, KeyError) as e:
             ax.set_axis_off()
-            ax.set_title(f"run {k}: unreadable", fontsize=9)
-            notes.append(f"run {k}: {e}")
+            ax.set_title(f"run {k}: damaged, not drawn", fontsize=9)
+            damaged.append((k, str(e)))
             continue
         r = traj.record
         try:
@@ -572,12 +577,23 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
         ax.set_title(f"run {k}: {r.get('outcome')}\nbound_ratio {_ratio(r.get('bound_ratio'))}, "
                      f"{r.get('path.kind')}", fontsize=9)
         ax.tick_params(labelsize=7)
-        if i == 0:
+        if i == len(damaged):  # the first panel drawn
             ax.legend(fontsize=7, loc="best")
+    # Only what was drawn is counted; a damaged trajectory is named, never
+    # counted among the drawn ones.
+    drawn = len(runs) - len(damaged)
+    bad = "; ".join(f"run {k}: {msg}" for k, msg in damaged)
+    d.data = {"drawn": drawn, "stored": len(stored),
+              "damaged": ", ".join(str(k) for k, _ in damaged)}
+    if drawn == 0:
+        d.skipped = (f"none of the {len(runs)} stored trajectories chosen ({which}) could be "
+                     f"read, each is damaged: {bad}.")
+        return d
     d.fig = fig
-    d.caption = (f"The {len(runs)} of {len(stored)} stored trajectories, {which}: robot "
+    d.caption = (f"{drawn} of the {len(stored)} stored trajectories, {which}: robot "
                  f"position (x1, x2) in blue (ok) or red, the reference path in grey, the "
                  f"start as a green dot, the end as a cross."
+                 + (f" Not drawn, damaged: {bad}." if damaged else "")
                  + (" " + "; ".join(notes) if notes else ""))
     return d
 
@@ -933,10 +949,13 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
     if baseline and not compare:
         raise UsageError("--baseline needs --compare KEY")
     try:
-        df = slipbench.read_runs(path)
+        # Not read_runs: a damaged /trajectories group leaves /runs intact, so
+        # the page is drawn without the trajectories and says why.
+        df = slipbench._runs_frame(path)
     except ValueError as e:
         raise UsageError(str(e)) from None
     meta = df.attrs["slipbench"]
+    trajectories_error = meta.pop("trajectories_error")
     strategy, study_text = str(meta.get("strategy", "sample")), str(meta.get("study", ""))
     try:
         rep = slipbench.report_json(path, by=list(by))
@@ -972,7 +991,8 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
             ratio_histogram(df, "envelope_ratio", strategy),
             outside_heatmap(df, hkeys[0], hkeys[-1], strategy, how),
             outcome_bars(rep),
-            worst_runs(path, df, list(meta.get("trajectories", [])), worst, rep)]
+            worst_runs(path, df, list(meta.get("trajectories", [])), worst, rep,
+                       trajectories_error)]
     if strategy.startswith("falsify"):
         figs.append(search_progress(df, rep))
     if cmp is not None:

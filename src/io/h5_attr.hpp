@@ -28,6 +28,28 @@ void put_num_attr(H5::H5Object& o, const std::string& name, const H5::PredType& 
   a.write(t, &v);
 }
 
+/// What HDF5's error stack says of the failure `e` was thrown for, as h5py
+/// words it: the outermost description and, in parentheses, the innermost
+/// one ("unable to open group (incorrect metadata checksum after all read
+/// attempts)"); the C++ exception names only the function ("H5Gopen2
+/// failed"), which is all that is left if the stack is empty. Call it in the
+/// handler, before any other HDF5 call clears the stack.
+inline std::string error_text(const H5::Exception& e) {
+  struct Ends {
+    std::string outer, inner;
+  } ends;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_DOWNWARD,
+      [](unsigned, const H5E_error2_t* err, void* data) -> herr_t {
+        auto* x = static_cast<Ends*>(data);
+        if (err->desc && *err->desc) (x->outer.empty() ? x->outer : x->inner) = err->desc;
+        return 0;
+      },
+      &ends);
+  if (ends.outer.empty()) return e.getDetailMsg();
+  return ends.inner.empty() ? ends.outer : ends.outer + " (" + ends.inner + ")";
+}
+
 inline bool& hdf5_close_failed_flag() {
   static bool flag = false;
   return flag;

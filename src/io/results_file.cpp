@@ -468,6 +468,10 @@ bool ResultsReader::has_field(const std::string& name) const {
 std::vector<long> ResultsReader::trajectory_indices() const {
   std::vector<long> v;
   try {
+    // Absent (study.trajectories = 0) lists none; a group that is there but
+    // cannot be read (a failed header checksum: one flipped bit) is damage,
+    // never "no trajectories", which would send a reader to replay runs the
+    // file does hold.
     if (!impl_->file->nameExists("trajectories")) return v;
     H5::Group g = impl_->file->openGroup("trajectories");
     for (hsize_t i = 0; i < g.getNumObjs(); ++i) {
@@ -482,7 +486,8 @@ std::vector<long> ResultsReader::trajectory_indices() const {
                          " is not a stored run (expected run_<index>); not a slipbench file?");
       v.push_back(std::stol(d));
     }
-  } catch (const H5::Exception&) {
+  } catch (const H5::Exception& e) {
+    throw InputError(impl_->path + ": /trajectories is damaged: " + h5::error_text(e));
   }
   return v;
 }

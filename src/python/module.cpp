@@ -249,7 +249,16 @@ py::dict meta_dict(const ResultsReader& r) {
   meta["strategy"] = m.strategy;
   meta["format_version"] = m.format_version;
   meta["rows"] = r.rows();
-  meta["trajectories"] = r.trajectory_indices();
+  // A damaged /trajectories leaves /runs intact: its error goes to the
+  // caller, which decides (read_runs and read_trajectory raise it,
+  // slipbench.plot draws what does not need the trajectories).
+  try {
+    meta["trajectories"] = r.trajectory_indices();
+    meta["trajectories_error"] = "";
+  } catch (const InputError& e) {
+    meta["trajectories"] = std::vector<long>{};
+    meta["trajectories_error"] = e.what();
+  }
   return meta;
 }
 

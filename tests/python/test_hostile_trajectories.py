@@ -3,16 +3,25 @@ tests extended to the trajectories of a results file). Bit flips anywhere
 in a stored trajectory must make read_trajectory refuse the file in one line
 (ValueError) or read exactly what was written; never different numbers.
 The trajectory datasets carry Fletcher-32 checksums, as /runs does, and their
-string attributes are fixed-length, inside the checksummed object headers."""
+string attributes are fixed-length, inside the checksummed object headers.
 
+Issue 21, point 4: a damaged /trajectories group (one flipped bit in its
+header) read as "no trajectories", and a plot page counted an unreadable
+trajectory among those it drew."""
+
+import html
 import random
+import re
 import shutil
+import subprocess
+import sys
 
 import h5py
 import numpy as np
 import pytest
 
 import slipbench
+from slipbench import plot
 
 
 def bits(a):
@@ -134,3 +143,66 @@ def test_a_foreign_trajectory_group_is_refused_by_name(stored, tmp_path, name):
         slipbench.read_runs(path)
     msg = str(e.value)
     assert "\n" not in msg and path in msg and name in msg, msg
+
+
+def flip_in_header(src, dst, name, offset=20):
+    """A copy of `src` with one bit flipped in the object header of `name`,
+    whose checksum then fails: h5py cannot open the object either."""
+    with h5py.File(src, "r") as f:
+        addr = h5py.h5o.get_info(f[name].id).addr
+    data = bytearray(src.read_bytes())
+    assert data[addr:addr + 4] == b"OHDR"
+    data[addr + offset] ^= 0x10
+    dst.write_bytes(bytes(data))
+    with h5py.File(dst, "r") as f:
+        with pytest.raises((KeyError, OSError), match="checksum"):
+            f[name]
+
+
+def test_a_damaged_trajectories_group_is_an_error_not_none_stored(stored, tmp_path):
+    out, ref = stored
+    bad = tmp_path / "group.h5"
+    flip_in_header(out, bad, "trajectories")
+    k = next(iter(ref))
+    for call in (slipbench.read_runs, lambda p: slipbench.read_trajectory(p, run=k),
+                 slipbench.read_trajectory):
+        with pytest.raises(ValueError) as e:
+            call(str(bad))
+        msg = str(e.value)
+        assert "\n" not in msg and msg.startswith(f"{bad}: /trajectories is damaged: "), msg
+        assert "checksum" in msg and "no stored trajectory" not in msg, msg
+    # The page draws what needs no trajectory and says why the rest is not
+    # drawn (the report, which reads no trajectory, prints as usual).
+    p = subprocess.run([sys.executable, "-m", "slipbench.plot", str(bad), str(tmp_path / "p")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    page = (tmp_path / "p" / "index.html").read_text()
+    m = re.search(r'<p class="skipped" id="fig-worst_runs">(.*?)</p>', page)
+    assert m and "/trajectories is damaged" in html.unescape(m.group(1)), page[-3000:]
+    assert "stores no trajectories" not in page
+    for name in ("bound_ratio", "envelope_ratio", "outcomes"):
+        assert (tmp_path / "p" / f"{name}.png").exists(), name
+    assert not (tmp_path / "p" / "worst_runs.png").exists()
+
+
+def test_the_plot_counts_only_the_trajectories_it_drew(stored, tmp_path):
+    out, ref = stored
+    k = sorted(ref)[1]
+    bad = tmp_path / "one.h5"
+    with h5py.File(out, "r") as f:
+        info = f[f"trajectories/run_{k}/x1"].id.get_chunk_info(0)
+    data = bytearray(out.read_bytes())
+    data[info.byte_offset + info.size // 2] ^= 0x04
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="damaged"):
+        slipbench.read_trajectory(bad, run=k)
+    assert plot.main([str(bad), str(tmp_path / "p")]) == 0
+    page = (tmp_path / "p" / "index.html").read_text()
+    m = re.search(r'<figure id="fig-worst_runs"([^>]*)>.*?<figcaption>(.*?)</figcaption>', page,
+                  re.S)
+    assert m, "worst_runs is not a figure on the page"
+    attrs, caption = m.group(1), html.unescape(m.group(2))
+    n = len(ref)
+    assert f'data-drawn="{n - 1}"' in attrs and f'data-damaged="{k}"' in attrs, attrs
+    assert f"worst_runs.png</b>: {n - 1} of the {n} stored trajectories," in caption, caption
+    assert f"Not drawn, damaged: run {k}: " in caption, caption

@@ -8,6 +8,9 @@
 //     "f.h5\0x" read f.h5. Refused by the library wherever a path reaches a
 //     file function, whoever calls it (tests/python/test_hostile_inputs.py
 //     has the Python side).
+//  4. a damaged /trajectories group (one flipped bit in its header) listed
+//     no trajectories, as a file that stores none.
+#include <H5Cpp.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -136,4 +139,42 @@ TEST(NulPaths, AnInputWithANulIsRefusedNotCutShort) {
             }).find("a path may not contain a NUL byte"),
             std::string::npos);
   EXPECT_EQ(listing(d), (std::set<std::string>{"s.ini", "f.h5"}));
+}
+
+// ---------------------------------------------------------------------------
+// 4. A damaged /trajectories group.
+
+// One bit flipped in the group's object header (its checksum then fails):
+// trajectory_indices() listed none, as for a file that stores none, and
+// slipbench.read_trajectory said "run K has no stored trajectory".
+TEST(TrajectoriesGroup, DamagedIsAnErrorAbsentIsEmpty) {
+  const std::string d = dir_for("group");
+  const Study st = make_study(parse_study_text(kSmall, "<test>"));
+  RunOptions o;
+  o.out = d + "/none.h5";
+  o.threads = 1;
+  run_study(st, o);
+  EXPECT_TRUE(ResultsReader(o.out).trajectory_indices().empty());
+  StudyFile f = parse_study_text(kSmall, "<test>");
+  apply_override(f, "study.trajectories=2");
+  o.out = d + "/two.h5";
+  run_study(make_study(f), o);
+  EXPECT_EQ(ResultsReader(o.out).trajectory_indices().size(), 2u);
+  haddr_t addr = HADDR_UNDEF;
+  {
+    const H5::H5File h(o.out, H5F_ACC_RDONLY);
+    H5O_info_t info{};
+    ASSERT_GE(H5Oget_info_by_name2(h.getId(), "trajectories", &info, H5O_INFO_BASIC, H5P_DEFAULT),
+              0);
+    addr = info.addr;
+  }
+  std::string data = bytes(o.out);
+  ASSERT_EQ(data.substr(addr, 4), "OHDR");
+  data[addr + 20] ^= 0x10;
+  const std::string bad = write_file(d + "/bad.h5", data);
+  const ResultsReader r(bad);  // /runs and the header are intact
+  EXPECT_EQ(r.rows(), 6);
+  const std::string m = input_error([&] { (void)r.trajectory_indices(); });
+  EXPECT_EQ(m.rfind(bad + ": /trajectories is damaged: ", 0), 0u) << m;
+  EXPECT_NE(m.find("checksum"), std::string::npos) << m;
 }

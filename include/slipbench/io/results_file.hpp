@@ -86,8 +86,9 @@ class ResultsReader {
   /// (NaN, 0 or "").
   bool has_field(const std::string& name) const;
   /// Indices of stored trajectories, in HDF5 name order (run_10 before
-  /// run_3), not sorted. An HDF5 error while listing /trajectories is not
-  /// reported: the list then ends where it happened.
+  /// run_3), not sorted; none if the file has no /trajectories group.
+  /// Throws InputError if the group is there but cannot be listed ("FILE:
+  /// /trajectories is damaged: ...") or holds a group not named run_<index>.
   std::vector<long> trajectory_indices() const;
 
  private:
