@@ -203,10 +203,11 @@ def outside_table(df: pd.DataFrame, key1: str, key2: str) -> OutsideTable:
 # ------------------------------------------------------------- key choices
 
 
-def study_entries(study_text: str) -> List[Tuple[str, str]]:
+def study_entries(study_text: str, source: str = "<study text>") -> List[Tuple[str, str]]:
     """(section.key, value) of a study text, in file order, as the study
-    reader parses it (slipbench._core.study_entries)."""
-    return [tuple(e) for e in _core.study_entries(study_text)]
+    reader parses it (slipbench._core.study_entries); ValueError naming
+    `source` if it is not a valid study."""
+    return [tuple(e) for e in _core.study_entries(study_text, source)]
 
 
 def grid_keys(study_text: str) -> List[str]:
@@ -524,10 +525,12 @@ def search_order(df: pd.DataFrame, runs: Sequence[int], falsify: dict) -> List[i
 
 
 def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
-               rep: dict, trajectories_error: str = "") -> Drawn:
+               rep: dict, trajectories_error: str = "", study_error: str = "") -> Drawn:
     """Small panels of the stored trajectories over their reference paths.
     `trajectories_error`: why the file's /trajectories cannot be listed
-    (a damaged group), which is not the same as storing none."""
+    (a damaged group), which is not the same as storing none; `study_error`:
+    why the stored study cannot be read, so the reference paths (made from
+    it) are not drawn."""
     d = Drawn("worst_runs", "Stored trajectories over their reference paths")
     if n <= 0:
         d.skipped = "--worst 0."
@@ -562,11 +565,12 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
             damaged.append((k, str(e)))
             continue
         r = traj.record
-        try:
-            px, py = traj.path_xy()
-            ax.plot(px, py, color="0.6", lw=1.0, label="reference path")
-        except (ValueError, RuntimeError) as e:
-            notes.append(f"run {k}: path not drawn ({e})")
+        if not study_error:  # the path is made from the study
+            try:
+                px, py = traj.path_xy()
+                ax.plot(px, py, color="0.6", lw=1.0, label="reference path")
+            except (ValueError, RuntimeError) as e:
+                notes.append(f"run {k}: path not drawn ({e})")
         ok = r.get("outcome") == "ok"
         ax.plot(traj.x1, traj.x2, color="tab:blue" if ok else "tab:red", lw=1.0,
                 label="robot")
@@ -594,6 +598,7 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
                  f"position (x1, x2) in blue (ok) or red, the reference path in grey, the "
                  f"start as a green dot, the end as a cross."
                  + (f" Not drawn, damaged: {bad}." if damaged else "")
+                 + (f" No reference path is drawn: {study_error}." if study_error else "")
                  + (" " + "; ".join(notes) if notes else ""))
     return d
 
@@ -837,14 +842,16 @@ window.addEventListener("load", function () {
 
 
 def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
-         pngs: Dict[str, bytes], cmp: Optional[dict], cmp_note: str) -> str:
+         pngs: Dict[str, bytes], cmp: Optional[dict], cmp_note: str,
+         study_error: str = "") -> str:
     """The self-contained index.html: figures as base64 data: URIs, inline
-    CSS and script, no reference to any other file."""
+    CSS and script, no reference to any other file. `study_error`: why the
+    stored study text is not a valid study (the page shows it as stored)."""
     e = html.escape
     meta = df.attrs.get("slipbench", {})
     strategy = str(meta.get("strategy", ""))
     study_text = str(meta.get("study", ""))
-    name = dict(study_entries(study_text)).get("study.name", "")
+    name = "" if study_error else dict(study_entries(study_text)).get("study.name", "")
     fname = os.path.basename(path)
     n_img = sum(1 for f in figs if f.name in pngs)
     method = strategy.split()[0] if strategy else "?"
@@ -896,7 +903,14 @@ def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
             out.append(f'<div class="scroll">{compare_tables(cmp)}</div>')
         out.append("</section>")
 
-    out.append(f'<section id="study"><h2>Study</h2><pre>{e(study_text)}</pre></section>')
+    out.append('<section id="study"><h2>Study</h2>')
+    if study_error:
+        out.append(f'<p class="skipped" id="study-invalid">The stored study text (below, as '
+                   f'stored) is not a valid study: {e(study_error)}. The report and the '
+                   f'figures from /runs do without it; left out are the reference paths under '
+                   f'the stored trajectories and the study keys that fill in the heat map\'s '
+                   f'keys when the report\'s strata vary too little.</p>')
+    out.append(f'<pre>{e(study_text)}</pre></section>')
     out.append(f"<script>{LOAD_SCRIPT}</script>")
     out.append("</body></html>")
     return "\n".join(out) + "\n"
@@ -957,6 +971,17 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
     meta = df.attrs["slipbench"]
     trajectories_error = meta.pop("trajectories_error")
     strategy, study_text = str(meta.get("strategy", "sample")), str(meta.get("study", ""))
+    # The stored study (its checksum intact) may still not be a valid study.
+    # The report reads none of it, so the page degrades as the report does:
+    # what needs only /runs is drawn, and the page says what is left out.
+    study_error = ""
+    try:
+        study_entries(study_text, f"{path}:/study")
+    except ValueError as e:
+        study_error = str(e)
+        print(f"{PROG}: warning: {study_error} (drawn without the study: no reference paths)",
+              file=sys.stderr)
+    usable_study = "" if study_error else study_text
     try:
         rep = slipbench.report_json(path, by=list(by))
     except ValueError as e:
@@ -981,18 +1006,20 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
     if len(by) >= 2:
         hkeys, how = list(by[:2]), "the first two --by keys"
     elif by:
-        hkeys = default_heatmap_keys(df, rep["by"], study_text)
+        hkeys = default_heatmap_keys(df, rep["by"], usable_study)
         hkeys = [by[0]] + [k for k in hkeys if k != by[0]][:1]
         how = f"{by[0]} from --by, the other by the default rule ({rule})"
     else:
-        hkeys, how = default_heatmap_keys(df, rep["by"], study_text), rule
+        hkeys, how = default_heatmap_keys(df, rep["by"], usable_study), rule
+    if study_error and len(by) < 2:
+        how += " (the stored study is not valid: no study key filled in)"
 
     figs = [ratio_histogram(df, "bound_ratio", strategy),
             ratio_histogram(df, "envelope_ratio", strategy),
             outside_heatmap(df, hkeys[0], hkeys[-1], strategy, how),
             outcome_bars(rep),
             worst_runs(path, df, list(meta.get("trajectories", [])), worst, rep,
-                       trajectories_error)]
+                       trajectories_error, study_error)]
     if strategy.startswith("falsify"):
         figs.append(search_progress(df, rep))
     if cmp is not None:
@@ -1016,7 +1043,7 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         log(f"wrote {out}")
     out = os.path.join(outdir, "index.html")
     with open(out, "w", encoding="utf-8") as fh:
-        fh.write(page(path, df, rep, figs, pngs, cmp, cmp_note))
+        fh.write(page(path, df, rep, figs, pngs, cmp, cmp_note, study_error))
     written.append(out)
     log(f"wrote {out}")
     return written

@@ -455,13 +455,13 @@ PYBIND11_MODULE(_core, m) {
   m.def("path_of_study", &path_of_study, py::arg("study_text"), py::arg("n"), py::arg("s_max"));
   m.def(
       "study_entries",
-      [](const std::string& text) {
+      [](const std::string& text, const std::string& source) {
         std::vector<std::pair<std::string, std::string>> v;
-        for (const StudyEntry& e : parse_study_text(text, "<study text>").entries)
+        for (const StudyEntry& e : parse_study_text(text, source).entries)
           v.emplace_back(e.key, e.value);
         return v;
       },
-      py::arg("study_text"));
+      py::arg("study_text"), py::arg("source") = "<study text>");
   m.def("option_defaults", [] {
     // The defaults of falsify's and estimate's options, from their structs
     // (falsify.hpp, estimate.hpp): __init__.py's signatures take them from

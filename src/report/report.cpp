@@ -1096,7 +1096,8 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
   }
   std::vector<int> other_grid;
   {
-    const Study st = make_study(parse_study_text(in.meta().study_text, "/study"));
+    const Study st = make_study(parse_study_text(
+        in.meta().study_text, (opt.file.empty() ? "" : opt.file + ":") + "/study"));
     for (std::size_t j = 0; j < st.keys.size(); ++j) {
       if (st.dists[j].kind != Distribution::Kind::kGrid) continue;
       bool compared = false;

@@ -21,6 +21,7 @@ from slipbench import plot
 
 CHROMIUM = "/usr/bin/chromium"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PROG_PREFIX = "slipbench plot: "
 FIGURES = ["bound_ratio", "envelope_ratio", "outside_heatmap", "outcomes", "worst_runs"]
 
 
@@ -316,3 +317,45 @@ def test_unknown_keys_and_a_file_as_outdir_are_refused(default_file, tmp_path):
     p = run_plot(default_file, afile)
     assert p.returncode == 2 and "not a directory" in p.stderr
     assert not (tmp_path / "out").exists()
+
+
+def _fnv1a(data: bytes) -> str:
+    """The study_fnv1a attribute's checksum (FNV-1a 64, 16 hex digits)."""
+    h = 0xCBF29CE484222325
+    for c in data:
+        h = ((h ^ c) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return "%016x" % h
+
+
+def with_study_text(src, dst, text):
+    """A copy of results file `src` whose /study is `text`, with the checksum
+    recomputed: the file looks intact, but /study need not be a study."""
+    import shutil
+
+    shutil.copy(src, dst)
+    b = text.encode()
+    with h5py.File(dst, "a") as f:
+        del f["study"]
+        f.create_dataset("study", data=np.array(b, dtype=f"S{len(b)}"))
+        f.attrs["study_fnv1a"] = np.bytes_(_fnv1a(b))
+
+
+def test_an_invalid_stored_study_degrades_the_page_as_the_report_does(default_file, cli,
+                                                                       tmp_path):
+    """Issue 21, point 5: plot printed a traceback (exit 1) where report,
+    which reads no study, succeeds; now the page is drawn from /runs and
+    says what the study would have given."""
+    bad = tmp_path / "bad.h5"
+    with_study_text(default_file, bad, "[study]\nrunz = 3\n")
+    assert cli("report", bad).stdout.startswith("Lemma 1 holds in")
+    p = run_plot(bad, tmp_path / "p")
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert p.stderr.startswith(f"{PROG_PREFIX}warning: {bad}:/study:2: unknown key 'study.runz'")
+    page = (tmp_path / "p" / "index.html").read_text()
+    m = re.search(r'<p class="skipped" id="study-invalid">(.*?)</p>', page, re.S)
+    assert m and "study.runz" in m.group(1), page[-2000:]
+    for name in FIGURES:
+        assert (tmp_path / "p" / f"{name}.png").exists(), name
+    _, caption = figure_html(page, "worst_runs")
+    assert "No reference path is drawn" in caption
