@@ -15,6 +15,7 @@
 #include "io/journal.hpp"
 #include "io/results_file_internal.hpp"
 #include "io/trajectory_file_internal.hpp"
+#include "slipbench/sim/simulation.hpp"
 
 namespace slipbench {
 
@@ -270,6 +271,7 @@ struct ResultsReader::Impl {
   std::unique_ptr<H5::DataSet> runs;
   std::unique_ptr<H5::CompType> type;
   long n = 0;
+  int f_outcome = -1;
   std::vector<int> missing;  // our fields the file lacks (written before they existed)
   // Where the last read ended and its last index (the order check).
   mutable long next_row = 0, last_index = -1;
@@ -376,6 +378,7 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
       present.push_back(true);
     }
     impl_->schema = RowSchema(std::move(fields));
+    impl_->f_outcome = impl_->schema.find("outcome");
     H5::CompType mt(impl_->schema.row_size());
     for (std::size_t i = 0; i < present.size(); ++i)
       if (present[i]) insert_member(mt, impl_->schema.fields()[i]);
@@ -444,15 +447,28 @@ void ResultsReader::read(long first, long count, std::vector<unsigned char>& buf
       impl_->schema.clear(buf.data() + j * impl_->schema.row_size(), f);
   // Rows are stored in strictly increasing index within [0, runs_planned):
   // checked on every block, against the block before when read in order.
+  // Every outcome is one of ours (docs/MODEL.md 9): any other text would be
+  // counted and printed as an outcome by every command (a flipped bit in
+  // the table fails its checksum, but a row rewritten with the checksums
+  // recomputed does not), and no later format may add one unseen.
   const RowSchema& s = impl_->schema;
+  const std::vector<std::string>& outcomes = outcome_names();
   long prev = first == impl_->next_row ? impl_->last_index : -1;
   for (long j = 0; j < count; ++j) {
-    const long idx = s.index(buf.data() + j * s.row_size());
+    const unsigned char* row = buf.data() + j * s.row_size();
+    const long idx = s.index(row);
+    const std::string where = impl_->path + ": /runs row " + std::to_string(first + j);
     if (idx <= prev || idx >= impl_->meta.runs_planned)
-      throw InputError(impl_->path + ": /runs row " + std::to_string(first + j) + " has index " +
-                       std::to_string(idx) +
+      throw InputError(where + " has index " + std::to_string(idx) +
                        (idx >= impl_->meta.runs_planned ? " >= runs_planned" : " out of order") +
                        " (damaged file)");
+    const std::string outcome = s.text(row, impl_->f_outcome);
+    if (std::find(outcomes.begin(), outcomes.end(), outcome) == outcomes.end()) {
+      std::string allowed;
+      for (const std::string& o : outcomes) allowed += (allowed.empty() ? "" : ", ") + o;
+      throw InputError(where + " (run " + std::to_string(idx) + ") has outcome '" + outcome +
+                       "'; allowed: " + allowed + " (damaged file, or not ours)");
+    }
     prev = idx;
   }
   impl_->next_row = first + count;

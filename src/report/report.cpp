@@ -501,8 +501,8 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   }
   rep.total = static_cast<long>(runs.size());
 
-  // Outcomes in the simulator's order, names from elsewhere (a newer
-  // writer) after them alphabetically.
+  // Outcomes in the simulator's order (ResultsReader::read refuses a row
+  // whose outcome is not one of them).
   std::vector<int> ids(outcome_of_id.size());
   for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int>(i);
   const std::vector<std::string>& known = outcome_names();
@@ -510,10 +510,7 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
     const auto p = std::find(known.begin(), known.end(), outcome_of_id[id]);
     return static_cast<long>(p - known.begin());
   };
-  std::sort(ids.begin(), ids.end(), [&](int a, int b) {
-    const long pa = known_pos(a), pb = known_pos(b);
-    return pa != pb ? pa < pb : outcome_of_id[a] < outcome_of_id[b];
-  });
+  std::sort(ids.begin(), ids.end(), [&](int a, int b) { return known_pos(a) < known_pos(b); });
   rep.outcome_pos.resize(ids.size());
   for (std::size_t p = 0; p < ids.size(); ++p) {
     rep.outcome_pos[ids[p]] = static_cast<int>(p);

@@ -4,13 +4,18 @@ tests/run/hardening3_test.cpp). Each test failed on the code before its fix.
  3. A NUL byte in a path: the C library ends a name at the first NUL, so
     "victim\\x00.h5" was written (and with force=True first removed) as
     "victim" and "f.h5\\x00x" read f.h5. Refused with the library's message.
+ 6. A /runs row whose outcome is none of ours was read as an outcome.
  8. Arguments of the wrong type or value: keys= not a mapping, a budget or
     threshold too large for C++, integers given as non-integral floats or
     bools.
 """
 
 import os
+import shutil
+import subprocess
+import sys
 
+import h5py
 import pytest
 
 import slipbench
@@ -80,3 +85,25 @@ def test_plot_refuses_a_nul_in_its_paths(small, tmp_path):
         with pytest.raises(plot.UsageError, match=NUL_MESSAGE):
             plot.make_plots(*args, log=lambda *_: None)
     assert os.listdir(tmp_path) == []
+
+
+# ------------------------------------------------------ 6. unknown outcomes
+
+
+def test_an_unknown_outcome_is_refused(small, tmp_path):
+    bad = tmp_path / "bad.h5"
+    shutil.copy(small, bad)
+    with h5py.File(bad, "a") as f:  # h5py recomputes the chunk's checksum
+        row = f["runs"][2]
+        row["outcome"] = b"exploded"
+        f["runs"][2] = row
+    allowed = ", ".join(slipbench._core.outcome_names())
+    want = f"{bad}: /runs row 2 (run 2) has outcome 'exploded'; allowed: {allowed}"
+    for read in (slipbench.read_runs, slipbench.report, slipbench.report_json):
+        with pytest.raises(ValueError) as e:
+            read(bad)
+        assert str(e.value).startswith(want), str(e.value)
+    p = subprocess.run([sys.executable, "-m", "slipbench.plot", str(bad), str(tmp_path / "p")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr == f"slipbench plot: {want} (damaged file, or not ours)\n"

@@ -9,10 +9,14 @@
 //     file function, whoever calls it (tests/python/test_hostile_inputs.py
 //     has the Python side).
 //  4. a damaged /trajectories group (one flipped bit in its header) listed
-//     no trajectories, as a file that stores none.
+//     no trajectories, as a file that stores none;
+//  6. a /runs row whose outcome is none of ours was counted and printed by
+//     `report` as an outcome.
 #include <H5Cpp.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <set>
 
@@ -24,6 +28,7 @@
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/run/falsify.hpp"
 #include "slipbench/run/runner.hpp"
+#include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/sampling.hpp"
 #include "slipbench/study/study_file.hpp"
 
@@ -177,4 +182,70 @@ TEST(TrajectoriesGroup, DamagedIsAnErrorAbsentIsEmpty) {
   const std::string m = input_error([&] { (void)r.trajectory_indices(); });
   EXPECT_EQ(m.rfind(bad + ": /trajectories is damaged: ", 0), 0u) << m;
   EXPECT_NE(m.find("checksum"), std::string::npos) << m;
+}
+
+// ---------------------------------------------------------------------------
+// 6. An outcome that is not one.
+
+namespace {
+
+/// Rewrites the outcome of /runs row `row` in place through HDF5, which
+/// recomputes the chunk's checksum: the file reads as intact, with an
+/// outcome slipbench never writes.
+void set_outcome(const std::string& path, hsize_t row, const std::string& outcome) {
+  H5::H5File f(path, H5F_ACC_RDWR);
+  H5::DataSet ds = f.openDataSet("runs");
+  const H5::CompType t = ds.getCompType();
+  const unsigned m = static_cast<unsigned>(t.getMemberIndex("outcome"));
+  const std::size_t off = t.getMemberOffset(m), width = t.getMemberStrType(m).getSize();
+  std::vector<char> rec(t.getSize());
+  H5::DataSpace fs = ds.getSpace();
+  const hsize_t one = 1;
+  fs.selectHyperslab(H5S_SELECT_SET, &one, &row);
+  const H5::DataSpace ms(1, &one);
+  ds.read(rec.data(), t, ms, fs);
+  std::memset(rec.data() + off, 0, width);
+  std::memcpy(rec.data() + off, outcome.data(), std::min(width, outcome.size()));
+  ds.write(rec.data(), t, ms, fs);
+}
+
+}  // namespace
+
+// `report` printed "ok 4, exploded 1, ...". Every command that reads the
+// rows refuses the file in one line naming the file, the row and run, the
+// value and the outcomes there are (exit 2).
+TEST(Outcomes, AnUnknownOutcomeIsRefusedByEveryReader) {
+  const std::string d = dir_for("outcome");
+  const std::string study = write_file(d + "/s.ini", kSmall);
+  const std::string bad = d + "/bad.h5";
+  ASSERT_TRUE(ran(run_child({"run", study, "--quiet", "--out", bad}, d)));
+  set_outcome(bad, 3, "exploded");
+  const std::string before = bytes(bad);
+  std::string allowed;
+  for (const std::string& o : outcome_names()) allowed += (allowed.empty() ? "" : ", ") + o;
+  const std::string want =
+      "slipbench: " + bad + ": /runs row 3 (run 3) has outcome 'exploded'; allowed: " + allowed;
+  const std::vector<std::vector<std::string>> cmds = {
+      {"report", bad},
+      {"report", bad, "--json"},
+      {"report", bad, "--by", "path.kind"},
+      {"merge", d + "/merged.h5", bad},
+      {"replay", bad, "--run", "3", "--out", d + "/t.h5"},
+      {"run", study, "--resume", "--quiet", "--out", bad},
+  };
+  for (const auto& c : cmds) {
+    std::string out, err;
+    const Exit e = run_child(c, d, &out, &err);
+    EXPECT_TRUE(e.is(2)) << c[0] << ": exit " << e.code << ": " << err;
+    EXPECT_TRUE(one_line_error(err)) << c[0];
+    EXPECT_EQ(err.rfind(want, 0), 0u) << c[0] << ": " << err;
+    EXPECT_EQ(out.find("exploded"), std::string::npos) << c[0] << ": " << out;
+  }
+  EXPECT_EQ(bytes(bad), before) << "a reader modified the file";
+  EXPECT_FALSE(fs::exists(d + "/merged.h5"));
+  EXPECT_FALSE(fs::exists(d + "/t.h5"));
+  // An outcome of ours is read as before.
+  set_outcome(bad, 3, "left_tube");
+  std::string err;
+  EXPECT_TRUE(run_child({"report", bad}, d, nullptr, &err).is(0)) << err;
 }

@@ -13,10 +13,11 @@
 // ResultsReader validates that a file is ours and reads rows in blocks,
 // checking them: /runs chunks carry Fletcher-32 checksums, headers are
 // checksummed (HDF5 1.10 object formats), /study is checked against the
-// `study_fnv1a` attribute, and every row's index must increase and stay below
-// runs_planned. Errors: IoError (missing, unreadable: exit 3) and InputError
-// (not HDF5, not a slipbench results file, wrong version, damaged: exit 2);
-// both are declared in study/scenario.hpp.
+// `study_fnv1a` attribute, every row's index must increase and stay below
+// runs_planned, and its outcome be one of outcome_names(). Errors: IoError
+// (missing, unreadable: exit 3) and InputError (not HDF5, not a slipbench
+// results file, wrong version, damaged: exit 2); both are declared in
+// study/scenario.hpp.
 #pragma once
 
 #include <cstdint>
@@ -78,8 +79,9 @@ class ResultsReader {
   /// Reads rows [first, first+count) into buf (resized to count ·
   /// schema().row_size() bytes; count ≤ 0 reads nothing). Requires 0 ≤ first
   /// and first + count ≤ rows(). Throws InputError for a damaged block (a
-  /// failed Fletcher-32 check, an index out of order or ≥ runs_planned),
-  /// also across consecutive blocks read in order.
+  /// failed Fletcher-32 check, an index out of order or ≥ runs_planned, an
+  /// outcome not in outcome_names()), also across consecutive blocks read in
+  /// order.
   void read(long first, long count, std::vector<unsigned char>& buf) const;
   /// False for a field of schema() that the file lacks (written by a
   /// slipbench before the field existed): read() gives it as "not recorded"
