@@ -99,7 +99,7 @@ add_library(slipbench_core
 target_include_directories(slipbench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(slipbench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 set(SLIPBENCH_INTERNAL_INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost Boost::program_options
+target_link_libraries(slipbench_core PUBLIC Eigen3::Eigen Boost::boost
   TBB::tbb ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
   SUNDIALS::ida_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared
   SUNDIALS::sunlinsoldense_shared)
@@ -183,7 +183,9 @@ slipbench_test(rosenbrock_test tests/sim/rosenbrock_test.cpp)
 slipbench_test(ida_test tests/sim/ida_test.cpp)
 
 add_executable(slipbench src/cli/main.cpp)
-target_link_libraries(slipbench PRIVATE slipbench_core)
+# Boost.Program_options parses the command line (study files have their own
+# parser, src/study/study_file.cpp).
+target_link_libraries(slipbench PRIVATE slipbench_core Boost::program_options)
 # io/file_safety.hpp, io/results_file_internal.hpp, run/summary_text.hpp.
 target_include_directories(slipbench PRIVATE ${SLIPBENCH_INTERNAL_INCLUDE})
 if(SLIPBENCH_PYTHON)

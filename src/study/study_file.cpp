@@ -1,9 +1,6 @@
 #include "slipbench/study/study_file.hpp"
 
 #include <algorithm>
-#include <boost/program_options/options_description.hpp>
-#include <boost/program_options/parsers.hpp>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -12,10 +9,54 @@
 
 namespace slipbench {
 
-namespace po = boost::program_options;
-
 namespace {
 using text::trim;
+
+bool blank(char c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\n';  // text::trim's blanks
+}
+
+/// Where an inline comment starts in `s` at or after `from`: at a '#', or at
+/// a ';' after a blank (a ';' inside a word, as in "2.5 0; 0.8 2.1", is
+/// text); npos if none.
+std::size_t comment_start(const std::string& s, std::size_t from) {
+  for (std::size_t i = from; i < s.size(); ++i)
+    if (s[i] == '#' || (s[i] == ';' && i > 0 && blank(s[i - 1]))) return i;
+  return std::string::npos;
+}
+
+/// The value of `key` from `rest`, what follows its '=' on line `where`:
+/// unquoted, up to an inline comment and trimmed; or quoted ("..." or
+/// '...'), the text between the quotes as it is (it may hold '#' and ';'),
+/// after which only a comment may follow. "" if there is none (the caller
+/// refuses it).
+std::string entry_value(const std::string& rest, const std::string& key, const std::string& where) {
+  const std::string shown = "key '" + key + "' = '" + trim(rest) + "'";
+  const auto b = rest.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  const char q = rest[b];
+  if (q == '"' || q == '\'') {
+    const auto close = rest.find(q, b + 1);
+    if (close == std::string::npos)
+      throw InputError(where + ": " + shown + ": the quote " + q + " is not closed");
+    const std::string after = trim(rest.substr(close + 1));
+    if (!after.empty() && after[0] != '#' && after[0] != ';')
+      throw InputError(where + ": " + shown + ": text after the closing quote " + q +
+                       "; only a comment ('#' or ';') may follow it");
+    return rest.substr(b + 1, close - b - 1);
+  }
+  // From the '=' on: "k = ; x" is a comment, "k =;x" is not.
+  const auto c = comment_start(rest, 0);
+  // In path.waypoints ';' separates the points: "0 0 ; 3 0" would otherwise
+  // end the value at a comment and silently drop the points after it.
+  if (c != std::string::npos && rest[c] == ';' && key == "path.waypoints")
+    throw InputError(where + ": " + shown +
+                     ": ';' separates waypoints here, so it cannot start a comment after a "
+                     "blank: quote the value (\"0 0; 3 0; 3 3\") or move the comment to a line of "
+                     "its own");
+  return trim(rest.substr(0, c));
+}
+
 std::string unquote(const std::string& s) {
   if (s.size() >= 2 &&
       ((s.front() == '"' && s.back() == '"') || (s.front() == '\'' && s.back() == '\'')))
@@ -60,58 +101,48 @@ std::string StudyFile::canonical_text() const {
 }
 
 StudyFile parse_study_text(const std::string& text, const std::string& source) {
+  // Our own line parser (docs/INTERFACE.md 3.1): Boost's parse_config_file,
+  // used before, knew only '#' comments (a "; note = x" line became the key
+  // "study.; note") and gave no line numbers. What it did that users rely on
+  // is kept: '#' starts a comment anywhere outside a quoted value, a value is
+  // everything after the first '=' (so it may hold '='), keys and values are
+  // trimmed of blanks and a CR. Lines are split at '\n', numbered from 1.
   StudyFile f;
   f.source = source;
-  // Line numbers for messages: Program_options reports none, so note the
-  // line of each "section.key" as the text is scanned once.
-  std::map<std::string, int> line_of;
-  {
-    std::istringstream is(text);
-    std::string line, section;
-    int n = 0;
-    while (std::getline(is, line)) {
-      ++n;
-      const std::string t = trim(line);
-      if (t.empty() || t[0] == '#' || t[0] == ';') continue;
-      if (t[0] == '[') {
-        if (t.back() != ']')
-          throw InputError(source + ":" + std::to_string(n) + ": malformed section header '" + t +
-                           "'");
-        section = trim(t.substr(1, t.size() - 2));
-        if (std::find(std::begin(kSections), std::end(kSections), section) == std::end(kSections))
-          throw InputError(source + ":" + std::to_string(n) + ": unknown section [" + section +
-                           "]; allowed: study, robot, contact, controller, path, initial, sim");
-        continue;
-      }
-      const auto eq = t.find('=');
-      if (eq == std::string::npos)
-        throw InputError(source + ":" + std::to_string(n) + ": expected 'key = value', got '" + t +
-                         "'");
-      if (section.empty())
-        throw InputError(source + ":" + std::to_string(n) + ": key '" + trim(t.substr(0, eq)) +
-                         "' outside any [section]");
-      const std::string key = section + "." + trim(t.substr(0, eq));
-      if (line_of.count(key))
-        throw InputError(source + ":" + std::to_string(n) + ": duplicate key '" + key +
-                         "' (first set on line " + std::to_string(line_of[key]) + ")");
-      line_of[key] = n;
-    }
-  }
+  std::map<std::string, int> line_of;  // duplicates name the first line
   std::istringstream is(text);
-  po::options_description none;
-  po::parsed_options parsed(&none);
-  try {
-    parsed = po::parse_config_file(is, none, /*allow_unregistered=*/true);
-  } catch (const po::error& e) {
-    throw InputError(source + ": " + e.what());
-  }
-  for (const auto& o : parsed.options) {
-    const std::string where =
-        source + ":" + std::to_string(line_of.count(o.string_key) ? line_of[o.string_key] : 0);
-    if (!find_key(o.string_key)) throw InputError(where + ": " + unknown_key(o.string_key));
-    const std::string v = o.value.empty() ? "" : unquote(trim(o.value.front()));
-    if (v.empty()) throw InputError(where + ": key '" + o.string_key + "' has no value");
-    f.entries.push_back({o.string_key, v, where});
+  std::string line, section;
+  int n = 0;
+  while (std::getline(is, line)) {
+    ++n;
+    const std::string where = source + ":" + std::to_string(n);
+    std::string t = trim(line);
+    if (t.empty() || t[0] == '#' || t[0] == ';') continue;
+    if (t[0] == '[') {
+      if (const auto c = comment_start(t, 0); c != std::string::npos) t = trim(t.substr(0, c));
+      if (t.back() != ']') throw InputError(where + ": malformed section header '" + t + "'");
+      section = trim(t.substr(1, t.size() - 2));
+      if (std::find(std::begin(kSections), std::end(kSections), section) == std::end(kSections))
+        throw InputError(where + ": unknown section [" + section +
+                         "]; allowed: study, robot, contact, controller, path, initial, sim");
+      continue;
+    }
+    // The key ends at the first '=', unless a comment starts before it.
+    const auto eq = t.find('=');
+    const auto c0 = comment_start(t, 0);
+    if (eq == std::string::npos || c0 < eq)
+      throw InputError(where + ": expected 'key = value', got '" + t + "'");
+    if (section.empty())
+      throw InputError(where + ": key '" + trim(t.substr(0, eq)) + "' outside any [section]");
+    const std::string key = section + "." + trim(t.substr(0, eq));
+    if (line_of.count(key))
+      throw InputError(where + ": duplicate key '" + key + "' (first set on line " +
+                       std::to_string(line_of[key]) + ")");
+    line_of[key] = n;
+    if (!find_key(key)) throw InputError(where + ": " + unknown_key(key));
+    const std::string value = entry_value(t.substr(eq + 1), key, where);
+    if (value.empty()) throw InputError(where + ": key '" + key + "' has no value");
+    f.entries.push_back({key, value, where});
   }
   return f;
 }

@@ -11,14 +11,19 @@
 //  4. a damaged /trajectories group (one flipped bit in its header) listed
 //     no trajectories, as a file that stores none;
 //  6. a /runs row whose outcome is none of ours was counted and printed by
-//     `report` as an outcome.
+//     `report` as an outcome;
+//  7. ';' comments, which docs/INTERFACE.md 3.1 promised, were refused
+//     ("; note = x" became the key 'study.; note', reported on line 0) or,
+//     inline, kept in the value (Boost's parse_config_file knew only '#').
 #include <H5Cpp.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <set>
+#include <sstream>
 
 #include "../support/files.hpp"
 #include "../support/proc.hpp"
@@ -248,4 +253,157 @@ TEST(Outcomes, AnUnknownOutcomeIsRefusedByEveryReader) {
   set_outcome(bad, 3, "left_tube");
   std::string err;
   EXPECT_TRUE(run_child({"report", bad}, d, nullptr, &err).is(0)) << err;
+}
+
+// ---------------------------------------------------------------------------
+// 7. Study-file comments and line numbers.
+
+namespace {
+
+std::vector<std::pair<std::string, std::string>> entries_of(const std::string& text) {
+  std::vector<std::pair<std::string, std::string>> v;
+  for (const StudyEntry& e : parse_study_text(text, "x.ini").entries)
+    v.emplace_back(e.key, e.value);
+  return v;
+}
+
+using Entries = std::vector<std::pair<std::string, std::string>>;
+
+}  // namespace
+
+TEST(StudyComments, SemicolonAndHashCommentsWholeLineAndInline) {
+  EXPECT_EQ(entries_of("[study]\nruns = 3\n; note = x\n; a note without '='\n  ; indented\n"),
+            (Entries{{"study.runs", "3"}}));
+  EXPECT_EQ(entries_of("[study]\nruns = 3 ; note\nseed = 4\t; tab before\nname = a # hash\n"
+                       "trajectories = 1#no blank needed for '#'\n"),
+            (Entries{{"study.runs", "3"},
+                     {"study.seed", "4"},
+                     {"study.name", "a"},
+                     {"study.trajectories", "1"}}));
+  // A ';' not after a blank is text, as in a waypoint list.
+  EXPECT_EQ(entries_of("[study]\nname = a;b\n"), (Entries{{"study.name", "a;b"}}));
+  // Section headers take comments too; their names are trimmed.
+  EXPECT_EQ(entries_of("[ path ] ; the path\nkind = circle\n[sim] # horizon\nt_end = 5\n"),
+            (Entries{{"path.kind", "circle"}, {"sim.t_end", "5"}}));
+  // "key = ; x" has no value (the comment is all there is).
+  EXPECT_EQ(input_error([] { entries_of("[study]\nruns = 3\n\nseed = ; later\n"); }),
+            "x.ini:4: key 'study.seed' has no value");
+}
+
+// Kept from Boost's parser: a value is everything after the first '=',
+// blanks (and a CR) are trimmed, quotes around a value are removed and keep
+// what they hold; a '#' is a comment outside quotes (Boost cut it even
+// inside them, leaving a stray quote).
+TEST(StudyComments, ValuesAsBefore) {
+  EXPECT_EQ(entries_of("[study]\nname = a=b\n"), (Entries{{"study.name", "a=b"}}));
+  EXPECT_EQ(entries_of("[path]\n\tkind\t=\tcircle \t\r\n"), (Entries{{"path.kind", "circle"}}));
+  EXPECT_EQ(entries_of("[path]\nkind = ' circle '\n"), (Entries{{"path.kind", " circle "}}));
+  EXPECT_EQ(entries_of("[study]\nname = \"a # b ; c\" ; comment\n"),
+            (Entries{{"study.name", "a # b ; c"}}));
+  EXPECT_EQ(input_error([] { entries_of("[path]\nkind = \"circle\n"); }),
+            "x.ini:2: key 'path.kind' = '\"circle': the quote \" is not closed");
+  EXPECT_EQ(input_error([] { entries_of("[path]\nkind = \"circle\" x\n"); }),
+            "x.ini:2: key 'path.kind' = '\"circle\" x': text after the closing quote \"; only a "
+            "comment ('#' or ';') may follow it");
+}
+
+// path.waypoints separates its points with ';': unquoted, "; " after a blank
+// is refused (never cut short at a would-be comment); quoted, anything goes.
+TEST(StudyComments, WaypointsKeepTheirSemicolons) {
+  const std::string wp = "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6";
+  EXPECT_EQ(entries_of("[path]\nkind = spline\nwaypoints = " + wp + "\n"),
+            (Entries{{"path.kind", "spline"}, {"path.waypoints", wp}}));
+  EXPECT_EQ(entries_of("[path]\nwaypoints = \"0 0 ; 3 0; 3 3\" ; three points\n"),
+            (Entries{{"path.waypoints", "0 0 ; 3 0; 3 3"}}));
+  EXPECT_EQ(entries_of("[path]\nwaypoints = " + wp + " # a comment\n"),
+            (Entries{{"path.waypoints", wp}}));
+  for (const std::string& v :
+       std::vector<std::string>{wp + " ; a comment", "2.5 0 ; 0.8 2.1; -1.9 1.7"}) {
+    const std::string m = input_error([&] { entries_of("[path]\n\nwaypoints = " + v + "\n"); });
+    EXPECT_EQ(m.rfind("x.ini:3: key 'path.waypoints' = '" + v + "': ';' separates waypoints", 0),
+              0u)
+        << m;
+    EXPECT_NE(m.find("quote the value"), std::string::npos) << m;
+    EXPECT_NE(m.find("a line of its own"), std::string::npos) << m;
+  }
+}
+
+// Every message names the line it is about (an unknown key was on line 0
+// when Boost's key did not match the pre-scan's).
+TEST(StudyComments, MessagesCarryTheirLine) {
+  EXPECT_EQ(input_error([] {
+              entries_of("[study]\nruns = 1\n; note = x\nnote = y\n");
+            }).rfind("x.ini:4: unknown key 'study.note'", 0),
+            0u);
+  EXPECT_EQ(input_error([] {
+              entries_of("# c\n[ path ]\nkindd = circle\n");
+            }).rfind("x.ini:3: unknown key 'path.kindd'", 0),
+            0u);
+  EXPECT_EQ(input_error([] { entries_of("[sim]\nt_end = 1\n\nt_end = 2\n"); }),
+            "x.ini:4: duplicate key 'sim.t_end' (first set on line 2)");
+  EXPECT_EQ(input_error([] { entries_of("[sim]\nt_end 5\n"); }),
+            "x.ini:2: expected 'key = value', got 't_end 5'");
+  EXPECT_EQ(input_error([] { entries_of("[sim]\nt_end ; = 5\n"); }),
+            "x.ini:2: expected 'key = value', got 't_end ; = 5'");
+  EXPECT_EQ(input_error([] { entries_of("t_end = 5\n"); }),
+            "x.ini:1: key 't_end' outside any [section]");
+  EXPECT_EQ(
+      input_error([] { entries_of("\n[simm]\n"); }).rfind("x.ini:2: unknown section [simm]", 0),
+      0u);
+  const StudyFile f =
+      parse_study_text("# c\n\n[sim] ; s\nt_end = 5 ; c\n\n  output_dt = 1\n", "x.ini");
+  ASSERT_EQ(f.entries.size(), 2u);
+  EXPECT_EQ(f.entries[0].where, "x.ini:4");
+  EXPECT_EQ(f.entries[1].where, "x.ini:6");
+}
+
+// The shipped studies read as they did with Boost's parser (every entry of
+// every studies/**/*.ini was compared once, by hand, against the build
+// before the change; a few are pinned here), and each entry's line is the
+// one that sets it.
+TEST(StudyComments, ShippedStudiesReadAsBefore) {
+  const fs::path dir = fs::path(SLIPBENCH_TEST_DATA) / ".." / ".." / "studies";
+  int files = 0;
+  for (const auto& de : fs::recursive_directory_iterator(dir)) {
+    if (de.path().extension() != ".ini") continue;
+    ++files;
+    const StudyFile f = read_study_file(de.path().string());
+    EXPECT_FALSE(f.entries.empty()) << de.path();
+    std::vector<std::string> lines;
+    {
+      std::ifstream in(de.path());
+      for (std::string l; std::getline(in, l);) lines.push_back(l);
+    }
+    for (const StudyEntry& e : f.entries) {
+      const long n = std::stol(e.where.substr(e.where.rfind(':') + 1));
+      ASSERT_TRUE(n >= 1 && n <= static_cast<long>(lines.size())) << e.where;
+      const std::string name = e.key.substr(e.key.find('.') + 1);
+      EXPECT_EQ(lines[n - 1].find(name), lines[n - 1].find_first_not_of(" \t")) << e.where;
+    }
+  }
+  EXPECT_GE(files, 13);
+  auto entries = [&](const char* name) {
+    Entries v;
+    for (const StudyEntry& e : read_study_file((dir / name).string()).entries)
+      v.emplace_back(e.key, e.value);
+    return v;
+  };
+  auto value = [](const Entries& v, const std::string& k) {
+    for (const auto& [key, val] : v)
+      if (key == k) return val;
+    return std::string("<absent>");
+  };
+  const Entries tik = entries("tikhonov.ini"), def = entries("default.ini"),
+                laws = entries("laws.ini"), custom = entries("custom_example.ini");
+  EXPECT_EQ(tik.size(), 17u);
+  EXPECT_EQ(value(tik, "path.waypoints"),
+            "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6");
+  EXPECT_EQ(def.size(), 25u);
+  EXPECT_EQ(value(def, "contact.eps"),
+            "choice(0, loguniform(1e-9, 1e-2), loguniform(1e-9, 1e-2), loguniform(1e-9, 1e-2))");
+  EXPECT_EQ(value(def, "study.name"), "default");
+  EXPECT_EQ(laws.size(), 14u);
+  EXPECT_EQ(value(laws, "controller.law"), "grid(pena2014, samson, kanayama)");
+  EXPECT_EQ(custom.size(), 20u);
+  EXPECT_EQ(value(custom, "initial.d0"), "normal(0, 0.05)");
 }

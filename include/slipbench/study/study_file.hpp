@@ -1,6 +1,6 @@
-// Study files: INI text (sections = key prefixes) read with
-// Boost.Program_options, `--set section.key=value` overrides, and the
-// reduction to one fixed Scenario for `simulate`.
+// Study files: INI text (sections = key prefixes) read by a line parser of
+// our own, `--set section.key=value` overrides, and the reduction to one
+// fixed Scenario for `simulate`.
 //
 // Every entry keeps the line it came from, so that errors name
 // "FILE:LINE: key 'k' = 'v': expected ...". Values stay text here: a value
@@ -42,8 +42,10 @@ struct StudyFile {
   std::string canonical_text() const;
 };
 
-/// Parses INI text. Throws InputError for a malformed line, an unknown
-/// section or key, or a duplicate key.
+/// Parses INI text (docs/INTERFACE.md 3.1: '#' and ';' comments, quoted
+/// values). Throws InputError naming `source` and the line for a malformed
+/// line, an unknown section or key, a duplicate key, an empty value, an
+/// unclosed quote, or a ';' comment after an unquoted path.waypoints.
 StudyFile parse_study_text(const std::string& text, const std::string& source);
 /// Reads and parses a file: a regular file (or a link to one) of at most
 /// 16 MiB (kMaxStudyFileBytes, src/io/file_safety.hpp); a FIFO or a device
