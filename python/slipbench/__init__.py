@@ -16,7 +16,12 @@ it). ``study`` is a path to a study file, its text, or None (simulate: every
 key at its default; run: the embedded default study).
 
 Errors: bad input raises ValueError with the command line's one-line
-message, I/O failures OSError. Ctrl-C during run/falsify/estimate stops the
+message, I/O failures OSError, an argument of the wrong type TypeError.
+Integer arguments (threads, budget, per_level, shard, run, ...) take an int
+or a numpy integer, or a float that is exactly an integer (1e6); a float
+with a fraction, inf or nan raises ValueError and a bool or any other type
+TypeError, so nothing is truncated (budget=5.9 ran 5 simulations). Number
+arguments (threshold, p0) take an int or a float, not a bool or a string. Ctrl-C during run/falsify/estimate stops the
 study as SIGINT stops the command: the runs done are written to the results
 file (incomplete), KeyboardInterrupt is raised, and calling again with
 ``resume=True`` continues. Simulations and studies release the GIL.
@@ -24,7 +29,10 @@ file (incomplete), KeyboardInterrupt is raised, and calling again with
 
 from __future__ import annotations
 
+import collections.abc
 import json
+import math
+import numbers
 import os
 import sys
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
@@ -71,6 +79,10 @@ def _format(value: Any) -> str:
 
 
 def _overrides(keys: Optional[Mapping[str, Any]], kwargs: Mapping[str, Any]) -> list:
+    if keys is not None and not isinstance(keys, collections.abc.Mapping):
+        # A list, a str or bytes had no .items(): an AttributeError said nothing.
+        raise TypeError(f"keys={keys!r}: keys must be a mapping of 'section.key' to value, "
+                        f"e.g. keys={{'contact.eps': 1e-6}}")
     out = []
     for k, v in (keys or {}).items():
         out.append(f"{k}={_format(v)}")
@@ -114,12 +126,52 @@ def _study(study: Any) -> Tuple[str, bool]:
     return study, True
 
 
-def _threads(threads: Optional[int]) -> int:
+def _named(what: str, value) -> str:
+    """How a message names an argument and its value: as the command line's
+    option for one the C++ checks word that way ("--budget 5.9"), else as
+    the keyword ("threads=1.5")."""
+    return f"{what} {value!r}" if what.startswith("--") else f"{what}={value!r}"
+
+
+def _integer(value, what: str, allowed: str, bits: int = 64) -> int:
+    """An integer argument as int: an int or numpy integer, or a float that
+    is exactly an integer. A bool (True is no count) or another type raises
+    TypeError; a float with a fraction, inf or nan ValueError (int() would
+    truncate 5.9 to 5, or overflow on inf); so does an integer the C++
+    parameter (`bits`, signed) cannot hold. `allowed` ends the message, in
+    the words of the C++ check of the same argument."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{_named(what, value)}: {allowed} (an int, not {type(value).__name__})")
+    if not isinstance(value, numbers.Integral):
+        v = float(value)
+        if not (math.isfinite(v) and v.is_integer()):
+            raise ValueError(f"{_named(what, value)}: {allowed}")
+        value = v
+    n = int(value)
+    if not -(2 ** (bits - 1)) <= n < 2 ** (bits - 1):
+        raise ValueError(f"{_named(what, value)}: {allowed} (it does not fit in {bits} bits)")
+    return n
+
+
+def _real(value, what: str, allowed: str) -> float:
+    """A number argument as float: int or float, not a bool or a string;
+    one too large for a float (10**400) raises ValueError, not OverflowError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{_named(what, value)}: {allowed} (a number, not {type(value).__name__})")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"{what}: {allowed}") from None
+
+
+def _threads(threads) -> int:
     if threads is None:
         return 0
-    if int(threads) < 1:
-        raise ValueError(f"threads={threads}: expected an integer >= 1 or None (all cores)")
-    return int(threads)
+    allowed = "expected an integer >= 1 or None (all cores)"
+    n = _integer(threads, "threads", allowed, bits=32)
+    if n < 1:
+        raise ValueError(f"threads={threads!r}: {allowed}")
+    return n
 
 
 def _typed_record(record: Mapping[str, Any]) -> Dict[str, Any]:
@@ -189,10 +241,12 @@ class Trajectory:
         s_top = float(np.nanmax(self.columns["s"])) if len(self) else 0.0
         if s_max is None:
             s_max = 0.0 if self.record.get("path.kind") != "line" else max(s_top, 1.0)
+        n = _integer(n, "n", "expected an integer >= 1", bits=32)
+        s_max = _real(s_max, "s_max", "expected a number")
         kind, src = self._path_source or ("study", self.study)
         if kind == "run":
-            return _core.path_of_run(src[0], src[1], n, float(s_max))
-        return _core.path_of_study(src, n, float(s_max))
+            return _core.path_of_run(src[0], src[1], n, s_max)
+        return _core.path_of_study(src, n, s_max)
 
 
 def simulate(keys: Optional[Mapping[str, Any]] = None, study=None, **overrides) -> Trajectory:
@@ -227,10 +281,18 @@ def run(
     shard=(I, N) runs only the runs with index % N == I.
     """
     text, is_path = _study(study)
-    si, sn = shard if shard is not None else (0, 1)
+    allowed = "expected (I, N), two integers with 0 <= I < N"
+    try:
+        si, sn = shard if shard is not None else (0, 1)
+    except (TypeError, ValueError):
+        raise TypeError(f"shard={shard!r}: {allowed}") from None
+    try:
+        si, sn = (_integer(x, "shard", allowed, bits=32) for x in (si, sn))
+    except (TypeError, ValueError) as e:  # the message names the pair
+        raise type(e)(f"shard={shard!r}: {allowed}") from None
     s = _core.run(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
-        _threads(threads), bool(progress), bool(resume), bool(force), int(si), int(sn),
+        _threads(threads), bool(progress), bool(resume), bool(force), si, sn,
     )
     s["report"] = report_json(s["out"])
     return s["out"], s
@@ -267,8 +329,11 @@ def falsify(
         raise ValueError("falsify: give a study file (its distributions are searched)")
     s = _core.falsify(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
-        objective, bool(minimize), require, int(budget), method,
-        float("nan") if threshold is None else float(threshold),
+        objective, bool(minimize), require,
+        # check_falsify's words for --budget; the range is checked there.
+        _integer(budget, "--budget", "expected an integer >= 1"), method,
+        float("nan") if threshold is None else _real(threshold, "threshold",
+                                                     "expected a finite number"),
         _threads(threads), bool(progress), bool(resume), bool(force),
     )
     s["falsify"] = json.loads(s.pop("falsify_json"))["falsify"]
@@ -299,7 +364,9 @@ def estimate(
         raise ValueError("estimate: give a study file (its distributions are integrated over)")
     s = _core.estimate(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
-        event, require, method, float(p0), int(per_level),
+        event, require, method, _real(p0, "--p0", "expected a number in (0, 0.5]"),
+        # check_estimate's words for --per-level; the range is checked there.
+        _integer(per_level, "--per-level", "expected an integer in [10, 1e7]"),
         _threads(threads), bool(progress), bool(resume), bool(force),
     )
     s["estimate"] = json.loads(s.pop("estimate_json"))
@@ -377,12 +444,13 @@ def read_trajectory(path, run: Optional[int] = None) -> Trajectory:
             raise ValueError(
                 f"{p}: a results file: give run=K (stored trajectories: {meta['trajectories']})"
             )
-        if int(run) not in meta["trajectories"]:
+        run = _integer(run, "run", "expected a run index, an integer")
+        if run not in meta["trajectories"]:
             raise ValueError(
                 f"{p}: run {run} has no stored trajectory (stored: {meta['trajectories']}; "
                 f"`slipbench replay {p} --run {run} --out run_{run}.h5` makes one)"
             )
-        group, study, src = f"trajectories/run_{int(run)}", meta["study"], ("run", (p, int(run)))
+        group, study, src = f"trajectories/run_{run}", meta["study"], ("run", (p, run))
     elif fmt == "slipbench-trajectory":
         group, study, src = "trajectory", None, None
     else:

@@ -19,7 +19,8 @@ drawn (no ok runs, no stored trajectories, a search instead of a sample) is
 replaced on the page by a sentence saying why.
 
 Exit status: 0 done; 2 bad input (not a results file, an unknown key, bad
-arguments); 3 an OSError (a missing file, an unwritable OUTDIR). Errors are
+arguments, a --compare that `slipbench report --compare` refuses); 3 an
+OSError (a missing file, an unwritable OUTDIR). Errors are
 one line on stderr, ``slipbench plot: <message>``.
 """
 
@@ -842,8 +843,7 @@ window.addEventListener("load", function () {
 
 
 def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
-         pngs: Dict[str, bytes], cmp: Optional[dict], cmp_note: str,
-         study_error: str = "") -> str:
+         pngs: Dict[str, bytes], cmp: Optional[dict], study_error: str = "") -> str:
     """The self-contained index.html: figures as base64 data: URIs, inline
     CSS and script, no reference to any other file. `study_error`: why the
     stored study text is not a valid study (the page shows it as stored)."""
@@ -895,12 +895,9 @@ def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
                "with Assumption 1 held; the three worst runs of each stratum.</p>")
     out.append(f'<div class="scroll">{strata_table(rep)}</div></section>')
 
-    if cmp is not None or cmp_note:
+    if cmp is not None:
         out.append('<section id="compare"><h2>Paired comparison</h2>')
-        if cmp_note:
-            out.append(f'<p class="skipped">{e(cmp_note)}</p>')
-        if cmp is not None:
-            out.append(f'<div class="scroll">{compare_tables(cmp)}</div>')
+        out.append(f'<div class="scroll">{compare_tables(cmp)}</div>')
         out.append("</section>")
 
     out.append('<section id="study"><h2>Study</h2>')
@@ -958,6 +955,10 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         raise UsageError(str(e)) from None
     if os.path.exists(outdir) and not os.path.isdir(outdir):
         raise UsageError(f"{outdir}: exists and is not a directory")
+    try:  # an int, as every integer argument of the package (slipbench._integer)
+        worst = slipbench._integer(worst, "--worst", "expected a count >= 0", bits=32)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     if worst < 0:
         raise UsageError(f"--worst {worst}: expected a count >= 0")
     if baseline and not compare:
@@ -971,6 +972,22 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
     meta = df.attrs["slipbench"]
     trajectories_error = meta.pop("trajectories_error")
     strategy, study_text = str(meta.get("strategy", "sample")), str(meta.get("study", ""))
+    try:
+        rep = slipbench.report_json(path, by=list(by))
+    except ValueError as e:
+        raise UsageError(f"--by: {_strip_prefix(str(e))}") from None
+
+    cmp = None
+    if compare:
+        # Refused as `slipbench report --compare` refuses it (exit 2): a key
+        # the file does not vary, one without pairs, an unknown baseline. (A
+        # page drawn without the comparison asked for would exit 0 where the
+        # report exits 2.)
+        try:
+            cmp = slipbench.compare_json(path, list(compare), baseline, None)
+        except ValueError as e:
+            raise UsageError(f"--compare: {_strip_prefix(str(e))}") from None
+
     # The stored study (its checksum intact) may still not be a valid study.
     # The report reads none of it, so the page degrades as the report does:
     # what needs only /runs is drawn, and the page says what is left out.
@@ -982,24 +999,6 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         print(f"{PROG}: warning: {study_error} (drawn without the study: no reference paths)",
               file=sys.stderr)
     usable_study = "" if study_error else study_text
-    try:
-        rep = slipbench.report_json(path, by=list(by))
-    except ValueError as e:
-        raise UsageError(f"--by: {_strip_prefix(str(e))}") from None
-
-    cmp, cmp_note = None, ""
-    if compare:
-        try:
-            cmp = slipbench.compare_json(path, list(compare), baseline, None)
-        except ValueError as e:
-            msg = _strip_prefix(str(e))
-            unknown = [k for k in compare if k not in df.columns]
-            if unknown or baseline:
-                raise UsageError(f"--compare: {msg}") from None
-            # A known key this file cannot compare (not varied, no pairs: a
-            # search, a random sample): say so on the page, draw the rest.
-            cmp_note = f"--compare {','.join(compare)}: {msg}"
-            print(f"{PROG}: {cmp_note}", file=sys.stderr)
 
     rule = ("the report's stratum keys that vary, the last two, filled in with the study's "
             "random keys with the most distinct values")
@@ -1024,8 +1023,6 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         figs.append(search_progress(df, rep))
     if cmp is not None:
         figs.append(compare_scatter(df, list(compare), study_text, cmp))
-    elif cmp_note:
-        figs.append(Drawn("compare", "Paired d_ult", skipped=cmp_note))
 
     os.makedirs(outdir, exist_ok=True)
     written, pngs = [], {}
@@ -1043,7 +1040,7 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         log(f"wrote {out}")
     out = os.path.join(outdir, "index.html")
     with open(out, "w", encoding="utf-8") as fh:
-        fh.write(page(path, df, rep, figs, pngs, cmp, cmp_note, study_error))
+        fh.write(page(path, df, rep, figs, pngs, cmp, study_error))
     written.append(out)
     log(f"wrote {out}")
     return written
@@ -1053,6 +1050,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """The command line; returns the exit status (0, 2 bad input, 3 I/O)."""
     try:
         a = _parser().parse_args(argv)
+        if a.compare is not None and not _split(a.compare):
+            # As `slipbench report --compare ''` (it drew no comparison, exit 0).
+            raise UsageError(f"--compare '{a.compare}': give a key")
         make_plots(a.results, a.outdir, _split(a.by), _split(a.compare), a.baseline, a.worst)
     except OSError as e:
         msg = f"{e.filename}: {e.strerror}" if e.filename and e.strerror else str(e)

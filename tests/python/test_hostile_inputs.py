@@ -16,6 +16,7 @@ import subprocess
 import sys
 
 import h5py
+import numpy as np
 import pytest
 
 import slipbench
@@ -107,3 +108,90 @@ def test_an_unknown_outcome_is_refused(small, tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
     assert p.stderr == f"slipbench plot: {want} (damaged file, or not ours)\n"
+
+
+# ------------------------------------------------- 8. argument types, values
+
+MAPPING = "keys must be a mapping of 'section.key' to value"
+
+
+@pytest.mark.parametrize("keys", [["contact.eps=1e-6"], "contact.eps=1e-6", b"contact.eps",
+                                  [("contact.eps", 1e-6)]])
+def test_keys_must_be_a_mapping(keys, tmp_path):
+    # It raised AttributeError: 'list' object has no attribute 'items'.
+    with pytest.raises(TypeError, match=MAPPING):
+        slipbench.simulate(keys)
+    with pytest.raises(TypeError, match=MAPPING):
+        slipbench.run(out=tmp_path / "x.h5", keys=keys, progress=False)
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_numbers_too_large_for_cpp_are_value_errors(root, tmp_path):
+    """budget=inf and threshold=10**400 raised OverflowError (int(inf),
+    float(10**400)): now ValueError in the words of the C++ checks."""
+    study = str(root / "studies/falsify_example.ini")
+    out = tmp_path / "f.h5"
+
+    def falsify(**kw):
+        return slipbench.falsify(study, out, progress=False, **kw)
+
+    # The C++ check's sentence for the budget (budget=0 reaches it).
+    with pytest.raises(ValueError) as e:
+        falsify(budget=0)
+    assert str(e.value) == "--budget 0: expected an integer >= 1"
+    for budget, shown in ((float("inf"), "inf"), (float("nan"), "nan"), (5.9, "5.9"),
+                          (-float("inf"), "-inf")):
+        with pytest.raises(ValueError) as e:
+            falsify(budget=budget)
+        assert str(e.value) == f"--budget {shown}: expected an integer >= 1"
+    with pytest.raises(ValueError, match=r"^--budget 10{30}: expected an integer >= 1"):
+        falsify(budget=10**30)
+    for threshold in (10**400, -10**400):
+        with pytest.raises(ValueError) as e:
+            falsify(threshold=threshold)
+        assert str(e.value) == "threshold: expected a finite number"
+    est = str(root / "studies/estimate_example.ini")
+    with pytest.raises(ValueError) as e:
+        slipbench.estimate(est, "envelope_ratio > 0.9", tmp_path / "e.h5", per_level=5,
+                           progress=False)
+    cpp = str(e.value)  # the C++ check's words
+    with pytest.raises(ValueError) as e:
+        slipbench.estimate(est, "envelope_ratio > 0.9", tmp_path / "e.h5", per_level=12.5,
+                           progress=False)
+    assert str(e.value) == "--per-level 12.5" + cpp[len("--per-level 5"):]
+    with pytest.raises(ValueError, match=r"^--p0: expected a number in \(0, 0.5\]$"):
+        slipbench.estimate(est, "envelope_ratio > 0.9", tmp_path / "e.h5", p0=10**400,
+                           progress=False)
+    assert os.listdir(tmp_path) == []
+
+
+def test_integers_are_never_truncated(small, tmp_path):
+    """threads=1.5, budget=5.9 and run=4.7 were truncated by int(); a bool
+    passed as 0 or 1. Integral floats and numpy integers are integers."""
+    out = tmp_path / "x.h5"
+    for bad, err in ((1.5, ValueError), (float("inf"), ValueError), (True, TypeError),
+                     ("2", TypeError), (2**40, ValueError)):
+        with pytest.raises(err, match=r"^threads="):
+            slipbench.run(out=out, threads=bad, progress=False, study__runs=2)
+    for bad, err in (((0.5, 2), ValueError), ((True, 2), TypeError), ((0, 2, 3), TypeError),
+                     (3, TypeError)):
+        with pytest.raises(err, match=r"^shard=.*: expected \(I, N\)"):
+            slipbench.run(out=out, shard=bad, progress=False, study__runs=2)
+    assert not out.exists()
+    stored = slipbench.read_runs(small).attrs["slipbench"]["trajectories"]
+    k = stored[0]
+    for bad, err in ((k + 0.7, ValueError), (True, TypeError), (str(k), TypeError)):
+        with pytest.raises(err, match=r"^run="):
+            slipbench.read_trajectory(small, run=bad)
+    a = slipbench.read_trajectory(small, run=k)
+    for same in (np.int64(k), float(k), np.float64(k)):
+        b = slipbench.read_trajectory(small, run=same)
+        assert b.record["index"] == k and np.array_equal(b.x1, a.x1)
+    with pytest.raises(ValueError, match=r"^n=2.5"):
+        a.path_xy(2.5)
+    assert len(a.path_xy(np.int32(10))[0]) == 11
+    from slipbench import plot
+
+    with pytest.raises(plot.UsageError, match=r"^--worst 1.5: expected a count >= 0"):
+        plot.make_plots(small, tmp_path / "p", worst=1.5, log=lambda *_: None)
+    assert not (tmp_path / "p").exists()

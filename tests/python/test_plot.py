@@ -359,3 +359,31 @@ def test_an_invalid_stored_study_degrades_the_page_as_the_report_does(default_fi
         assert (tmp_path / "p" / f"{name}.png").exists(), name
     _, caption = figure_html(page, "worst_runs")
     assert "No reference path is drawn" in caption
+
+
+@pytest.mark.parametrize("value", ["", " , ", "contact.eps", "path.kind"])
+def test_compare_is_refused_where_report_refuses_it(default_file, cli, tmp_path, value):
+    """Issue 21, point 8: `plot --compare ''` (and a key without pairs) drew
+    a page and exited 0 where `report --compare` exits 2; the same refusal,
+    in the same words, now."""
+    r = cli("report", default_file, "--compare", value, check=False)
+    assert r.returncode == 2 and r.stderr.startswith("slipbench: report --compare"), r.stderr
+    p = run_plot(default_file, tmp_path / "out", "--compare", value)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert p.stderr == PROG_PREFIX + r.stderr[len("slipbench: report "):], (p.stderr, r.stderr)
+    assert not (tmp_path / "out").exists()
+
+
+def test_compare_on_an_invalid_stored_study_is_refused_as_by_report(default_file, cli,
+                                                                    tmp_path):
+    """--compare needs the study (its grid keys); report refuses it, so does
+    the plot (point 5: one line, exit 2, no traceback)."""
+    bad = tmp_path / "bad.h5"
+    with_study_text(default_file, bad, "[study]\nrunz = 3\n")
+    r = cli("report", bad, "--compare", "path.kind", check=False)
+    assert r.returncode == 2 and f"{bad}:/study:2: unknown key 'study.runz'" in r.stderr
+    p = run_plot(bad, tmp_path / "out", "--compare", "path.kind")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
+    assert f"{bad}:/study:2: unknown key 'study.runz'" in p.stderr
+    assert not (tmp_path / "out").exists()
