@@ -595,8 +595,9 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
                      f"read, each is damaged: {bad}.")
         return d
     d.fig = fig
+    grey = "" if study_error else " the reference path in grey,"
     d.caption = (f"{drawn} of the {len(stored)} stored trajectories, {which}: robot "
-                 f"position (x1, x2) in blue (ok) or red, the reference path in grey, the "
+                 f"position (x1, x2) in blue (ok) or red,{grey} the "
                  f"start as a green dot, the end as a cross."
                  + (f" Not drawn, damaged: {bad}." if damaged else "")
                  + (f" No reference path is drawn: {study_error}." if study_error else "")

@@ -16,11 +16,11 @@ bool blank(char c) {
   return c == ' ' || c == '\t' || c == '\r' || c == '\n';  // text::trim's blanks
 }
 
-/// Where an inline comment starts in `s` at or after `from`: at a '#', or at
-/// a ';' after a blank (a ';' inside a word, as in "2.5 0; 0.8 2.1", is
-/// text); npos if none.
-std::size_t comment_start(const std::string& s, std::size_t from) {
-  for (std::size_t i = from; i < s.size(); ++i)
+/// Where an inline comment starts in `s`: at a '#', or at a ';' after a
+/// blank (a ';' inside a word, as in "2.5 0; 0.8 2.1", is text); npos if
+/// none.
+std::size_t comment_start(const std::string& s) {
+  for (std::size_t i = 0; i < s.size(); ++i)
     if (s[i] == '#' || (s[i] == ';' && i > 0 && blank(s[i - 1]))) return i;
   return std::string::npos;
 }
@@ -46,7 +46,7 @@ std::string entry_value(const std::string& rest, const std::string& key, const s
     return rest.substr(b + 1, close - b - 1);
   }
   // From the '=' on: "k = ; x" is a comment, "k =;x" is not.
-  const auto c = comment_start(rest, 0);
+  const auto c = comment_start(rest);
   // In path.waypoints ';' separates the points: "0 0 ; 3 0" would otherwise
   // end the value at a comment and silently drop the points after it.
   if (c != std::string::npos && rest[c] == ';' && key == "path.waypoints")
@@ -119,7 +119,7 @@ StudyFile parse_study_text(const std::string& text, const std::string& source) {
     std::string t = trim(line);
     if (t.empty() || t[0] == '#' || t[0] == ';') continue;
     if (t[0] == '[') {
-      if (const auto c = comment_start(t, 0); c != std::string::npos) t = trim(t.substr(0, c));
+      if (const auto c = comment_start(t); c != std::string::npos) t = trim(t.substr(0, c));
       if (t.back() != ']') throw InputError(where + ": malformed section header '" + t + "'");
       section = trim(t.substr(1, t.size() - 2));
       if (std::find(std::begin(kSections), std::end(kSections), section) == std::end(kSections))
@@ -129,7 +129,7 @@ StudyFile parse_study_text(const std::string& text, const std::string& source) {
     }
     // The key ends at the first '=', unless a comment starts before it.
     const auto eq = t.find('=');
-    const auto c0 = comment_start(t, 0);
+    const auto c0 = comment_start(t);
     if (eq == std::string::npos || c0 < eq)
       throw InputError(where + ": expected 'key = value', got '" + t + "'");
     if (section.empty())
