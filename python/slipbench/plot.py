@@ -19,7 +19,8 @@ drawn (no ok runs, no stored trajectories, a search instead of a sample) is
 replaced on the page by a sentence saying why.
 
 Exit status: 0 done; 2 bad input (not a results file, an unknown key, bad
-arguments); 3 an OSError (a missing file, an unwritable OUTDIR). Errors are
+arguments, a --compare that `slipbench report --compare` refuses); 3 an
+OSError (a missing file, an unwritable OUTDIR). Errors are
 one line on stderr, ``slipbench plot: <message>``.
 """
 
@@ -203,10 +204,11 @@ def outside_table(df: pd.DataFrame, key1: str, key2: str) -> OutsideTable:
 # ------------------------------------------------------------- key choices
 
 
-def study_entries(study_text: str) -> List[Tuple[str, str]]:
+def study_entries(study_text: str, source: str = "<study text>") -> List[Tuple[str, str]]:
     """(section.key, value) of a study text, in file order, as the study
-    reader parses it (slipbench._core.study_entries)."""
-    return [tuple(e) for e in _core.study_entries(study_text)]
+    reader parses it (slipbench._core.study_entries); ValueError naming
+    `source` if it is not a valid study."""
+    return [tuple(e) for e in _core.study_entries(study_text, source)]
 
 
 def grid_keys(study_text: str) -> List[str]:
@@ -524,11 +526,18 @@ def search_order(df: pd.DataFrame, runs: Sequence[int], falsify: dict) -> List[i
 
 
 def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
-               rep: dict) -> Drawn:
-    """Small panels of the stored trajectories over their reference paths."""
+               rep: dict, trajectories_error: str = "", study_error: str = "") -> Drawn:
+    """Small panels of the stored trajectories over their reference paths.
+    `trajectories_error`: why the file's /trajectories cannot be listed
+    (a damaged group), which is not the same as storing none; `study_error`:
+    why the stored study cannot be read, so the reference paths (made from
+    it) are not drawn."""
     d = Drawn("worst_runs", "Stored trajectories over their reference paths")
     if n <= 0:
         d.skipped = "--worst 0."
+        return d
+    if trajectories_error:
+        d.skipped = f"{trajectories_error}."
         return d
     if not stored:
         d.skipped = ("the file stores no trajectories (study.trajectories = 0; "
@@ -546,22 +555,23 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
     ncol = min(3, len(runs))
     nrow = math.ceil(len(runs) / ncol)
     fig = _figure(4.2 * ncol, 3.9 * nrow)
-    notes = []
+    notes, damaged = [], []
     for i, k in enumerate(runs):
         ax = fig.add_subplot(nrow, ncol, i + 1)
         try:
             traj = slipbench.read_trajectory(path, run=k)
         except (ValueError, OSError, KeyError) as e:
             ax.set_axis_off()
-            ax.set_title(f"run {k}: unreadable", fontsize=9)
-            notes.append(f"run {k}: {e}")
+            ax.set_title(f"run {k}: damaged, not drawn", fontsize=9)
+            damaged.append((k, str(e)))
             continue
         r = traj.record
-        try:
-            px, py = traj.path_xy()
-            ax.plot(px, py, color="0.6", lw=1.0, label="reference path")
-        except (ValueError, RuntimeError) as e:
-            notes.append(f"run {k}: path not drawn ({e})")
+        if not study_error:  # the path is made from the study
+            try:
+                px, py = traj.path_xy()
+                ax.plot(px, py, color="0.6", lw=1.0, label="reference path")
+            except (ValueError, RuntimeError) as e:
+                notes.append(f"run {k}: path not drawn ({e})")
         ok = r.get("outcome") == "ok"
         ax.plot(traj.x1, traj.x2, color="tab:blue" if ok else "tab:red", lw=1.0,
                 label="robot")
@@ -572,12 +582,25 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
         ax.set_title(f"run {k}: {r.get('outcome')}\nbound_ratio {_ratio(r.get('bound_ratio'))}, "
                      f"{r.get('path.kind')}", fontsize=9)
         ax.tick_params(labelsize=7)
-        if i == 0:
+        if i == len(damaged):  # the first panel drawn
             ax.legend(fontsize=7, loc="best")
+    # Only what was drawn is counted; a damaged trajectory is named, never
+    # counted among the drawn ones.
+    drawn = len(runs) - len(damaged)
+    bad = "; ".join(f"run {k}: {msg}" for k, msg in damaged)
+    d.data = {"drawn": drawn, "stored": len(stored),
+              "damaged": ", ".join(str(k) for k, _ in damaged)}
+    if drawn == 0:
+        d.skipped = (f"none of the {len(runs)} stored trajectories chosen ({which}) could be "
+                     f"read, each is damaged: {bad}.")
+        return d
     d.fig = fig
-    d.caption = (f"The {len(runs)} of {len(stored)} stored trajectories, {which}: robot "
-                 f"position (x1, x2) in blue (ok) or red, the reference path in grey, the "
+    grey = "" if study_error else " the reference path in grey,"
+    d.caption = (f"{drawn} of the {len(stored)} stored trajectories, {which}: robot "
+                 f"position (x1, x2) in blue (ok) or red,{grey} the "
                  f"start as a green dot, the end as a cross."
+                 + (f" Not drawn, damaged: {bad}." if damaged else "")
+                 + (f" No reference path is drawn: {study_error}." if study_error else "")
                  + (" " + "; ".join(notes) if notes else ""))
     return d
 
@@ -821,14 +844,15 @@ window.addEventListener("load", function () {
 
 
 def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
-         pngs: Dict[str, bytes], cmp: Optional[dict], cmp_note: str) -> str:
+         pngs: Dict[str, bytes], cmp: Optional[dict], study_error: str = "") -> str:
     """The self-contained index.html: figures as base64 data: URIs, inline
-    CSS and script, no reference to any other file."""
+    CSS and script, no reference to any other file. `study_error`: why the
+    stored study text is not a valid study (the page shows it as stored)."""
     e = html.escape
     meta = df.attrs.get("slipbench", {})
     strategy = str(meta.get("strategy", ""))
     study_text = str(meta.get("study", ""))
-    name = dict(study_entries(study_text)).get("study.name", "")
+    name = "" if study_error else dict(study_entries(study_text)).get("study.name", "")
     fname = os.path.basename(path)
     n_img = sum(1 for f in figs if f.name in pngs)
     method = strategy.split()[0] if strategy else "?"
@@ -872,15 +896,19 @@ def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
                "with Assumption 1 held; the three worst runs of each stratum.</p>")
     out.append(f'<div class="scroll">{strata_table(rep)}</div></section>')
 
-    if cmp is not None or cmp_note:
+    if cmp is not None:
         out.append('<section id="compare"><h2>Paired comparison</h2>')
-        if cmp_note:
-            out.append(f'<p class="skipped">{e(cmp_note)}</p>')
-        if cmp is not None:
-            out.append(f'<div class="scroll">{compare_tables(cmp)}</div>')
+        out.append(f'<div class="scroll">{compare_tables(cmp)}</div>')
         out.append("</section>")
 
-    out.append(f'<section id="study"><h2>Study</h2><pre>{e(study_text)}</pre></section>')
+    out.append('<section id="study"><h2>Study</h2>')
+    if study_error:
+        out.append(f'<p class="skipped" id="study-invalid">The stored study text (below, as '
+                   f'stored) is not a valid study: {e(study_error)}. The report and the '
+                   f'figures from /runs do without it; left out are the reference paths under '
+                   f'the stored trajectories and the study keys that fill in the heat map\'s '
+                   f'keys when the report\'s strata vary too little.</p>')
+    out.append(f'<pre>{e(study_text)}</pre></section>')
     out.append(f"<script>{LOAD_SCRIPT}</script>")
     out.append("</body></html>")
     return "\n".join(out) + "\n"
@@ -922,59 +950,80 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
                log=print) -> List[str]:
     """Writes the figures and index.html; returns the files written.
     Raises UsageError/ValueError for bad input, OSError for I/O failures."""
+    try:
+        path, outdir = slipbench._path(path), slipbench._path(outdir)
+    except ValueError as e:  # a NUL byte: the name would be cut short
+        raise UsageError(str(e)) from None
     if os.path.exists(outdir) and not os.path.isdir(outdir):
         raise UsageError(f"{outdir}: exists and is not a directory")
+    try:  # an int, as every integer argument of the package (slipbench._integer)
+        worst = slipbench._integer(worst, "--worst", "expected a count >= 0", bits=32)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     if worst < 0:
         raise UsageError(f"--worst {worst}: expected a count >= 0")
     if baseline and not compare:
         raise UsageError("--baseline needs --compare KEY")
     try:
-        df = slipbench.read_runs(path)
+        # Not read_runs: a damaged /trajectories group leaves /runs intact, so
+        # the page is drawn without the trajectories and says why.
+        df = slipbench._runs_frame(path)
     except ValueError as e:
         raise UsageError(str(e)) from None
     meta = df.attrs["slipbench"]
+    trajectories_error = meta.pop("trajectories_error")
     strategy, study_text = str(meta.get("strategy", "sample")), str(meta.get("study", ""))
     try:
         rep = slipbench.report_json(path, by=list(by))
     except ValueError as e:
         raise UsageError(f"--by: {_strip_prefix(str(e))}") from None
 
-    cmp, cmp_note = None, ""
+    cmp = None
     if compare:
+        # Refused as `slipbench report --compare` refuses it (exit 2): a key
+        # the file does not vary, one without pairs, an unknown baseline. (A
+        # page drawn without the comparison asked for would exit 0 where the
+        # report exits 2.)
         try:
             cmp = slipbench.compare_json(path, list(compare), baseline, None)
         except ValueError as e:
-            msg = _strip_prefix(str(e))
-            unknown = [k for k in compare if k not in df.columns]
-            if unknown or baseline:
-                raise UsageError(f"--compare: {msg}") from None
-            # A known key this file cannot compare (not varied, no pairs: a
-            # search, a random sample): say so on the page, draw the rest.
-            cmp_note = f"--compare {','.join(compare)}: {msg}"
-            print(f"{PROG}: {cmp_note}", file=sys.stderr)
+            raise UsageError(f"--compare: {_strip_prefix(str(e))}") from None
+
+    # The stored study (its checksum intact) may still not be a valid study.
+    # The report reads none of it, so the page degrades as the report does:
+    # what needs only /runs is drawn, and the page says what is left out.
+    study_error = ""
+    try:
+        study_entries(study_text, f"{path}:/study")
+    except ValueError as e:
+        study_error = str(e)
+        print(f"{PROG}: warning: {study_error} (drawn without the study: no reference paths)",
+              file=sys.stderr)
+    usable_study = "" if study_error else study_text
 
     rule = ("the report's stratum keys that vary, the last two, filled in with the study's "
             "random keys with the most distinct values")
     if len(by) >= 2:
         hkeys, how = list(by[:2]), "the first two --by keys"
     elif by:
-        hkeys = default_heatmap_keys(df, rep["by"], study_text)
+        hkeys = default_heatmap_keys(df, rep["by"], usable_study)
         hkeys = [by[0]] + [k for k in hkeys if k != by[0]][:1]
         how = f"{by[0]} from --by, the other by the default rule ({rule})"
     else:
-        hkeys, how = default_heatmap_keys(df, rep["by"], study_text), rule
+        hkeys, how = default_heatmap_keys(df, rep["by"], usable_study), rule
+    if study_error and len(by) < 2:
+        how += " (the stored study is not valid: no study key filled in)"
 
     figs = [ratio_histogram(df, "bound_ratio", strategy),
             ratio_histogram(df, "envelope_ratio", strategy),
             outside_heatmap(df, hkeys[0], hkeys[-1], strategy, how),
             outcome_bars(rep),
-            worst_runs(path, df, list(meta.get("trajectories", [])), worst, rep)]
+            worst_runs(path, df, list(meta.get("trajectories", [])), worst, rep,
+                       trajectories_error, study_error)]
     if strategy.startswith("falsify"):
         figs.append(search_progress(df, rep))
     if cmp is not None:
         figs.append(compare_scatter(df, list(compare), study_text, cmp))
-    elif cmp_note:
-        figs.append(Drawn("compare", "Paired d_ult", skipped=cmp_note))
 
     os.makedirs(outdir, exist_ok=True)
     written, pngs = [], {}
@@ -992,7 +1041,7 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         log(f"wrote {out}")
     out = os.path.join(outdir, "index.html")
     with open(out, "w", encoding="utf-8") as fh:
-        fh.write(page(path, df, rep, figs, pngs, cmp, cmp_note))
+        fh.write(page(path, df, rep, figs, pngs, cmp, study_error))
     written.append(out)
     log(f"wrote {out}")
     return written
@@ -1002,6 +1051,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """The command line; returns the exit status (0, 2 bad input, 3 I/O)."""
     try:
         a = _parser().parse_args(argv)
+        if a.compare is not None and not _split(a.compare):
+            # As `slipbench report --compare ''` (it drew no comparison, exit 0).
+            raise UsageError(f"--compare '{a.compare}': give a key")
         make_plots(a.results, a.outdir, _split(a.by), _split(a.compare), a.baseline, a.worst)
     except OSError as e:
         msg = f"{e.filename}: {e.strerror}" if e.filename and e.strerror else str(e)

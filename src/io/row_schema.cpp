@@ -160,10 +160,14 @@ double RowSchema::number(const unsigned char* row, int i) const {
 }
 
 std::string RowSchema::text(const unsigned char* row, int i) const {
+  return std::string(text_view(row, i));
+}
+
+std::string_view RowSchema::text_view(const unsigned char* row, int i) const {
   const RowField& fd = fields_[i];
-  if (fd.kind != RowField::Kind::kStr) return "";
+  if (fd.kind != RowField::Kind::kStr) return {};
   const char* p = reinterpret_cast<const char*>(row + fd.offset);
-  return std::string(p, strnlen(p, fd.size));
+  return std::string_view(p, strnlen(p, fd.size));
 }
 
 bool ranks_worse(const RunRank& a, const RunRank& b) {

@@ -26,6 +26,7 @@
 #include <sstream>
 #include <thread>
 
+#include "io/file_safety.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
@@ -106,6 +107,9 @@ py::dict summary_dict(const RunSummary& s, const std::string& out) {
 
 RunOptions writer_options(const std::string& out, const std::string& study, bool is_path,
                           int threads, bool progress, bool resume, bool force) {
+  // Before the engine looks at `out` and `out`.journal by name (a NUL
+  // would make them name another file), with the library's message.
+  check_path(out);
   RunOptions o;
   o.out = out;
   if (is_path) o.inputs.push_back(study);
@@ -248,7 +252,16 @@ py::dict meta_dict(const ResultsReader& r) {
   meta["strategy"] = m.strategy;
   meta["format_version"] = m.format_version;
   meta["rows"] = r.rows();
-  meta["trajectories"] = r.trajectory_indices();
+  // A damaged /trajectories leaves /runs intact: its error goes to the
+  // caller, which decides (read_runs and read_trajectory raise it,
+  // slipbench.plot draws what does not need the trajectories).
+  try {
+    meta["trajectories"] = r.trajectory_indices();
+    meta["trajectories_error"] = "";
+  } catch (const InputError& e) {
+    meta["trajectories"] = std::vector<long>{};
+    meta["trajectories_error"] = e.what();
+  }
   return meta;
 }
 
@@ -445,13 +458,13 @@ PYBIND11_MODULE(_core, m) {
   m.def("path_of_study", &path_of_study, py::arg("study_text"), py::arg("n"), py::arg("s_max"));
   m.def(
       "study_entries",
-      [](const std::string& text) {
+      [](const std::string& text, const std::string& source) {
         std::vector<std::pair<std::string, std::string>> v;
-        for (const StudyEntry& e : parse_study_text(text, "<study text>").entries)
+        for (const StudyEntry& e : parse_study_text(text, source).entries)
           v.emplace_back(e.key, e.value);
         return v;
       },
-      py::arg("study_text"));
+      py::arg("study_text"), py::arg("source") = "<study text>");
   m.def("option_defaults", [] {
     // The defaults of falsify's and estimate's options, from their structs
     // (falsify.hpp, estimate.hpp): __init__.py's signatures take them from
@@ -473,6 +486,7 @@ PYBIND11_MODULE(_core, m) {
     return out;
   });
   m.def("outcome_names", &outcome_names);
+  m.def("contact_models", [] { return contact_model_names(); });
   m.def("path_kinds", [] {
     std::vector<std::string> v;
     for (PathKind k : {PathKind::kRhombus, PathKind::kCircle, PathKind::kSpline, PathKind::kLine})

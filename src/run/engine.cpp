@@ -220,6 +220,9 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
                const std::vector<std::string>& columns, long planned)
     : impl_(std::make_unique<Impl>(study, opt)) {
   Impl& m = *impl_;
+  // A NUL byte would cut the name short in every file call below (issue
+  // 21, point 3): refused before any of them.
+  check_path(opt.out);
   m.t0 = std::chrono::steady_clock::now();
   m.last_progress = m.t0;
   m.opt.threads = worker_threads(opt.threads, &m.warnings);

@@ -291,3 +291,41 @@ def test_read_runs_of_a_file_larger_than_one_block(cli, tmp_path):
     assert np.array_equal(df["index"].to_numpy(), raw["index"])
     assert np.array_equal(bits(df["contact.eps"].to_numpy()), bits(raw["contact.eps"]))
     assert list(df["outcome"].astype(str)) == [v.decode() for v in raw["outcome"]]
+
+
+def test_estimate_budget_equals_the_clis(cli, root, tmp_path):
+    # issue 21 point 9: budget= is --budget (a subset estimate that runs out
+    # is a bound, not an estimate); 0, a fraction or a bool are refused.
+    study = root / "studies/estimate_example.ini"
+    out, s = slipbench.estimate(str(study), "envelope_ratio > 2", tmp_path / "b.h5",
+                                per_level=20, budget=50, progress=False)
+    ref = json.loads(cli("estimate", study, "--event", "envelope_ratio > 2", "--per-level", 20,
+                         "--budget", 50, "--out", tmp_path / "bc.h5", "--json",
+                         "--quiet").stdout)
+    for k in ("out", "wall_seconds"):
+        s["estimate"].pop(k), ref.pop(k)
+    assert s["estimate"] == ref
+    assert ref["budget_exhausted"] is True and ref["simulations"] == 50 and ref["p"] is None
+    for bad, err in ((0, ValueError), (5.5, ValueError), (True, TypeError)):
+        with pytest.raises(err, match="budget"):
+            slipbench.estimate(str(study), "envelope_ratio > 2", tmp_path / "x.h5", budget=bad)
+
+
+def test_sampled_run_has_measurement_columns_and_old_files_read_as_nan(tmp_path, cli):
+    # docs/MODEL.md 6c: x1_meas - x1 is the noise at the samples; a
+    # trajectory file of format 2 (before 0.5) reads with NaN there.
+    t = slipbench.simulate({"controller.rate": 20, "sensor.position_sigma": 0.01,
+                            "sim.t_end": 5, "sim.output_dt": 0.05, "contact.eps": 1e-4})
+    r = t["x1_meas"] - t["x1"]
+    assert 0.005 < np.std(r) < 0.02
+    assert t.record["controller.rate"] == 20
+    cont = slipbench.simulate({"sim.t_end": 2})
+    assert np.array_equal(cont["x1_meas"], cont["x1"])
+    cli("simulate", "--set", "sim.t_end=2", "--out", tmp_path / "t.h5")
+    with h5py.File(tmp_path / "t.h5", "r+") as f:
+        for c in ("x1_meas", "x2_meas", "theta_meas"):
+            del f["trajectory"][c]
+        f.attrs["format_version"] = np.int32(2)
+    old = slipbench.read_trajectory(tmp_path / "t.h5")
+    assert np.isnan(old["x1_meas"]).all() and len(old["x1_meas"]) == len(old["t"])
+    assert np.array_equal(old["x1"], cont["x1"])

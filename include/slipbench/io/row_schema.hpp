@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "slipbench/io/trajectory_file.hpp"
@@ -63,6 +64,8 @@ class RowSchema {
   double number(const unsigned char* row, int field) const;
   /// A string field up to its first NUL; "" for a numeric field.
   std::string text(const unsigned char* row, int field) const;
+  /// The same without a copy (valid while `row` is).
+  std::string_view text_view(const unsigned char* row, int field) const;
   /// Field 0, `index` (an int64: read as such, never through a double).
   long index(const unsigned char* row) const {
     std::int64_t v;
