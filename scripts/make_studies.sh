@@ -39,6 +39,23 @@ else
   run studies/robustness.ini "$RES/robustness.h5"
   run studies/laws.ini "$RES/laws.h5"
 fi
+if [ $QUICK = 1 ]; then
+  run studies/realism.ini "$RES/realism.h5" --runs 12
+  REALISM_BUDGET=24
+else
+  run studies/realism.ini "$RES/realism.h5"
+  REALISM_BUDGET=300
+fi
+"$SB" report "$RES/realism.h5" --compare controller.law > "$RES/realism.compare.txt"
+# The worst case of the same space for the paper's law: falsify searches the
+# study's distributions (no grid), so the law is fixed and the sampler random.
+sed -e 's/^law = grid(.*)/law = pena2014/' -e 's/^sampler = grid/sampler = random/' \
+    -e '/^grid_sampler/d' -e 's/^name = realism/name = realism_falsify/' \
+    studies/realism.ini > "$RES/realism_falsify.ini"
+"$SB" falsify "$RES/realism_falsify.ini" --objective d_bound_ratio --require none \
+    --budget "$REALISM_BUDGET" --force --quiet --json --out "$RES/realism.falsify.h5" > "$RES/realism.falsify.json"
+WORST_RUN=$($PY -c "import json,sys; print(json.load(open(sys.argv[1]))['falsify']['run'])" "$RES/realism.falsify.json")
+"$SB" replay "$RES/realism.falsify.h5" --run "$WORST_RUN" --force --out "$RES/realism.worst.h5" > /dev/null || [ $? -eq 1 ]
 "$SB" report "$RES/laws.h5" --compare controller.law,controller.xi --json > "$RES/laws.compare.json"
 "$SB" report "$RES/laws.h5" --compare controller.law,controller.xi > "$RES/laws.compare.txt"
 {
@@ -122,5 +139,20 @@ TXT
   echo "\`studies/analysis/laws.py laws.h5 laws.compare.json docs/figures\`."
   echo
   $PY studies/analysis/laws.py "$RES/laws.h5" "$RES/laws.compare.json" "$FIG"
+  echo
+  echo "## 8. Realistic uncertainty: friction, the controller's model, sampled noisy control (studies/realism.ini)"
+  echo
+  echo "Commands: \`build/slipbench run studies/realism.ini$([ $QUICK = 1 ] && echo ' --runs 12')\`,"
+  echo "\`build/slipbench report realism.h5 --compare controller.law\`, \`build/slipbench falsify\` of the same"
+  echo "space with \`controller.law = pena2014\` (\`--objective d_bound_ratio --require none --budget $REALISM_BUDGET\`),"
+  echo "\`build/slipbench replay\` of its best run, \`studies/analysis/realism.py\`."
+  echo
+  $PY studies/analysis/realism.py "$RES/realism.h5" "$RES/realism.falsify.h5" "$RES/realism.worst.h5" "$FIG"
+  echo
+  echo "The paired comparison (\`report --compare controller.law\`):"
+  echo
+  echo '```'
+  cat "$RES/realism.compare.txt"
+  echo '```'
 } > "$DOCS/RESULTS.md"
 echo "wrote $DOCS/RESULTS.md and $FIG/"

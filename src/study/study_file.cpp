@@ -64,8 +64,8 @@ std::string unquote(const std::string& s) {
     return s.substr(1, s.size() - 2);
   return s;
 }
-const char* kSections[] = {"study",   "robot",   "contact", "controller",
-                           "path",    "initial", "sensor",  "sim"};
+const char* kSections[] = {"study", "robot",   "contact", "controller",
+                           "path",  "initial", "sensor",  "sim"};
 }  // namespace
 
 const StudyEntry* StudyFile::find(const std::string& key) const {
@@ -125,8 +125,9 @@ StudyFile parse_study_text(const std::string& text, const std::string& source) {
       if (t.back() != ']') throw InputError(where + ": malformed section header '" + t + "'");
       section = trim(t.substr(1, t.size() - 2));
       if (std::find(std::begin(kSections), std::end(kSections), section) == std::end(kSections))
-        throw InputError(where + ": unknown section [" + section +
-                         "]; allowed: study, robot, contact, controller, path, initial, sensor, sim");
+        throw InputError(
+            where + ": unknown section [" + section +
+            "]; allowed: study, robot, contact, controller, path, initial, sensor, sim");
       continue;
     }
     // The key ends at the first '=', unless a comment starts before it.
