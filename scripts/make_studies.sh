@@ -52,7 +52,7 @@ fi
 sed -e 's/^law = grid(.*)/law = pena2014/' -e 's/^sampler = grid/sampler = random/' \
     -e '/^grid_sampler/d' -e 's/^name = realism/name = realism_falsify/' \
     studies/realism.ini > "$RES/realism_falsify.ini"
-"$SB" falsify "$RES/realism_falsify.ini" --objective d_bound_ratio --require none \
+"$SB" falsify "$RES/realism_falsify.ini" --objective d_max --require none \
     --budget "$REALISM_BUDGET" --force --quiet --json --out "$RES/realism.falsify.h5" > "$RES/realism.falsify.json"
 WORST_RUN=$($PY -c "import json,sys; print(json.load(open(sys.argv[1]))['falsify']['run'])" "$RES/realism.falsify.json")
 "$SB" replay "$RES/realism.falsify.h5" --run "$WORST_RUN" --force --out "$RES/realism.worst.h5" > /dev/null || [ $? -eq 1 ]
@@ -144,7 +144,7 @@ TXT
   echo
   echo "Commands: \`build/slipbench run studies/realism.ini$([ $QUICK = 1 ] && echo ' --runs 12')\`,"
   echo "\`build/slipbench report realism.h5 --compare controller.law\`, \`build/slipbench falsify\` of the same"
-  echo "space with \`controller.law = pena2014\` (\`--objective d_bound_ratio --require none --budget $REALISM_BUDGET\`),"
+  echo "space with \`controller.law = pena2014\` (\`--objective d_max --require none --budget $REALISM_BUDGET\`),"
   echo "\`build/slipbench replay\` of its best run, \`studies/analysis/realism.py\`."
   echo
   $PY studies/analysis/realism.py "$RES/realism.h5" "$RES/realism.falsify.h5" "$RES/realism.worst.h5" "$FIG"

@@ -6,7 +6,8 @@ delay and sensor noise (studies/realism.ini).
 usage: realism.py REALISM.h5 FALSIFY.h5 WORST_TRAJ.h5 FIGURES_DIR
 
 FALSIFY.h5 is `slipbench falsify` of the same space with the paper's law
-(objective d_bound_ratio, requirements none); WORST_TRAJ.h5 its best run,
+(objective d_max, the largest lateral error, requirements none: a run that
+slides out of the tube counts); WORST_TRAJ.h5 its best run,
 replayed. Prints the markdown of RESULTS.md's section 8 (every number from
 these files); writes realism_ok_share.png and realism_worst.png.
 """
@@ -138,13 +139,16 @@ for ax, lw in zip(axes, LAWS):
             if c.sum() > 0:
                 share[i, j] = tracks[c].mean()
     im = ax.pcolormesh(mu_edges, v_edges, share, vmin=0, vmax=1, cmap="RdYlGn", shading="flat")
-    # Friction needed to hold the 1.5 m circle: v² = μ g r.
+    # Friction needed to hold a bend of radius r: v² = μ g r (the 1.5 m
+    # circle, and the splines' tightest bend 1/κ_max).
     mm = np.geomspace(0.05, 1, 100)
-    ax.plot(mm, np.sqrt(mm * 9.81 * 1.5), "k--", lw=1, label="v² = μ g r (circle)")
+    ax.plot(mm, np.sqrt(mm * 9.81 * 1.5), "k--", lw=1, label="v² = μ g r, circle (r = 1.5 m)")
+    ax.plot(mm, np.sqrt(mm * 9.81 / 1.2), "k:", lw=1, label="v² = μ g r, spline bend (r = 0.83 m)")
     ax.set_xscale("log")
     ax.set_ylim(0.2, 1.0)
-    ax.set_title(f"{lw}: share that tracks (ok, d_ult ≤ d*)")
+    ax.set_title(lw)
     ax.set_xlabel("friction coefficient μ")
+fig.suptitle("share of runs that track (outcome ok and d_ult ≤ d*), by friction and speed", y=1.02)
 axes[0].set_ylabel("desired speed v* (m/s)")
 axes[0].legend(loc="lower right", fontsize=8)
 fig.colorbar(im, ax=axes, shrink=0.9)
@@ -211,8 +215,8 @@ a2.set_title(f"μ = {mu_w:.3g}, v* = {float(rec['controller.v_star']):.2f} m/s, 
 fig.savefig(os.path.join(FIG, "realism_worst.png"), dpi=110, bbox_inches="tight")
 plt.close(fig)
 print(f"\n### The worst case `falsify` finds (pena2014, {len(fr)} evaluations)\n")
-print(f"Run {best_i}: d_bound_ratio = {float(row['d_bound_ratio']):.3g} (d_ult = "
-      f"{float(row['d_ult']):.3g} m against d* = {float(row['d_star']):.3g} m), outcome "
+print(f"Run {best_i}: d_max = {float(row['d_max']):.3g} m against d* = "
+      f"{float(row['d_star']):.3g} m (d_bound_ratio {float(row['d_bound_ratio']):.3g}), outcome "
       f"{row['outcome'].decode() if isinstance(row['outcome'], bytes) else row['outcome']}, at "
       f"μ = {mu_w:.3g}, v* = {float(rec['controller.v_star']):.2f} m/s, "
       f"f = {float(rec['controller.rate']):.0f} Hz, delay {int(rec['controller.delay'])}, "
@@ -220,3 +224,32 @@ print(f"Run {best_i}: d_bound_ratio = {float(row['d_bound_ratio']):.3g} (d_ult =
 print("![The worst case, replayed](figures/realism_worst.png)\n")
 print("**Which breaks each law first:** " +
       "; ".join(f"{lw}: {first[lw]}" for lw in LAWS) + ".\n")
+bad = ~ok
+if bad.any():
+    print(f"**Where.** Every run that is not ok ({bad.sum()} of {len(r)}: "
+          + ", ".join(f"{(bad & (law == lw)).sum()} {lw}" for lw in LAWS)
+          + f") has μ ≤ {mu[bad].max():.3g} and v* ≥ {vs[bad].min():.2f} m/s, on "
+          + ", ".join(sorted(set(kind[bad]))) + " paths: the robot slides where the friction "
+          "cannot supply the centripetal force (v² = μ g r: the dashed line for the circle, the "
+          "dotted one for a spline's tightest bend, r = 1/κ_max). "
+          f"Of the runs with μ ≤ {mu[bad].max():.3g} and v* ≥ {vs[bad].min():.2f}, "
+          f"{bad[(mu <= mu[bad].max()) & (vs >= vs[bad].min())].sum()} of "
+          f"{((mu <= mu[bad].max()) & (vs >= vs[bad].min())).sum()} fail, and no run outside "
+          "that corner fails, whatever its rate (10–100 Hz), delay (0–2 samples), noise (up to "
+          "1 cm, 0.01 rad) and model error (±30 %): in these ranges friction and speed, together "
+          "(v²/μ), break every law first; the other factors' few per cent in the table are those "
+          "same runs falling unevenly into their thirds.\n")
+pb = p & np.isfinite(br)
+pl = law == "pena2014"
+sat = pl & (fuse >= 0.95)
+left_tube = outcome == "left_tube"
+if pb.any():
+    med = np.median(br[pb])
+    print(f"**Lemma 1's ball once its hypotheses fail.** For the paper's law, the {pb.sum()} runs "
+          f"that end ok keep e_ult at a median {med:.2g} of r* (95th percentile "
+          f"{np.quantile(br[pb], 0.95):.2g}; {100 * np.mean(br[pb] <= 1):.0f} % inside the ball), "
+          "though none is in the lemma's setting: the ball still bounds the error, "
+          f"{1 / med:.0f} times too loosely at the median to predict it. Of the "
+          f"{sat.sum()} runs whose contact reached 95 % of its friction limit, "
+          f"{(sat & left_tube).sum()} left the tube: there the slip is no longer small (Assumption 1 "
+          "fails outright), the failure is abrupt, and the ball has nothing to say about it.\n")

@@ -19,7 +19,10 @@ import numpy as np  # noqa: E402
 def trajectories(path):
     with open_results(path) as f:
         runs = f["runs"][:]
-        tr = {int(n[4:]): {k: g[k][:] for k in g} | {"attrs": dict(g.attrs)}
+        # String attributes are fixed-length (trajectory format 2): h5py
+        # gives bytes, decoded here once.
+        tr = {int(n[4:]): {k: g[k][:] for k in g}
+              | {"attrs": {k: v.decode() if isinstance(v, bytes) else v for k, v in g.attrs.items()}}
               for n, g in f["trajectories"].items()}
     return runs, tr
 

@@ -529,3 +529,27 @@ TEST(Realism, HeadlineCountsOnlyTheLemmasSettingAndCompareWorksOnNewKeys) {
         << cmp.str();
   }
 }
+
+// MODEL 6c: a noisy, sampled, friction-limited run of a results file replays
+// bit for bit through `replay` (its record compared field by field with the
+// stored row, and its trajectory equal to a fresh simulation's).
+TEST(Realism, ANoisyStudyRunReplaysBitForBit) {
+  const std::string dir = testing::TempDir() + "/realism_replay";
+  std::filesystem::create_directories(dir);
+  const std::string text =
+      "[study]\nruns = 4\nseed = 8\n[robot]\nm = 20\nIc = 0.7\nIw = 0.01\n[contact]\neps = "
+      "3e-4\nmodel = magic\nmu = loguniform(0.05, 1)\n[controller]\nv_star = uniform(0.2, 0.8)\n"
+      "R = 0.5\nrate = choice(20, 50)\ndelay = choice(0, 1)\nm_hat = uniform(14, 26)\n[sensor]\n"
+      "position_sigma = uniform(0, 0.01)\nheading_sigma = 0.01\n[path]\nkind = circle\nradius = "
+      "1.5\n[sim]\nt_end = 3\n";
+  const Study st = make_study(parse_study_text(text, "<noisy>"));
+  RunOptions o;
+  o.out = dir + "/n.h5";
+  o.force = true;
+  ASSERT_EQ(run_study(st, o).written, 4);
+  for (long k = 0; k < 4; ++k) {
+    const ReplayResult rr = replay_run(o.out, k, dir + "/r.h5", true);
+    EXPECT_TRUE(rr.stored);
+    EXPECT_TRUE(rr.differing.empty()) << "run " << k << ": " << rr.differing.front();
+  }
+}
