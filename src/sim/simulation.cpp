@@ -470,6 +470,58 @@ class ZenoMonitor {
   double span_;
 };
 
+/// The monitors both driver loops run after every accepted step (DriverTuning):
+///  * sim.max_cpu_seconds: this thread's CPU time, read every 32 accepted
+///    steps (a clock read costs about a tenth of a step);
+///  * stall: a run whose integrator advances by less than stall_progress ·
+///    t_end in stall_window step attempts (accepted + rejected) has stopped
+///    progressing: an exact-Jacobian Rosenbrock method approaching a
+///    singularity of the law (|d| → R, cos α → 0), where the Jacobian grows
+///    without bound, keeps its steps stable only at h ~ 1/‖J‖ and would
+///    grind on to sim.max_steps. It is classified like a step-size
+///    underflow (failed_step). Counted in attempts, so reproducible.
+class StepMonitors {
+ public:
+  StepMonitors(double cpu0, double max_cpu, double t_end)
+      : cpu0_(cpu0), max_cpu_(max_cpu), t_end_(t_end) {}
+  /// Before a step: true once the CPU budget is spent.
+  bool out_of_time() {
+    return (++cpu_checks_ & 31) == 0 && thread_cpu_seconds() - cpu0_ > max_cpu_;
+  }
+  /// After an accepted step: true if the run has stalled.
+  bool stalled(const Stepper& st) {
+    const IntegratorStats is = st.stats();
+    if (is.steps + is.rejected - mark_ < kTune.stall_window) return false;
+    if (st.t1() - t_ < kTune.stall_progress * t_end_) return true;
+    mark_ = is.steps + is.rejected;
+    t_ = st.t1();
+    return false;
+  }
+
+ private:
+  double cpu0_, max_cpu_, t_end_;
+  long cpu_checks_ = 0, mark_ = 0;
+  double t_ = 0.0;
+};
+
+/// The first time in (lo, hi] at which holds(t, y) is true, y on the
+/// stepper's dense output, by bisection down to a bracket of
+/// event_rel_width · max(1, t) (DriverTuning); hi if none is found before.
+template <class Holds>
+double first_time(const Stepper& st, double lo, double hi, const Holds& holds) {
+  State ym;
+  for (int it = 0;
+       it < kTune.event_bisections && hi - lo > kTune.event_rel_width * std::max(1.0, hi); ++it) {
+    const double mid = 0.5 * (lo + hi);
+    st.dense(mid, ym);
+    if (holds(mid, ym))
+      hi = mid;
+    else
+      lo = mid;
+  }
+  return hi;
+}
+
 /// n standard normals' worth of Box–Muller pairs from `s` (docs/MODEL.md
 /// 6c's ζ): written out, so that the noise does not depend on a standard
 /// library's distribution.
@@ -508,8 +560,7 @@ Verdict run_sampled(const Scenario& sc, const Path& path, const Plant& plant,
   int mon_branch = pm.branch;
   double mon_s = pm.s;
   const double vn_lim = cp.vn_limit(), om_lim = cp.omega_max;
-  long cpu_checks = 0, stall_mark = 0;
-  double stall_t = 0.0;
+  StepMonitors monitors(cpu0, sc.sim.max_cpu_seconds, t_end);
   t = 0.0;
   for (long k = 0;; ++k) {
     const double tk = static_cast<double>(k) / f;  // k/f, not accumulated (6c)
@@ -568,19 +619,13 @@ Verdict run_sampled(const Scenario& sc, const Path& path, const Plant& plant,
     else
       stepper.resume(tk, y);
     while (t < t_next) {
-      if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds)
-        return {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
+      if (monitors.out_of_time()) return {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
       const StepStatus st = stepper.step(t_next);
       if (st != StepStatus::kAccepted) return failed_step(st, sys, stepper, cp, t);
-      if (const IntegratorStats& is = stepper.stats();
-          is.steps + is.rejected - stall_mark >= kTune.stall_window) {
-        if (stepper.t1() - stall_t < kTune.stall_progress * t_end) {
-          Verdict v = failed_step(StepStatus::kStepTooSmall, sys, stepper, cp, t);
-          v.message = "stalled: " + v.message;
-          return v;
-        }
-        stall_mark = is.steps + is.rejected;
-        stall_t = stepper.t1();
+      if (monitors.stalled(stepper)) {
+        Verdict v = failed_step(StepStatus::kStepTooSmall, sys, stepper, cp, t);
+        v.message = "stalled: " + v.message;
+        return v;
       }
       double t1 = stepper.t1();
       State y1 = stepper.y1();
@@ -593,18 +638,9 @@ Verdict run_sampled(const Scenario& sc, const Path& path, const Plant& plant,
       };
       const bool left = outside(p1);
       if (left) {
-        double lo = t, hi = t1;
-        State yb;
-        for (int it = 0;
-             it < kTune.event_bisections && hi - lo > kTune.event_rel_width * std::max(1.0, hi);
-             ++it) {
-          const double mid = 0.5 * (lo + hi);
-          stepper.dense(mid, yb);
-          if (outside(path.project(yb[kX1], yb[kX2], mon_s, mon_branch, W)))
-            hi = mid;
-          else
-            lo = mid;
-        }
+        const double hi = first_time(stepper, t, t1, [&](double, const State& yb) {
+          return outside(path.project(yb[kX1], yb[kX2], mon_s, mon_branch, W));
+        });
         if (hi < t1) {
           t1 = hi;
           stepper.dense(t1, y1);
@@ -738,24 +774,13 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
   double t = 0.0;
   const double vn_lim = cp.vn_limit(), om_lim = cp.omega_max;
   ZenoMonitor zeno(cp.v_star);
-  // sim.max_cpu_seconds: this thread's CPU time, read every 32 accepted
-  // steps (a clock read costs about a tenth of a step).
-  long cpu_checks = 0;
+  StepMonitors monitors(cpu0, sc.sim.max_cpu_seconds, t_end);
   Verdict verdict;
-  // Stall monitor: a run whose integrator advances by less than
-  // stall_progress·t_end in stall_window step attempts (accepted + rejected)
-  // has stopped progressing: an exact-Jacobian Rosenbrock method approaching
-  // a singularity of the law (|d| → R, cos α → 0), where the Jacobian grows
-  // without bound, keeps its steps stable only at h ~ 1/‖J‖ and would grind
-  // on to sim.max_steps. It is classified like a step-size underflow
-  // (failed_step). Counted in attempts, so reproducible.
-  long stall_mark = 0;
-  double stall_t = 0.0;
   if (cp.sampled())
     verdict = run_sampled(sc, path, plant, controller, sys, *stepper, grid, *view, t_end, cpu0, y,
                           t, rec);
   while (!cp.sampled() && t < t_end) {
-    if ((++cpu_checks & 31) == 0 && thread_cpu_seconds() - cpu0 > sc.sim.max_cpu_seconds) {
+    if (monitors.out_of_time()) {
       verdict = {Outcome::kTimeLimit, "sim.max_cpu_seconds reached"};
       break;
     }
@@ -766,15 +791,10 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
       verdict = failed_step(st, sys, *stepper, cp, t);
       break;
     }
-    if (const IntegratorStats& is = stepper->stats();
-        is.steps + is.rejected - stall_mark >= kTune.stall_window) {
-      if (stepper->t1() - stall_t < kTune.stall_progress * t_end) {
-        verdict = failed_step(StepStatus::kStepTooSmall, sys, *stepper, cp, t);
-        verdict.message = "stalled: " + verdict.message;
-        break;
-      }
-      stall_mark = is.steps + is.rejected;
-      stall_t = stepper->t1();
+    if (monitors.stalled(*stepper)) {
+      verdict = failed_step(StepStatus::kStepTooSmall, sys, *stepper, cp, t);
+      verdict.message = "stalled: " + verdict.message;
+      break;
     }
     double t1 = stepper->t1();
     State y1 = stepper->y1();
@@ -793,18 +813,9 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     // dense output (projections warm-started at the last accepted s); the
     // step is cut there. Returns true if it cut.
     auto cut_at_first = [&](const auto& event) {
-      double lo = t, hi = t1;
-      State ym;
-      for (int it = 0;
-           it < kTune.event_bisections && hi - lo > kTune.event_rel_width * std::max(1.0, hi);
-           ++it) {
-        const double mid = 0.5 * (lo + hi);
-        stepper->dense(mid, ym);
-        if (event(mid, ym, path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W)))
-          hi = mid;
-        else
-          lo = mid;
-      }
+      const double hi = first_time(*stepper, t, t1, [&](double tt, const State& ym) {
+        return event(tt, ym, path.project(ym[kX1], ym[kX2], sys.s_hint(), sys.branch(), W));
+      });
       if (hi >= t1) return false;
       t1 = hi;
       stepper->dense(t1, y1);
