@@ -19,17 +19,14 @@ double clean(double g) {
   return std::isnan(g) ? kNegInf : g;
 }
 
-/// n standard normals from point k's own stream (Box-Muller, written out).
+/// n standard normals from point k's own stream (Stream::normal_pair).
 std::vector<double> normals(std::uint64_t seed, std::uint64_t salt, long k, int n) {
   Stream s(stream_seed(seed, static_cast<std::uint64_t>(k), salt));
   std::vector<double> z(n);
   for (int i = 0; i < n; i += 2) {
-    double u1 = s.uniform();
-    while (u1 <= 0) u1 = s.uniform();
-    const double u2 = s.uniform();
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    z[i] = r * std::cos(2.0 * M_PI * u2);
-    if (i + 1 < n) z[i + 1] = r * std::sin(2.0 * M_PI * u2);
+    double b = 0;
+    s.normal_pair(z[i], b);
+    if (i + 1 < n) z[i + 1] = b;
   }
   return z;
 }

@@ -170,10 +170,13 @@ class Metrics {
     if (saturating_) {
       // docs/MODEL.md 3b: the share of the friction limit used, and whether
       // a component is past the tyre curve's peak.
-      const Vec3 x = plant_.contact_load(y), F = plant_.contact_force(y);
+      const Vec3 x = plant_.contact_load(y);
       bool beyond = false;
       for (int i = 0; i < 3; ++i) {
-        friction_use_ = std::max(friction_use_, std::abs(F[i]) / plant_.contact_limit(i).fmax);
+        const ContactLimit& l = plant_.contact_limit(i);
+        // |F_i| = |φ(x_i)|, as Plant::contact_force, without a second x.
+        friction_use_ =
+            std::max(friction_use_, std::abs(plant_.contact_law().force(x[i], l)) / l.fmax);
         beyond = beyond || std::abs(x[i]) > peak_[i];
       }
       n_beyond_ += beyond;
@@ -522,18 +525,6 @@ double first_time(const Stepper& st, double lo, double hi, const Holds& holds) {
   return hi;
 }
 
-/// n standard normals' worth of Box–Muller pairs from `s` (docs/MODEL.md
-/// 6c's ζ): written out, so that the noise does not depend on a standard
-/// library's distribution.
-void normal_pair(Stream& s, double& a, double& b) {
-  double u1 = s.uniform();
-  while (u1 <= 0) u1 = s.uniform();
-  const double u2 = s.uniform();
-  const double r = std::sqrt(-2.0 * std::log(u1));
-  a = r * std::cos(2.0 * kPi * u2);
-  b = r * std::sin(2.0 * kPi * u2);
-}
-
 /// The closed loop under sampled-data control (docs/MODEL.md 6c), from (0, y)
 /// to t_end: at each sample t_k = k/f the controller measures the pose with
 /// noise, computes u_k by (30)–(32) at the measurement, and the plant gets
@@ -570,8 +561,8 @@ Verdict run_sampled(const Scenario& sc, const Path& path, const Plant& plant,
     State ym = y;
     if (noisy) {
       double z1, z2, z3, unused;
-      normal_pair(noise, z1, z2);
-      normal_pair(noise, z3, unused);
+      noise.normal_pair(z1, z2);
+      noise.normal_pair(z3, unused);
       ym[kX1] += sc.sensor.position_sigma * z1;
       ym[kX2] += sc.sensor.position_sigma * z2;
       ym[kTheta] += sc.sensor.heading_sigma * z3;

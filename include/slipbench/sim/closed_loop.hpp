@@ -70,15 +70,12 @@ class ClosedLoop {
   bool time_dependent() const { return time_dependent_ && !held_; }
   /// Sampled-data control (docs/MODEL.md 6c): holds the wheel torques at u
   /// between samples, so that f(t, y) = plant f(y, u) with ∂u/∂y = 0 and no
-  /// t-dependence, and the slow manifold is the one of u. release_torque()
-  /// returns to continuous control.
+  /// t-dependence, and the slow manifold is the one of u (for the rest of
+  /// the ClosedLoop's life: a run is sampled or continuous throughout).
   void hold_torque(const Vec2& u) {
     held_ = true;
     u_held_ = u;
   }
-  void release_torque() { held_ = false; }
-  bool torque_held() const { return held_; }
-  const Vec2& held_torque() const { return u_held_; }
 
   /// f(t, y) of E ẏ = f(t, y) with u = controller(t, y) on the frozen modes.
   void rhs(double t, const State& y, State& f);
@@ -135,7 +132,6 @@ class ClosedLoop {
   static constexpr double kLayerSnap = 1e-6;   ///< [s]
 
   const Plant& plant() const { return *plant_; }
-  const Controller& controller() const { return *controller_; }
   const Path& path() const { return *path_; }
 
   long rhs_evals() const { return rhs_evals_; }

@@ -11,6 +11,7 @@
 // per run), never shared.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 namespace slipbench {
@@ -44,6 +45,17 @@ class Stream {
   double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
   /// Uniform on [a, b).
   double uniform(double a, double b) { return a + (b - a) * uniform(); }
+  /// Two independent standard normals (Box–Muller, written out so that
+  /// they do not depend on a standard library's distribution): subset
+  /// simulation's points and the sensor noise of docs/MODEL.md 6c.
+  void normal_pair(double& a, double& b) {
+    double u1 = uniform();
+    while (u1 <= 0) u1 = uniform();
+    const double u2 = uniform();
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    a = r * std::cos(2.0 * 3.14159265358979323846 * u2);
+    b = r * std::sin(2.0 * 3.14159265358979323846 * u2);
+  }
 
  private:
   std::uint64_t state_;
