@@ -29,11 +29,26 @@ class RosenbrockStepper final : public Stepper {
     if (!(h_ > 0)) return restart(t, y);
     t_ = t;
     y_ = y;
+    // Each held-torque jump excites the same kind of slip layer (docs/MODEL.md
+    // 6c): start from the step the last one allowed, not from the long step
+    // reached at the end of the interval, whose rejection would be certain.
+    if (h_resume_ > 0) h_ = std::min(h_, h_resume_);
+    first_after_resume_ = true;
   }
 
   StepStatus step(double t_limit) override {
+    const long rejected = rb_.stats().rejected;
+    const double h_try = h_;
     const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
     if (st == StepStatus::kAccepted) {
+      if (first_after_resume_) {
+        // The first step after a resume: its size, grown by 1.5 when it was
+        // accepted at once (so that the start can lengthen again once the
+        // layer allows), is the next resume's start.
+        const double h_acc = rb_.t1() - t_;
+        h_resume_ = rb_.stats().rejected == rejected ? std::max(h_acc, h_try) * 1.5 : h_acc;
+        first_after_resume_ = false;
+      }
       t_ = rb_.t1();
       y_ = rb_.y1();
       h_ = rb_.h_next();
@@ -60,6 +75,8 @@ class RosenbrockStepper final : public Stepper {
   Rosenbrock<10> rb_;
   double h_max_;
   double t_ = 0, h_ = 0;
+  double h_resume_ = 0;  ///< first step size after the next resume (0: none yet)
+  bool first_after_resume_ = false;
   State y_;
 };
 

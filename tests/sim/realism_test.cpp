@@ -449,6 +449,26 @@ TEST(Realism, NoiseChangesNoOtherDrawAndReplaysBitForBit) {
 
 // MODEL 6c: the plant receives u_(k−n), u_0 while k < n; a run with delay n
 // equals one with delay n' until the first sample at which they differ.
+// A torque step at every sample excites the soft contact's slip layer
+// (docs/MODEL.md 6c). A restart that began each interval with the long step
+// reached at the end of the last one had it rejected at most samples (17 %
+// and 16 % of all steps at 20 and 100 Hz on this 30 s window; 40 % over the
+// whole lap of benchmarks/README.md); starting from the step the last layer
+// allowed (RosenbrockStepper::resume) keeps them rare: 3 % and 5 %.
+TEST(Realism, SampledSoftContactRestartsWithoutARejectionStorm) {
+  const std::vector<std::pair<std::string, std::string>> base = {
+      {"path.kind", "rhombus"}, {"path.fillet", "0.25"}, {"controller.v_star", "0.0936"},
+      {"controller.kv", "1"},   {"contact.eps", "1e-3"}, {"sim.t_end", "30"}};
+  for (const char* rate : {"20", "100"}) {
+    auto keys = base;
+    keys.push_back({"controller.rate", rate});
+    const RunRecord r = simulate(scenario(keys));
+    ASSERT_EQ(r.outcome, Outcome::kOk) << rate;
+    EXPECT_LT(static_cast<double>(r.rejected_steps), 0.08 * static_cast<double>(r.steps))
+        << rate << " Hz: " << r.rejected_steps << " of " << r.steps;
+  }
+}
+
 TEST(Realism, DelayAppliesTheTorqueOfNSamplesBefore) {
   const auto base =
       with(kLight, {{"controller.rate", "10"}, {"sim.output_dt", "0.1"}, {"sim.t_end", "2"}});
