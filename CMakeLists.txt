@@ -82,9 +82,11 @@ add_library(slipbench_core
   src/io/row_schema.cpp
   src/io/results_file.cpp
   src/io/journal.cpp
-  src/io/file_safety.cpp
+  src/util/file_safety.cpp
+  src/util/error.cpp
   src/report/report.cpp
-  src/report/paired_stats.cpp
+  src/stats/paired_stats.cpp
+  src/stats/statistics.cpp
   src/run/runner.cpp
   src/run/engine.cpp
   src/run/falsify.cpp
@@ -208,7 +210,7 @@ slipbench_test(runner_test tests/run/runner_test.cpp)
 slipbench_test(tasks_test tests/run/tasks_test.cpp)
 add_dependencies(runner_test slipbench)
 slipbench_test(report_test tests/report/report_test.cpp)
-slipbench_test(paired_stats_test tests/report/paired_stats_test.cpp)
+slipbench_test(paired_stats_test tests/stats/paired_stats_test.cpp)
 
 # Not in the sanitizer build: timings under ASan mean nothing, and the
 # benchmarks' code paths are the tests' (saves a minute of CI).
@@ -263,6 +265,9 @@ if(SLIPBENCH_PYTHON)
   # docs/INTERFACE.md's tables and docs/MODEL.md's outcomes against the code (issue 15).
   add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/docs_test.py ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
   set_tests_properties(docs PROPERTIES LABELS unit ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
+  # The folders as layers, no include cycle between them (issue 23).
+  add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/layering_test.py ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(layering PROPERTIES LABELS unit)
 endif()
 
 # The slow tier: whole studies, fault injection through the binary, fuzzing

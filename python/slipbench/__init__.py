@@ -105,7 +105,7 @@ def _one_line(text: str) -> str:
 
 def _path(path) -> str:
     """`path` (str, bytes or os.PathLike) as str, refused if it holds a NUL
-    byte, with the C++ library's message (check_path, src/io/file_safety.hpp):
+    byte, with the C++ library's message (check_path, src/util/file_safety.hpp):
     the C library ends a file name at the first NUL, so "f.h5\\x00x" would
     read f.h5. For the places where Python opens a file itself (h5py, os)."""
     p = os.fsdecode(os.fspath(path))

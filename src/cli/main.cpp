@@ -20,7 +20,6 @@
 #include <string>
 #include <vector>
 
-#include "io/file_safety.hpp"
 #include "io/results_file_internal.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
@@ -31,6 +30,7 @@
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"
+#include "util/file_safety.hpp"
 
 namespace po = boost::program_options;
 using namespace slipbench;

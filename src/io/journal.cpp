@@ -12,8 +12,8 @@
 #include <fstream>
 #include <vector>
 
-#include "io/file_safety.hpp"
 #include "slipbench/study/scenario.hpp"
+#include "util/file_safety.hpp"
 
 namespace slipbench {
 

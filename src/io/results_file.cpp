@@ -11,11 +11,11 @@
 #include <functional>
 
 #include "h5_attr.hpp"
-#include "io/file_safety.hpp"
 #include "io/journal.hpp"
 #include "io/results_file_internal.hpp"
 #include "io/trajectory_file_internal.hpp"
 #include "slipbench/sim/simulation.hpp"
+#include "util/file_safety.hpp"
 
 namespace slipbench {
 

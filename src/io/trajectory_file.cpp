@@ -8,8 +8,8 @@
 #include <filesystem>
 
 #include "h5_attr.hpp"
-#include "io/file_safety.hpp"
 #include "io/trajectory_file_internal.hpp"
+#include "util/file_safety.hpp"
 
 namespace slipbench {
 

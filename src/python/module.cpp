@@ -26,7 +26,6 @@
 #include <sstream>
 #include <thread>
 
-#include "io/file_safety.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
@@ -36,6 +35,7 @@
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"
+#include "util/file_safety.hpp"
 
 namespace py = pybind11;
 using namespace slipbench;

@@ -16,12 +16,12 @@
 #include <mutex>
 #include <thread>
 
-#include "io/file_safety.hpp"
 #include "io/journal.hpp"
 #include "io/row_schema_internal.hpp"
 #include "run/tasks.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/sim/stepper.hpp"
+#include "util/file_safety.hpp"
 
 namespace slipbench {
 

@@ -13,8 +13,8 @@
 #include "run/engine.hpp"
 #include "run/falsify_internal.hpp"
 #include "search/subset.hpp"
-#include "slipbench/report/report.hpp"
 #include "slipbench/run/falsify.hpp"
+#include "slipbench/stats/statistics.hpp"
 #include "slipbench/study/rng.hpp"
 #include "util/text.hpp"
 
@@ -60,12 +60,6 @@ double phi(double z) {
 std::string fmt6(double x) {
   char b[40];
   std::snprintf(b, sizeof b, "%.6g", x);
-  return b;
-}
-
-std::string fmt17(double x) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", x);
   return b;
 }
 
@@ -140,8 +134,8 @@ void check_estimate(const Study& study, EstimateOptions& o) {
 std::string estimate_strategy(const EstimateOptions& o) {
   std::ostringstream os;
   os << "estimate method=" << o.method << " metric=" << o.metric
-     << " op=" << (o.greater ? ">" : "<") << " threshold=" << fmt17(o.threshold)
-     << " require=" << (o.require_lemma1 ? "lemma1" : "none") << " p0=" << fmt17(o.p0)
+     << " op=" << (o.greater ? ">" : "<") << " threshold=" << text::exact(o.threshold)
+     << " require=" << (o.require_lemma1 ? "lemma1" : "none") << " p0=" << text::exact(o.p0)
      << " per_level=" << o.per_level;
   // Only when set: the strategy texts of files written before --budget
   // existed stay the same, so they resume.

@@ -83,12 +83,6 @@ struct Tracker {
   }
 };
 
-std::string fmt17(double x) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", x);
-  return b;
-}
-
 }  // namespace
 
 bool lemma1_requirements_held(const RowSchema& s, const unsigned char* row) {
@@ -105,7 +99,8 @@ std::string falsify_strategy(const FalsifyOptions& o) {
   os << "falsify method=" << o.method << " objective=" << o.objective
      << " direction=" << (o.minimize ? "min" : "max")
      << " require=" << (o.require_lemma1 ? "lemma1" : "none") << " budget=" << o.budget
-     << " threshold=" << (std::isnan(o.threshold) ? std::string("default") : fmt17(o.threshold));
+     << " threshold="
+     << (std::isnan(o.threshold) ? std::string("default") : text::exact(o.threshold));
   return os.str();
 }
 

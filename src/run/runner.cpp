@@ -5,11 +5,12 @@
 #include <cstdio>
 #include <cstring>
 
-#include "io/file_safety.hpp"
 #include "io/results_file_internal.hpp"
 #include "run/engine.hpp"
 #include "run/runner_internal.hpp"
 #include "slipbench/sim/simulation.hpp"
+#include "util/file_safety.hpp"
+#include "util/text.hpp"
 
 namespace slipbench {
 
@@ -229,9 +230,7 @@ BoundaryResult find_boundary(const StudyFile& file, const BoundaryOptions& opt) 
   BoundaryResult res;
   auto eval = [&](double x, std::string& outcome, double& br) {
     StudyFile f = file;
-    char buf[40];
-    std::snprintf(buf, sizeof buf, "%.17g", x);
-    f.set(opt.key, buf, "boundary");
+    f.set(opt.key, text::exact(x), "boundary");
     const Scenario sc = fixed_scenario(f);
     const RunRecord r = simulate(sc);
     ++res.evaluations;

@@ -41,7 +41,7 @@ std::string falsify_line(const FalsifySummary& f) {
 }
 
 std::string falsify_json(const FalsifySummary& f) {
-  auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  auto num = [](double x) { return std::isfinite(x) ? text::exact(x) : std::string("null"); };
   std::ostringstream os;
   os << "\"falsify\": {\"objective\": \"" << f.objective << "\", \"direction\": \""
      << (f.minimize ? "min" : "max") << "\", \"require\": \""
@@ -71,7 +71,7 @@ ReportOptions report_options_for(const ResultsReader& r, bool json) {
 
 std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out) {
   using text::json_str;
-  auto num = [](double x) { return std::isfinite(x) ? fmt(x, "%.17g") : std::string("null"); };
+  auto num = [](double x) { return std::isfinite(x) ? text::exact(x) : std::string("null"); };
   auto flag = [](bool b) { return b ? "true" : "false"; };
   std::ostringstream os;
   // An interrupted estimation has no result yet: its counts only, so that a
@@ -79,7 +79,7 @@ std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const 
   const bool result = !sum.interrupted;
   os << "{\"event\": "
      << json_str(r.options.metric + (r.options.greater ? " > " : " < ") +
-                 fmt(r.options.threshold, "%.17g"))
+                 text::exact(r.options.threshold))
      << ", \"require\": \"" << (r.options.require_lemma1 ? "lemma1" : "none")
      << "\", \"method\": \"" << r.options.method << "\", \"budget\": "
      << (r.options.budget > 0 ? std::to_string(r.options.budget) : std::string("null"))

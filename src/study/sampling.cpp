@@ -46,12 +46,6 @@ const auto& prefix = text::where_prefix;
   throw InputError(prefix(where) + "key '" + key + "' = '" + text + "': " + what);
 }
 
-std::string format_number(double x) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", x);
-  return buf;
-}
-
 bool parse_finite(const std::string& text, double& out) {
   return parse_finite_number(text, out);
 }
@@ -275,19 +269,19 @@ std::string Distribution::at(double u) const {
       return options.empty() ? std::string() : options.front();
     case Kind::kUniform: {
       const double a = params[0], b = params[1];
-      return format_number(std::clamp(a + (b - a) * u, a, b));
+      return text::exact(std::clamp(a + (b - a) * u, a, b));
     }
     case Kind::kLogUniform: {
       const double a = params[0], b = params[1];
       const double la = std::log(a), lb = std::log(b);
-      return format_number(std::clamp(std::exp(la + u * (lb - la)), a, b));
+      return text::exact(std::clamp(std::exp(la + u * (lb - la)), a, b));
     }
     case Kind::kNormal: {
       const boost::math::normal_distribution<double> n(params[0], params[1]);
-      return format_number(boost::math::quantile(n, std::clamp(u, kUMin, kUMax)));
+      return text::exact(boost::math::quantile(n, std::clamp(u, kUMin, kUMax)));
     }
     case Kind::kTruncNormal:
-      return format_number(trunc_normal_quantile(params[0], params[1], params[2], params[3], u));
+      return text::exact(trunc_normal_quantile(params[0], params[1], params[2], params[3], u));
     case Kind::kChoice:
     case Kind::kGrid: {
       if (options.empty()) return std::string();
@@ -453,7 +447,7 @@ Study make_study(const StudyFile& file) {
   if (static_cast<double>(st.runs) * grid_points > kMaxTotalRuns) {
     const StudyEntry* e = file.find("study.runs");
     fail(e ? e->where : file.source, "study.runs", e ? e->value : std::to_string(st.runs),
-         "runs x grid points = " + format_number(static_cast<double>(st.runs) * grid_points) +
+         "runs x grid points = " + text::exact(static_cast<double>(st.runs) * grid_points) +
              " is too many (at most 1e9)");
   }
 

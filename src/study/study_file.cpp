@@ -4,8 +4,8 @@
 #include <map>
 #include <sstream>
 
-#include "io/file_safety.hpp"
 #include "slipbench/study/rng.hpp"
+#include "util/file_safety.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {

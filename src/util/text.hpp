@@ -7,6 +7,15 @@
 
 namespace slipbench::text {
 
+/// `x` with 17 significant digits ("%.17g"): the shortest printf form that
+/// reads back as the same double, the one number formatter of study texts,
+/// keys set from numbers and JSON numbers.
+inline std::string exact(double x) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.17g", x);
+  return b;
+}
+
 /// `s` without leading and trailing blanks (space, tab, CR, LF).
 inline std::string trim(const std::string& s) {
   const auto a = s.find_first_not_of(" \t\r\n");

@@ -21,10 +21,10 @@
 
 #include "io/results_file_internal.hpp"
 #include "io/row_schema_internal.hpp"
-#include "report/paired_stats.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/scenario.hpp"
+#include "stats/paired_stats.hpp"
 
 using namespace slipbench;
 using boost::property_tree::ptree;

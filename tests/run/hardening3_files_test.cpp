@@ -27,7 +27,6 @@
 
 #include "../support/files.hpp"
 #include "../support/proc.hpp"
-#include "io/file_safety.hpp"
 #include "io/journal.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/io/trajectory_file.hpp"
@@ -36,6 +35,7 @@
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/sampling.hpp"
 #include "slipbench/study/study_file.hpp"
+#include "util/file_safety.hpp"
 
 using namespace slipbench;
 using namespace slipbench::test;

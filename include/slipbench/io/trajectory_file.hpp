@@ -4,7 +4,7 @@
 //   /study                         the study text as run
 //   /  attributes                  format = "slipbench-trajectory", format_version,
 //   slipbench_version
-// The file is written through an AtomicOutput (src/io/file_safety.hpp): a
+// The file is written through an AtomicOutput (src/util/file_safety.hpp): a
 // private temporary beside the target, renamed into place, so a failure never
 // leaves a partial file and nothing is written through a link or onto a
 // device. The library has no C++ reader of it: Python reads it with h5py

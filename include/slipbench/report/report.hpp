@@ -71,25 +71,9 @@
 #include <vector>
 
 #include "slipbench/io/results_file.hpp"
+#include "slipbench/stats/statistics.hpp"
 
 namespace slipbench {
-
-/// Exact (Clopper–Pearson) binomial confidence interval for k successes in
-/// n trials: the Beta(k, n−k+1) quantile (1−conf)/2 and the Beta(k+1, n−k)
-/// quantile (1+conf)/2, with lo = 0 for k = 0 and hi = 1 for k = n.
-struct ClopperPearson {
-  double lo, hi;
-};
-/// n ≤ 0 → {NaN, NaN}. Throws std::invalid_argument unless 0 ≤ k ≤ n and
-/// 0 < conf < 1.
-ClopperPearson clopper_pearson(long k, long n, double conf = 0.95);
-
-/// Sample quantile by linear interpolation between order statistics
-/// (Hyndman–Fan type 7, numpy's default): with x(0) ≤ … ≤ x(m−1) the sorted
-/// values, h = (m−1)·p, j = ⌊h⌋:  Q(p) = x(j) + (h − j)·(x(j+1) − x(j))
-/// (Q(1) = x(m−1)). NaN values are ignored; no values left → NaN. Throws
-/// std::invalid_argument unless 0 ≤ p ≤ 1.
-double quantile(std::vector<double> v, double p);
 
 /// What write_report prints (the options of `slipbench report`).
 struct ReportOptions {
@@ -127,7 +111,7 @@ KeyStrata key_strata(const ResultsReader& in, const std::string& key);
 /// tests on ok and inside-d*, and the median paired ratio of d_ult over the
 /// pairs where both runs are ok, with its distribution-free 95 % CI (its
 /// actual coverage when too few pairs reach 95 %) and the exact sign test
-/// (src/report/paired_stats.hpp). --by keys must be shared by the runs of a pair.
+/// (src/stats/paired_stats.hpp). --by keys must be shared by the runs of a pair.
 /// Throws InputError (one line) for an unknown key, a key the file does not
 /// vary, an unknown baseline, runs without pairs, ambiguous pairs, or a --by
 /// key that differs within a pair.

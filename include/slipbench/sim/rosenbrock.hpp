@@ -40,7 +40,7 @@
 #include <cmath>
 #include <limits>
 
-#include "slipbench/sim/defaults.hpp"
+#include "slipbench/util/defaults.hpp"
 
 namespace slipbench {
 

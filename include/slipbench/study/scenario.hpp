@@ -28,25 +28,10 @@
 #include "slipbench/model/path.hpp"
 #include "slipbench/model/plant.hpp"
 #include "slipbench/model/robot.hpp"
-#include "slipbench/sim/defaults.hpp"
+#include "slipbench/util/defaults.hpp"
+#include "slipbench/util/error.hpp"
 
 namespace slipbench {
-
-/// An error message as one printable line: control characters (a newline
-/// in a --set value) become \xNN, and a message longer than 1000 bytes (a
-/// megabyte-long value quoted in it) keeps its first and last 400 bytes.
-std::string one_line_message(const std::string& m);
-
-/// Bad input (a study file, a --set, a value): exit status 2.
-class InputError : public std::runtime_error {
- public:
-  explicit InputError(const std::string& m) : std::runtime_error(one_line_message(m)) {}
-};
-/// An I/O failure (unwritable output, unreadable file): exit status 3.
-class IoError : public std::runtime_error {
- public:
-  explicit IoError(const std::string& m) : std::runtime_error(one_line_message(m)) {}
-};
 
 /// Longest `path.waypoints` text (characters): the fixed-length /runs field
 /// holds it whole (row_schema.cpp), so a longer value is refused when it is

@@ -48,7 +48,7 @@ struct StudyFile {
 /// unclosed quote, or a ';' comment after an unquoted path.waypoints.
 StudyFile parse_study_text(const std::string& text, const std::string& source);
 /// Reads and parses a file: a regular file (or a link to one) of at most
-/// 16 MiB (kMaxStudyFileBytes, src/io/file_safety.hpp); a FIFO or a device
+/// 16 MiB (kMaxStudyFileBytes, src/util/file_safety.hpp); a FIFO or a device
 /// is refused without blocking on it (README "File safety"). Throws IoError
 /// if it does not exist or cannot be read, InputError if it is not a regular
 /// file, too large, or not a valid study.

@@ -7,7 +7,7 @@
 //   P[X <= j] = I_{1/2}(n - j, j + 1)   (0 <= j < n)
 // with Boost.Math's regularized incomplete beta function (ibeta): O(1) time
 // in n (no summation over terms, no factorials, hence no overflow). Against
-// independent summations (tests/report/paired_stats_test.cpp) the relative
+// independent summations (tests/stats/paired_stats_test.cpp) the relative
 // error is <= 4e-15 for n <= 1e7 and <= 5e-13 at n = 1e11. Beyond ~1e11
 // Boost's ibeta loses accuracy (≈ 3e-8 relative at n = 2e12), so larger n is
 // rejected (kMaxBinomialTrials below).

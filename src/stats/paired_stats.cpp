@@ -1,4 +1,4 @@
-#include "paired_stats.hpp"
+#include "stats/paired_stats.hpp"
 
 #include <algorithm>
 #include <boost/math/special_functions/beta.hpp>

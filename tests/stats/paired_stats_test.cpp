@@ -1,4 +1,4 @@
-// Exact paired-comparison statistics (src/report/paired_stats.hpp).
+// Exact paired-comparison statistics (src/stats/paired_stats.hpp).
 //
 // The expected values never come from the code under test (which uses
 // Boost's incomplete beta function). They come from
@@ -13,7 +13,7 @@
 //   - values worked out by hand in the comments;
 //   - properties (symmetry, monotonicity) and a seeded Monte Carlo check of
 //     the interval's coverage.
-#include "report/paired_stats.hpp"
+#include "stats/paired_stats.hpp"
 
 #include <gtest/gtest.h>
 

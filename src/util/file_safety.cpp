@@ -1,4 +1,4 @@
-#include "io/file_safety.hpp"
+#include "util/file_safety.hpp"
 
 #include <dirent.h>
 #include <fcntl.h>
@@ -11,7 +11,7 @@
 #include <cstring>
 #include <filesystem>
 
-#include "slipbench/study/scenario.hpp"
+#include "slipbench/util/error.hpp"
 
 namespace slipbench {
 
