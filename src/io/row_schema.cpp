@@ -23,6 +23,16 @@ RowSchema::RowSchema(std::vector<RowField> fields) : fields_(std::move(fields)) 
     f.offset = size_;
     size_ += f.size;
   }
+  f_outcome_ = find("outcome");
+}
+
+Outcome RowSchema::outcome(const unsigned char* row) const {
+  const std::string_view t = text_view(row, f_outcome_);
+  const std::vector<std::string>& names = outcome_names();
+  for (std::size_t i = 0; i < names.size(); ++i)
+    if (t == names[i]) return static_cast<Outcome>(i);
+  throw InputError("run " + std::to_string(index(row)) + ": outcome '" +
+                   one_line_message(std::string(t)) + "' is none of the outcomes");
 }
 
 RowSchema RowSchema::standard() {

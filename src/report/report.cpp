@@ -29,7 +29,6 @@ namespace {
 
 using text::json_str;
 
-constexpr long kBlock = 4096;
 constexpr std::size_t kWorst = 3;
 constexpr int kMaxDistinct = 8;  // more distinct numbers than this: four bins
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -426,59 +425,53 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   const long n = in.rows();
   // n comes from the file: reserve no more than a million up front.
   runs.reserve(static_cast<std::size_t>(std::min<long>(n, 1L << 20)));
-  std::vector<unsigned char> buf;
-  for (long first = 0; first < n; first += kBlock) {
-    const long count = std::min(kBlock, n - first);
-    in.read(first, count, buf);
-    for (long r = 0; r < count; ++r) {
-      const unsigned char* row = buf.data() + static_cast<std::size_t>(r) * s.row_size();
-      const std::string out = s.text(row, f_outcome);
-      auto [it, fresh] = outcome_id.try_emplace(out, static_cast<int>(outcome_of_id.size()));
-      if (fresh) outcome_of_id.push_back(out);
-      Run run{static_cast<long>(s.number(row, f_index)),
-              it->second,
-              out == "ok",
-              s.number(row, f_a1) != 0,
-              s.number(row, f_br),
-              s.number(row, f_dult),
-              s.number(row, f_env)};
-      runs.push_back(run);
-      const bool paper_law = f_law < 0 || find_law(s.text(row, f_law)) == kPena2014;
-      const bool linear = f_model < 0 || s.text(row, f_model) == "linear";
-      bool exact = true;
-      for (int h = 0; h < 3; ++h)
-        if (f_hat[h] >= 0 && f_true[h] >= 0) {
-          const double hat = s.number(row, f_hat[h]);
-          exact = exact && (std::isnan(hat) || hat == s.number(row, f_true[h]));
-        }
-      const bool continuous = f_rate < 0 || std::isnan(s.number(row, f_rate));
-      const bool theorem = paper_law && linear && exact && continuous;
-      rep.other_laws += !paper_law;
-      rep.friction_limited += !linear;
-      rep.model_mismatch += !exact;
-      rep.sampled += !continuous;
-      rep.left_out += !theorem;
-      if (run.ok && run.a1 && theorem) {
-        const PathClass pc = f_smooth >= 0
-                                 ? path_class(smoothness_from_name(s.text(row, f_smooth)))
-                                 : legacy_path_class(s.text(row, f_kind), s.number(row, f_fillet));
-        const bool env = s.number(row, f_env) <= 1;
-        if (pc == PathClass::kSmooth) {
-          ++rep.head_n;
-          if (run.bound_ratio <= 1) ++rep.head_k;
-          rep.head_env += env;
-        } else if (pc == PathClass::kFilleted) {
-          ++rep.fillet_n;
-          if (run.bound_ratio <= 1) ++rep.fillet_k;
-          rep.fillet_env += env;
-        }
-        if (pc != PathClass::kSharp && !(run.bound_ratio <= 1) && f_tr >= 0 &&
-            s.number(row, f_tr) > 0.01)
-          ++rep.unconverged;
+  in.for_each_row([&](const unsigned char* row, long) {
+    const std::string out = s.text(row, f_outcome);
+    auto [it, fresh] = outcome_id.try_emplace(out, static_cast<int>(outcome_of_id.size()));
+    if (fresh) outcome_of_id.push_back(out);
+    Run run{static_cast<long>(s.number(row, f_index)),
+            it->second,
+            out == "ok",
+            s.number(row, f_a1) != 0,
+            s.number(row, f_br),
+            s.number(row, f_dult),
+            s.number(row, f_env)};
+    runs.push_back(run);
+    const bool paper_law = f_law < 0 || find_law(s.text(row, f_law)) == kPena2014;
+    const bool linear = f_model < 0 || s.text(row, f_model) == "linear";
+    bool exact = true;
+    for (int h = 0; h < 3; ++h)
+      if (f_hat[h] >= 0 && f_true[h] >= 0) {
+        const double hat = s.number(row, f_hat[h]);
+        exact = exact && (std::isnan(hat) || hat == s.number(row, f_true[h]));
       }
-      for (KeyColumn& k : rep.keys) add_value(k, s, row);
+    const bool continuous = f_rate < 0 || std::isnan(s.number(row, f_rate));
+    const bool theorem = paper_law && linear && exact && continuous;
+    rep.other_laws += !paper_law;
+    rep.friction_limited += !linear;
+    rep.model_mismatch += !exact;
+    rep.sampled += !continuous;
+    rep.left_out += !theorem;
+    if (run.ok && run.a1 && theorem) {
+      const PathClass pc = f_smooth >= 0
+                               ? path_class(smoothness_from_name(s.text(row, f_smooth)))
+                               : legacy_path_class(s.text(row, f_kind), s.number(row, f_fillet));
+      const bool env = s.number(row, f_env) <= 1;
+      if (pc == PathClass::kSmooth) {
+        ++rep.head_n;
+        if (run.bound_ratio <= 1) ++rep.head_k;
+        rep.head_env += env;
+      } else if (pc == PathClass::kFilleted) {
+        ++rep.fillet_n;
+        if (run.bound_ratio <= 1) ++rep.fillet_k;
+        rep.fillet_env += env;
+      }
+      if (pc != PathClass::kSharp && !(run.bound_ratio <= 1) && f_tr >= 0 &&
+          s.number(row, f_tr) > 0.01)
+        ++rep.unconverged;
     }
-  }
+    for (KeyColumn& k : rep.keys) add_value(k, s, row);
+  });
   rep.total = static_cast<long>(runs.size());
 
   // Outcomes in the simulator's order (ResultsReader::read refuses a row
@@ -910,12 +903,7 @@ void write_json(std::ostream& os, const Report& rep, const ResultsMeta& meta,
 KeyStrata key_strata(const ResultsReader& in, const std::string& key) {
   const RowSchema& s = in.schema();
   KeyColumn k = resolve_key(s, key);
-  std::vector<unsigned char> buf;
-  for (long first = 0; first < in.rows(); first += kBlock) {
-    const long count = std::min(kBlock, in.rows() - first);
-    in.read(first, count, buf);
-    for (long j = 0; j < count; ++j) add_value(k, s, buf.data() + j * s.row_size());
-  }
+  in.for_each_row([&](const unsigned char* row, long) { add_value(k, s, row); });
   classify(k);
   KeyStrata out;
   for (const Cell& c : k.cells) out.labels.push_back(c.label);
@@ -1072,8 +1060,9 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
         "report --compare: the results file has no /runs field 'replicate' (results format " +
         std::to_string(in.meta().format_version) +
         ", before paired studies): its runs have no pairs");
-  const int f_outcome = need("outcome"), f_rep = need("replicate"), f_dult = need("d_ult"),
-            f_env = need("envelope_ratio"), f_cpu = need("cpu_seconds");
+  need("outcome");
+  const int f_rep = need("replicate"), f_dult = need("d_ult"), f_env = need("envelope_ratio"),
+            f_cpu = need("cpu_seconds");
   const int f_dbr = in.has_field("d_bound_ratio") ? s.find("d_bound_ratio") : -1;
   const int f_corner = s.find("corner_dev"), f_umax = s.find("u_max"),
             f_sat = s.find("sat_fraction");
@@ -1124,37 +1113,30 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
   std::map<std::string, int> setting_id;
   std::vector<CmpRun> runs;
   runs.reserve(static_cast<std::size_t>(std::min<long>(in.rows(), 1L << 20)));
-  std::vector<unsigned char> buf;
-  for (long first = 0; first < in.rows(); first += kBlock) {
-    const long count = std::min(kBlock, in.rows() - first);
-    in.read(first, count, buf);
-    for (long r = 0; r < count; ++r) {
-      const unsigned char* row = buf.data() + static_cast<std::size_t>(r) * s.row_size();
-      std::string label;
-      for (const KeyColumn& c : cmp)
-        label += (label.empty() ? "" : ", ") + value_text(row, c.field);
-      auto [it, fresh] = setting_id.try_emplace(label, static_cast<int>(settings.size()));
-      if (fresh) settings.push_back(label);
-      CmpRun run;
-      run.setting = it->second;
-      run.group = shortest(s.number(row, f_rep));
-      for (int f : other_grid) {
-        run.group += '\x1f';  // (not "\x1f" + text: GCC 12 warns falsely, -Wrestrict)
-        run.group += value_text(row, f);
-      }
-      run.ok = s.text(row, f_outcome) == "ok";
-      run.d_ult = s.number(row, f_dult);
-      const double dbr = f_dbr >= 0 ? s.number(row, f_dbr) : kNaN;
-      run.inside = run.ok && dbr <= 1;
-      run.env = run.ok && s.number(row, f_env) <= 1;
-      run.corner = f_corner >= 0 ? s.number(row, f_corner) : kNaN;
-      run.u_max = f_umax >= 0 ? s.number(row, f_umax) : kNaN;
-      run.sat = f_sat >= 0 ? s.number(row, f_sat) : kNaN;
-      run.cpu = s.number(row, f_cpu);
-      runs.push_back(std::move(run));
-      for (KeyColumn& k : keys) add_value(k, s, row);
+  in.for_each_row([&](const unsigned char* row, long) {
+    std::string label;
+    for (const KeyColumn& c : cmp) label += (label.empty() ? "" : ", ") + value_text(row, c.field);
+    auto [it, fresh] = setting_id.try_emplace(label, static_cast<int>(settings.size()));
+    if (fresh) settings.push_back(label);
+    CmpRun run;
+    run.setting = it->second;
+    run.group = shortest(s.number(row, f_rep));
+    for (int f : other_grid) {
+      run.group += '\x1f';  // (not "\x1f" + text: GCC 12 warns falsely, -Wrestrict)
+      run.group += value_text(row, f);
     }
-  }
+    run.ok = s.ok(row);
+    run.d_ult = s.number(row, f_dult);
+    const double dbr = f_dbr >= 0 ? s.number(row, f_dbr) : kNaN;
+    run.inside = run.ok && dbr <= 1;
+    run.env = run.ok && s.number(row, f_env) <= 1;
+    run.corner = f_corner >= 0 ? s.number(row, f_corner) : kNaN;
+    run.u_max = f_umax >= 0 ? s.number(row, f_umax) : kNaN;
+    run.sat = f_sat >= 0 ? s.number(row, f_sat) : kNaN;
+    run.cpu = s.number(row, f_cpu);
+    runs.push_back(std::move(run));
+    for (KeyColumn& k : keys) add_value(k, s, row);
+  });
   std::string key_names;
   for (const std::string& k : opt.keys) key_names += (key_names.empty() ? "" : ",") + k;
   if (settings.size() < 2)

@@ -123,7 +123,7 @@ struct Engine::Impl {
   RowSchema schema;
   std::size_t rs = 0;
   long planned = 0, of_shard = 0;
-  int f_outcome = -1, f_br = -1, f_u0 = -1;
+  int f_br = -1, f_u0 = -1;
   std::unique_ptr<JournalWriter> jw;
   // The writer thread appends while workers read stored rows (resume): one
   // journal call at a time (JournalWriter is not thread-safe).
@@ -237,7 +237,6 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
     m.schema = RowSchema::with_columns(extra);
   }
   m.rs = m.schema.row_size();
-  m.f_outcome = m.schema.find("outcome");
   m.f_br = m.schema.find("bound_ratio");
   m.f_u0 = static_cast<int>(RowSchema::standard().fields().size());
 
@@ -297,22 +296,16 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
     // were sampled: each imported row gets its sampler point.
     if (!r.schema().same_as(m.schema) && strategy != "sample")
       throw InputError(opt.out + ": --resume: the file's /runs fields differ from this run's");
-    std::vector<unsigned char> buf;
     long of_mine = 0;
     const RowSchema& fs = r.schema();
-    for (long first = 0; first < r.rows(); first += 4096) {
-      const long n = std::min<long>(4096, r.rows() - first);
-      r.read(first, n, buf);
-      for (long j = 0; j < n; ++j) {
-        const unsigned char* row = buf.data() + j * fs.row_size();
-        const long idx = fs.index(row);
-        if (idx < 0 || idx >= planned)
-          throw InputError(opt.out + ": run index " + std::to_string(idx) +
-                           " is not a run of this study (damaged file)");
-        of_mine += mine(idx);
-        m.complete_failed += fs.text(row, m.f_outcome) != "ok";
-      }
-    }
+    r.for_each_row([&](const unsigned char* row, long) {
+      const long idx = fs.index(row);
+      if (idx < 0 || idx >= planned)
+        throw InputError(opt.out + ": run index " + std::to_string(idx) +
+                         " is not a run of this study (damaged file)");
+      of_mine += mine(idx);
+      m.complete_failed += !fs.ok(row);
+    });
     // Nothing left to do: the file stays exactly as it is. (An adaptive
     // strategy's plan is an upper bound on its evaluations: its file says
     // whether it finished.)
@@ -462,7 +455,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
                                " was removed during the run (output directory deleted?); "
                                "re-created it with every finished run");
         journaled.emplace_back(it.index, seq);
-        if (m.schema.text(it.row.data(), m.f_outcome) != "ok") ++failed;
+        if (!m.schema.ok(it.row.data())) ++failed;
         const long c = ++computed;
         const auto now = std::chrono::steady_clock::now();
         if (m.opt.progress && now - last > std::chrono::milliseconds(250)) {
@@ -614,8 +607,7 @@ RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&
         if (!m.jw->read_record(seq, idx, row.data()))
           throw IoError(m.journal + ": cannot read back journal record " + std::to_string(seq));
         if (mine(idx))
-          refs.push_back({idx, seq, m.schema.text(row.data(), m.f_outcome) == "ok",
-                          m.schema.number(row.data(), m.f_br)});
+          refs.push_back({idx, seq, m.schema.ok(row.data()), m.schema.number(row.data(), m.f_br)});
       }
     }
     std::sort(refs.begin(), refs.end(), [](const RunRef& a, const RunRef& b) {

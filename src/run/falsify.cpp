@@ -86,11 +86,10 @@ struct Tracker {
 }  // namespace
 
 bool lemma1_requirements_held(const RowSchema& s, const unsigned char* row) {
-  static const int f_out = RowSchema::standard().find("outcome");
   static const int f_a1 = RowSchema::standard().find("assumption1_held");
   static const int f_a4 = RowSchema::standard().find("assumption4_held");
   static const int f_sat = RowSchema::standard().find("sat_fraction");
-  return s.text(row, f_out) == "ok" && s.number(row, f_a1) == 1 && s.number(row, f_a4) == 1 &&
+  return s.ok(row) && s.number(row, f_a1) == 1 && s.number(row, f_a4) == 1 &&
          s.number(row, f_sat) == 0;
 }
 
@@ -315,12 +314,7 @@ FalsifySummary summarize_falsify(const ResultsReader& in) {
   if (s.find(o.objective) < 0)
     throw InputError("the file has no field '" + o.objective + "' (damaged file)");
   Tracker track(o, s);
-  std::vector<unsigned char> buf;
-  for (long first = 0; first < in.rows(); first += 4096) {
-    const long n = std::min<long>(4096, in.rows() - first);
-    in.read(first, n, buf);
-    for (long j = 0; j < n; ++j) track.add(s, buf.data() + j * s.row_size());
-  }
+  in.for_each_row([&](const unsigned char* row, long) { track.add(s, row); });
   return track.s;
 }
 

@@ -68,15 +68,10 @@ StoredRun stored_run(const ResultsReader& r, const std::string& results, long k)
   // also checks it (a damaged file is refused before anything is written).
   const RowSchema& schema = r.schema();
   const std::size_t rs = schema.row_size();
-  std::vector<unsigned char> buf;
   std::vector<unsigned char>& stored = run.row;
-  for (long first = 0; first < r.rows(); first += 4096) {
-    const long n = std::min<long>(4096, r.rows() - first);
-    r.read(first, n, buf);
-    for (long j = 0; j < n; ++j)
-      if (schema.index(buf.data() + j * rs) == k)
-        stored.assign(buf.begin() + j * rs, buf.begin() + (j + 1) * rs);
-  }
+  r.for_each_row([&](const unsigned char* row, long) {
+    if (schema.index(row) == k) stored.assign(row, row + rs);
+  });
   // The point of the unit cube the run was made at: its stored u.<key>
   // columns, or (a sampled study: the same point) the sampler's.
   std::vector<double>& u = run.u;
@@ -108,11 +103,10 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
   const RunFields fields = evaluate_fields(study, k, u, &traj);
   write_trajectory_file(out, traj, fields, study.text, force);
   ReplayResult res;
-  const int f_out = RowSchema::standard().find("outcome");
   {
     std::vector<unsigned char> now(rs);
     schema.pack(fields, now.data());
-    res.outcome = outcome_from_name(schema.text(now.data(), f_out));
+    res.outcome = schema.outcome(now.data());
     res.stored = !stored.empty();
     // The record's fields (not the u and strategy columns it was made from).
     const std::size_t n_standard = RowSchema::standard().fields().size();
@@ -152,7 +146,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
                        " (an earlier slipbench) drew a grid study's random keys by run index; "
                        "run the shards again to merge them");
   const RowSchema schema = in[0]->schema();
-  const int f_out = schema.find("outcome"), f_br = schema.find("bound_ratio");
+  const int f_br = schema.find("bound_ratio");
   const std::size_t rs = schema.row_size();
   // k-way merge of the sorted shard tables, block by block.
   struct Cursor {
@@ -202,7 +196,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
       throw InputError("merge: run " + std::to_string(bi) + " appears in more than one shard");
     last = bi;
     const unsigned char* row = row_at(best);
-    refs.push_back({bi, 0, schema.text(row, f_out) == "ok", schema.number(row, f_br)});
+    refs.push_back({bi, 0, schema.ok(row), schema.number(row, f_br)});
     block.insert(block.end(), row, row + rs);
     ++cur[best].pos;
     if (block.size() >= 256 * rs) {

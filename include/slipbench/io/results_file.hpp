@@ -20,6 +20,7 @@
 // study/scenario.hpp.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -83,6 +84,24 @@ class ResultsReader {
   /// outcome not in outcome_names()), also across consecutive blocks read in
   /// order.
   void read(long first, long count, std::vector<unsigned char>& buf) const;
+  /// Rows one block read() reads in for_each_row.
+  static constexpr long kReadBlock = 4096;
+  /// Calls fn(row, i) for every row i = 0 … rows()−1 in order, read()ing
+  /// kReadBlock rows at a time (so a file of any size costs one block of
+  /// memory): the one loop over /runs. `row` (schema().row_size() bytes) is
+  /// valid only during the call. Throws as read() does, and whatever fn
+  /// throws.
+  template <class F>
+  void for_each_row(F&& fn) const {
+    std::vector<unsigned char> buf;
+    const long n = rows();
+    const std::size_t rs = schema().row_size();
+    for (long first = 0; first < n; first += kReadBlock) {
+      const long count = std::min(kReadBlock, n - first);
+      read(first, count, buf);
+      for (long j = 0; j < count; ++j) fn(buf.data() + static_cast<std::size_t>(j) * rs, first + j);
+    }
+  }
   /// False for a field of schema() that the file lacks (written by a
   /// slipbench before the field existed): read() gives it as "not recorded"
   /// (NaN, 0 or "").

@@ -66,6 +66,13 @@ class RowSchema {
   std::string text(const unsigned char* row, int field) const;
   /// The same without a copy (valid while `row` is).
   std::string_view text_view(const unsigned char* row, int field) const;
+  /// The run's outcome (the `outcome` field): the one place its text becomes
+  /// the enum. A text that is no outcome name (a row ResultsReader::read did
+  /// not check) throws InputError, never a guess. Both require a schema with
+  /// an `outcome` field (every schema slipbench writes or reads has one).
+  Outcome outcome(const unsigned char* row) const;
+  /// outcome(row) == Outcome::kOk, without the name lookup.
+  bool ok(const unsigned char* row) const { return text_view(row, f_outcome_) == "ok"; }
   /// Field 0, `index` (an int64: read as such, never through a double).
   long index(const unsigned char* row) const {
     std::int64_t v;
@@ -84,6 +91,7 @@ class RowSchema {
  private:
   std::vector<RowField> fields_;
   std::size_t size_ = 0;
+  int f_outcome_ = -1;  ///< index of `outcome` (find() once)
 };
 
 }  // namespace slipbench
