@@ -166,6 +166,15 @@ endif()
 
 enable_testing()
 set(SLIPBENCH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/tests/data)
+# The tests' scratch directory (testing::TempDir()): one per build tree, so
+# that two checkouts testing at once never write the same file (they
+# collided in /tmp: a bit-flip trial read the other run's file). Short,
+# because some tests print it in lines they bound at 100 columns; made at
+# every build, since /tmp may be emptied between builds.
+string(MD5 SLIPBENCH_BUILD_HASH ${CMAKE_BINARY_DIR})
+string(SUBSTRING ${SLIPBENCH_BUILD_HASH} 0 4 SLIPBENCH_BUILD_HASH)
+set(SLIPBENCH_TEST_TMPDIR /tmp/sb-${SLIPBENCH_BUILD_HASH})
+add_custom_target(test_tmpdir ALL COMMAND ${CMAKE_COMMAND} -E make_directory ${SLIPBENCH_TEST_TMPDIR})
 function(slipbench_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE slipbench_core GTest::gtest GTest::gtest_main)
@@ -175,7 +184,8 @@ function(slipbench_test name)
     SLIPBENCH_BINARY="$<TARGET_FILE_DIR:${name}>/slipbench")
   add_test(NAME ${name} COMMAND ${name})
   # Tiers: `unit` (make test-fast, seconds each) unless relabelled `slow`.
-  set_tests_properties(${name} PROPERTIES LABELS unit)
+  set_tests_properties(${name} PROPERTIES LABELS unit ENVIRONMENT
+    TEST_TMPDIR=${SLIPBENCH_TEST_TMPDIR})
 endfunction()
 
 slipbench_test(plant_test tests/model/plant_test.cpp)

@@ -275,7 +275,7 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
     if (r.meta().study_text != study.text || r.meta().seed != study.seed ||
         r.meta().shard != m.shard)
       throw InputError(opt.out + ": --resume: the file holds a different study, seed or shard");
-    if (r.meta().format_version < 4 && study.sampler == "grid")
+    if (r.meta().format_version < 4 && study.is_grid())
       throw InputError(opt.out + ": --resume: results format " +
                        std::to_string(r.meta().format_version) +
                        " (an earlier slipbench) drew a grid study's random keys by run index; "

@@ -65,6 +65,12 @@ std::string fmt6(double x) {
 
 }  // namespace
 
+EstimateMethod estimate_method(const std::string& word) {
+  if (word == "subset") return EstimateMethod::kSubset;
+  if (word == "crude") return EstimateMethod::kCrude;
+  throw InputError("--method '" + text::excerpt(word) + "': expected subset or crude");
+}
+
 void check_estimate(const Study& study, EstimateOptions& o) {
   // --event 'METRIC > X' (>=, <, <= too). Messages quote an excerpt of it.
   const std::string e = text::excerpt(o.event);
@@ -97,24 +103,24 @@ void check_estimate(const Study& study, EstimateOptions& o) {
     throw InputError("--event '" + e + "': '" + o.metric +
                      "' is the run's CPU time, which depends on the machine: an estimate of it "
                      "would not replay or resume; choose a metric of the run");
-  if (o.method != "subset" && o.method != "crude")
-    throw InputError("--method '" + text::excerpt(o.method) + "': expected subset or crude");
+  const EstimateMethod method = estimate_method(o.method);
   if (!(o.p0 > 0 && o.p0 <= 0.5))
     throw InputError("--p0 " + fmt6(o.p0) + ": expected a number in (0, 0.5]");
   // A subset level's N points are held in memory (its chains' states), about
   // 100 + 24·dim bytes each; crude Monte Carlo streams its points.
-  const long max_n = o.method == "subset" ? kMaxSubsetPerLevel : kMaxCrudePoints;
+  const long max_n = method == EstimateMethod::kSubset ? kMaxSubsetPerLevel : kMaxCrudePoints;
   if (o.per_level < 10 || o.per_level > max_n)
-    throw InputError(
-        "--per-level " + std::to_string(o.per_level) + ": expected an integer in [10, " +
-        (o.method == "subset" ? "1e6] with --method subset" : "1e7] with --method crude"));
+    throw InputError("--per-level " + std::to_string(o.per_level) +
+                     ": expected an integer in [10, " +
+                     (method == EstimateMethod::kSubset ? "1e6] with --method subset"
+                                                        : "1e7] with --method crude"));
   if (o.budget < 0)
     throw InputError("--budget " + std::to_string(o.budget) +
                      ": expected an integer >= 1 (simulations in all; 0 or none: no limit)");
-  if (o.method == "subset" && o.per_level * o.p0 < 2)
+  if (method == EstimateMethod::kSubset && o.per_level * o.p0 < 2)
     throw InputError("--per-level " + std::to_string(o.per_level) + " with --p0 " + fmt6(o.p0) +
                      ": N·p0 must be at least 2 (chains to grow)");
-  if (study.sampler == "grid")
+  if (study.is_grid())
     throw InputError(study.file.source +
                      ": estimate integrates over the study's distributions; grid(...) keys "
                      "need sampler = grid, use choice(...) instead");
@@ -124,7 +130,7 @@ void check_estimate(const Study& study, EstimateOptions& o) {
   long strata = 1;
   for (const ChoiceDim& c : choice_dims(study)) {
     strata *= static_cast<long>(c.options);
-    if (o.method == "subset" && strata > kMaxStrata)
+    if (method == EstimateMethod::kSubset && strata > kMaxStrata)
       throw InputError(study.file.source +
                        ": the choice(...) keys make more than 256 strata for subset simulation; "
                        "fix some of them (or use --method crude)");
@@ -146,15 +152,17 @@ std::string estimate_strategy(const EstimateOptions& o) {
 EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions& ro,
                         RunSummary* run_summary) {
   check_estimate(study, o);
+  const EstimateMethod method = estimate_method(o.method);
   if (ro.shard_n != 1) throw InputError("estimate: --shard is for `run` only");
   const std::vector<ChoiceDim> choices = choice_dims(study);
   long n_strata = 1;
-  if (o.method == "subset")
+  if (method == EstimateMethod::kSubset)
     for (const ChoiceDim& c : choices) n_strata *= static_cast<long>(c.options);
   // Crude Monte Carlo's points: per_level, or fewer within the budget.
   const long n_crude = o.budget > 0 ? std::min(o.per_level, o.budget) : o.per_level;
-  const long planned =
-      o.method == "crude" ? n_crude : n_strata * o.per_level * static_cast<long>(kMaxLevels);
+  const long planned = method == EstimateMethod::kCrude
+                           ? n_crude
+                           : n_strata * o.per_level * static_cast<long>(kMaxLevels);
   Engine engine(study, ro, estimate_strategy(o), {"stratum", "level", "chain", "weight"}, planned);
   const RowSchema& schema = engine.schema();
   const std::size_t rs = schema.row_size();
@@ -204,7 +212,7 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
   std::vector<double> levels_table;  // /levels rows
   long used = 0;
   bool stopped = false;
-  if (o.method == "crude") {
+  if (method == EstimateMethod::kCrude) {
     long hits = 0;
     engine.set_status("crude Monte Carlo, " + std::to_string(n_crude) + " points");
     stopped = !evaluate(
@@ -368,16 +376,16 @@ EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions&
     if (st.reached) {
       res.p += st.weight * st.p;
       var += std::pow(st.weight * st.p * st.cov, 2);
-      res.upper += st.weight * (o.method == "crude" ? st.upper
-                                : st.not_rare       ? st.ci_hi
-                                                    : st.p * (1 + 2 * st.cov));
+      res.upper += st.weight * (method == EstimateMethod::kCrude ? st.upper
+                                : st.not_rare                    ? st.ci_hi
+                                                                 : st.p * (1 + 2 * st.cov));
     } else {
       res.reached = false;
       res.upper += st.weight * st.upper;
     }
   }
   res.cov = res.p > 0 ? std::sqrt(var) / res.p : 0;
-  res.not_rare = !res.strata.empty() && o.method == "subset";
+  res.not_rare = !res.strata.empty() && method == EstimateMethod::kSubset;
   for (const EstimateStratum& st : res.strata) res.not_rare = res.not_rare && st.not_rare;
   if (res.not_rare && res.strata.size() == 1) {
     res.ci_lo = res.strata[0].ci_lo;

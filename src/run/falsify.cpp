@@ -22,13 +22,9 @@ namespace {
 constexpr long kRandomBatch = 64;
 constexpr double kUnconverged = 0.01;  // transient_ratio above which a run is unconverged
 
-bool is_ratio(const std::string& name) {
-  return name.size() > 6 && name.compare(name.size() - 6, 6, "_ratio") == 0;
-}
-
 double effective_threshold(const FalsifyOptions& o) {
   if (!std::isnan(o.threshold)) return o.threshold;
-  return !o.minimize && is_ratio(o.objective) ? 1.0 : NAN;
+  return !o.minimize && RowSchema::is_bound_ratio(o.objective) ? 1.0 : NAN;
 }
 
 /// The value CMA-ES minimizes: requirements broken or NaN rank last.
@@ -127,6 +123,12 @@ bool parse_falsify_strategy(const std::string& text, FalsifyOptions& o) {
   return true;
 }
 
+FalsifyMethod falsify_method(const std::string& word) {
+  if (word == "cmaes") return FalsifyMethod::kCmaes;
+  if (word == "random") return FalsifyMethod::kRandom;
+  throw InputError("--method '" + text::excerpt(word) + "': expected cmaes or random");
+}
+
 void check_falsify(const Study& study, const FalsifyOptions& o) {
   const RowSchema& s = RowSchema::standard();
   const int f = s.find(o.objective);
@@ -149,9 +151,8 @@ void check_falsify(const Study& study, const FalsifyOptions& o) {
     throw InputError("--budget " + std::to_string(o.budget) + ": expected an integer >= 1");
   if (o.budget > 100000000)
     throw InputError("--budget " + std::to_string(o.budget) + ": at most 1e8 simulations");
-  if (o.method != "cmaes" && o.method != "random")
-    throw InputError("--method '" + text::excerpt(o.method) + "': expected cmaes or random");
-  if (study.sampler == "grid")
+  falsify_method(o.method);
+  if (study.is_grid())
     throw InputError(study.file.source +
                      ": falsify searches the study's distributions; grid(...) keys need "
                      "sampler = grid, use choice(...) instead");
@@ -164,6 +165,7 @@ void check_falsify(const Study& study, const FalsifyOptions& o) {
 FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOptions& ro,
                        RunSummary* run_summary) {
   check_falsify(study, o);
+  const FalsifyMethod method = falsify_method(o.method);
   if (ro.shard_n != 1) throw InputError("falsify: --shard is for `run` only");
   Engine engine(study, ro, falsify_strategy(o), {"restart", "generation"}, o.budget);
   if (engine.complete_already()) {
@@ -191,8 +193,9 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
   // fillet). Corners sit at quantiles 0.0005 and 0.9995, so a normal()
   // key's corner is 3.3 sigma out, not at the clamp.
   const int lambda0 = 4 + static_cast<int>(std::floor(3.0 * std::log(n)));
-  const long n_init =
-      o.method == "cmaes" ? std::min(o.budget, std::max<long>(2 * lambda0, o.budget / 10)) : 0;
+  const long n_init = method == FalsifyMethod::kCmaes
+                          ? std::min(o.budget, std::max<long>(2 * lambda0, o.budget / 10))
+                          : 0;
   const long n_corners = std::min<long>(n < 62 ? (1L << n) : n_init, n_init / 2);
   auto explore_point = [&](long k) {
     if (k >= n_corners) return uniform_point(k);
@@ -220,11 +223,11 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
     std::vector<std::vector<double>> pts;
     double restart = 0, generation = 0;
     long m = 0;
-    const bool exploring = o.method == "random" || used < n_init;
+    const bool exploring = method == FalsifyMethod::kRandom || used < n_init;
     if (exploring) {
       generation = static_cast<double>(batch_no);
       restart = -1;  // the uniform phase
-      m = o.method == "random" ? kRandomBatch : n_init - used;
+      m = method == FalsifyMethod::kRandom ? kRandomBatch : n_init - used;
     } else {
       if (!es) {
         Cmaes::Options co;
@@ -240,7 +243,7 @@ FalsifySummary falsify(const Study& study, const FalsifyOptions& o, const RunOpt
     const long first = used;
     auto point = [&](long k) {
       if (!exploring) return pts[k];
-      return o.method == "random" ? uniform_point(first + k) : explore_point(first + k);
+      return method == FalsifyMethod::kRandom ? uniform_point(first + k) : explore_point(first + k);
     };
     const long take = std::min<long>(m, o.budget - used);
     std::vector<double> keys;

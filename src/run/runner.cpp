@@ -139,7 +139,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
   const Study study = study_from_results(*in[0], shards[0]);
   // The merged file is written in the current format, whose grid runs pair
   // their replicates: older grid shards cannot become one.
-  for (std::size_t j = 0; j < in.size() && study.sampler == "grid"; ++j)
+  for (std::size_t j = 0; j < in.size() && study.is_grid(); ++j)
     if (in[j]->meta().format_version < 4)
       throw InputError("merge: " + shards[j] + ": results format " +
                        std::to_string(in[j]->meta().format_version) +

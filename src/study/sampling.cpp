@@ -289,6 +289,11 @@ std::string Distribution::at(double u) const {
       const long k =
           std::clamp(static_cast<long>(std::floor(u * static_cast<double>(n))), 0L, n - 1);
       const std::string& opt = options[static_cast<std::size_t>(k)];
+      if (kind == Kind::kChoice && nested.size() == options.size()) {
+        const Distribution& sub = nested[static_cast<std::size_t>(k)];
+        if (sub.kind == Kind::kFixed) return opt;
+        return sub.at(u * static_cast<double>(n) - static_cast<double>(k));
+      }
       Distribution sub;
       std::string error;
       if (kind == Kind::kChoice && nested_distribution(opt, sub, error)) {
@@ -354,7 +359,9 @@ Distribution parse_distribution(const std::string& key, const std::string& text,
           fail(where, key, text,
                "option '" + opt + "' draws real numbers but this key takes " + info->allowed);
         if (!error.empty()) fail(where, key, text, "option '" + opt + "': " + error);
+        if (spec->kind == Kind::kChoice) dist.nested.push_back(std::move(sub));
       } else {
+        if (spec->kind == Kind::kChoice) dist.nested.emplace_back();  // kFixed: the option
         Scenario scratch;
         try {
           apply_key(scratch, key, opt, where);
@@ -377,8 +384,16 @@ Distribution parse_distribution(const std::string& key, const std::string& text,
   return dist;
 }
 
+SamplerKind sampler_kind(const std::string& word) {
+  if (word == "random") return SamplerKind::kRandom;
+  if (word == "sobol") return SamplerKind::kSobol;
+  if (word == "lhs") return SamplerKind::kLhs;
+  if (word == "grid") return SamplerKind::kGrid;
+  throw std::invalid_argument("sampler_kind: '" + word + "' is no sampler");
+}
+
 long Study::total_runs() const {
-  if (sampler != "grid") return runs;
+  if (!is_grid()) return runs;
   long total = runs;
   for (const Distribution& d : dists)
     if (d.kind == Distribution::Kind::kGrid) total *= static_cast<long>(d.options.size());
@@ -405,14 +420,16 @@ Study make_study(const StudyFile& file) {
   if (const StudyEntry* e = study_value("study.seed"))
     st.seed = static_cast<std::uint64_t>(std::strtod(trim(e->value).c_str(), nullptr));
   if (const StudyEntry* e = study_value("study.sampler")) st.sampler = e->value;
+  st.kind = sampler_kind(st.sampler);
   if (const StudyEntry* e = study_value("study.grid_sampler")) {
     st.grid_sampler = e->value;
-    if (st.sampler != "grid")
+    if (!st.is_grid())
       fail(e->where, "study.grid_sampler", e->value,
            "needs study.sampler = grid (it draws the replicates of every grid point; the "
            "sampler is '" +
                st.sampler + "')");
   }
+  st.grid_kind = sampler_kind(st.grid_sampler);
   if (const StudyEntry* e = study_value("study.trajectories"))
     st.trajectories = static_cast<long>(std::strtod(trim(e->value).c_str(), nullptr));
   if (const StudyEntry* e = study_value("study.name")) st.name = e->value;
@@ -434,14 +451,14 @@ Study make_study(const StudyFile& file) {
     if (st.dists[j].kind != Kind::kGrid) continue;
     any_grid = true;
     grid_points *= static_cast<double>(st.dists[j].options.size());
-    if (st.sampler != "grid") {
+    if (!st.is_grid()) {
       const StudyEntry* e = file.find(st.keys[j]);
       fail(e->where, e->key, e->value,
            "grid(...) values need study.sampler = grid (the sampler is '" + st.sampler +
                "'); use choice(...) for a random pick");
     }
   }
-  if (st.sampler == "grid" && !any_grid)
+  if (st.is_grid() && !any_grid)
     fail(sampler_entry ? sampler_entry->where : file.source, "study.sampler", st.sampler,
          "sampler = grid needs at least one key with a grid(x, y, ...) value");
   if (static_cast<double>(st.runs) * grid_points > kMaxTotalRuns) {
@@ -488,7 +505,7 @@ Study make_study(const StudyFile& file) {
   finalize_scenario(rep, file.source);
 
   // Sobol digital shifts, one per random key.
-  if (st.point_sampler() == "sobol") {
+  if (st.point_kind() == SamplerKind::kSobol) {
     std::uint64_t d = 0;
     for (const Distribution& dist : st.dists)
       if (is_random(dist.kind))
@@ -496,12 +513,12 @@ Study make_study(const StudyFile& file) {
   }
 
   // Latin hypercube permutations, one per random key (8 bytes per run each).
-  if (st.point_sampler() == "lhs" && st.runs > 10000000) {
+  if (st.point_kind() == SamplerKind::kLhs && st.runs > 10000000) {
     const StudyEntry* e = file.find("study.runs");
     fail(e ? e->where : file.source, "study.runs", e ? e->value : std::to_string(st.runs),
          "at most 1e7 runs with sampler = lhs (its permutations are kept in memory)");
   }
-  if (st.point_sampler() == "lhs") {
+  if (st.point_kind() == SamplerKind::kLhs) {
     std::uint64_t d = 0;
     for (const Distribution& dist : st.dists) {
       if (!is_random(dist.kind)) continue;
@@ -533,7 +550,7 @@ std::vector<std::string> Study::random_keys() const {
 }
 
 long Study::replicate_of(long i) const {
-  return sampler == "grid" && paired_grid ? i % runs : i;
+  return is_grid() && paired_grid ? i % runs : i;
 }
 
 std::vector<double> sampler_point(const Study& st, long i) {
@@ -543,10 +560,10 @@ std::vector<double> sampler_point(const Study& st, long i) {
   // A grid point's replicate j takes point j of the replicate sampler, so
   // every grid point sees the same draws (common random numbers).
   const long j = st.replicate_of(i);
-  const std::string& sampler = st.paired_grid ? st.point_sampler() : st.sampler;
+  const SamplerKind sampler = st.paired_grid ? st.point_kind() : st.kind;
   const std::size_t n_random = st.dimensions();
   std::vector<double> u(n_random, 0.0);
-  if (sampler == "sobol") {
+  if (sampler == SamplerKind::kSobol) {
     if (st.sobol_shift.size() != n_random)
       throw std::logic_error("sampler_point: study not prepared by make_study (sobol shifts)");
     sobol_point(j, st.sobol_shift, u);
@@ -555,7 +572,7 @@ std::vector<double> sampler_point(const Study& st, long i) {
   Stream s(stream_seed(st.seed, static_cast<std::uint64_t>(j), 1));
   for (std::size_t d = 0; d < n_random; ++d) {
     const double v = s.uniform();
-    if (sampler == "lhs") {
+    if (sampler == SamplerKind::kLhs) {
       const long stratum = st.lhs_perm.at(d).at(static_cast<std::size_t>(j % st.runs));
       const double n = static_cast<double>(st.runs);
       double x = (static_cast<double>(stratum) + v) / n;
@@ -581,7 +598,7 @@ Scenario scenario_at(const Study& st, long i, const std::vector<double>& u) {
   // Grid point p = i / runs, decoded in mixed radix over the grid keys in key
   // order, the last grid key varying fastest.
   std::vector<std::size_t> grid_index;
-  if (st.sampler == "grid") {
+  if (st.is_grid()) {
     for (const Distribution& d : st.dists)
       if (d.kind == Kind::kGrid) grid_index.push_back(0);
     long p = i / st.runs;

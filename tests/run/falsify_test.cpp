@@ -220,3 +220,20 @@ TEST(Falsify, BadOptionsAreRefusedWithNothingWritten) {
     EXPECT_FALSE(fs::exists(d + "/f.h5.journal"));
   }
 }
+
+// The default threshold 1 belongs to the fields declared ratios to a bound
+// (RowSchema::is_bound_ratio), not to names that happen to end in _ratio:
+// every /runs field so named is declared, and no other numeric field is.
+TEST(Falsify, BoundRatiosAreDeclaredNotGuessedFromTheName) {
+  int declared = 0;
+  const RowSchema schema = RowSchema::standard();
+  for (const RowField& f : schema.fields()) {
+    const bool named = f.name.size() > 6 && f.name.compare(f.name.size() - 6, 6, "_ratio") == 0;
+    EXPECT_EQ(RowSchema::is_bound_ratio(f.name), named) << f.name;
+    declared += RowSchema::is_bound_ratio(f.name);
+  }
+  EXPECT_EQ(declared, 4);
+  EXPECT_EQ(falsify_method("cmaes"), FalsifyMethod::kCmaes);
+  EXPECT_EQ(falsify_method("random"), FalsifyMethod::kRandom);
+  EXPECT_THROW(falsify_method("CMAES"), InputError);
+}

@@ -85,6 +85,14 @@ class RowSchema {
   /// written by an earlier slipbench lacks).
   void clear(unsigned char* row, int field) const;
 
+  /// The fields that are a measured value over its theoretical bound, so that
+  /// 1 is the bound (bound_ratio, envelope_ratio, d_bound_ratio,
+  /// transient_ratio): a maximized one has the default threshold 1 in
+  /// `falsify`. Declared here, not read from the name.
+  static bool is_bound_ratio(const std::string& name) {
+    return name == "bound_ratio" || name == "envelope_ratio" || name == "d_bound_ratio" ||
+           name == "transient_ratio";
+  }
   /// Names of timing fields, excluded when comparing runs for equality.
   static bool is_timing(const std::string& name) { return name == "cpu_seconds"; }
 

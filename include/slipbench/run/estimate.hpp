@@ -40,6 +40,11 @@
 
 namespace slipbench {
 
+/// --method, parsed once: the estimate dispatches on this, not on the word.
+enum class EstimateMethod { kSubset, kCrude };
+/// Throws InputError ("--method 'X': expected subset or crude").
+EstimateMethod estimate_method(const std::string& word);
+
 /// The options of `slipbench estimate` (docs/INTERFACE.md 2.9). check_estimate
 /// fills metric, greater and threshold from `event` and checks the rest.
 struct EstimateOptions {

@@ -51,6 +51,11 @@ struct FalsifyOptions {
   double threshold = NAN;  ///< NaN: 1 for a maximized *_ratio, else none
 };
 
+/// --method, parsed once: the search dispatches on this, not on the word.
+enum class FalsifyMethod { kCmaes, kRandom };
+/// Throws InputError ("--method 'X': expected cmaes or random").
+FalsifyMethod falsify_method(const std::string& word);
+
 /// What a falsification found (also recomputed from a file by summarize).
 struct FalsifySummary {
   std::string objective;

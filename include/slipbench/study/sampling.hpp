@@ -43,6 +43,11 @@ struct Distribution {
   Kind kind = Kind::kFixed;
   std::vector<double> params;        ///< a, b / mu, sigma / mu, sigma, a, b
   std::vector<std::string> options;  ///< choice/grid alternatives (text), or the fixed text
+  /// choice: per option, its mixture component parsed once by
+  /// parse_distribution (choice(0, loguniform(1e-9, 1e-2))), or kFixed for a
+  /// plain number or word. Empty for other kinds (and for a Distribution
+  /// made by hand, whose options at() then parses on each call).
+  std::vector<Distribution> nested;
   /// Inverse CDF: the value (as text, ready for apply_key) at quantile u ∈ [0, 1).
   /// For choice/grid, option floor(u·n).
   std::string at(double u) const;
@@ -54,6 +59,13 @@ struct Distribution {
 /// apply_key would reject for this key).
 Distribution parse_distribution(const std::string& key, const std::string& text,
                                 const std::string& where);
+
+/// study.sampler / study.grid_sampler, parsed once by make_study: the code
+/// that draws a run dispatches on these, never on the words.
+enum class SamplerKind { kRandom, kSobol, kLhs, kGrid };
+/// The kind of a sampler word ("random", "sobol", "lhs", "grid"); throws
+/// std::invalid_argument for any other (the study layer has refused it).
+SamplerKind sampler_kind(const std::string& word);
 
 /// A study ready to produce scenarios.
 struct Study {
@@ -68,8 +80,12 @@ struct Study {
   /// Grid replicates share their draws (results format 4); false for a study
   /// read from an older results file, whose grid runs drew by run index.
   bool paired_grid = true;
+  /// sampler and grid_sampler as kinds (make_study sets them from the words).
+  SamplerKind kind = SamplerKind::kRandom, grid_kind = SamplerKind::kRandom;
+  bool is_grid() const { return kind == SamplerKind::kGrid; }
   /// The sampler that draws the points: grid_sampler for grid, else sampler.
-  const std::string& point_sampler() const { return sampler == "grid" ? grid_sampler : sampler; }
+  const std::string& point_sampler() const { return is_grid() ? grid_sampler : sampler; }
+  SamplerKind point_kind() const { return is_grid() ? grid_kind : kind; }
   /// Run i's replicate: i mod runs for a (paired) grid, else i.
   long replicate_of(long i) const;
   long trajectories = study_defaults::kTrajectories;
