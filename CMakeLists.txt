@@ -85,6 +85,11 @@ add_library(slipbench_core
   src/util/file_safety.cpp
   src/util/error.cpp
   src/report/report.cpp
+  src/report/strata.cpp
+  src/report/aggregate.cpp
+  src/report/text_layout.cpp
+  src/report/json.cpp
+  src/report/compare.cpp
   src/stats/paired_stats.cpp
   src/stats/statistics.cpp
   src/run/runner.cpp

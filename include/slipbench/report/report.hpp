@@ -58,6 +58,8 @@
 //       figures. `file` names the results file in those commands
 //       ("RESULTS.h5" if it is empty or too long for the line).
 // Rows are read in blocks; a few numbers per run are kept in memory.
+// (The implementation: src/report/, one file per concern, listed in
+// report_internal.hpp.)
 //
 // write_report and write_compare read every row (ResultsReader::read) before
 // they write to `os`, so a damaged file throws InputError (results_file.hpp)
