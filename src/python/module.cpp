@@ -36,6 +36,7 @@
 #include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"
 #include "util/file_safety.hpp"
+#include "util/text.hpp"
 
 namespace py = pybind11;
 using namespace slipbench;
@@ -485,6 +486,13 @@ PYBIND11_MODULE(_core, m) {
     out["estimate"] = ed;
     return out;
   });
+  // The report's number formats (util/text.hpp), so that a page or a
+  // figure states a number as the report prints it (python/slipbench/
+  // figures.py and page.py use nothing else).
+  m.def("format_g4", &text::g4, py::arg("x"));
+  m.def("format_shortest", &text::shortest, py::arg("x"));
+  m.def("format_percent", &text::percent, py::arg("k"), py::arg("n"));
+  m.def("format_share", &text::share, py::arg("k"), py::arg("n"), py::arg("lo"), py::arg("hi"));
   m.def("outcome_names", &outcome_names);
   m.def("contact_models", [] { return contact_model_names(); });
   m.def("path_kinds", [] {

@@ -2,6 +2,8 @@
 // of the public API in include/slipbench).
 #pragma once
 
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -14,6 +16,47 @@ inline std::string exact(double x) {
   char b[40];
   std::snprintf(b, sizeof b, "%.17g", x);
   return b;
+}
+
+/// `x` with `digits` significant digits ("%.*g"), "-" for NaN: the
+/// report's number in a table or a sentence (src/report/report.cpp `gN`).
+inline std::string gN(double x, int digits) {
+  if (std::isnan(x)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.*g", digits, x);
+  return b;
+}
+
+/// `x` with 4 significant digits ("%.4g"), "-" for NaN: the report's
+/// shares, quantiles, bin edges and CI bounds (report.cpp `g4`).
+inline std::string g4(double x) {
+  return gN(x, 4);
+}
+
+/// The shortest text that reads back as the same double (std::to_chars,
+/// fixed or scientific whichever is shorter, fixed on a tie; "inf", "-inf",
+/// "nan", "-nan" as to_chars spells them): the report's labels of numeric
+/// strata and --compare settings and its JSON numbers (report.cpp
+/// `shortest`).
+inline std::string shortest(double x) {
+  char b[32];
+  const auto r = std::to_chars(b, b + sizeof b, x);
+  return std::string(b, r.ptr);
+}
+
+/// `k` of `n` as a percentage, g4(100 k / n) + "%"; "-" when n == 0.
+inline std::string percent(long k, long n) {
+  if (n == 0) return "-";
+  return g4(100.0 * static_cast<double>(k) / static_cast<double>(n)) + "%";
+}
+
+/// "K of N runs (P%, 95% CI [LO%, HI%])" for a share `k` of `n` with its
+/// 95% CI [lo, hi] as fractions (the report's headline, report.cpp
+/// `share`); just "K of N runs" when n == 0.
+inline std::string share(long k, long n, double lo, double hi) {
+  std::string h = std::to_string(k) + " of " + std::to_string(n) + " runs";
+  if (n == 0) return h;
+  return h + " (" + percent(k, n) + ", 95% CI [" + g4(100 * lo) + "%, " + g4(100 * hi) + "%])";
 }
 
 /// `s` without leading and trailing blanks (space, tab, CR, LF).
