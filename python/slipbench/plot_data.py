@@ -4,8 +4,8 @@ the pairs of a paired comparison, and the number formats.
 
 Nothing here re-implements a rule of the C++ report: stratum labels come
 from ``_core.key_strata`` and numbers are written by the report's own
-formatters (``_core.format_g4``, ``format_shortest``, ``format_percent``,
-``format_share``: src/util/text.hpp). What is counted here per run (outside
+formatters (``_core.format_g4``, ``format_shortest``, ``format_value``,
+``format_percent``, ``format_share``: src/util/text.hpp). What is counted here per run (outside
 the ball, the pairs) uses the report's definitions, stated where each is
 counted, and tests/python/test_plot.py checks it against the report.
 """
@@ -202,14 +202,16 @@ def default_heatmap_keys(df: pd.DataFrame, report_by: Sequence[str],
 
 def setting_labels(df: pd.DataFrame, keys: Sequence[str]) -> pd.Series:
     """Each run's setting of the compared keys as the report labels it:
-    the values joined by ', ', numbers in shortest form."""
+    the values joined by ', ', numbers in shortest form and a NaN as what
+    unset means for the key (_core.format_value: 'continuous' for
+    controller.rate, 'exact' for the inertia estimates, else 'NaN')."""
     parts = []
     for k in keys:
         c = df[k]
         if c.dtype == object or isinstance(c.dtype, pd.CategoricalDtype):
             parts.append(c.astype(str))
         else:
-            parts.append(pd.Series([_core.format_shortest(float(x))
+            parts.append(pd.Series([_core.format_value(k, float(x))
                                     for x in c.to_numpy(dtype=float)], index=df.index))
     out = parts[0]
     for p in parts[1:]:

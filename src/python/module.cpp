@@ -491,6 +491,7 @@ PYBIND11_MODULE(_core, m) {
   // figures.py and page.py use nothing else).
   m.def("format_g4", &text::g4, py::arg("x"));
   m.def("format_shortest", &text::shortest, py::arg("x"));
+  m.def("format_value", &text::value_label, py::arg("key"), py::arg("x"));
   m.def("format_percent", &text::percent, py::arg("k"), py::arg("n"));
   m.def("format_share", &text::share, py::arg("k"), py::arg("n"), py::arg("lo"), py::arg("hi"));
   m.def("outcome_names", &outcome_names);

@@ -44,6 +44,24 @@ inline std::string shortest(double x) {
   return std::string(b, r.ptr);
 }
 
+/// What a NaN (unset) value of the numeric field `key` means, as the report
+/// labels it in a stratum or a --compare setting (docs/MODEL.md 6b, 6c):
+/// "continuous" for controller.rate, "exact" for the controller's own
+/// inertia estimates, else "NaN" (report.cpp `nan_label`).
+inline std::string nan_label(const std::string& key) {
+  if (key == "controller.rate") return "continuous";
+  if (key == "controller.m_hat" || key == "controller.Ic_hat" || key == "controller.Iw_hat")
+    return "exact";
+  return "NaN";
+}
+
+/// A value `x` of the numeric field `key` as the report labels a --compare
+/// setting: shortest(x), nan_label(key) for NaN (report.cpp write_compare's
+/// `value_text`).
+inline std::string value_label(const std::string& key, double x) {
+  return std::isnan(x) ? nan_label(key) : shortest(x);
+}
+
 /// `k` of `n` as a percentage, g4(100 k / n) + "%"; "-" when n == 0.
 inline std::string percent(long k, long n) {
   if (n == 0) return "-";

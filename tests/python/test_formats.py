@@ -61,6 +61,15 @@ def test_shortest_reads_back_and_is_the_shorter_of_fixed_and_scientific():
     assert _core.format_shortest(neg_nan) == "-nan"
 
 
+def test_value_labels_a_nan_by_what_unset_means_for_the_key():
+    assert _core.format_value("controller.rate", NAN) == "continuous"
+    for k in ("controller.m_hat", "controller.Ic_hat", "controller.Iw_hat"):
+        assert _core.format_value(k, NAN) == "exact"
+    assert _core.format_value("contact.eps", NAN) == "NaN"
+    for x in (20.0, 1e-4, 0.3, 2.0**60):
+        assert _core.format_value("controller.rate", x) == _core.format_shortest(x)
+
+
 def test_percent_and_share_as_the_report_writes_them():
     assert _core.format_percent(1, 3) == "%.4g%%" % (100 / 3) == "33.33%"
     assert _core.format_percent(29, 29) == "100%"

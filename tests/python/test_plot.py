@@ -249,6 +249,47 @@ def test_compare_writes_the_paired_scatter_and_tables(laws_file, tmp_path):
         assert (col("controller.law")[ka], col("controller.law")[kb]) == ("pena2014", "samson")
 
 
+RATE_GRID = """[study]
+runs = 3
+seed = 4
+sampler = grid
+[contact]
+eps = 3e-4
+mu = loguniform(0.05, 1)
+[controller]
+v_star = uniform(0.2, 0.6)
+R = 0.5
+rate = grid(inf, 20)
+[path]
+kind = circle
+radius = 1.5
+[sim]
+t_end = 4
+"""
+
+
+def test_compare_on_a_key_with_unset_values_pairs_as_the_report(cli, tmp_path):
+    """rate = inf is stored as NaN, which the report labels 'continuous': the
+    scatter's settings and pairs are the report's (the Python labels once
+    read 'nan', and the scatter found no pair)."""
+    study = tmp_path / "rate.ini"
+    study.write_text(RATE_GRID)
+    out = tmp_path / "rate.h5"
+    cli("run", study, "--out", out, "--force", "--quiet")
+    cmp = slipbench.compare_json(out, "controller.rate")
+    assert cmp["settings"] == ["continuous", "20"]
+    df = slipbench.read_runs(out)
+    assert plot.setting_labels(df, ["controller.rate"]).tolist() == \
+        ["continuous" if math.isnan(r) else "20" for r in df["controller.rate"]]
+    base, pairs = plot.compare_pairs(df, ["controller.rate"], df.attrs["slipbench"]["study"],
+                                     cmp["baseline"])
+    assert base == "continuous" and list(pairs) == ["20"]
+    assert len(pairs["20"]) == cmp["strata"][0]["paired"][0]["pairs"] == 3
+    p = run_plot(out, tmp_path / "p", "--compare", "controller.rate")
+    assert p.returncode == 0, p.stderr
+    assert "compare.png" in os.listdir(tmp_path / "p")
+
+
 def test_a_falsify_file_gets_a_page_with_the_search(falsify_file, tmp_path):
     p = run_plot(falsify_file, tmp_path)
     assert p.returncode == 0, p.stderr
