@@ -252,7 +252,7 @@ std::vector<KeyColumn> stratum_keys(const RowSchema& s, const CompareOptions& op
 std::string value_text(const RowSchema& s, const unsigned char* row, int field) {
   if (s.fields()[field].kind == RowField::Kind::kStr) return s.text(row, field);
   const double v = s.number(row, field);
-  return std::isnan(v) ? nan_label(s.fields()[field].name) : shortest(v);
+  return text::value_label(s.fields()[field].name, v);
 }
 
 // Reads every row into c.runs, c.settings and the stratum keys' columns.

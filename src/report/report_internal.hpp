@@ -23,6 +23,7 @@
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/stats/statistics.hpp"
+#include "util/text.hpp"
 
 namespace slipbench::report_detail {
 
@@ -33,12 +34,12 @@ inline const std::string kEpsDecade = "eps decade", kVstarBin = "v_star bin";
 
 // ---------- number formatting (text_layout.cpp)
 
-/// `x` with `digits` significant digits ("%.*g"), "-" for NaN.
-std::string gN(double x, int digits);
-/// gN(x, 4), the report's usual precision.
-std::string g4(double x);
-/// The shortest text that reads back to the same double (std::to_chars).
-std::string shortest(double x);
+// gN ("%.*g", "-" for NaN), g4 and shortest (std::to_chars) are the
+// library's one set of number formatters (src/util/text.hpp), which the
+// Python page binds too.
+using text::g4;
+using text::gN;
+using text::shortest;
 /// `s` padded with spaces to `w` bytes; never cut.
 std::string pad(const std::string& s, std::size_t w);
 
@@ -71,9 +72,9 @@ struct KeyColumn {
   std::vector<int> cell_of_run;
 };
 
-/// The label of a key's NaN value: "continuous" for controller.rate,
-/// "exact" for the controller's m_hat, Ic_hat, Iw_hat, otherwise "NaN".
-std::string nan_label(const std::string& key);
+/// The label of a key's NaN value ("continuous" for controller.rate, "exact"
+/// for the controller's m_hat, Ic_hat, Iw_hat, otherwise "NaN"): text.hpp's.
+using text::nan_label;
 
 /// The key `name` (blanks around it ignored; "eps decade" and "v_star bin"
 /// accepted) resolved against the /runs fields, its column still empty.

@@ -158,15 +158,6 @@ void sort_cells(KeyColumn& k, const Unsorted& u) {
 
 }  // namespace
 
-std::string nan_label(const std::string& key) {
-  // What "unset" means for the keys of docs/MODEL.md 6b, 6c (continuous
-  // control, the robot's own inertia).
-  if (key == "controller.rate") return "continuous";
-  if (key == "controller.m_hat" || key == "controller.Ic_hat" || key == "controller.Iw_hat")
-    return "exact";
-  return "NaN";
-}
-
 void classify(KeyColumn& k) {
   Unsorted u;
   u.of_run.resize(k.mode == Mode::kText ? k.text.size() : k.num.size());

@@ -16,22 +16,6 @@ namespace slipbench::report_detail {
 
 // ---------- formatting
 
-std::string gN(double x, int digits) {
-  if (std::isnan(x)) return "-";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.*g", digits, x);
-  return b;
-}
-std::string g4(double x) {
-  return gN(x, 4);
-}
-
-std::string shortest(double x) {
-  char b[32];
-  const auto r = std::to_chars(b, b + sizeof b, x);
-  return std::string(b, r.ptr);
-}
-
 std::string pad(const std::string& s, std::size_t w) {
   return s.size() >= w ? s : s + std::string(w - s.size(), ' ');
 }
@@ -58,11 +42,9 @@ std::string outcome_list(const std::vector<std::string>& names, const std::vecto
 }
 
 std::string share(long k, long n) {
-  std::string h = std::to_string(k) + " of " + std::to_string(n) + " runs";
-  if (n == 0) return h;
+  if (n == 0) return text::share(k, n, 0, 0);
   const ClopperPearson ci = clopper_pearson(k, n);
-  const double p = 100.0 * static_cast<double>(k) / static_cast<double>(n);
-  return h + " (" + g4(p) + "%, 95% CI [" + g4(100 * ci.lo) + "%, " + g4(100 * ci.hi) + "%])";
+  return text::share(k, n, ci.lo, ci.hi);
 }
 
 // ---------- line layout
