@@ -179,9 +179,12 @@ set(SLIPBENCH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/tests/data)
 string(MD5 SLIPBENCH_BUILD_HASH ${CMAKE_BINARY_DIR})
 string(SUBSTRING ${SLIPBENCH_BUILD_HASH} 0 4 SLIPBENCH_BUILD_HASH)
 set(SLIPBENCH_TEST_TMPDIR /tmp/sb-${SLIPBENCH_BUILD_HASH})
+file(MAKE_DIRECTORY ${SLIPBENCH_TEST_TMPDIR})
 add_custom_target(test_tmpdir ALL COMMAND ${CMAKE_COMMAND} -E make_directory ${SLIPBENCH_TEST_TMPDIR})
 function(slipbench_test name)
   add_executable(${name} ${ARGN})
+  # A build of only some tests (make test-tsan) makes the scratch directory too.
+  add_dependencies(${name} test_tmpdir)
   target_link_libraries(${name} PRIVATE slipbench_core GTest::gtest GTest::gtest_main)
   # Tests may test internals (src/<layer>/*.hpp).
   target_include_directories(${name} PRIVATE ${SLIPBENCH_INTERNAL_INCLUDE})
