@@ -3,7 +3,6 @@
 // the compact default).
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <ostream>
@@ -41,8 +40,9 @@ std::string outcome_list(const std::vector<std::string>& names, const std::vecto
   return o.empty() ? "none" : o;
 }
 
+// text::share with its Clopper–Pearson interval (NaN for n = 0, where
+// text::share prints no interval).
 std::string share(long k, long n) {
-  if (n == 0) return text::share(k, n, 0, 0);
   const ClopperPearson ci = clopper_pearson(k, n);
   return text::share(k, n, ci.lo, ci.hi);
 }

@@ -291,16 +291,10 @@ std::string Distribution::at(double u) const {
       const std::string& opt = options[static_cast<std::size_t>(k)];
       if (kind == Kind::kChoice && nested.size() == options.size()) {
         const Distribution& sub = nested[static_cast<std::size_t>(k)];
-        if (sub.kind == Kind::kFixed) return opt;
-        return sub.at(u * static_cast<double>(n) - static_cast<double>(k));
-      }
-      Distribution sub;
-      std::string error;
-      if (kind == Kind::kChoice && nested_distribution(opt, sub, error)) {
-        if (!error.empty())
-          throw std::logic_error("Distribution::at: option '" + opt + "': " + error);
-        // Quantile within the chosen option's stratum [k/n, (k+1)/n) of u.
-        return sub.at(u * static_cast<double>(n) - static_cast<double>(k));
+        // A mixture component: its quantile within the chosen option's
+        // stratum [k/n, (k+1)/n) of u.
+        if (sub.kind != Kind::kFixed)
+          return sub.at(u * static_cast<double>(n) - static_cast<double>(k));
       }
       return opt;
     }

@@ -45,8 +45,8 @@ struct Distribution {
   std::vector<std::string> options;  ///< choice/grid alternatives (text), or the fixed text
   /// choice: per option, its mixture component parsed once by
   /// parse_distribution (choice(0, loguniform(1e-9, 1e-2))), or kFixed for a
-  /// plain number or word. Empty for other kinds (and for a Distribution
-  /// made by hand, whose options at() then parses on each call).
+  /// plain number or word. Empty for other kinds; a choice made by hand
+  /// without it draws its options as plain texts.
   std::vector<Distribution> nested;
   /// Inverse CDF: the value (as text, ready for apply_key) at quantile u ∈ [0, 1).
   /// For choice/grid, option floor(u·n).
