@@ -178,7 +178,7 @@ set(SLIPBENCH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/tests/data)
 # every build, since /tmp may be emptied between builds.
 string(MD5 SLIPBENCH_BUILD_HASH ${CMAKE_BINARY_DIR})
 string(SUBSTRING ${SLIPBENCH_BUILD_HASH} 0 4 SLIPBENCH_BUILD_HASH)
-set(SLIPBENCH_TEST_TMPDIR /tmp/sb-${SLIPBENCH_BUILD_HASH})
+set(SLIPBENCH_TEST_TMPDIR /tmp/s${SLIPBENCH_BUILD_HASH})
 file(MAKE_DIRECTORY ${SLIPBENCH_TEST_TMPDIR})
 add_custom_target(test_tmpdir ALL COMMAND ${CMAKE_COMMAND} -E make_directory ${SLIPBENCH_TEST_TMPDIR})
 function(slipbench_test name)
