@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -47,6 +48,19 @@ int lines(const std::string& s) {
 }
 
 const std::string kStudies = std::string(SLIPBENCH_TEST_DATA) + "/../../studies/";
+
+// The width a line takes on the user's terminal, with each path the user
+// typed counted as its file name only: the report must fit 100 columns
+// whatever directory the checkout or the output lives in (CI clones to a
+// longer path than a developer's).
+std::size_t width(std::string line, const std::vector<std::string>& paths) {
+  for (const std::string& p : paths) {
+    const std::string name = std::filesystem::path(p).filename().string();
+    for (std::size_t at; (at = line.find(p)) != std::string::npos;)
+      line.replace(at, p.size(), name);
+  }
+  return line.size();
+}
 
 }  // namespace
 
@@ -138,19 +152,18 @@ TEST(Cli, FailedRunExitsOneAndStillWritesItsFile) {
 // terminal), every stratum with --full, the same JSON either way.
 TEST(Cli, ReportIsCompactByDefaultAndFullOnRequest) {
   const std::string out = testing::TempDir() + "/compact.h5";
-  const std::string study = kStudies + "falsify_example.ini --runs 40 --quiet --force --out " + out;
-  const Result r = run("run " + study);
+  const std::string ini = kStudies + "falsify_example.ini";
+  const Result r = run("run " + ini + " --runs 40 --quiet --force --out " + out);
   ASSERT_TRUE(r.status == 0 || r.status == 1) << r.err;
   // The first two lines are run's own summary (within 100 columns too); the
   // report follows.
   const std::size_t nl2 = r.out.find('\n', r.out.find('\n') + 1);
-  EXPECT_LE(r.out.find('\n'), 100u) << r.out;
-  EXPECT_LE(nl2 - r.out.find('\n') - 1, 100u) << r.out;
+  for (std::size_t start = 0, nl; (nl = r.out.find('\n', start)) != std::string::npos;
+       start = nl + 1)
+    EXPECT_LE(width(r.out.substr(start, nl - start), {ini, out}), 100u)
+        << r.out.substr(start, nl - start);
   const std::string report = r.out.substr(nl2 + 1);
   EXPECT_LE(lines(report), 40) << report;
-  std::size_t start = 0;
-  for (std::size_t nl; (nl = report.find('\n', start)) != std::string::npos; start = nl + 1)
-    EXPECT_LE(nl - start, 100u) << report.substr(start, nl - start);
   EXPECT_NE(report.find("(--full lists all "), std::string::npos) << report;
   EXPECT_NE(report.find("; figures: slipbench plot "), std::string::npos) << report;
   const Result again = run("report " + out);
@@ -173,7 +186,7 @@ TEST(Cli, ReportIsCompactByDefaultAndFullOnRequest) {
   EXPECT_GT(strata, 1u);
   EXPECT_EQ(rows, strata) << full.out;
 
-  const Result run_full = run("run " + study + " --full");
+  const Result run_full = run("run " + ini + " --runs 40 --quiet --force --out " + out + " --full");
   EXPECT_NE(run_full.out.find("Per stratum, among ok runs"), std::string::npos) << run_full.out;
   const Result both = run("report " + out + " --full --compare path.kind");
   EXPECT_EQ(both.status, 2);
