@@ -92,7 +92,11 @@ add_library(slipbench_core
   src/report/compare.cpp
   src/stats/paired_stats.cpp
   src/stats/statistics.cpp
-  src/run/runner.cpp
+  src/run/sample.cpp
+  src/run/drive.cpp
+  src/run/front_end.cpp
+  src/run/replay.cpp
+  src/run/boundary.cpp
   src/run/engine.cpp
   src/run/falsify.cpp
   src/run/estimate.cpp
@@ -255,6 +259,8 @@ add_test(NAME readme
 set_tests_properties(readme PROPERTIES LABELS "slow;readme")
 slipbench_test(fault_test tests/sim/fault_test.cpp)
 slipbench_test(hardening2_test tests/run/hardening2_test.cpp)
+slipbench_test(strategy_test tests/run/strategy_test.cpp)
+target_link_libraries(strategy_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(falsify_test tests/run/falsify_test.cpp)
 add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})

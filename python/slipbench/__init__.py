@@ -304,6 +304,7 @@ def run(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
         _threads(threads), bool(progress), bool(resume), bool(force), si, sn,
     )
+    s.pop("json")  # run has none: its result is the report
     s["report"] = report_json(s["out"])
     return s["out"], s
 
@@ -333,7 +334,7 @@ def falsify(
     """Searches the study's distributions for the worst value of a /runs
     metric (``slipbench falsify``). Returns (path, summary): the run counts
     and ``falsify``, the result as ``slipbench falsify --json`` gives it, and
-    ``line``, the sentence the command prints."""
+    ``text``, what the command prints after its first line."""
     text, is_path = _study(study)
     if not text:
         raise ValueError("falsify: give a study file (its distributions are searched)")
@@ -346,7 +347,7 @@ def falsify(
                                                      "expected a finite number"),
         _threads(threads), bool(progress), bool(resume), bool(force),
     )
-    s["falsify"] = json.loads(s.pop("falsify_json"))["falsify"]
+    s["falsify"] = json.loads(s.pop("json"))["falsify"]
     return s["out"], s
 
 
@@ -384,7 +385,7 @@ def estimate(
         0 if budget is None else _budget(budget),
         _threads(threads), bool(progress), bool(resume), bool(force),
     )
-    s["estimate"] = json.loads(s.pop("estimate_json"))
+    s["estimate"] = json.loads(s.pop("json"))
     return s["out"], s
 
 

@@ -21,11 +21,14 @@
 #include <vector>
 
 #include "io/results_file_internal.hpp"
+#include "run/front_end.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
+#include "slipbench/run/boundary.hpp"
 #include "slipbench/run/estimate.hpp"
 #include "slipbench/run/falsify.hpp"
+#include "slipbench/run/replay.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/default_study.hpp"
@@ -171,7 +174,49 @@ bool parse_shard(const std::string& s, int& i, int& n) {
   } catch (...) {
     return false;
   }
-  return n >= 1 && i >= 0 && i < n;
+  return true;  // the range is the front end's check (run/front_end.hpp)
+}
+
+/// Drives a prepared command with SIGINT and SIGTERM caught for a clean
+/// stop, and prints what it did: its summary (or its JSON with --json), the
+/// warnings, and how to continue if it was interrupted. Returns 130 if it
+/// was, else 0.
+int drive_and_print(PreparedCommand& pc, bool json, RunSummary& sum) {
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
+  sum = pc.run();
+  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
+  const std::string& out = pc.options().out;
+  const std::string js = json ? pc.strategy().summary_json(sum, out) : std::string();
+  if (!js.empty())
+    std::cout << js << "\n";
+  else
+    std::cout << "slipbench " << pc.info().command << ": " << pc.source() << " -> " << out << "\n"
+              << pc.strategy().summary_text(sum) << "\n";
+  if (!sum.interrupted) return 0;
+  // Beside the summary, on stderr after JSON (stdout stays one JSON object).
+  (js.empty() ? std::cout : std::cerr)
+      << "interrupted: continue with  slipbench " << pc.info().command << " ... --out " << out
+      << " --resume\n";
+  return 130;
+}
+
+/// The request of a study command: the engine's options shared by run,
+/// falsify and estimate (--threads, --resume, --force, --quiet; the
+/// process's stop token).
+CommandRequest request(const std::string& command, const po::variables_map& vm, StudyFile file,
+                       const std::string& study, const std::string& out, int threads) {
+  CommandRequest r;
+  r.command = command;
+  r.file = std::move(file);
+  r.study_path = study;
+  r.out = out;
+  r.threads = threads;
+  r.resume = vm.count("resume") > 0;
+  r.force = vm.count("force") > 0;
+  r.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
+  r.stop = process_stop();
+  return r;
 }
 
 int cmd_run(const std::vector<std::string>& args) {
@@ -210,35 +255,17 @@ int cmd_run(const std::vector<std::string>& args) {
     f.set("study.seed", std::to_string(seed), "--seed");
   }
   for (const auto& s : sets) apply_override(f, s);
-  const Study st = make_study(f);
-  RunOptions o;
-  o.out = out.empty() ? st.name + ".h5" : out;
-  if (!study.empty()) o.inputs.push_back(study);
-  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
-  o.threads = threads;
-  if (!shard.empty() && !parse_shard(shard, o.shard_i, o.shard_n))
+  CommandRequest req = request("run", vm, std::move(f), study, out, threads);
+  req.method = "sample";
+  if (!shard.empty() && !parse_shard(shard, req.shard_i, req.shard_n))
     throw InputError("--shard '" + shard + "': expected I/N with 0 <= I < N");
-  o.resume = vm.count("resume") > 0;
-  o.force = vm.count("force") > 0;
-  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
-  o.stop = process_stop();
-  signal(SIGINT, on_signal);
-  signal(SIGTERM, on_signal);
-  const RunSummary sum = run_study(st, o);
-  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
-  // Two lines, so that the output fits 100 columns (the report does too).
-  std::cout << "slipbench run: " << f.source << " -> " << o.out << "\n  " << sum.written << " of "
-            << sum.planned << " runs (" << sum.computed << " now, " << sum.already
-            << " from before), " << sum.failed << " not ok, " << fmt(sum.wall_seconds, "%.1f")
-            << " s wall\n";
-  if (sum.interrupted) {
-    std::cout << "interrupted: continue with  slipbench run ... --out " << o.out << " --resume\n";
-    return 130;
-  }
-  const ResultsReader r(o.out);
+  PreparedCommand pc(std::move(req));
+  RunSummary sum;
+  if (drive_and_print(pc, false, sum) != 0) return 130;
+  const ResultsReader r(pc.options().out);
   ReportOptions ro;
   ro.full = vm.count("full") > 0;
-  ro.file = o.out;
+  ro.file = pc.options().out;
   write_report(std::cout, r, ro);
   return sum.failed ? 1 : 0;
 }
@@ -415,25 +442,6 @@ StudyFile study_with_overrides(const std::string& path, const po::variables_map&
   return f;
 }
 
-/// The engine options of falsify and estimate (--threads, --resume, --force,
-/// --quiet) writing `out` from the study file `study`; catches SIGINT and
-/// SIGTERM for a clean stop.
-RunOptions writer_options(const po::variables_map& vm, const std::string& out,
-                          const std::string& study, int threads) {
-  RunOptions o;
-  o.out = out;
-  o.inputs.push_back(study);
-  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
-  o.threads = threads;
-  o.resume = vm.count("resume") > 0;
-  o.force = vm.count("force") > 0;
-  o.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
-  o.stop = process_stop();
-  signal(SIGINT, on_signal);
-  signal(SIGTERM, on_signal);
-  return o;
-}
-
 int cmd_falsify(const std::vector<std::string>& args) {
   po::options_description opts("falsify options");
   std::vector<std::string> sets;
@@ -470,34 +478,18 @@ int cmd_falsify(const std::vector<std::string>& args) {
     throw InputError("falsify: give a study file (its distributions are searched)");
   fo.require_lemma1 = parse_require(require, "--require");
   fo.minimize = vm.count("minimize") > 0;
+  // An explicit NaN is no threshold (NaN in FalsifyOptions means the default).
   if (vm.count("threshold")) {
-    if (!std::isfinite(threshold)) throw InputError("--threshold: expected a finite number");
+    if (std::isnan(threshold)) throw InputError("--threshold: expected a finite number");
     fo.threshold = threshold;
   }
-  const StudyFile f = study_with_overrides(study, vm, seed, sets);
-  const Study st = make_study(f);
-  check_falsify(st, fo);
-  const RunOptions o =
-      writer_options(vm, out.empty() ? st.name + ".falsify.h5" : out, study, threads);
+  CommandRequest req =
+      request("falsify", vm, study_with_overrides(study, vm, seed, sets), study, out, threads);
+  req.method = fo.method;
+  req.options = fo;
+  PreparedCommand pc(std::move(req));
   RunSummary sum;
-  const FalsifySummary fs = falsify(st, fo, o, &sum);
-  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
-  if (vm.count("json")) {
-    std::cout << "{" << falsify_json(fs) << ", \"out\": \"" << o.out
-              << "\", \"interrupted\": " << (sum.interrupted ? "true" : "false")
-              << ", \"wall_seconds\": " << fmt(sum.wall_seconds, "%.3f") << "}\n";
-  } else {
-    std::cout << "slipbench falsify: " << f.source << " -> " << o.out << "\n  " << sum.written
-              << " evaluations (" << sum.computed << " now, " << sum.already << " from before), "
-              << fmt(sum.wall_seconds, "%.1f") << " s wall\n";
-    std::cout << falsify_line(fs) << "\n";
-  }
-  if (sum.interrupted) {
-    std::cerr << "interrupted: continue with  slipbench falsify ... --out " << o.out
-              << " --resume\n";
-    return 130;
-  }
-  return 0;
+  return drive_and_print(pc, vm.count("json") > 0, sum);
 }
 
 int cmd_estimate(const std::vector<std::string>& args) {
@@ -535,80 +527,17 @@ int cmd_estimate(const std::vector<std::string>& args) {
   }
   if (study.empty())
     throw InputError("estimate: give a study file (its distributions are integrated over)");
-  if (eo.event.empty()) throw InputError("estimate: --event 'METRIC > X' is required");
   eo.require_lemma1 = parse_require(require, "--require");
+  // Given, 0 is refused (not given, the options' 0 means no limit).
   if (vm.count("budget") && eo.budget < 1)
     throw InputError("--budget " + std::to_string(eo.budget) + ": expected an integer >= 1");
-  const StudyFile f = study_with_overrides(study, vm, seed, sets);
-  const Study st = make_study(f);
-  check_estimate(st, eo);
-  const RunOptions o =
-      writer_options(vm, out.empty() ? st.name + ".estimate.h5" : out, study, threads);
+  CommandRequest req =
+      request("estimate", vm, study_with_overrides(study, vm, seed, sets), study, out, threads);
+  req.method = eo.method;
+  req.options = eo;
+  PreparedCommand pc(std::move(req));
   RunSummary sum;
-  const EstimateResult r = estimate(st, eo, o, &sum);
-  for (const auto& w : sum.warnings) std::cerr << "slipbench: warning: " << w << "\n";
-  if (sum.interrupted) {
-    if (vm.count("json"))
-      std::cout << estimate_json(r, sum, o.out) << "\n";
-    else
-      std::cout << "slipbench estimate: " << f.source << " -> " << o.out << ": interrupted after "
-                << sum.written << " simulations\n";
-    std::cerr << "interrupted: continue with  slipbench estimate ... --out " << o.out
-              << " --resume\n";
-    return 130;
-  }
-  if (vm.count("json")) {
-    std::cout << estimate_json(r, sum, o.out) << "\n";
-    return 0;
-  }
-  const std::string ev = "P(" + r.options.metric + (r.options.greater ? " > " : " < ") +
-                         fmt(r.options.threshold) +
-                         (r.options.require_lemma1 ? " and Lemma 1's requirements held)" : ")");
-  std::cout << "slipbench estimate: " << f.source << " -> " << o.out << "\n  " << r.simulations
-            << " simulations (" << sum.computed << " now), " << fmt(sum.wall_seconds, "%.1f")
-            << " s wall\n";
-  if (r.budget_exhausted && r.options.method == "subset") {
-    std::cout << ev << ": not estimated: the budget of " << r.options.budget
-              << " simulations ran out; p < " << fmt(r.upper, "%.3g")
-              << " (approximate 95% bound from the levels finished)\n";
-  } else if (r.reached) {
-    const bool crude = r.options.method == "crude" || r.not_rare;
-    std::cout << ev << " = " << fmt(r.p, "%.4g") << ", CoV " << fmt(r.cov, "%.3f") << " ("
-              << (crude ? "crude Monte Carlo" : "subset simulation");
-    if (crude && (r.options.method == "crude" || r.strata.size() == 1))
-      std::cout << ", 95% CI [" << fmt(r.ci_lo, "%.4g") << ", " << fmt(r.ci_hi, "%.4g") << "]";
-    std::cout << ")\n";
-    if (r.options.method == "crude" && r.budget_exhausted)
-      std::cout << "  from " << r.simulations << " points, the budget (not --per-level "
-                << r.options.per_level << ")\n";
-    if (r.not_rare)
-      std::cout << "  the event is not rare (p >= p0 = " << fmt(r.options.p0)
-                << " at level 0): subset simulation is crude Monte Carlo here\n";
-    if (r.options.method == "subset" && !r.not_rare && r.cov > 0)
-      std::cout << "  crude Monte Carlo would need (1 - p)/(p CoV^2) = "
-                << fmt((1 - r.p) / (r.p * r.cov * r.cov), "%.3g") << " simulations for this CoV\n";
-  } else if (r.p > 0) {
-    std::cout << ev << ": " << fmt(r.p, "%.4g")
-              << " from the strata that reached the event; some did not, so p < "
-              << fmt(r.upper, "%.3g") << " (approximate 95% bound)\n";
-  } else {
-    std::cout << ev << ": no sample reached the event; p < " << fmt(r.upper, "%.3g")
-              << " (approximate 95% bound), not an estimate\n";
-    for (const EstimateStratum& stt : r.strata)
-      if (stt.stalled)
-        std::cout << "  " << (r.strata.size() > 1 ? stt.label + ": " : "")
-                  << "the levels' thresholds stalled (largest " << r.options.metric << " seen "
-                  << fmt(stt.max_value) << "): the event looks out of reach\n";
-  }
-  if (r.strata.size() > 1)
-    for (const EstimateStratum& stt : r.strata)
-      std::cout << "  " << stt.label << " (weight " << fmt(stt.weight, "%.3g") << "): "
-                << (!stt.finished ? "not finished (budget), p < " + fmt(stt.upper, "%.3g")
-                    : stt.reached ? fmt(stt.p, "%.4g") + ", CoV " + fmt(stt.cov, "%.3f") +
-                                        (stt.not_rare ? " (not rare: crude Monte Carlo)" : "")
-                                  : "not reached, p < " + fmt(stt.upper, "%.3g"))
-                << ", " << stt.simulations << " simulations\n";
-  return 0;
+  return drive_and_print(pc, vm.count("json") > 0, sum);
 }
 
 /// `slipbench plot ...` is `python3 -m slipbench.plot ...` (python/slipbench/

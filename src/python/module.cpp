@@ -26,11 +26,13 @@
 #include <sstream>
 #include <thread>
 
+#include "run/front_end.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/run/estimate.hpp"
 #include "slipbench/run/falsify.hpp"
+#include "slipbench/run/replay.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/default_study.hpp"
@@ -106,20 +108,40 @@ py::dict summary_dict(const RunSummary& s, const std::string& out) {
   return d;
 }
 
-RunOptions writer_options(const std::string& out, const std::string& study, bool is_path,
-                          int threads, bool progress, bool resume, bool force) {
-  // Before the engine looks at `out` and `out`.journal by name (a NUL
-  // would make them name another file), with the library's message.
-  check_path(out);
-  RunOptions o;
-  o.out = out;
-  if (is_path) o.inputs.push_back(study);
-  if (threads < 0) throw InputError("threads=" + std::to_string(threads) + ": expected >= 1");
-  o.threads = threads;
-  o.progress = progress;
-  o.resume = resume;
-  o.force = force;
-  return o;
+/// The request of a study command from the keyword arguments the Python
+/// layer checked for type (python/slipbench/__init__.py); every check of a
+/// value is the front end's (run/front_end.hpp), as for the CLI.
+CommandRequest request(const std::string& command, const std::string& study, bool is_path,
+                       bool default_study, const std::vector<std::string>& overrides,
+                       const std::string& out, int threads, bool progress, bool resume,
+                       bool force) {
+  CommandRequest r;
+  r.command = command;
+  r.file = study_of(study, is_path, default_study, overrides);
+  if (is_path) r.study_path = study;
+  r.out = out;
+  r.threads = threads;
+  r.progress = progress;
+  r.resume = resume;
+  r.force = force;
+  return r;
+}
+
+/// Drives a prepared command on a worker thread (Ctrl-C stops it cleanly,
+/// then raises KeyboardInterrupt) and returns its summary with `text`, what
+/// the command prints, and `json`, its --json (if it has one).
+py::dict drive_py(CommandRequest req) {
+  const StopToken stop = req.stop;
+  PreparedCommand pc(std::move(req));
+  bool interrupted = false;
+  const RunSummary sum = interruptible(
+      stop, [&] { return pc.run(); }, interrupted);
+  const std::string& out = pc.options().out;
+  if (interrupted || sum.interrupted) raise_interrupted("slipbench." + pc.info().command, out);
+  py::dict d = summary_dict(sum, out);
+  d["text"] = pc.strategy().summary_text(sum);
+  d["json"] = pc.strategy().summary_json(sum, out);
+  return d;
 }
 
 /// The trajectory's columns as float64 arrays (kTrajectoryColumns order).
@@ -159,26 +181,18 @@ py::tuple simulate_py(const std::string& study, bool is_path,
 }
 
 py::dict run_py(const std::string& study, bool is_path, const std::vector<std::string>& overrides,
-                const std::string& out_arg, int threads, bool progress, bool resume, bool force,
+                const std::string& out, int threads, bool progress, bool resume, bool force,
                 int shard_i, int shard_n) {
-  const StudyFile f = study_of(study, is_path, true, overrides);
-  const Study st = make_study(f);
-  RunOptions o = writer_options(out_arg.empty() ? st.name + ".h5" : out_arg, study, is_path,
-                                threads, progress, resume, force);
-  if (shard_n < 1 || shard_i < 0 || shard_i >= shard_n)
-    throw InputError("shard=(" + std::to_string(shard_i) + ", " + std::to_string(shard_n) +
-                     "): expected (I, N) with 0 <= I < N");
-  o.shard_i = shard_i;
-  o.shard_n = shard_n;
-  bool interrupted = false;
-  const RunSummary sum = interruptible(
-      o.stop, [&] { return run_study(st, o); }, interrupted);
-  if (interrupted || sum.interrupted) raise_interrupted("slipbench.run", o.out);
-  return summary_dict(sum, o.out);
+  CommandRequest r =
+      request("run", study, is_path, true, overrides, out, threads, progress, resume, force);
+  r.method = "sample";
+  r.shard_i = shard_i;
+  r.shard_n = shard_n;
+  return drive_py(std::move(r));
 }
 
 py::dict falsify_py(const std::string& study, bool is_path,
-                    const std::vector<std::string>& overrides, const std::string& out_arg,
+                    const std::vector<std::string>& overrides, const std::string& out,
                     const std::string& objective, bool minimize, const std::string& require,
                     long budget, const std::string& method, double threshold, int threads,
                     bool progress, bool resume, bool force) {
@@ -188,28 +202,16 @@ py::dict falsify_py(const std::string& study, bool is_path,
   fo.require_lemma1 = parse_require(require, "require");
   fo.budget = budget;
   fo.method = method;
-  if (!std::isnan(threshold)) {
-    if (!std::isfinite(threshold)) throw InputError("threshold: expected a finite number");
-    fo.threshold = threshold;
-  }
-  const StudyFile f = study_of(study, is_path, false, overrides);
-  const Study st = make_study(f);
-  check_falsify(st, fo);
-  RunOptions o = writer_options(out_arg.empty() ? st.name + ".falsify.h5" : out_arg, study, is_path,
-                                threads, progress, resume, force);
-  RunSummary sum;
-  bool interrupted = false;
-  const FalsifySummary fs = interruptible(
-      o.stop, [&] { return falsify(st, fo, o, &sum); }, interrupted);
-  if (interrupted || sum.interrupted) raise_interrupted("slipbench.falsify", o.out);
-  py::dict d = summary_dict(sum, o.out);
-  d["falsify_json"] = "{" + falsify_json(fs) + "}";
-  d["line"] = falsify_line(fs);
-  return d;
+  fo.threshold = threshold;  // NaN: the default (None)
+  CommandRequest r =
+      request("falsify", study, is_path, false, overrides, out, threads, progress, resume, force);
+  r.method = method;
+  r.options = fo;
+  return drive_py(std::move(r));
 }
 
 py::dict estimate_py(const std::string& study, bool is_path,
-                     const std::vector<std::string>& overrides, const std::string& out_arg,
+                     const std::vector<std::string>& overrides, const std::string& out,
                      const std::string& event, const std::string& require,
                      const std::string& method, double p0, long per_level, long budget, int threads,
                      bool progress, bool resume, bool force) {
@@ -219,23 +221,12 @@ py::dict estimate_py(const std::string& study, bool is_path,
   eo.method = method;
   eo.p0 = p0;
   eo.per_level = per_level;
-  if (budget < 0)
-    throw InputError("budget=" + std::to_string(budget) + ": expected an integer >= 1 or None");
-  eo.budget = budget;
-  if (eo.event.empty()) throw InputError("estimate: event='METRIC > X' is required");
-  const StudyFile f = study_of(study, is_path, false, overrides);
-  const Study st = make_study(f);
-  check_estimate(st, eo);
-  RunOptions o = writer_options(out_arg.empty() ? st.name + ".estimate.h5" : out_arg, study,
-                                is_path, threads, progress, resume, force);
-  RunSummary sum;
-  bool interrupted = false;
-  const EstimateResult r = interruptible(
-      o.stop, [&] { return estimate(st, eo, o, &sum); }, interrupted);
-  if (interrupted || sum.interrupted) raise_interrupted("slipbench.estimate", o.out);
-  py::dict d = summary_dict(sum, o.out);
-  d["estimate_json"] = estimate_json(r, sum, o.out);
-  return d;
+  eo.budget = budget;  // 0: None (no limit)
+  CommandRequest r =
+      request("estimate", study, is_path, false, overrides, out, threads, progress, resume, force);
+  r.method = method;
+  r.options = eo;
+  return drive_py(std::move(r));
 }
 
 /// A results file's metadata (ResultsMeta, its row count and its stored

@@ -384,6 +384,9 @@ long Engine::already() const {
 bool Engine::done(long index) const {
   return impl_->find_done(index) != nullptr;
 }
+long Engine::of_shard() const {
+  return impl_->of_shard;
+}
 long Engine::finished() const {
   return static_cast<long>(impl_->done.size());
 }
@@ -392,15 +395,14 @@ void Engine::set_status(std::string status) {
 }
 
 bool Engine::evaluate_blocks(long n, const std::function<bool(long, Proposal&)>& propose,
-                             const std::function<void(long, const unsigned char*)>& take) {
+                             const std::function<void(const RowBlock&)>& take) {
   std::vector<unsigned char> rows;
   for (long first = 0; first < n; first += kBlockPositions) {
     const long m = std::min(kBlockPositions, n - first);
     if (!evaluate(
             m, [&](long k, Proposal& p) { return propose(first + k, p); }, &rows))
       return false;
-    for (long k = 0; k < m; ++k)
-      take(first + k, rows.data() + static_cast<std::size_t>(k) * impl_->rs);
+    take(RowBlock{impl_->schema, first, m, rows.data(), first + m == n});
   }
   return true;
 }
@@ -500,7 +502,9 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
                                  " coordinates for " + std::to_string(m.study.dimensions()) +
                                  " random keys");
         if (const auto* d = m.find_done(p.index)) {
-          // Done before (resume): the stored row, if it is this proposal's.
+          // Done before (resume): nothing to do for a fixed plan; else the
+          // stored row, if it is this proposal's.
+          if (!rows) continue;
           long idx = 0;
           bool read = false;
           {
@@ -544,8 +548,10 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   m.done.insert(m.done.end(), journaled.begin(), journaled.end());
   std::sort(m.done.begin(), m.done.end());
   // The line ends when the strategy is done with the engine (finish), not
-  // after each call, unless a message follows now.
-  const bool stopped = taken.load() < n || m.opt.stop.stop_requested();
+  // after each call, unless a message follows now. Stopped means: some
+  // position was never taken (a stop request after the last one was taken
+  // leaves every row made, and the strategy is told them all).
+  const bool stopped = taken.load() < n;
   if (writer_error || worker_error || stopped) m.end_progress();
   if (writer_error) {
     try {

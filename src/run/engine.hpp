@@ -41,17 +41,11 @@
 
 #include "io/results_file_internal.hpp"
 #include "slipbench/io/results_file.hpp"
-#include "slipbench/run/runner.hpp"
+#include "slipbench/run/engine_types.hpp"
+#include "slipbench/run/strategy.hpp"
 #include "slipbench/study/sampling.hpp"
 
 namespace slipbench {
-
-/// One evaluation a strategy asks for.
-struct Proposal {
-  long index = 0;               ///< its row's `index`: unique, < the plan's size
-  std::vector<double> u;        ///< point of [0, 1)^study.dimensions()
-  std::vector<double> columns;  ///< the strategy's own columns (Engine's `columns`)
-};
 
 /// The fields of run `index` at point `u` (run_fields of the scenario and its
 /// record). A scenario the keys reject is the outcome invalid_scenario, an
@@ -109,6 +103,8 @@ class Engine {
   Engine& operator=(const Engine&) = delete;
 
   const RowSchema& schema() const;
+  /// Runs of this shard below the plan's size (the most there can be).
+  long of_shard() const;
   /// True once --resume found every planned run of this shard in the earlier
   /// results file and no journal: nothing to do, and finish() leaves the
   /// file exactly as it is.
@@ -121,23 +117,25 @@ class Engine {
   long finished() const;
 
   /// Evaluates positions k = 0, ..., n − 1: propose(k, p) fills p and returns
-  /// true, or returns false to skip k (the fixed samplers skip runs of
-  /// another shard or already done). Positions are taken in increasing order
-  /// by the workers (dynamic dispatch). If `rows` is given, it is resized to
-  /// n rows and row k receives position k's row (a skipped position: zeros).
-  /// Returns false if stopped by RunOptions::stop before every position was
+  /// true, or returns false to skip k. Positions are taken in increasing
+  /// order by the workers (dynamic dispatch). If `rows` is given, it is
+  /// resized to n rows and row k receives position k's row (a skipped
+  /// position: zeros); a proposal of a run done before (resume) gets its
+  /// stored row, its point checked against the proposal's. Without `rows`
+  /// such a proposal is skipped (a fixed plan needs no row back). Returns
+  /// false if stopped by RunOptions::stop before every position was
   /// evaluated. Throws as described above.
   bool evaluate(long n, const std::function<bool(long, Proposal&)>& propose,
                 std::vector<unsigned char>* rows = nullptr);
 
   /// As evaluate, in blocks of at most kBlockPositions positions, handing
-  /// position k's row to take(k, row) in position order once its block is
-  /// done. Memory is one block of rows whatever n is, so a budget of 1e8 or
+  /// each block's rows to take in position order once the block is done
+  /// (RowBlock::last on the last). Memory is one block of rows whatever n is, so a budget of 1e8 or
   /// a subset level of 1e6 points is never held as rows at once (issue 21,
   /// point 2). Returns false if stopped; the rows of the block under way
   /// are then journaled but not handed on.
   bool evaluate_blocks(long n, const std::function<bool(long, Proposal&)>& propose,
-                       const std::function<void(long, const unsigned char*)>& take);
+                       const std::function<void(const RowBlock&)>& take);
 
   /// A status the progress line shows instead of an ETA against `planned`
   /// (which an adaptive strategy only bounds), e.g. "stratum 2/4, level 3".

@@ -12,8 +12,10 @@
 
 #include "run/engine.hpp"
 #include "run/falsify_internal.hpp"
+#include "run/summary_text.hpp"
 #include "search/subset.hpp"
 #include "slipbench/run/falsify.hpp"
+#include "slipbench/run/strategy.hpp"
 #include "slipbench/stats/statistics.hpp"
 #include "slipbench/study/rng.hpp"
 #include "util/text.hpp"
@@ -72,6 +74,7 @@ EstimateMethod estimate_method(const std::string& word) {
 }
 
 void check_estimate(const Study& study, EstimateOptions& o) {
+  if (o.event.empty()) throw InputError("estimate: --event 'METRIC > X' is required");
   // --event 'METRIC > X' (>=, <, <= too). Messages quote an excerpt of it.
   const std::string e = text::excerpt(o.event);
   std::size_t at = std::string::npos, len = 1;
@@ -149,258 +152,339 @@ std::string estimate_strategy(const EstimateOptions& o) {
   return os.str();
 }
 
-EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions& ro,
-                        RunSummary* run_summary) {
-  check_estimate(study, o);
-  const EstimateMethod method = estimate_method(o.method);
-  if (ro.shard_n != 1) throw InputError("estimate: --shard is for `run` only");
-  const std::vector<ChoiceDim> choices = choice_dims(study);
-  long n_strata = 1;
-  if (method == EstimateMethod::kSubset)
-    for (const ChoiceDim& c : choices) n_strata *= static_cast<long>(c.options);
-  // Crude Monte Carlo's points: per_level, or fewer within the budget.
-  const long n_crude = o.budget > 0 ? std::min(o.per_level, o.budget) : o.per_level;
-  const long planned = method == EstimateMethod::kCrude
-                           ? n_crude
-                           : n_strata * o.per_level * static_cast<long>(kMaxLevels);
-  Engine engine(study, ro, estimate_strategy(o), {"stratum", "level", "chain", "weight"}, planned);
-  const RowSchema& schema = engine.schema();
-  const std::size_t rs = schema.row_size();
-  const int f_metric = schema.find(o.metric);
+namespace {
 
-  // A finished file is re-read: the same algorithm replays on its rows,
-  // read block by block (indices are given out in order, 0, 1, 2, ..., so
-  // run i is row i of /runs).
-  std::unique_ptr<ResultsReader> stored;
-  if (engine.complete_already()) stored = std::make_unique<ResultsReader>(ro.out);
-  // Evaluates positions 0..n-1 (in blocks: memory is one block of rows) and
-  // hands each row to take(k, row) in order; false if stopped.
-  auto evaluate = [&](long n, const std::function<bool(long, Proposal&)>& propose,
-                      const std::function<void(long, const unsigned char*)>& take) {
-    if (!stored) return engine.evaluate_blocks(n, propose, take);
-    std::vector<unsigned char> buf;
-    Proposal p;
-    for (long first = 0; first < n; first += Engine::kBlockPositions) {
-      const long m = std::min(Engine::kBlockPositions, n - first);
-      propose(first, p);
-      const long i0 = p.index;
-      if (i0 < 0 || i0 + m > stored->rows())
-        throw InputError(ro.out + ": run " + std::to_string(i0 + m - 1) +
-                         " of the estimation is missing (damaged file)");
-      stored->read(i0, m, buf);
-      for (long k = 0; k < m; ++k) {
-        const unsigned char* row = buf.data() + static_cast<std::size_t>(k) * rs;
-        if (schema.index(row) != i0 + k)
-          throw InputError(ro.out + ": run " + std::to_string(i0 + k) +
-                           " of the estimation is missing (damaged file)");
-        take(first + k, row);
+/// What subset and crude share: the options (checked), the event's g, the
+/// strata found, /levels, the result combined and its words.
+class EstimateStrategy : public Strategy {
+ public:
+  EstimateStrategy(const Study& study, const EstimateOptions& o, const RunOptions& run)
+      : study_(study), o_(checked(study, o, run)), method_(estimate_method(o_.method)) {
+    res_.options = o_;
+    f_metric_ = RowSchema::standard().find(o_.metric);
+    b_ = o_.greater ? o_.threshold : -o_.threshold;
+    dim_ = static_cast<int>(study.dimensions());
+  }
+
+  std::string identity() const override { return estimate_strategy(o_); }
+  std::vector<std::string> columns() const override {
+    return {"stratum", "level", "chain", "weight"};
+  }
+  std::string status() const override { return status_; }
+
+  void extra(ResultsWriter& w) const override {
+    w.add_table(
+        "levels", {"stratum", "level", "threshold", "p", "above", "gamma", "cov"}, levels_table_,
+        {{"event", o_.event}, {"method", o_.method}, {"require", require_name(o_.require_lemma1)}});
+  }
+
+  /// The strata combined: Σ w p, Var = Σ w² (p cov)²; a stratum without the
+  /// event adds its bound to the upper bound only.
+  EstimateResult result() const {
+    EstimateResult res = res_;
+    res.simulations = used_;
+    double var = 0;
+    res.reached = !res.strata.empty();
+    for (const EstimateStratum& st : res.strata) {
+      if (st.reached) {
+        res.p += st.weight * st.p;
+        var += std::pow(st.weight * st.p * st.cov, 2);
+        res.upper += st.weight * (method_ == EstimateMethod::kCrude ? st.upper
+                                  : st.not_rare                     ? st.ci_hi
+                                                                    : st.p * (1 + 2 * st.cov));
+      } else {
+        res.reached = false;
+        res.upper += st.weight * st.upper;
       }
     }
-    return true;
-  };
-  auto g_of = [&](const unsigned char* row) {
-    const double v = schema.number(row, f_metric);
-    if (std::isnan(v) || (o.require_lemma1 && !lemma1_requirements_held(schema, row)))
-      return -std::numeric_limits<double>::infinity();
-    return o.greater ? v : -v;
-  };
-  const double b = o.greater ? o.threshold : -o.threshold;
-  const int dim = static_cast<int>(study.dimensions());
+    res.cov = res.p > 0 ? std::sqrt(var) / res.p : 0;
+    res.not_rare = !res.strata.empty() && method_ == EstimateMethod::kSubset;
+    for (const EstimateStratum& st : res.strata) res.not_rare = res.not_rare && st.not_rare;
+    if (res.not_rare && res.strata.size() == 1) {
+      res.ci_lo = res.strata[0].ci_lo;
+      res.ci_hi = res.strata[0].ci_hi;
+    }
+    return res;
+  }
 
-  EstimateResult res;
-  res.options = o;
-  std::vector<double> levels_table;  // /levels rows
-  long used = 0;
-  bool stopped = false;
-  if (method == EstimateMethod::kCrude) {
-    long hits = 0;
-    engine.set_status("crude Monte Carlo, " + std::to_string(n_crude) + " points");
-    stopped = !evaluate(
-        n_crude,
-        [&](long k, Proposal& p) {
-          p.index = k;
-          Stream s(stream_seed(study.seed, static_cast<std::uint64_t>(p.index), 16));
-          p.u.assign(dim, 0);
-          for (double& x : p.u) x = s.uniform();
-          p.columns = {0, 0, -1, 1.0 / static_cast<double>(n_crude)};
-          return true;
-        },
-        [&](long, const unsigned char* row) {
-          hits += g_of(row) > b;
-          ++used;
-        });
-    res.budget_exhausted = o.budget > 0 && o.budget < o.per_level;
-    const long n = n_crude;
-    const ClopperPearson ci = clopper_pearson(hits, n);
-    res.simulations = used;
-    res.ci_lo = ci.lo;
-    res.ci_hi = ci.hi;
+  std::string summary_text(const RunSummary& sum) const override {
+    if (sum.interrupted)
+      return "  interrupted after " + std::to_string(sum.written) + " simulations";
+    return "  " + std::to_string(used_) + " simulations (" + std::to_string(sum.computed) +
+           " now), " + fmt(sum.wall_seconds, "%.1f") + " s wall\n" + estimate_words(result());
+  }
+  std::string summary_json(const RunSummary& sum, const std::string& out) const override {
+    return estimate_json(result(), sum, out);
+  }
+
+ protected:
+  /// The event's function g: its metric (negated for '<'), −inf where the
+  /// requirements are broken or the metric is NaN; the event is g > b_.
+  double g_of(const RowSchema& schema, const unsigned char* row) const {
+    const double v = schema.number(row, f_metric_);
+    if (std::isnan(v) || (o_.require_lemma1 && !lemma1_requirements_held(schema, row)))
+      return -std::numeric_limits<double>::infinity();
+    return o_.greater ? v : -v;
+  }
+
+  const Study& study_;
+  const EstimateOptions o_;
+  const EstimateMethod method_;
+  int f_metric_ = -1, dim_ = 0;
+  double b_ = 0;
+  EstimateResult res_;
+  std::vector<double> levels_table_;  // /levels rows
+  long used_ = 0;
+  std::string status_;
+
+ private:
+  static EstimateOptions checked(const Study& study, EstimateOptions o, const RunOptions& run) {
+    check_estimate(study, o);
+    if (run.shard_n != 1) throw InputError("estimate: --shard is for `run` only");
+    return o;
+  }
+};
+
+/// crude: --per-level uniform points (fewer within the budget), one batch;
+/// p = k/N with its Clopper–Pearson interval.
+class CrudeStrategy final : public EstimateStrategy {
+ public:
+  CrudeStrategy(const Study& study, const EstimateOptions& o, const RunOptions& run)
+      : EstimateStrategy(study, o, run),
+        n_(o_.budget > 0 ? std::min(o_.per_level, o_.budget) : o_.per_level) {
+    status_ = "crude Monte Carlo, " + std::to_string(n_) + " points";
+  }
+  long planned() const override { return n_; }
+  long ask() override {
+    if (asked_) return 0;
+    asked_ = true;
+    return n_;
+  }
+  bool propose(long k, Proposal& p) const override {
+    p.index = k;
+    Stream s(stream_seed(study_.seed, static_cast<std::uint64_t>(p.index), 16));
+    p.u.assign(dim_, 0);
+    for (double& x : p.u) x = s.uniform();
+    p.columns = {0, 0, -1, 1.0 / static_cast<double>(n_)};
+    return true;
+  }
+  void tell(const RowBlock& rows) override {
+    for (long k = 0; k < rows.count; ++k) hits_ += g_of(rows.schema, rows.row(k)) > b_;
+    used_ += rows.count;
+    if (!rows.last) return;
+    res_.budget_exhausted = o_.budget > 0 && o_.budget < o_.per_level;
+    const ClopperPearson ci = clopper_pearson(hits_, n_);
+    res_.ci_lo = ci.lo;
+    res_.ci_hi = ci.hi;
     EstimateStratum st;
     st.label = "all";
-    st.simulations = used;
-    st.reached = hits > 0;
-    st.p = static_cast<double>(hits) / static_cast<double>(n);
-    st.cov = hits > 0 ? std::sqrt((1 - st.p) / (static_cast<double>(n) * st.p)) : 0;
-    st.upper = hits > 0 ? ci.hi : 1 - std::pow(0.05, 1.0 / static_cast<double>(n));
-    res.strata.push_back(st);
-    levels_table.insert(levels_table.end(), {0, 0, b, st.p, static_cast<double>(hits), 0, st.cov});
-  } else {
-    // Stratum s: its options (the last choice key varying fastest), label
-    // and probability.
-    auto stratum = [&](long s, std::vector<std::size_t>& opt) {
-      opt.assign(choices.size(), 0);
-      EstimateStratum st;
-      long r = s;
-      for (std::size_t c = choices.size(); c-- > 0;) {
-        opt[c] = static_cast<std::size_t>(r % static_cast<long>(choices[c].options));
-        r /= static_cast<long>(choices[c].options);
+    st.simulations = used_;
+    st.reached = hits_ > 0;
+    st.p = static_cast<double>(hits_) / static_cast<double>(n_);
+    st.cov = hits_ > 0 ? std::sqrt((1 - st.p) / (static_cast<double>(n_) * st.p)) : 0;
+    st.upper = hits_ > 0 ? ci.hi : 1 - std::pow(0.05, 1.0 / static_cast<double>(n_));
+    res_.strata.push_back(st);
+    levels_table_.insert(levels_table_.end(),
+                         {0, 0, b_, st.p, static_cast<double>(hits_), 0, st.cov});
+  }
+
+ private:
+  const long n_;
+  bool asked_ = false;
+  long hits_ = 0;
+};
+
+/// subset: subset simulation (search/subset.hpp) in the standard normal
+/// space, one per stratum of the choice keys' options, a level per batch.
+class SubsetStrategy final : public EstimateStrategy {
+ public:
+  SubsetStrategy(const Study& study, const EstimateOptions& o, const RunOptions& run)
+      : EstimateStrategy(study, o, run), choices_(choice_dims(study)) {
+    for (const ChoiceDim& c : choices_) n_strata_ *= static_cast<long>(c.options);
+  }
+  long planned() const override { return n_strata_ * o_.per_level * static_cast<long>(kMaxLevels); }
+
+  long ask() override {
+    for (;;) {
+      if (done_) return 0;
+      if (!ss_) {
+        if (s_ >= n_strata_) return 0;
+        st_ = stratum(s_, opt_);
+        SubsetSimulation::Options so;
+        so.p0 = o_.p0;
+        so.n = o_.per_level;
+        so.threshold = b_;
+        so.max_levels = kMaxLevels;
+        ss_ = std::make_unique<SubsetSimulation>(
+            dim_, stream_seed(study_.seed, static_cast<std::uint64_t>(s_), 15), so);
       }
-      st.weight = 1;
-      for (std::size_t c = 0; c < choices.size(); ++c) {
-        st.weight /= static_cast<double>(choices[c].options);
-        st.label += (c ? ", " : "") + choices[c].key + "=" + choices[c].labels[opt[c]];
+      if (o_.budget > 0 && used_ >= o_.budget) {
+        end_stratum(true);
+        return 0;
       }
-      if (st.label.empty()) st.label = "all";
-      return st;
-    };
-    for (long s = 0; s < n_strata && !stopped; ++s) {
-      std::vector<std::size_t> opt;
-      EstimateStratum st = stratum(s, opt);
-      SubsetSimulation::Options so;
-      so.p0 = o.p0;
-      so.n = o.per_level;
-      so.threshold = b;
-      so.max_levels = kMaxLevels;
-      SubsetSimulation ss(dim, stream_seed(study.seed, static_cast<std::uint64_t>(s), 15), so);
-      bool cut = false;  // the budget ran out inside this stratum
-      while (!ss.done()) {
-        if (o.budget > 0 && used >= o.budget) {
-          cut = true;
-          break;
-        }
-        const auto& pts = ss.ask();
-        if (ss.done()) break;
-        const double level = ss.level();
-        const std::vector<long> chains = ss.asked_chains();
-        // The probability a point of this level stands for.
-        double weight = st.weight / static_cast<double>(o.per_level);
-        for (const auto& l : ss.result().levels) weight *= l.p;
-        const long n = static_cast<long>(pts.size());
-        // Within the budget: its last simulations are made and recorded, the
-        // level is left unfinished.
-        const long take = o.budget > 0 ? std::min(n, o.budget - used) : n;
-        engine.set_status((n_strata > 1 ? "stratum " + std::to_string(s + 1) + "/" +
-                                              std::to_string(n_strata) + ", "
-                                        : std::string()) +
-                          "level " + std::to_string(ss.level()));
-        std::vector<double> g(static_cast<std::size_t>(take));
-        if (!evaluate(
-                take,
-                [&](long k, Proposal& p) {
-                  p.index = used + k;
-                  p.u.resize(dim);
-                  for (int d = 0; d < dim; ++d) p.u[d] = phi(pts[k][d]);
-                  // A choice key draws inside its stratum's option.
-                  for (std::size_t c = 0; c < choices.size(); ++c) {
-                    const double nopt = static_cast<double>(choices[c].options);
-                    double u = (static_cast<double>(opt[c]) + p.u[choices[c].dim]) / nopt;
-                    while (u > 0 && static_cast<std::size_t>(std::floor(u * nopt)) > opt[c])
-                      u = std::nextafter(u, 0.0);
-                    p.u[choices[c].dim] = u;
-                  }
-                  p.columns = {static_cast<double>(s), level, static_cast<double>(chains[k]),
-                               weight};
-                  return true;
-                },
-                [&](long k, const unsigned char* row) { g[k] = g_of(row); })) {
-          stopped = true;
-          break;
-        }
-        used += take;
-        if (take < n) {
-          cut = true;
-          break;
-        }
-        ss.tell(g);
+      pts_ = &ss_->ask();
+      if (ss_->done()) {
+        end_stratum(false);
+        continue;
       }
-      if (stopped) break;
-      const SubsetSimulation::Result r = ss.result();
-      st.simulations = r.simulations;
-      st.levels = static_cast<int>(r.levels.size());
-      st.max_value = o.greater ? r.max_g : -r.max_g;
-      if (cut) {
-        // Not an estimate: the bound of the levels finished (1 before the first).
-        st.finished = false;
-        st.upper = ss.upper_bound();
-        res.budget_exhausted = true;
-      } else {
-        st.reached = r.reached;
-        st.p = r.p;
-        st.cov = r.cov;
-        st.upper = r.upper;
-        st.stalled = r.stalled;
-        // Ended at level 0 with the event reached: at least N·p0 of N
-        // independent points are in it, so this is crude Monte Carlo.
-        if (r.reached && r.levels.size() == 1) {
-          st.not_rare = true;
-          const ClopperPearson ci = clopper_pearson(r.levels[0].above, o.per_level);
-          st.ci_lo = ci.lo;
-          st.ci_hi = ci.hi;
-          st.upper = ci.hi;
-        }
-      }
-      for (std::size_t j = 0; j < r.levels.size(); ++j) {
-        const auto& l = r.levels[j];
-        levels_table.insert(levels_table.end(), {static_cast<double>(s), static_cast<double>(j),
-                                                 o.greater ? l.threshold : -l.threshold, l.p,
-                                                 static_cast<double>(l.above), l.gamma, l.cov});
-      }
-      res.strata.push_back(st);
-      if (cut) break;
+      level_ = ss_->level();
+      chains_ = ss_->asked_chains();
+      // The probability a point of this level stands for.
+      weight_ = st_.weight / static_cast<double>(o_.per_level);
+      for (const auto& l : ss_->result().levels) weight_ *= l.p;
+      n_ = static_cast<long>(pts_->size());
+      // Within the budget: its last simulations are made and recorded, the
+      // level is left unfinished.
+      take_ = o_.budget > 0 ? std::min(n_, o_.budget - used_) : n_;
+      status_ = (n_strata_ > 1
+                     ? "stratum " + std::to_string(s_ + 1) + "/" + std::to_string(n_strata_) + ", "
+                     : std::string()) +
+                "level " + std::to_string(level_);
+      g_.assign(static_cast<std::size_t>(take_), 0);
+      return take_;
     }
+  }
+
+  bool propose(long k, Proposal& p) const override {
+    p.index = used_ + k;
+    p.u.resize(dim_);
+    for (int d = 0; d < dim_; ++d) p.u[d] = phi((*pts_)[k][d]);
+    // A choice key draws inside its stratum's option.
+    for (std::size_t c = 0; c < choices_.size(); ++c) {
+      const double nopt = static_cast<double>(choices_[c].options);
+      double u = (static_cast<double>(opt_[c]) + p.u[choices_[c].dim]) / nopt;
+      while (u > 0 && static_cast<std::size_t>(std::floor(u * nopt)) > opt_[c])
+        u = std::nextafter(u, 0.0);
+      p.u[choices_[c].dim] = u;
+    }
+    p.columns = {static_cast<double>(s_), static_cast<double>(level_),
+                 static_cast<double>(chains_[k]), weight_};
+    return true;
+  }
+
+  void tell(const RowBlock& rows) override {
+    for (long k = 0; k < rows.count; ++k) g_[rows.first + k] = g_of(rows.schema, rows.row(k));
+    if (!rows.last) return;
+    used_ += take_;
+    if (take_ < n_)
+      end_stratum(true);
+    else
+      ss_->tell(g_);
+  }
+
+ private:
+  /// Stratum s: its options (the last choice key varying fastest), label
+  /// and probability.
+  EstimateStratum stratum(long s, std::vector<std::size_t>& opt) const {
+    opt.assign(choices_.size(), 0);
+    EstimateStratum st;
+    long r = s;
+    for (std::size_t c = choices_.size(); c-- > 0;) {
+      opt[c] = static_cast<std::size_t>(r % static_cast<long>(choices_[c].options));
+      r /= static_cast<long>(choices_[c].options);
+    }
+    st.weight = 1;
+    for (std::size_t c = 0; c < choices_.size(); ++c) {
+      st.weight /= static_cast<double>(choices_[c].options);
+      st.label += (c ? ", " : "") + choices_[c].key + "=" + choices_[c].labels[opt[c]];
+    }
+    if (st.label.empty()) st.label = "all";
+    return st;
+  }
+
+  /// The stratum under way is done (`cut`: the budget ran out in it, and
+  /// the estimate ends, the strata not started known only to be <= 1).
+  void end_stratum(bool cut) {
+    const SubsetSimulation::Result r = ss_->result();
+    st_.simulations = r.simulations;
+    st_.levels = static_cast<int>(r.levels.size());
+    st_.max_value = o_.greater ? r.max_g : -r.max_g;
+    if (cut) {
+      // Not an estimate: the bound of the levels finished (1 before the first).
+      st_.finished = false;
+      st_.upper = ss_->upper_bound();
+      res_.budget_exhausted = true;
+    } else {
+      st_.reached = r.reached;
+      st_.p = r.p;
+      st_.cov = r.cov;
+      st_.upper = r.upper;
+      st_.stalled = r.stalled;
+      // Ended at level 0 with the event reached: at least N·p0 of N
+      // independent points are in it, so this is crude Monte Carlo.
+      if (r.reached && r.levels.size() == 1) {
+        st_.not_rare = true;
+        const ClopperPearson ci = clopper_pearson(r.levels[0].above, o_.per_level);
+        st_.ci_lo = ci.lo;
+        st_.ci_hi = ci.hi;
+        st_.upper = ci.hi;
+      }
+    }
+    for (std::size_t j = 0; j < r.levels.size(); ++j) {
+      const auto& l = r.levels[j];
+      levels_table_.insert(levels_table_.end(), {static_cast<double>(s_), static_cast<double>(j),
+                                                 o_.greater ? l.threshold : -l.threshold, l.p,
+                                                 static_cast<double>(l.above), l.gamma, l.cov});
+    }
+    res_.strata.push_back(st_);
+    ss_.reset();
+    ++s_;
+    if (!cut) return;
+    done_ = true;
     // Strata the budget left unstarted: nothing known of them.
-    for (long s = static_cast<long>(res.strata.size()); res.budget_exhausted && s < n_strata; ++s) {
+    for (long s = s_; s < n_strata_; ++s) {
       std::vector<std::size_t> opt;
       EstimateStratum st = stratum(s, opt);
       st.finished = false;
       st.upper = 1;
-      res.strata.push_back(st);
-    }
-    res.simulations = used;
-  }
-  // Strata combined: Σ w p, Var = Σ w² (p cov)²; a stratum without the
-  // event adds its bound to the upper bound only.
-  double var = 0;
-  res.reached = !res.strata.empty();
-  for (const EstimateStratum& st : res.strata) {
-    if (st.reached) {
-      res.p += st.weight * st.p;
-      var += std::pow(st.weight * st.p * st.cov, 2);
-      res.upper += st.weight * (method == EstimateMethod::kCrude ? st.upper
-                                : st.not_rare                    ? st.ci_hi
-                                                                 : st.p * (1 + 2 * st.cov));
-    } else {
-      res.reached = false;
-      res.upper += st.weight * st.upper;
+      res_.strata.push_back(st);
     }
   }
-  res.cov = res.p > 0 ? std::sqrt(var) / res.p : 0;
-  res.not_rare = !res.strata.empty() && method == EstimateMethod::kSubset;
-  for (const EstimateStratum& st : res.strata) res.not_rare = res.not_rare && st.not_rare;
-  if (res.not_rare && res.strata.size() == 1) {
-    res.ci_lo = res.strata[0].ci_lo;
-    res.ci_hi = res.strata[0].ci_hi;
-  }
-  const bool complete = !stopped;
-  const RunSummary sum = engine.finish(complete, [&](ResultsWriter& w) {
-    w.add_table("levels", {"stratum", "level", "threshold", "p", "above", "gamma", "cov"},
-                levels_table,
-                {{"event", o.event},
-                 {"method", o.method},
-                 {"require", o.require_lemma1 ? "lemma1" : "none"}});
-  });
+
+  const std::vector<ChoiceDim> choices_;
+  long n_strata_ = 1;
+  // The stratum under way.
+  long s_ = 0;
+  std::vector<std::size_t> opt_;
+  EstimateStratum st_;
+  std::unique_ptr<SubsetSimulation> ss_;
+  bool done_ = false;
+  // The level under way (set by ask, read by propose on the engine's threads).
+  const std::vector<std::vector<double>>* pts_ = nullptr;
+  int level_ = 0;
+  std::vector<long> chains_;
+  double weight_ = 0;
+  long n_ = 0, take_ = 0;
+  std::vector<double> g_;
+};
+
+template <class S>
+std::unique_ptr<Strategy> make(const Study& study, const std::any& options, const RunOptions& run) {
+  return std::make_unique<S>(study, std::any_cast<const EstimateOptions&>(options), run);
+}
+
+}  // namespace
+
+const StrategyInfo& subset_strategy() {
+  static const StrategyInfo info{"subset", "estimate", ".estimate.h5", &make<SubsetStrategy>};
+  return info;
+}
+const StrategyInfo& crude_strategy() {
+  static const StrategyInfo info{"crude", "estimate", ".estimate.h5", &make<CrudeStrategy>};
+  return info;
+}
+
+EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions& ro,
+                        RunSummary* run_summary) {
+  check_estimate(study, o);
+  std::unique_ptr<EstimateStrategy> s;
+  if (estimate_method(o.method) == EstimateMethod::kCrude)
+    s = std::make_unique<CrudeStrategy>(study, o, ro);
+  else
+    s = std::make_unique<SubsetStrategy>(study, o, ro);
+  const RunSummary sum = drive(study, ro, *s);
   if (run_summary) *run_summary = sum;
-  return res;
+  return s->result();
 }
 
 }  // namespace slipbench

@@ -69,6 +69,58 @@ ReportOptions report_options_for(const ResultsReader& r, bool json) {
   return ro;
 }
 
+std::string estimate_words(const EstimateResult& r) {
+  std::ostringstream os;
+  const bool subset = estimate_method(r.options.method) == EstimateMethod::kSubset;
+  const std::string ev = "P(" + r.options.metric + (r.options.greater ? " > " : " < ") +
+                         fmt(r.options.threshold) +
+                         (r.options.require_lemma1 ? " and Lemma 1's requirements held)" : ")");
+  if (r.budget_exhausted && subset) {
+    os << ev << ": not estimated: the budget of " << r.options.budget
+       << " simulations ran out; p < " << fmt(r.upper, "%.3g")
+       << " (approximate 95% bound from the levels finished)\n";
+  } else if (r.reached) {
+    const bool crude = !subset || r.not_rare;
+    os << ev << " = " << fmt(r.p, "%.4g") << ", CoV " << fmt(r.cov, "%.3f") << " ("
+       << (crude ? "crude Monte Carlo" : "subset simulation");
+    if (crude && (!subset || r.strata.size() == 1))
+      os << ", 95% CI [" << fmt(r.ci_lo, "%.4g") << ", " << fmt(r.ci_hi, "%.4g") << "]";
+    os << ")\n";
+    if (!subset && r.budget_exhausted)
+      os << "  from " << r.simulations << " points, the budget (not --per-level "
+         << r.options.per_level << ")\n";
+    if (r.not_rare)
+      os << "  the event is not rare (p >= p0 = " << fmt(r.options.p0)
+         << " at level 0): subset simulation is crude Monte Carlo here\n";
+    if (subset && !r.not_rare && r.cov > 0)
+      os << "  crude Monte Carlo would need (1 - p)/(p CoV^2) = "
+         << fmt((1 - r.p) / (r.p * r.cov * r.cov), "%.3g") << " simulations for this CoV\n";
+  } else if (r.p > 0) {
+    os << ev << ": " << fmt(r.p, "%.4g")
+       << " from the strata that reached the event; some did not, so p < " << fmt(r.upper, "%.3g")
+       << " (approximate 95% bound)\n";
+  } else {
+    os << ev << ": no sample reached the event; p < " << fmt(r.upper, "%.3g")
+       << " (approximate 95% bound), not an estimate\n";
+    for (const EstimateStratum& stt : r.strata)
+      if (stt.stalled)
+        os << "  " << (r.strata.size() > 1 ? stt.label + ": " : "")
+           << "the levels' thresholds stalled (largest " << r.options.metric << " seen "
+           << fmt(stt.max_value) << "): the event looks out of reach\n";
+  }
+  if (r.strata.size() > 1)
+    for (const EstimateStratum& stt : r.strata)
+      os << "  " << stt.label << " (weight " << fmt(stt.weight, "%.3g") << "): "
+         << (!stt.finished ? "not finished (budget), p < " + fmt(stt.upper, "%.3g")
+             : stt.reached ? fmt(stt.p, "%.4g") + ", CoV " + fmt(stt.cov, "%.3f") +
+                                 (stt.not_rare ? " (not rare: crude Monte Carlo)" : "")
+                           : "not reached, p < " + fmt(stt.upper, "%.3g"))
+         << ", " << stt.simulations << " simulations\n";
+  std::string s = os.str();
+  if (!s.empty() && s.back() == '\n') s.pop_back();
+  return s;
+}
+
 std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out) {
   using text::json_str;
   auto num = [](double x) { return std::isfinite(x) ? text::exact(x) : std::string("null"); };

@@ -23,6 +23,10 @@ std::string falsify_line(const FalsifySummary& f);
 /// "falsify --json").
 std::string falsify_json(const FalsifySummary& f);
 
+/// estimate's result in words: the event's probability (or the bound, when
+/// no sample reached it or the budget ran out), per stratum if several.
+std::string estimate_words(const EstimateResult& r);
+
 /// The JSON object of `estimate --json`: the event, p, CoV, bounds, strata,
 /// the output and whether the estimation was interrupted.
 std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out);

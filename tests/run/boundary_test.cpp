@@ -1,9 +1,12 @@
 // The stability-boundary bisection against a brute-force scan of the same
 // criterion.
+#include "slipbench/run/boundary.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
+#include "slipbench/run/replay.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/simulation.hpp"
 

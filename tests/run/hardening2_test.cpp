@@ -28,6 +28,8 @@
 #include "io/results_file_internal.hpp"
 #include "run/runner_internal.hpp"
 #include "slipbench/report/report.hpp"
+#include "slipbench/run/boundary.hpp"
+#include "slipbench/run/replay.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/study/study_file.hpp"
 

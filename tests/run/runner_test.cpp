@@ -20,6 +20,8 @@
 
 #include "../support/proc.hpp"
 #include "slipbench/io/results_file.hpp"
+#include "slipbench/run/boundary.hpp"
+#include "slipbench/run/replay.hpp"
 
 extern char** environ;
 using namespace slipbench;

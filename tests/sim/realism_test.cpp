@@ -22,6 +22,8 @@
 #include "../test_util.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/report/report.hpp"
+#include "slipbench/run/boundary.hpp"
+#include "slipbench/run/replay.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/simulation.hpp"

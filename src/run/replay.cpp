@@ -1,46 +1,16 @@
-#include "slipbench/run/runner.hpp"
+// replay.hpp: replay, merge and the study of a results file.
+#include "slipbench/run/replay.hpp"
 
 #include <algorithm>
-#include <cmath>
-#include <cstdio>
 #include <cstring>
+#include <memory>
 
 #include "io/results_file_internal.hpp"
 #include "run/engine.hpp"
-#include "run/runner_internal.hpp"
-#include "slipbench/sim/simulation.hpp"
+#include "slipbench/io/trajectory_file.hpp"
 #include "util/file_safety.hpp"
-#include "util/text.hpp"
 
 namespace slipbench {
-
-void compute_row(const Study& study, long i, const RowSchema& schema, unsigned char* row,
-                 Trajectory* traj) {
-  schema.pack(evaluate_fields(study, i, sampler_point(study, i), traj), row);
-}
-
-RunSummary run_study(const Study& study, const RunOptions& opt) {
-  // Before the engine looks for the output and its journal by name: with a
-  // NUL in it they would name another file (check_output refuses it too,
-  // but only after the engine's "exists" check has quoted the wrong name).
-  check_path(opt.out);
-  const long total = study.total_runs();
-  Engine engine(study, opt, "sample", {}, total);
-  if (engine.complete_already()) return engine.finish(true);
-  // The plan is streamed, never stored: position p of this shard is run
-  // shard_i + p·shard_n, its point the sampler's.
-  const long planned =
-      total > opt.shard_i ? (total - opt.shard_i + opt.shard_n - 1) / opt.shard_n : 0;
-  engine.evaluate(planned, [&](long p, Proposal& pr) {
-    const long i = opt.shard_i + p * opt.shard_n;
-    if (engine.done(i)) return false;
-    pr.index = i;
-    pr.u = sampler_point(study, i);
-    return true;
-  });
-  // Complete if every run of the shard is done (an interrupted run is not).
-  return engine.finish(engine.finished() == planned);
-}
 
 Study study_from_results(const ResultsReader& r, const std::string& path) {
   StudyFile f = parse_study_text(r.meta().study_text, path + ":/study");
@@ -211,53 +181,6 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
                            [&](const RunRef& r) { return sampler_point(study, r.index); });
   w.commit();
   return static_cast<long>(refs.size());
-}
-
-}  // namespace slipbench
-
-namespace slipbench {
-
-BoundaryResult find_boundary(const StudyFile& file, const BoundaryOptions& opt) {
-  if (!find_key(opt.key)) throw InputError("boundary: unknown key '" + opt.key + "'");
-  if (!(opt.lo < opt.hi) || (opt.log && !(opt.lo > 0)))
-    throw InputError("boundary: need 0 < lo < hi (log) or lo < hi");
-  BoundaryResult res;
-  auto eval = [&](double x, std::string& outcome, double& br) {
-    StudyFile f = file;
-    f.set(opt.key, text::exact(x), "boundary");
-    const Scenario sc = fixed_scenario(f);
-    const RunRecord r = simulate(sc);
-    ++res.evaluations;
-    outcome = outcome_name(r.outcome);
-    br = r.bound_ratio;
-    return r.outcome == Outcome::kOk && (!opt.inside || r.bound_ratio <= 1.0);
-  };
-  double lo = opt.lo, hi = opt.hi;
-  const bool pass_lo = eval(lo, res.lo_outcome, res.lo_bound_ratio);
-  const bool pass_hi = eval(hi, res.hi_outcome, res.hi_bound_ratio);
-  res.lo = lo;
-  res.hi = hi;
-  if (!pass_lo || pass_hi) return res;
-  res.bracketed = true;
-  for (int it = 0; it < 100; ++it) {
-    const double width = opt.log ? hi / lo - 1.0 : (hi - lo) / std::abs(hi);
-    if (width <= opt.rel_tol) break;
-    const double mid = opt.log ? std::sqrt(lo * hi) : 0.5 * (lo + hi);
-    std::string oc;
-    double br;
-    if (eval(mid, oc, br)) {
-      lo = mid;
-      res.lo_outcome = oc;
-      res.lo_bound_ratio = br;
-    } else {
-      hi = mid;
-      res.hi_outcome = oc;
-      res.hi_bound_ratio = br;
-    }
-  }
-  res.lo = lo;
-  res.hi = hi;
-  return res;
 }
 
 }  // namespace slipbench
