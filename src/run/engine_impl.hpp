@@ -1,0 +1,154 @@
+// The engine's state (engine.hpp's Engine::Impl), shared by its two source
+// files: engine.cpp (opening: the output, the journal, --resume; finish:
+// the results file) and engine_evaluate.cpp (one evaluation pass: the
+// workers, the writer thread, the progress line).
+#pragma once
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "io/journal.hpp"
+#include "run/engine.hpp"
+
+namespace slipbench {
+
+struct Engine::Impl {
+  const Study& study;
+  RunOptions opt;
+  std::string strategy, shard, journal;
+  RowSchema schema;
+  std::size_t rs = 0;
+  long planned = 0, of_shard = 0;
+  int f_br = -1, f_u0 = -1;
+  std::unique_ptr<JournalWriter> jw;
+  // The writer thread appends while workers read stored rows (resume): one
+  // journal call at a time (JournalWriter is not thread-safe).
+  std::mutex journal_mutex;
+  // (index, journal record) of every finished run, sorted by index.
+  std::vector<std::pair<long, long>> done;
+  long already = 0;
+  bool complete_already = false;
+  long complete_rows = 0, complete_failed = 0;
+  long computed = 0;
+  std::vector<std::string> warnings;
+  std::string status;  // set_status: shown by the progress line instead of an ETA
+  std::chrono::steady_clock::time_point t0;
+  std::chrono::steady_clock::time_point last_progress;  // the writer thread's, during evaluate
+  bool progress_shown = false;  // a progress line is on the terminal, not yet ended
+
+  /// Ends the progress line (before a message, the summary, or the end).
+  void end_progress() {
+    if (progress_shown) std::fprintf(stderr, "\n");
+    progress_shown = false;
+  }
+
+  Impl(const Study& s, const RunOptions& o) : study(s), opt(o) {}
+
+  ~Impl() {
+    end_progress();
+    // A journal this engine created and never wrote a run to is removed
+    // again, so a refused or failed start leaves nothing behind.
+    if (jw && jw->created() && jw->records() == 0) {
+      std::error_code e;
+      jw.reset();
+      std::filesystem::remove(journal, e);
+    }
+  }
+
+  std::uint64_t hash() const {
+    std::uint64_t h = fnv1a(study.text.data(), study.text.size());
+    h = fnv1a(&study.seed, sizeof study.seed, h);
+    h = fnv1a(shard.data(), shard.size(), h);
+    // "sample" keeps the hash of journals written before strategies existed.
+    if (strategy != "sample") h = fnv1a(strategy.data(), strategy.size(), h);
+    return h;
+  }
+
+  void pack(const Proposal& p, const RunFields& f, unsigned char* row) const {
+    RunFields all = f;
+    const std::vector<std::string> keys = study.random_keys();
+    for (std::size_t d = 0; d < keys.size(); ++d) all.numbers.emplace_back("u." + keys[d], p.u[d]);
+    schema.pack(all, row);
+    // The strategy's columns follow the u columns, in order.
+    const std::size_t first = static_cast<std::size_t>(f_u0) + keys.size();
+    for (std::size_t c = 0; c < p.columns.size(); ++c)
+      std::memcpy(row + schema.fields()[first + c].offset, &p.columns[c], 8);
+  }
+
+  /// The u of a stored row (its u.<key> columns).
+  std::vector<double> u_of(const unsigned char* row) const {
+    std::vector<double> u(study.dimensions());
+    for (std::size_t d = 0; d < u.size(); ++d)
+      u[d] = schema.number(row, f_u0 + static_cast<int>(d));
+    return u;
+  }
+
+  const std::pair<long, long>* find_done(long index) const {
+    const auto it = std::lower_bound(done.begin(), done.end(), std::make_pair(index, -1L));
+    return it != done.end() && it->first == index ? &*it : nullptr;
+  }
+
+  std::string keep_hint() {
+    try {
+      jw->restore_if_unlinked();
+    } catch (const std::exception&) {
+      return "; the journal " + journal + " is lost (removed and not re-creatable)";
+    }
+    return "; the " + std::to_string(jw->records()) + " finished runs are kept in " + journal +
+           ": fix the cause and continue with --resume";
+  }
+
+  // The steps of Engine::Engine, in order.
+  bool mine(long i) const;
+  /// The output and its journal may be written (file safety, --force,
+  /// --resume, another run's lock); returns whether a journal exists.
+  bool check_files();
+  /// The results file --resume continues, checked to be this study's and
+  /// strategy's; sets complete_already if nothing is left to do.
+  std::unique_ptr<ResultsReader> open_earlier(bool have_journal);
+  void read_journal_back();
+  void import_earlier(const ResultsReader& earlier);
+
+  // The parts of Engine::finish.
+  std::vector<RunRef> journal_refs();
+  /// Writes and commits the results file; returns the rows not ok.
+  long write_results(const std::vector<RunRef>& refs, bool complete,
+                     const std::function<void(ResultsWriter&)>& extra,
+                     const std::vector<long>* keep);
+
+  // The parts of Engine::evaluate.
+  struct Pass;
+  /// The writer thread: journals the rows the workers queue.
+  void journal_rows(Pass& p);
+  void show_progress(long computed_now, long failed_now);
+  /// A worker: takes positions until none is left, a stop or an error.
+  void work(Pass& p, long n, const std::function<bool(long, Proposal&)>& propose,
+            std::vector<unsigned char>* rows);
+  /// Copies the stored row of a proposal done before into `out`, checking
+  /// that it was made at the proposal's point; false if not done.
+  bool stored_row(const Proposal& p, unsigned char* out);
+  /// Rethrows the first error of the pass, saying where the runs done are.
+  void rethrow(Pass& p);
+
+  void add_worst(ResultsWriter& w, const std::vector<RunRef>& refs, long count = -1) {
+    std::vector<unsigned char> row(rs);
+    add_worst_trajectories(
+        w, study, refs, opt.threads,
+        [&](const RunRef& r) {
+          long idx = 0;
+          if (!jw->read_record(r.pos, idx, row.data()))
+            throw IoError(journal + ": cannot read back journal record " + std::to_string(r.pos));
+          return u_of(row.data());
+        },
+        count);
+  }
+};
+
+}  // namespace slipbench
