@@ -228,6 +228,7 @@ slipbench_test(alloc_test tests/sim/alloc_test.cpp)
 slipbench_test(jacobian_test tests/sim/jacobian_test.cpp)
 slipbench_test(realism_test tests/sim/realism_test.cpp)
 slipbench_test(sampling_test tests/study/sampling_test.cpp)
+slipbench_test(scenario_map_test tests/io/scenario_map_test.cpp)
 slipbench_test(runner_test tests/run/runner_test.cpp)
 # The engine's task runner, an internal header (src/run/tasks.hpp).
 slipbench_test(tasks_test tests/run/tasks_test.cpp)

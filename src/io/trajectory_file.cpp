@@ -5,13 +5,101 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <stdexcept>
 
 #include "h5_attr.hpp"
 #include "io/trajectory_file_internal.hpp"
+#include "slipbench/io/row_schema.hpp"
 #include "util/file_safety.hpp"
 
 namespace slipbench {
+
+namespace {
+
+using Metric = std::pair<const char*, double (*)(const RunRecord&)>;
+
+/// The record's metrics as /runs fields, in order: the one list run_fields
+/// and pack_run both read (booleans as 0 or 1, counts as doubles).
+const std::vector<Metric>& record_metrics() {
+  static const std::vector<Metric> m = {
+      {"r_star", [](const RunRecord& r) { return r.r_star; }},
+      {"d_star", [](const RunRecord& r) { return r.d_star; }},
+      {"e_ult", [](const RunRecord& r) { return r.e_ult; }},
+      {"bound_ratio", [](const RunRecord& r) { return r.bound_ratio; }},
+      {"envelope_ratio", [](const RunRecord& r) { return r.envelope_ratio; }},
+      {"d_max", [](const RunRecord& r) { return r.d_max; }},
+      {"d_ult", [](const RunRecord& r) { return r.d_ult; }},
+      {"d_bound_ratio", [](const RunRecord& r) { return r.d_bound_ratio; }},
+      {"alpha_ult", [](const RunRecord& r) { return r.alpha_ult; }},
+      {"speed_err_ult", [](const RunRecord& r) { return r.speed_err_ult; }},
+      {"corner_dev", [](const RunRecord& r) { return r.corner_dev; }},
+      {"slip_lat_max", [](const RunRecord& r) { return r.slip_lat_max; }},
+      {"slip_max", [](const RunRecord& r) { return r.slip_max; }},
+      {"assumption1_held", [](const RunRecord& r) { return r.assumption1_held ? 1.0 : 0.0; }},
+      {"assumption4_held", [](const RunRecord& r) { return r.assumption4_held ? 1.0 : 0.0; }},
+      {"path_kappa_max", [](const RunRecord& r) { return r.path_kappa_max; }},
+      {"transient_ratio", [](const RunRecord& r) { return r.transient_ratio; }},
+      {"sat_fraction", [](const RunRecord& r) { return r.sat_fraction; }},
+      {"u_max", [](const RunRecord& r) { return r.u_max; }},
+      {"friction_use_max", [](const RunRecord& r) { return r.friction_use_max; }},
+      {"beyond_peak_fraction", [](const RunRecord& r) { return r.beyond_peak_fraction; }},
+      {"t_end_used", [](const RunRecord& r) { return r.t_end; }},
+      {"path_length", [](const RunRecord& r) { return r.path_length; }},
+      {"t_reached", [](const RunRecord& r) { return r.t_reached; }},
+      {"steps", [](const RunRecord& r) { return static_cast<double>(r.steps); }},
+      {"rejected_steps", [](const RunRecord& r) { return static_cast<double>(r.rejected_steps); }},
+      {"rhs_evals", [](const RunRecord& r) { return static_cast<double>(r.rhs_evals); }},
+      {"jac_evals", [](const RunRecord& r) { return static_cast<double>(r.jac_evals); }},
+      {"branch_switches",
+       [](const RunRecord& r) { return static_cast<double>(r.branch_switches); }},
+      {"time_events", [](const RunRecord& r) { return static_cast<double>(r.time_events); }},
+      {"cpu_seconds", [](const RunRecord& r) { return r.cpu_seconds; }},
+  };
+  return m;
+}
+
+/// Where each field of RowSchema::standard() comes from, bound once by name
+/// (pack_run then fills a row with no name lookup).
+struct FieldSource {
+  enum class From { kIndex, kReplicate, kKeyNumber, kKeyText, kSmoothness, kOutcome, kMetric };
+  From from;
+  KeyHandle key;
+  double (*metric)(const RunRecord&) = nullptr;
+};
+
+const std::vector<FieldSource>& field_sources() {
+  static const std::vector<FieldSource> v = [] {
+    std::vector<FieldSource> out;
+    const RowSchema standard = RowSchema::standard();
+    for (const RowField& f : standard.fields()) {
+      FieldSource src{FieldSource::From::kMetric, {}, nullptr};
+      if (f.name == "index") {
+        src.from = FieldSource::From::kIndex;
+      } else if (f.name == "replicate") {
+        src.from = FieldSource::From::kReplicate;
+      } else if (f.name == "path_smoothness") {
+        src.from = FieldSource::From::kSmoothness;
+      } else if (f.name == "outcome") {
+        src.from = FieldSource::From::kOutcome;
+      } else if (const KeyHandle h = key_handle(f.name); h.valid()) {
+        src.key = h;
+        src.from = f.kind == RowField::Kind::kStr ? FieldSource::From::kKeyText
+                                                  : FieldSource::From::kKeyNumber;
+      } else {
+        for (const Metric& m : record_metrics())
+          if (f.name == m.first) src.metric = m.second;
+        if (!src.metric) throw std::logic_error("pack_run: no source for field " + f.name);
+      }
+      out.push_back(src);
+    }
+    return out;
+  }();
+  return v;
+}
+
+}  // namespace
 
 RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
   RunFields f;
@@ -26,41 +114,44 @@ RunFields run_fields(long index, const Scenario& sc, const RunRecord& r) {
   }
   f.texts.emplace_back("path_smoothness", smoothness_name(r.path_smoothness));
   f.texts.emplace_back("outcome", outcome_name(r.outcome));
-  const std::pair<const char*, double> m[] = {
-      {"r_star", r.r_star},
-      {"d_star", r.d_star},
-      {"e_ult", r.e_ult},
-      {"bound_ratio", r.bound_ratio},
-      {"envelope_ratio", r.envelope_ratio},
-      {"d_max", r.d_max},
-      {"d_ult", r.d_ult},
-      {"d_bound_ratio", r.d_bound_ratio},
-      {"alpha_ult", r.alpha_ult},
-      {"speed_err_ult", r.speed_err_ult},
-      {"corner_dev", r.corner_dev},
-      {"slip_lat_max", r.slip_lat_max},
-      {"slip_max", r.slip_max},
-      {"assumption1_held", r.assumption1_held ? 1.0 : 0.0},
-      {"assumption4_held", r.assumption4_held ? 1.0 : 0.0},
-      {"path_kappa_max", r.path_kappa_max},
-      {"transient_ratio", r.transient_ratio},
-      {"sat_fraction", r.sat_fraction},
-      {"u_max", r.u_max},
-      {"friction_use_max", r.friction_use_max},
-      {"beyond_peak_fraction", r.beyond_peak_fraction},
-      {"t_end_used", r.t_end},
-      {"path_length", r.path_length},
-      {"t_reached", r.t_reached},
-      {"steps", static_cast<double>(r.steps)},
-      {"rejected_steps", static_cast<double>(r.rejected_steps)},
-      {"rhs_evals", static_cast<double>(r.rhs_evals)},
-      {"jac_evals", static_cast<double>(r.jac_evals)},
-      {"branch_switches", static_cast<double>(r.branch_switches)},
-      {"time_events", static_cast<double>(r.time_events)},
-      {"cpu_seconds", r.cpu_seconds},
-  };
-  for (const auto& [k, v] : m) f.numbers.emplace_back(k, v);
+  for (const auto& [k, v] : record_metrics()) f.numbers.emplace_back(k, v(r));
   return f;
+}
+
+void pack_run(const RowSchema& schema, long index, const Scenario& sc, const RunRecord& r,
+              unsigned char* row) {
+  const std::vector<FieldSource>& src = field_sources();
+  std::memset(row, 0, schema.row_size());
+  for (std::size_t i = 0; i < src.size(); ++i) {
+    const RowField& fd = schema.fields()[i];
+    const FieldSource& s = src[i];
+    if (s.from == FieldSource::From::kKeyText || s.from == FieldSource::From::kSmoothness ||
+        s.from == FieldSource::From::kOutcome) {
+      const std::string v = s.from == FieldSource::From::kKeyText ? scenario_text(sc, s.key)
+                            : s.from == FieldSource::From::kSmoothness
+                                ? std::string(smoothness_name(r.path_smoothness))
+                                : std::string(outcome_name(r.outcome));
+      if (v.size() >= fd.size)
+        throw InputError("key '" + fd.name + "' = '" + v.substr(0, 40) + "...': longer than the " +
+                         std::to_string(fd.size - 1) + " characters a results field holds");
+      std::memcpy(row + fd.offset, v.data(), v.size());
+      continue;
+    }
+    const double v = s.from == FieldSource::From::kIndex       ? static_cast<double>(index)
+                     : s.from == FieldSource::From::kReplicate ? static_cast<double>(sc.replicate)
+                     : s.from == FieldSource::From::kKeyNumber ? scenario_number(sc, s.key)
+                                                               : s.metric(r);
+    unsigned char* p = row + fd.offset;
+    if (fd.kind == RowField::Kind::kF64) {
+      std::memcpy(p, &v, 8);
+    } else if (fd.kind == RowField::Kind::kI64) {
+      const std::int64_t x = static_cast<std::int64_t>(v);
+      std::memcpy(p, &x, 8);
+    } else {
+      const std::int8_t x = v != 0 ? 1 : 0;
+      std::memcpy(p, &x, 1);
+    }
+  }
 }
 
 void write_trajectory_group(H5::Group& g, const Trajectory& traj, const RunFields& fields) {

@@ -94,9 +94,13 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ru
   }
 }
 
-RunFields evaluate_fields(const Study& study, long index, const std::vector<double>& u,
-                          Trajectory* traj) {
-  Scenario sc;
+namespace {
+
+/// Run `index` at `u`: its scenario (into sc) and record. A scenario the
+/// keys reject is the outcome invalid_scenario (sc then the default one),
+/// an integrator's own failure (IntegratorError) integrator_failure.
+RunRecord run_at(const Study& study, long index, const std::vector<double>& u, Trajectory* traj,
+                 Scenario& sc) {
   RunRecord rec;
   try {
     sc = scenario_at(study, index, u);
@@ -104,7 +108,7 @@ RunFields evaluate_fields(const Study& study, long index, const std::vector<doub
     rec.outcome = Outcome::kInvalidScenario;
     rec.message = e.what();
     sc = Scenario{};
-    return run_fields(index, sc, rec);
+    return rec;
   }
   try {
     rec = simulate(sc, traj);
@@ -114,7 +118,23 @@ RunFields evaluate_fields(const Study& study, long index, const std::vector<doub
     rec.outcome = Outcome::kIntegratorFailure;
     rec.message = e.what();
   }
+  return rec;
+}
+
+}  // namespace
+
+RunFields evaluate_fields(const Study& study, long index, const std::vector<double>& u,
+                          Trajectory* traj) {
+  Scenario sc;
+  const RunRecord rec = run_at(study, index, u, traj, sc);
   return run_fields(index, sc, rec);
+}
+
+void evaluate_row(const Study& study, long index, const std::vector<double>& u,
+                  const RowSchema& schema, unsigned char* row) {
+  Scenario sc;
+  const RunRecord rec = run_at(study, index, u, nullptr, sc);
+  pack_run(schema, index, sc, rec, row);
 }
 
 /// Run i belongs to this engine's plan and shard.

@@ -53,6 +53,10 @@ namespace slipbench {
 /// exception propagates (a bug, not a result).
 RunFields evaluate_fields(const Study& study, long index, const std::vector<double>& u,
                           Trajectory* traj = nullptr);
+/// The same run packed into `row` of `schema` (pack_run: the bytes
+/// schema.pack(evaluate_fields(...)) gives, without making the fields).
+void evaluate_row(const Study& study, long index, const std::vector<double>& u,
+                  const RowSchema& schema, unsigned char* row);
 
 /// A run as the worst-run ranking sees it; `pos` locates its row (a journal
 /// record, a table row) for the caller.

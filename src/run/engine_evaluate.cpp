@@ -147,7 +147,7 @@ void Engine::Impl::work(Pass& pass, long n, const std::function<bool(long, Propo
       if (find_done(p.index) && (!rows || stored_row(p, out))) continue;
       Item it{p.index, std::vector<unsigned char>(rs)};
       if (opt.before_run) opt.before_run(p.index);
-      pack(p, evaluate_fields(study, p.index, p.u), it.row.data());
+      evaluate_into(p, it.row.data());
       if (out) std::memcpy(out, it.row.data(), rs);
       pass.queue.push(std::move(it));
     }

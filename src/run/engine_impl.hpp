@@ -71,13 +71,15 @@ struct Engine::Impl {
     return h;
   }
 
-  void pack(const Proposal& p, const RunFields& f, unsigned char* row) const {
-    RunFields all = f;
-    const std::vector<std::string> keys = study.random_keys();
-    for (std::size_t d = 0; d < keys.size(); ++d) all.numbers.emplace_back("u." + keys[d], p.u[d]);
-    schema.pack(all, row);
-    // The strategy's columns follow the u columns, in order.
-    const std::size_t first = static_cast<std::size_t>(f_u0) + keys.size();
+  /// Evaluates proposal p into `row`: the run's fields (pack_run), its
+  /// point in the u.<key> columns and the strategy's columns after them,
+  /// all by position (no field looked up by name).
+  void evaluate_into(const Proposal& p, unsigned char* row) const {
+    evaluate_row(study, p.index, p.u, schema, row);
+    const std::size_t u0 = static_cast<std::size_t>(f_u0);
+    for (std::size_t d = 0; d < p.u.size(); ++d)
+      std::memcpy(row + schema.fields()[u0 + d].offset, &p.u[d], 8);
+    const std::size_t first = u0 + p.u.size();
     for (std::size_t c = 0; c < p.columns.size(); ++c)
       std::memcpy(row + schema.fields()[first + c].offset, &p.columns[c], 8);
   }

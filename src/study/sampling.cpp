@@ -227,12 +227,6 @@ std::uint64_t uniform_below(Stream& s, std::uint64_t bound) {
   }
 }
 
-const std::string& where_of(const Study& st, const std::string& key) {
-  static const std::string none;
-  const StudyEntry* e = st.file.find(key);
-  return e ? e->where : none;
-}
-
 // Quantiles of the Sobol point of run i, one per random key. Run i is point i
 // of the Sobol sequence in its usual indexing, whose point 0 is the origin.
 // Boost.Random's engine omits the origin: its k-th output vector (k = 0, 1,
@@ -302,6 +296,57 @@ std::string Distribution::at(double u) const {
   return std::string();
 }
 
+double Distribution::value(double u) const {
+  if (!(u >= 0)) u = 0;  // also NaN
+  if (!(u < 1)) u = kUMax;
+  switch (kind) {
+    case Kind::kFixed:
+      return numbers.empty() ? NAN : numbers.front();
+    case Kind::kUniform: {
+      const double a = params[0], b = params[1];
+      return std::clamp(a + (b - a) * u, a, b);
+    }
+    case Kind::kLogUniform: {
+      const double a = params[0], b = params[1];
+      const double la = std::log(a), lb = std::log(b);
+      return std::clamp(std::exp(la + u * (lb - la)), a, b);
+    }
+    case Kind::kNormal: {
+      const boost::math::normal_distribution<double> n(params[0], params[1]);
+      return boost::math::quantile(n, std::clamp(u, kUMin, kUMax));
+    }
+    case Kind::kTruncNormal:
+      return trunc_normal_quantile(params[0], params[1], params[2], params[3], u);
+    case Kind::kChoice:
+    case Kind::kGrid: {
+      const auto n = static_cast<long>(numbers.size());
+      if (n == 0) return NAN;
+      const long k =
+          std::clamp(static_cast<long>(std::floor(u * static_cast<double>(n))), 0L, n - 1);
+      if (kind == Kind::kChoice && nested.size() == numbers.size()) {
+        const Distribution& sub = nested[static_cast<std::size_t>(k)];
+        // A mixture component: its quantile within the chosen option's
+        // stratum [k/n, (k+1)/n) of u (as at()).
+        if (sub.kind != Kind::kFixed)
+          return sub.value(u * static_cast<double>(n) - static_cast<double>(k));
+      }
+      return numbers[static_cast<std::size_t>(k)];
+    }
+  }
+  return NAN;
+}
+
+const std::string& Distribution::word(double u) const {
+  static const std::string none;
+  if (options.empty()) return none;
+  if (kind == Kind::kFixed) return options.front();
+  if (!(u >= 0)) u = 0;
+  if (!(u < 1)) u = kUMax;
+  const auto n = static_cast<long>(options.size());
+  const long k = std::clamp(static_cast<long>(std::floor(u * static_cast<double>(n))), 0L, n - 1);
+  return options[static_cast<std::size_t>(k)];
+}
+
 Distribution parse_distribution(const std::string& key, const std::string& text,
                                 const std::string& where) {
   const KeyInfo* info = find_key(key);
@@ -316,6 +361,7 @@ Distribution parse_distribution(const std::string& key, const std::string& text,
     apply_key(scratch, key, text, where);
     dist.kind = Kind::kFixed;
     dist.options = {text};
+    if (info->type != KeyType::kWord) dist.numbers = {key_number(key_handle(key), text, where)};
     return dist;
   }
   const bool fixed_only = key.rfind("study.", 0) == 0 || key == "path.waypoints";
@@ -354,6 +400,7 @@ Distribution parse_distribution(const std::string& key, const std::string& text,
                "option '" + opt + "' draws real numbers but this key takes " + info->allowed);
         if (!error.empty()) fail(where, key, text, "option '" + opt + "': " + error);
         if (spec->kind == Kind::kChoice) dist.nested.push_back(std::move(sub));
+        dist.numbers.push_back(NAN);  // drawn from the component
       } else {
         if (spec->kind == Kind::kChoice) dist.nested.emplace_back();  // kFixed: the option
         Scenario scratch;
@@ -362,6 +409,7 @@ Distribution parse_distribution(const std::string& key, const std::string& text,
         } catch (const InputError&) {
           fail(where, key, text, "option '" + opt + "' is not allowed: expected " + info->allowed);
         }
+        if (info->type != KeyType::kWord) dist.numbers.push_back(key_number(key_handle(key), opt));
       }
       dist.options.push_back(opt);
     }
@@ -435,7 +483,15 @@ Study make_study(const StudyFile& file) {
     if (!e) continue;
     st.keys.push_back(k.name);
     st.dists.push_back(parse_distribution(k.name, e->value, e->where));
+    st.handles.push_back(key_handle(k.name));
+    st.numeric.push_back(k.type != KeyType::kWord);
+    st.wheres.push_back(e->where);
   }
+  // The fixed keys, once: every run starts from this scenario.
+  st.base.name = st.name;
+  for (std::size_t j = 0; j < st.keys.size(); ++j)
+    if (st.dists[j].kind == Kind::kFixed)
+      apply_key(st.base, st.keys[j], st.dists[j].options.front(), st.wheres[j]);
 
   // Sampler / grid consistency.
   const StudyEntry* sampler_entry = file.find("study.sampler");
@@ -605,19 +661,26 @@ Scenario scenario_at(const Study& st, long i, const std::vector<double>& u) {
     }
   }
 
-  Scenario sc;
-  sc.name = st.name;
+  // The typed map: the fixed keys are in st.base; the others are set
+  // through their handles, as numbers (or a word key's option).
+  Scenario sc = st.base;
   std::size_t d = 0, g = 0;
   for (std::size_t j = 0; j < st.keys.size(); ++j) {
     const Distribution& dist = st.dists[j];
-    std::string value;
-    if (dist.kind == Kind::kFixed)
-      value = dist.options.front();
-    else if (dist.kind == Kind::kGrid)
-      value = dist.options.at(grid_index.at(g++));
+    if (dist.kind == Kind::kFixed) continue;
+    if (dist.kind == Kind::kGrid) {
+      const std::size_t k = grid_index.at(g++);
+      if (st.numeric[j])
+        set_key_number(sc, st.handles[j], dist.numbers.at(k), st.wheres[j]);
+      else
+        set_key_word(sc, st.handles[j], dist.options.at(k));
+      continue;
+    }
+    const double x = u[d++];
+    if (st.numeric[j])
+      set_key_number(sc, st.handles[j], dist.value(x), st.wheres[j]);
     else
-      value = dist.at(u[d++]);
-    apply_key(sc, st.keys[j], value, where_of(st, st.keys[j]));
+      set_key_word(sc, st.handles[j], dist.word(x));
   }
   // The run's own stream (a random spline) is the replicate's too.
   sc.replicate = st.replicate_of(i);

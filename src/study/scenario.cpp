@@ -374,6 +374,100 @@ std::string unknown_key(const std::string& key) {
          (names.empty() ? "sections: " + sections : "[" + section + "] has: " + names) + ")";
 }
 
+namespace {
+
+/// apply_key's parse of a numeric key's text (the checks of the value
+/// itself are check_number's).
+double key_number_of(const KeyDef& d, const std::string& text, const std::string& where) {
+  const KeyInfo& k = d.info;
+  if (k.type == KeyType::kBool) {
+    if (text == "true" || text == "1" || text == "yes" || text == "on") return 1;
+    if (text == "false" || text == "0" || text == "no" || text == "off") return 0;
+    bad(where, k.name, text, k.allowed);
+  }
+  if (k.name == "controller.rate" && (text == "inf" || text == "+inf"))
+    return NAN;  // continuous control, as when unset
+  double v = 0;
+  if (!parse_finite_number(text, v)) bad(where, k.name, text, k.allowed);
+  return v;
+}
+
+/// The checks of a numeric key's value: finite (NaN only for an unset
+/// controller.rate), 0 or 1 for a bool, an integer for an int, the range.
+bool number_allowed(const KeyDef& d, double v) {
+  const KeyInfo& k = d.info;
+  if (std::isnan(v) && k.name == "controller.rate") return true;
+  if (!std::isfinite(v)) return false;
+  if (k.type == KeyType::kBool) return v == 0 || v == 1;
+  if (k.type == KeyType::kInt && (v != std::floor(v) || std::abs(v) > 9.0e15)) return false;
+  switch (d.check) {
+    case Check::kAny:
+      return true;
+    case Check::kPositive:
+      return v > 0;
+    case Check::kNonNegative:
+      return v >= 0;
+    case Check::kUnitInterval:
+      return v >= 0 && v < 1;
+    case Check::kAtLeast1:
+      return v >= 1;
+    case Check::kAtLeast3:
+      return v >= 3;
+    case Check::kPlusMinus1:
+      return v >= -1 && v <= 1;
+    case Check::kMagicShape:
+      return v > 1 && v <= 2;
+    case Check::kShare:
+      return v > 0 && v <= 1;
+  }
+  return false;
+}
+
+const KeyDef& def_of(KeyHandle h) {
+  if (h.id < 0 || static_cast<std::size_t>(h.id) >= defs().size())
+    throw std::logic_error("a key handle of no key (" + std::to_string(h.id) + ")");
+  return defs()[static_cast<std::size_t>(h.id)];
+}
+
+}  // namespace
+
+KeyHandle key_handle(const std::string& name) {
+  const KeyDef* d = find_def(name);
+  return KeyHandle{d ? static_cast<int>(d - defs().data()) : -1};
+}
+
+double key_number(KeyHandle h, const std::string& text, const std::string& where) {
+  const KeyDef& d = def_of(h);
+  const double v = key_number_of(d, text, where);
+  if (!number_allowed(d, v)) bad(where, d.info.name, text, d.info.allowed);
+  return v;
+}
+
+namespace {
+
+/// Stores a checked number (contact.D and G mark the stiffness physical).
+void store_number(Scenario& sc, KeyHandle h, double v) {
+  const KeyDef& d = def_of(h);
+  if (!d.set_num) throw std::logic_error("a number for the word key '" + d.info.name + "'");
+  static const KeyHandle kD = key_handle("contact.D"), kG = key_handle("contact.G");
+  if (h.id == kD.id || h.id == kG.id) sc.physical_stiffness = true;
+  d.set_num(sc, v);
+}
+
+}  // namespace
+
+void set_key_number(Scenario& sc, KeyHandle h, double v, const std::string& where) {
+  const KeyDef& d = def_of(h);
+  if (!number_allowed(d, v)) bad(where, d.info.name, text::exact(v), d.info.allowed);
+  store_number(sc, h, v);
+}
+
+void set_key_word(Scenario& sc, KeyHandle h, const std::string& word) {
+  const KeyDef& d = def_of(h);
+  if (!d.set_text) throw std::logic_error("set_key_word: '" + d.info.name + "' is a numeric key");
+  d.set_text(sc, word);
+}
+
 void apply_key(Scenario& sc, const std::string& key, const std::string& text,
                const std::string& where) {
   const KeyDef* d = find_def(key);
@@ -407,56 +501,10 @@ void apply_key(Scenario& sc, const std::string& key, const std::string& text,
     d->set_text(sc, text);
     return;
   }
-  double v = 0;
-  if (k.type == KeyType::kBool) {
-    if (text == "true" || text == "1" || text == "yes" || text == "on")
-      v = 1;
-    else if (text == "false" || text == "0" || text == "no" || text == "off")
-      v = 0;
-    else
-      bad(where, key, text, k.allowed);
-    d->set_num(sc, v);
-    return;
-  }
-  if (key == "controller.rate" && (text == "inf" || text == "+inf")) {
-    d->set_num(sc, NAN);  // continuous control, as when unset
-    return;
-  }
-  if (!parse_finite_number(text, v)) bad(where, key, text, k.allowed);
-  if (k.type == KeyType::kInt && (v != std::floor(v) || std::abs(v) > 9.0e15))
-    bad(where, key, text, k.allowed);
-  bool ok = true;
-  switch (d->check) {
-    case Check::kAny:
-      break;
-    case Check::kPositive:
-      ok = v > 0;
-      break;
-    case Check::kNonNegative:
-      ok = v >= 0;
-      break;
-    case Check::kUnitInterval:
-      ok = v >= 0 && v < 1;
-      break;
-    case Check::kAtLeast1:
-      ok = v >= 1;
-      break;
-    case Check::kAtLeast3:
-      ok = v >= 3;
-      break;
-    case Check::kPlusMinus1:
-      ok = v >= -1 && v <= 1;
-      break;
-    case Check::kMagicShape:
-      ok = v > 1 && v <= 2;
-      break;
-    case Check::kShare:
-      ok = v > 0 && v <= 1;
-      break;
-  }
-  if (!ok) bad(where, key, text, k.allowed);
-  if (key == "contact.D" || key == "contact.G") sc.physical_stiffness = true;
-  d->set_num(sc, v);
+  // The text's number, checked in the user's words (the message quotes the
+  // text as written), then stored.
+  const KeyHandle h{static_cast<int>(d - defs().data())};
+  store_number(sc, h, key_number(h, text, where));
 }
 
 void finalize_scenario(Scenario& sc, const std::string& where) {
@@ -525,24 +573,35 @@ void finalize_scenario(Scenario& sc, const std::string& where) {
   }
 }
 
+double scenario_number(const Scenario& sc, KeyHandle h) {
+  if (!h.valid()) return NAN;
+  const KeyDef& d = def_of(h);
+  if (!d.get_num) return NAN;
+  static const KeyHandle kD = key_handle("contact.D"), kG = key_handle("contact.G"),
+                         kVn = key_handle("controller.vn_max");
+  if (h.id == kVn.id) return sc.controller.vn_limit();
+  if ((h.id == kD.id || h.id == kG.id) && !sc.physical_stiffness)
+    return h.id == kD.id ? (sc.contact.eps > 0 ? sc.contact.D0 / sc.contact.eps : INFINITY)
+                         : (sc.contact.eps > 0 ? sc.contact.G0 / sc.contact.eps : INFINITY);
+  return d.get_num(sc);
+}
+
+std::string scenario_text(const Scenario& sc, KeyHandle h) {
+  if (!h.valid()) return "";
+  const KeyDef& d = def_of(h);
+  if (d.get_text) return d.get_text(sc);
+  std::ostringstream os;
+  os.precision(17);
+  os << scenario_number(sc, h);
+  return os.str();
+}
+
 double scenario_number(const Scenario& sc, const std::string& key) {
-  const KeyDef* d = find_def(key);
-  if (!d || !d->get_num) return NAN;
-  if (key == "controller.vn_max") return sc.controller.vn_limit();
-  if ((key == "contact.D" || key == "contact.G") && !sc.physical_stiffness)
-    return key == "contact.D" ? (sc.contact.eps > 0 ? sc.contact.D0 / sc.contact.eps : INFINITY)
-                              : (sc.contact.eps > 0 ? sc.contact.G0 / sc.contact.eps : INFINITY);
-  return d->get_num(sc);
+  return scenario_number(sc, key_handle(key));
 }
 
 std::string scenario_text(const Scenario& sc, const std::string& key) {
-  const KeyDef* d = find_def(key);
-  if (!d) return "";
-  if (d->get_text) return d->get_text(sc);
-  std::ostringstream os;
-  os.precision(17);
-  os << scenario_number(sc, key);
-  return os.str();
+  return scenario_text(sc, key_handle(key));
 }
 
 std::vector<std::pair<double, double>> parse_waypoints(const std::string& text,

@@ -30,6 +30,15 @@ struct RunFields {
 /// doubles). Pure function.
 RunFields run_fields(long index, const Scenario& sc, const RunRecord& rec);
 
+class RowSchema;
+/// Packs run `index` into `row`, a row of `schema` (whose fields begin with
+/// RowSchema::standard()'s; the others are zeroed): the bytes
+/// schema.pack(run_fields(index, sc, rec), row) gives, through field sources
+/// bound once by name (the per-run path: no name lookup, no field names
+/// made). Throws InputError for a word longer than its field, as pack.
+void pack_run(const RowSchema& schema, long index, const Scenario& sc, const RunRecord& rec,
+              unsigned char* row);
+
 /// Writes a trajectory file (`traj` from simulate(), `fields` from
 /// run_fields(), `study_text` stored as /study). An existing `path` is
 /// replaced only if `replace` (and only if it is a regular file). Throws

@@ -48,9 +48,18 @@ struct Distribution {
   /// plain number or word. Empty for other kinds; a choice made by hand
   /// without it draws its options as plain texts.
   std::vector<Distribution> nested;
+  /// For a numeric key (real, int, bool): the number of the fixed value, or
+  /// of each choice/grid option (NaN for a mixture component), parsed once
+  /// by parse_distribution (key_number). Empty for a word key.
+  std::vector<double> numbers;
   /// Inverse CDF: the value (as text, ready for apply_key) at quantile u ∈ [0, 1).
   /// For choice/grid, option floor(u·n).
   std::string at(double u) const;
+  /// The same value as a number, for a numeric key (no text: the typed
+  /// scenario map). Bit for bit the number at(u)'s text reads back as.
+  double value(double u) const;
+  /// The option at quantile u of a word key's fixed value, choice or grid.
+  const std::string& word(double u) const;
 };
 
 /// Parses `text` as the value of `key`. Throws InputError naming where, key and value
@@ -91,6 +100,16 @@ struct Study {
   long trajectories = study_defaults::kTrajectories;
   std::vector<std::string> keys;    ///< all scenario keys that are set, in key-table order
   std::vector<Distribution> dists;  ///< parallel to keys
+  /// The compiled scenario map (make_study), parallel to keys: each key's
+  /// handle, whether it is numeric, and where the file set it (for
+  /// messages). scenario_at sets the random and grid keys through these,
+  /// with no name lookup and no number as text.
+  std::vector<KeyHandle> handles;
+  std::vector<char> numeric;
+  std::vector<std::string> wheres;
+  /// The scenario of the fixed keys (applied once, in key order: every key
+  /// sets its own fields only), which every run starts from.
+  Scenario base;
   /// sampler = lhs: for the d-th random key (uniform, loguniform, normal, truncnormal,
   /// choice; key order), a permutation of {0, ..., runs-1} drawn by make_study from the
   /// seed (Fisher-Yates on Stream(stream_seed(seed, d, 2))). Empty for other samplers.

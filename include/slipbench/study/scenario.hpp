@@ -193,6 +193,33 @@ void finalize_scenario(Scenario& sc, const std::string& where = "");
 double scenario_number(const Scenario& sc, const std::string& key);
 std::string scenario_text(const Scenario& sc, const std::string& key);
 
+/// A key of the key table, resolved once by key_handle: the typed scenario
+/// map (sampling.hpp's compiled study, the /runs packer) sets and reads keys
+/// through it with no name lookup and no text. `id` is the key's position
+/// in study_keys().
+struct KeyHandle {
+  int id = -1;
+  bool valid() const { return id >= 0; }
+};
+/// The handle of a key name; invalid (id −1) if the name is no key.
+KeyHandle key_handle(const std::string& name);
+/// The number `text` stands for as the value of the numeric key `h` (real,
+/// int or bool: true/yes/on are 1), parsed and checked exactly as apply_key
+/// does ("inf" for controller.rate is NaN: continuous control). Throws
+/// InputError as apply_key.
+double key_number(KeyHandle h, const std::string& text, const std::string& where = "");
+/// Stores the number v in the numeric key `h` after apply_key's checks of
+/// the value (range, integer, bool), so that a value it refuses throws the
+/// InputError apply_key would throw for its text (text::exact(v), "%.17g",
+/// which reads back as v). Equivalent to apply_key(sc, name, exact(v)).
+void set_key_number(Scenario& sc, KeyHandle h, double v, const std::string& where = "");
+/// Stores a word the key's checks have accepted before (apply_key, or
+/// parse_distribution's check of every option) in the word key `h`.
+void set_key_word(Scenario& sc, KeyHandle h, const std::string& word);
+/// scenario_number / scenario_text by handle.
+double scenario_number(const Scenario& sc, KeyHandle h);
+std::string scenario_text(const Scenario& sc, KeyHandle h);
+
 /// Parses a whole string as a finite number (trailing blanks allowed).
 bool parse_finite_number(const std::string& text, double& out);
 
