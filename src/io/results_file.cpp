@@ -102,6 +102,175 @@ T get_num_attr(const H5::H5Object& o, const std::string& name, const H5::PredTyp
   return v;
 }
 
+// ResultsReader's constructor, by concern: the path, the attributes and
+// /study, the fields of /runs, its storage layout and its size. Each throws
+// InputError (IoError for the path) naming `path`; HDF5's own exceptions
+// and NotOurs escape to the constructor, which names the file damaged or
+// foreign. The constructor runs them in this order, each assuming what the
+// ones before it checked: a file is refused for the first thing wrong with it.
+
+// Before HDF5 opens the file: a missing file, a directory, no permission
+// and a file that is not HDF5 each get their own message (HDF5's would be
+// one "unable to open file" for all four).
+void check_results_path(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw IoError(path + ": no such file");
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw InputError(path + ": not a regular file (expected a slipbench results file)");
+  if (access(path.c_str(), R_OK) != 0) throw IoError(path + ": cannot read");
+  htri_t is = H5Fis_hdf5(path.c_str());
+  if (is <= 0) throw InputError(path + ": not an HDF5 file (expected a slipbench results file)");
+}
+
+// The `format` and `format_version` attributes, read before any other: an
+// HDF5 file that is not ours, or ours in a format this slipbench does not
+// read, is refused as such, not for whichever attribute it happens to lack.
+int checked_format_version(const H5::H5File& f, const std::string& path) {
+  if (!f.attrExists("format") || f.openAttribute("format").getTypeClass() != H5T_STRING ||
+      f.openAttribute("format").getStrType().isVariableStr() ||
+      get_str_attr(f, "format") != "slipbench-results")
+    throw InputError(path +
+                     ": an HDF5 file but not a slipbench results file (attribute "
+                     "format != \"slipbench-results\")");
+  const int ver = get_num_attr<int>(f, "format_version", H5::PredType::NATIVE_INT);
+  if (ver == 1)
+    throw InputError(path +
+                     ": results format_version 1 (an earlier slipbench, unchecksummed "
+                     "strings) is no longer read; re-run the study");
+  if (ver != kFormatVersion && ver != 3 && ver != 2)
+    throw InputError(path + ": results format_version " + std::to_string(ver) +
+                     " is not supported (this slipbench reads 2 to " +
+                     std::to_string(kFormatVersion) + ")");
+  return ver;
+}
+
+// The file's attributes and /study, with the checks that need only them:
+// /study against its checksum (contiguous data has none of its own) and a
+// runs_planned that can bound the table.
+ResultsMeta read_meta(const H5::H5File& f, const std::string& path) {
+  ResultsMeta m;
+  m.format_version = checked_format_version(f, path);
+  m.version = get_str_attr(f, "slipbench_version");
+  m.created = get_str_attr(f, "created");
+  m.seed = get_num_attr<std::uint64_t>(f, "seed", H5::PredType::NATIVE_UINT64);
+  m.runs_planned = get_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64);
+  m.shard = get_str_attr(f, "shard");
+  if (f.attrExists("strategy")) m.strategy = get_str_attr(f, "strategy");
+  m.complete = get_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT) != 0;
+  if (!f.nameExists("runs") || !f.nameExists("study"))
+    throw InputError(path + ": slipbench results file without /runs or /study (damaged)");
+  {
+    const H5::DataSet s = f.openDataSet("study");
+    m.study_text = fixed_string(s, "/study", [&](const H5::StrType& t, char* p) { s.read(p, t); });
+  }
+  if (get_str_attr(f, "study_fnv1a") != study_checksum(m.study_text))
+    throw InputError(path + ": /study does not match its checksum (damaged file)");
+  if (m.runs_planned < 0) throw InputError(path + ": runs_planned < 0 (damaged file)");
+  return m;
+}
+
+// Whether /runs (of type `ft`) holds our field `fd`. Absent is allowed only
+// for a field added after 0.1.0 (RowField::optional: it reads as "not
+// recorded"). Present, it must be of our class and no variable-length
+// string (whose bytes would be read through the unchecksummed global heap).
+bool has_our_field(const H5::CompType& ft, const RowField& fd, const std::string& path) {
+  int mi = -1;
+  try {
+    mi = ft.getMemberIndex(fd.name);
+  } catch (const H5::Exception&) {
+    mi = -1;
+  }
+  if (mi < 0) {
+    if (!fd.optional) throw InputError(path + ": /runs lacks field '" + fd.name + "'");
+    return false;
+  }
+  const H5T_class_t want = fd.kind == RowField::Kind::kStr   ? H5T_STRING
+                           : fd.kind == RowField::Kind::kF64 ? H5T_FLOAT
+                                                             : H5T_INTEGER;
+  if (ft.getMemberClass(static_cast<unsigned>(mi)) != want ||
+      (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).isVariableStr()))
+    throw InputError(path + ": /runs field '" + fd.name + "' has another type than ours");
+  // A wider string would be cut on conversion: a silently different value.
+  if (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).getSize() > fd.size)
+    throw InputError(path + ": /runs field '" + fd.name + "' is wider than this slipbench reads");
+  return true;
+}
+
+// The fields the reader's rows hold: `fields` is ours then the file's other
+// numeric fields; `present` which of them the file has (the memory type
+// reads only those); `missing` the indices of ours it lacks.
+struct RunsFields {
+  std::vector<RowField> fields;
+  std::vector<bool> present;
+  std::vector<int> missing;  // our fields the file lacks (written before they existed)
+};
+
+// Fields are matched by name (HDF5 converts compound members by name): the
+// file must hold every field of `ours` but the optional ones; fields we do
+// not know (a later slipbench's) are not read, but the numeric ones (u.<key>
+// and a strategy's columns) are, in file order.
+RunsFields match_runs_fields(const H5::CompType& ft, const RowSchema& ours,
+                             const std::string& path) {
+  RunsFields r;
+  r.fields = ours.fields();
+  r.present.assign(r.fields.size(), false);
+  for (std::size_t i = 0; i < r.fields.size(); ++i) {
+    if (has_our_field(ft, r.fields[i], path))
+      r.present[i] = true;
+    else
+      r.missing.push_back(static_cast<int>(i));
+  }
+  for (int mi = 0; mi < ft.getNmembers(); ++mi) {
+    const std::string name = ft.getMemberName(static_cast<unsigned>(mi));
+    if (ours.find(name) >= 0) continue;
+    const H5T_class_t c = ft.getMemberClass(static_cast<unsigned>(mi));
+    if (r.fields.size() >= ours.fields().size() + 4096)
+      throw InputError(path + ": /runs has more than 4096 fields beyond ours (not ours)");
+    if (c == H5T_FLOAT)
+      r.fields.push_back({name, RowField::Kind::kF64, 8, 0});
+    else if (c == H5T_INTEGER)
+      r.fields.push_back({name, RowField::Kind::kI64, 8, 0});
+    else
+      continue;
+    r.present.push_back(true);
+  }
+  return r;
+}
+
+// Our layout of /runs exactly: chunks of kChunkRows rows (a forged chunk of
+// millions of rows would be allocated whole by HDF5 on the first read) and a
+// Fletcher-32 checksum on each (a flipped bit fails the read).
+void check_runs_layout(const H5::DataSet& runs, const std::string& path) {
+  const H5::DSetCreatPropList pl = runs.getCreatePlist();
+  hsize_t chunk = 0;
+  if (pl.getLayout() != H5D_CHUNKED || pl.getChunk(1, &chunk) != 1 || chunk != kChunkRows)
+    throw InputError(path + ": /runs is not stored in chunks of " + std::to_string(kChunkRows) +
+                     " rows (not written by this slipbench)");
+  bool fletcher = false;
+  for (int i = 0; i < pl.getNfilters(); ++i) {
+    unsigned flags = 0, cd[8];
+    size_t ncd = 8;
+    char name[64];
+    unsigned config = 0;
+    fletcher |= pl.getFilter(i, flags, ncd, cd, sizeof name, name, config) == H5Z_FILTER_FLETCHER32;
+  }
+  if (!fletcher) throw InputError(path + ": /runs has no Fletcher-32 checksums");
+}
+
+// The rows of /runs: a 1-D table of at most runs_planned rows (each row is
+// a run of the study, stored once).
+long runs_rows(const H5::DataSet& runs, long runs_planned, const std::string& path) {
+  hsize_t n = 0;
+  const H5::DataSpace sp = runs.getSpace();
+  if (sp.getSimpleExtentNdims() != 1) throw InputError(path + ": /runs is not a table");
+  sp.getSimpleExtentDims(&n);
+  const long rows = static_cast<long>(n);
+  if (rows > runs_planned)
+    throw InputError(path + ": /runs has " + std::to_string(rows) + " rows but runs_planned = " +
+                     std::to_string(runs_planned) + " (damaged file)");
+  return rows;
+}
+
 }  // namespace
 
 std::string study_checksum(const std::string& text) {
@@ -281,137 +450,24 @@ ResultsReader::ResultsReader(const std::string& path) : impl_(std::make_unique<I
   impl_->path = path;
   check_path(path);  // "f.h5\0x" would read f.h5
   H5::Exception::dontPrint();
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw IoError(path + ": no such file");
-  if (!std::filesystem::is_regular_file(path, ec))
-    throw InputError(path + ": not a regular file (expected a slipbench results file)");
-  if (access(path.c_str(), R_OK) != 0) throw IoError(path + ": cannot read");
-  htri_t is = H5Fis_hdf5(path.c_str());
-  if (is <= 0) throw InputError(path + ": not an HDF5 file (expected a slipbench results file)");
+  check_results_path(path);
   try {
     impl_->file = std::make_unique<H5::H5File>(path, H5F_ACC_RDONLY);
-    H5::H5File& f = *impl_->file;
-    if (!f.attrExists("format") || f.openAttribute("format").getTypeClass() != H5T_STRING ||
-        f.openAttribute("format").getStrType().isVariableStr() ||
-        get_str_attr(f, "format") != "slipbench-results")
-      throw InputError(path +
-                       ": an HDF5 file but not a slipbench results file (attribute "
-                       "format != \"slipbench-results\")");
-    const int ver = get_num_attr<int>(f, "format_version", H5::PredType::NATIVE_INT);
-    if (ver == 1)
-      throw InputError(path +
-                       ": results format_version 1 (an earlier slipbench, unchecksummed "
-                       "strings) is no longer read; re-run the study");
-    if (ver != kFormatVersion && ver != 3 && ver != 2)
-      throw InputError(path + ": results format_version " + std::to_string(ver) +
-                       " is not supported (this slipbench reads 2 to " +
-                       std::to_string(kFormatVersion) + ")");
-    ResultsMeta& m = impl_->meta;
-    m.format_version = ver;
-    m.version = get_str_attr(f, "slipbench_version");
-    m.created = get_str_attr(f, "created");
-    m.seed = get_num_attr<std::uint64_t>(f, "seed", H5::PredType::NATIVE_UINT64);
-    m.runs_planned = get_num_attr<std::int64_t>(f, "runs_planned", H5::PredType::NATIVE_INT64);
-    m.shard = get_str_attr(f, "shard");
-    if (f.attrExists("strategy")) m.strategy = get_str_attr(f, "strategy");
-    m.complete = get_num_attr<int>(f, "complete", H5::PredType::NATIVE_INT) != 0;
-    if (!f.nameExists("runs") || !f.nameExists("study"))
-      throw InputError(path + ": slipbench results file without /runs or /study (damaged)");
-    {
-      const H5::DataSet s = f.openDataSet("study");
-      m.study_text =
-          fixed_string(s, "/study", [&](const H5::StrType& t, char* p) { s.read(p, t); });
-    }
-    if (get_str_attr(f, "study_fnv1a") != study_checksum(m.study_text))
-      throw InputError(path + ": /study does not match its checksum (damaged file)");
-    if (m.runs_planned < 0) throw InputError(path + ": runs_planned < 0 (damaged file)");
-    impl_->runs = std::make_unique<H5::DataSet>(f.openDataSet("runs"));
+    impl_->meta = read_meta(*impl_->file, path);
+    impl_->runs = std::make_unique<H5::DataSet>(impl_->file->openDataSet("runs"));
     impl_->schema = RowSchema::standard();
-    // Fields are matched by name (HDF5 converts compound members by name):
-    // the file must hold every field of ours but those added after 0.1.0
-    // (RowField::optional), which read as "not recorded"; fields we do not
-    // know (a later slipbench's) are not read.
-    const H5::CompType ft = impl_->runs->getCompType();
-    std::vector<RowField> fields = impl_->schema.fields();
-    std::vector<bool> present(fields.size(), false);
-    for (std::size_t i = 0; i < fields.size(); ++i) {
-      const RowField& fd = fields[i];
-      int mi = -1;
-      try {
-        mi = ft.getMemberIndex(fd.name);
-      } catch (const H5::Exception&) {
-        mi = -1;
-      }
-      if (mi < 0) {
-        if (!fd.optional) throw InputError(path + ": /runs lacks field '" + fd.name + "'");
-        impl_->missing.push_back(static_cast<int>(i));
-        continue;
-      }
-      // Same class as ours, and no variable-length strings (their bytes
-      // would be read through the unchecksummed global heap).
-      const H5T_class_t want = fd.kind == RowField::Kind::kStr   ? H5T_STRING
-                               : fd.kind == RowField::Kind::kF64 ? H5T_FLOAT
-                                                                 : H5T_INTEGER;
-      if (ft.getMemberClass(static_cast<unsigned>(mi)) != want ||
-          (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).isVariableStr()))
-        throw InputError(path + ": /runs field '" + fd.name + "' has another type than ours");
-      // A wider string would be cut on conversion: a silently different value.
-      if (want == H5T_STRING && ft.getMemberStrType(static_cast<unsigned>(mi)).getSize() > fd.size)
-        throw InputError(path + ": /runs field '" + fd.name +
-                         "' is wider than this slipbench reads");
-      present[i] = true;
-    }
-    // The file's other numeric fields (u.<key>, a strategy's columns), in
-    // file order; others (a later slipbench's strings) are not read.
-    for (int mi = 0; mi < ft.getNmembers(); ++mi) {
-      const std::string name = ft.getMemberName(static_cast<unsigned>(mi));
-      if (impl_->schema.find(name) >= 0) continue;
-      const H5T_class_t c = ft.getMemberClass(static_cast<unsigned>(mi));
-      if (fields.size() >= impl_->schema.fields().size() + 4096)
-        throw InputError(path + ": /runs has more than 4096 fields beyond ours (not ours)");
-      if (c == H5T_FLOAT)
-        fields.push_back({name, RowField::Kind::kF64, 8, 0});
-      else if (c == H5T_INTEGER)
-        fields.push_back({name, RowField::Kind::kI64, 8, 0});
-      else
-        continue;
-      present.push_back(true);
-    }
-    impl_->schema = RowSchema(std::move(fields));
+    RunsFields rf = match_runs_fields(impl_->runs->getCompType(), impl_->schema, path);
+    impl_->missing = std::move(rf.missing);
+    impl_->schema = RowSchema(std::move(rf.fields));
     impl_->f_outcome = impl_->schema.find("outcome");
+    // The memory type holds only the members the file has: HDF5 converts
+    // by name, and a field it lacks is cleared on every read instead.
     H5::CompType mt(impl_->schema.row_size());
-    for (std::size_t i = 0; i < present.size(); ++i)
-      if (present[i]) insert_member(mt, impl_->schema.fields()[i]);
+    for (std::size_t i = 0; i < rf.present.size(); ++i)
+      if (rf.present[i]) insert_member(mt, impl_->schema.fields()[i]);
     impl_->type = std::make_unique<H5::CompType>(mt);
-    hsize_t n = 0;
-    {
-      // Our layout exactly: chunks of kChunkRows rows (a forged chunk of
-      // millions of rows would be allocated whole by HDF5 on the first read)
-      // and a Fletcher-32 checksum on each.
-      const H5::DSetCreatPropList pl = impl_->runs->getCreatePlist();
-      hsize_t chunk = 0;
-      if (pl.getLayout() != H5D_CHUNKED || pl.getChunk(1, &chunk) != 1 || chunk != kChunkRows)
-        throw InputError(path + ": /runs is not stored in chunks of " + std::to_string(kChunkRows) +
-                         " rows (not written by this slipbench)");
-      bool fletcher = false;
-      for (int i = 0; i < pl.getNfilters(); ++i) {
-        unsigned flags = 0, cd[8];
-        size_t ncd = 8;
-        char name[64];
-        unsigned config = 0;
-        fletcher |=
-            pl.getFilter(i, flags, ncd, cd, sizeof name, name, config) == H5Z_FILTER_FLETCHER32;
-      }
-      if (!fletcher) throw InputError(path + ": /runs has no Fletcher-32 checksums");
-    }
-    const H5::DataSpace sp = impl_->runs->getSpace();
-    if (sp.getSimpleExtentNdims() != 1) throw InputError(path + ": /runs is not a table");
-    sp.getSimpleExtentDims(&n);
-    impl_->n = static_cast<long>(n);
-    if (impl_->n > m.runs_planned)
-      throw InputError(path + ": /runs has " + std::to_string(impl_->n) +
-                       " rows but runs_planned = " + std::to_string(m.runs_planned) +
-                       " (damaged file)");
+    check_runs_layout(*impl_->runs, path);
+    impl_->n = runs_rows(*impl_->runs, impl_->meta.runs_planned, path);
   } catch (const H5::Exception& e) {
     throw InputError(path + ": damaged or foreign results file: " + e.getDetailMsg());
   } catch (const NotOurs& e) {

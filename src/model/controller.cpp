@@ -15,6 +15,75 @@ Vec5 rate_direction(const State& y, const Trig& tr, const Mat52& S, const Plant&
   if (with_slip) qd += plant.eps() * (matrix_A(tr, plant.robot()) * y.segment<3>(kMu1));
   return qd;
 }
+
+// Controller::jacobian's terms, by concern: the commands and their rates
+// from the law's DualJet numbers, and the computed torque's velocity term.
+// They run once per integrator step: every matrix is fixed-size, on the
+// stack, and the results are written through references (no allocation).
+
+using Mat2y = Eigen::Matrix<double, 2, 10>;  // a derivative of 2 values in y
+
+/// Per command (v_n, ω): v_c and its rate r = d/dt v_c along the motion,
+/// with their derivatives in y and t.
+struct CommandTerms {
+  Eigen::Vector2d vc, r;
+  Eigen::Vector2d dvc_dt, dr_dt;
+  Mat2y dvc, dr;
+};
+
+/// `c` from the law's command `k`, taken in DualJet numbers over
+/// (x1, x2, θ, t) with the rate seeded along q̇. A command `frozen` clamps
+/// is the constant ±limit: its derivatives and rate are zero. The rate's
+/// dependence on v (and μ, with slip) is through q̇, linear: added here by
+/// the chain rule with S and A, which give q̇'s pose rows.
+void command_terms(const Command<DualJet>& k, const SatMode& frozen, const double lim[2],
+                   const Mat52& S, const Mat53& A, double eps, bool with_slip, CommandTerms& c) {
+  c.dvc = Mat2y::Zero();
+  c.dr = Mat2y::Zero();
+  c.dvc_dt = Eigen::Vector2d::Zero();
+  c.dr_dt = Eigen::Vector2d::Zero();
+  const DualJet* cmd[2] = {&k.vn, &k.omega};
+  const signed char mode[2] = {frozen.v, frozen.w};
+  for (int i = 0; i < 2; ++i) {
+    const DualJet& q = *cmd[i];
+    if (mode[i] != 0) {
+      c.vc[i] = mode[i] * lim[i];
+      c.r[i] = 0.0;
+      continue;
+    }
+    c.vc[i] = q.v.v;
+    c.r[i] = q.d.v;
+    const int pose[3] = {kX1, kX2, kTheta};
+    const int jet_of[3] = {kJetX1, kJetX2, kJetTheta};
+    Eigen::RowVector3d grad;  // ∂v_c/∂(x1, x2, θ)
+    for (int j = 0; j < 3; ++j) {
+      grad[j] = q.v.g[jet_of[j]];
+      c.dvc(i, pose[j]) = grad[j];
+      c.dr(i, pose[j]) = q.d.g[jet_of[j]];
+    }
+    c.dvc_dt[i] = q.v.g[kJetT];
+    c.dr_dt[i] = q.d.g[kJetT];
+    // r = ∇_p v_c · q̇[0..2] + ∂v_c/∂t, q̇ linear in v (and μ).
+    c.dr.block<1, 2>(i, kVn) = grad * S.topRows<3>();
+    if (with_slip) c.dr.block<1, 3>(i, kMu1) = eps * (grad * A.topRows<3>());
+  }
+}
+
+/// g = Sᵀ M̂ Ṡ v with Ṡ = ω ∂S/∂θ (30), and its derivatives in y: it depends
+/// on θ and v only (columns kTheta, kVn, kOmega; the others are zero). M̂ is
+/// the controller's model of the inertias (docs/MODEL.md 6b), not the plant's.
+void velocity_term(const Trig& tr, const Mat52& S, const Mat52& dS, const Vec5& Md,
+                   const Eigen::Vector2d& v, Eigen::Vector2d& g, Mat2y& dg) {
+  const Vec5 a = dS * v;
+  const Vec5 Sdot_v = v[1] * a;
+  g = S.transpose() * Md.cwiseProduct(Sdot_v);
+  const Mat52 ddS = matrix_ddS(tr);
+  dg = Mat2y::Zero();
+  dg.col(kTheta) =
+      dS.transpose() * Md.cwiseProduct(Sdot_v) + S.transpose() * Md.cwiseProduct(v[1] * (ddS * v));
+  dg.col(kVn) = S.transpose() * Md.cwiseProduct(v[1] * dS.col(0));
+  dg.col(kOmega) = S.transpose() * Md.cwiseProduct(a + v[1] * dS.col(1));
+}
 }  // namespace
 
 Controller::Controller(const ControllerParams& params, const Plant& plant, const Path& path)
@@ -134,56 +203,23 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
 
   // Per command: v_c and its rate r with their derivatives in y and t
   // (zero where clamped: the command is then a constant).
-  const Mat53 A = matrix_A(tr, rb);
-  Eigen::Matrix<double, 2, 10> dvc = Eigen::Matrix<double, 2, 10>::Zero();
-  Eigen::Matrix<double, 2, 10> dr = Eigen::Matrix<double, 2, 10>::Zero();
-  Eigen::Vector2d vc, r, dvc_dt = Eigen::Vector2d::Zero(), dr_dt = Eigen::Vector2d::Zero();
-  const DualJet* cmd[2] = {&k.vn, &k.omega};
+  CommandTerms c;
   const double lim[2] = {p_.vn_limit(), p_.omega_max};
-  const signed char mode[2] = {frozen.v, frozen.w};
-  for (int c = 0; c < 2; ++c) {
-    const DualJet& q = *cmd[c];
-    if (mode[c] != 0) {
-      vc[c] = mode[c] * lim[c];
-      r[c] = 0.0;
-      continue;
-    }
-    vc[c] = q.v.v;
-    r[c] = q.d.v;
-    const int pose[3] = {kX1, kX2, kTheta};
-    const int jet_of[3] = {kJetX1, kJetX2, kJetTheta};
-    Eigen::RowVector3d grad;  // ∂v_c/∂(x1, x2, θ)
-    for (int i = 0; i < 3; ++i) {
-      grad[i] = q.v.g[jet_of[i]];
-      dvc(c, pose[i]) = grad[i];
-      dr(c, pose[i]) = q.d.g[jet_of[i]];
-    }
-    dvc_dt[c] = q.v.g[kJetT];
-    dr_dt[c] = q.d.g[kJetT];
-    // r = ∇_p v_c · q̇[0..2] + ∂v_c/∂t, q̇ linear in v (and μ).
-    dr.block<1, 2>(c, kVn) = grad * S.topRows<3>();
-    if (with_slip) dr.block<1, 3>(c, kMu1) = plant_->eps() * (grad * A.topRows<3>());
-  }
-  out.singular = std::isnan(vc[0]) || std::isnan(vc[1]) || std::isnan(r[0]) || std::isnan(r[1]);
+  command_terms(k, frozen, lim, S, matrix_A(tr, rb), plant_->eps(), with_slip, c);
+  out.singular =
+      std::isnan(c.vc[0]) || std::isnan(c.vc[1]) || std::isnan(c.r[0]) || std::isnan(c.r[1]);
 
   // ρ = r − k_v (v − v_c) (31).
-  const Eigen::Vector2d rho = r - p_.kv * (v - vc);
-  Eigen::Matrix<double, 2, 10> drho = dr + p_.kv * dvc;
+  const Eigen::Vector2d rho = c.r - p_.kv * (v - c.vc);
+  Mat2y drho = c.dr + p_.kv * c.dvc;
   drho(0, kVn) -= p_.kv;
   drho(1, kOmega) -= p_.kv;
-  const Eigen::Vector2d drho_dt = dr_dt + p_.kv * dvc_dt;
+  const Eigen::Vector2d drho_dt = c.dr_dt + p_.kv * c.dvc_dt;
 
-  // g = Sᵀ M Ṡ v with Ṡ = ω ∂S/∂θ (30), and its derivatives in θ and v.
-  const Vec5& Md = Mhat_;  // the controller's model (docs/MODEL.md 6b)
-  const Vec5 a = dS * v;
-  const Vec5 Sdot_v = v[1] * a;
-  const Eigen::Vector2d g = S.transpose() * Md.cwiseProduct(Sdot_v);
-  const Mat52 ddS = matrix_ddS(tr);
-  Eigen::Matrix<double, 2, 10> dg = Eigen::Matrix<double, 2, 10>::Zero();
-  dg.col(kTheta) =
-      dS.transpose() * Md.cwiseProduct(Sdot_v) + S.transpose() * Md.cwiseProduct(v[1] * (ddS * v));
-  dg.col(kVn) = S.transpose() * Md.cwiseProduct(v[1] * dS.col(0));
-  dg.col(kOmega) = S.transpose() * Md.cwiseProduct(a + v[1] * dS.col(1));
+  // g = Sᵀ M̂ Ṡ v (30) and its derivatives.
+  Eigen::Vector2d g;
+  Mat2y dg;
+  velocity_term(tr, S, dS, Mhat_, v, g, dg);
 
   const Eigen::Matrix2d& Binv = plant_->StB_inv();
   const Eigen::Vector2d u = Binv * (StMShat_ * rho + g);

@@ -5,6 +5,71 @@
 
 namespace slipbench {
 
+namespace {
+// Plant::jacobian's terms, by concern: the contact force, the scatter of the
+// z-partials into Jy, and the input Jacobian. The Jacobian is evaluated at
+// every integrator step: all matrices are fixed-size, on the stack, and the
+// results are written through references (no allocation; tests/sim/alloc_test).
+
+// f depends on y only through z = (θ, vn, ω, μ1, μ2, μ3): partials over z.
+using Mat5z = Eigen::Matrix<double, 5, 6>;
+using Mat3z = Eigen::Matrix<double, 3, 6>;
+using Row6 = Eigen::Matrix<double, 1, 6>;
+constexpr int zTh = 0, zV = 1, zMu = 3;
+
+// The linear law (10): F = −K0 AᵀA μ / den, den = δ + V_w, and dF/dz. Apart
+// from the saturating laws' code (as rhs keeps it, Plant::saturating_): the
+// default law keeps (10)'s own arithmetic, bit for bit.
+void linear_force_terms(const Eigen::Matrix3d& K0, const Eigen::Matrix3d& AtA,
+                        const Eigen::Vector3d& mu, double den, const Row6& dVw, Vec3& F,
+                        Mat3z& dF) {
+  F = -(K0 * (AtA * mu)) / den;
+  dF = (-F / den) * dVw;
+  dF.middleCols<3>(zMu) -= K0 * AtA / den;
+}
+
+// A saturating law (docs/MODEL.md 3b): F_i = −φ(x_i), x = K0 AᵀA μ / den, and
+// dF = −diag(φ'(x)) dx with dx = −x dV_w/den + K0 AᵀA dμ/den.
+void saturating_force_terms(const ContactLaw& law, const std::array<ContactLimit, 3>& limit,
+                            const Eigen::Matrix3d& K0, const Eigen::Matrix3d& AtA,
+                            const Eigen::Vector3d& mu, double den, const Row6& dVw, Vec3& F,
+                            Mat3z& dF) {
+  const Vec3 x = (K0 * (AtA * mu)) / den;
+  Vec3 slope;
+  for (int i = 0; i < 3; ++i) {
+    const ContactLimit& l = limit[static_cast<std::size_t>(i)];
+    F[i] = -law.force(x[i], l);
+    slope[i] = law.slope(x[i], l);
+  }
+  dF = (x / den) * dVw;
+  dF.middleCols<3>(zMu) -= K0 * AtA / den;
+  dF = slope.asDiagonal() * dF;
+}
+
+// Jy from the partials over z: the columns of x1, x2, φ1, φ2 are zero (f does
+// not depend on the position or the wheel angles).
+void scatter_z(const Eigen::Matrix<double, 10, 6>& Jz, Eigen::Matrix<double, 10, 10>& Jy) {
+  Jy.setZero();
+  Jy.col(kTheta) = Jz.col(zTh);
+  Jy.middleCols<2>(kVn) = Jz.middleCols<2>(zV);
+  Jy.middleCols<3>(kMu1) = Jz.middleCols<3>(zMu);
+}
+
+// Ju = ∂f/∂u: ∂acc/∂u = M⁻¹ B, so f's u-columns are S and A's wheel rows over
+// the wheel inertia, mapped as rhs maps acc. Independent of the state but
+// for θ (through S and A).
+void input_jacobian(const Mat52& S, const Mat53& A, const Vec5& Minv,
+                    const Eigen::Matrix2d& StS_inv, const Eigen::Matrix3d& AtA_inv,
+                    Eigen::Matrix<double, 10, 2>& Ju) {
+  Ju.setZero();
+  const Eigen::Vector2d wheel_inv(Minv[3], Minv[4]);
+  const Eigen::Matrix<double, 2, 2> SB = S.bottomRows<2>().transpose() * wheel_inv.asDiagonal();
+  const Eigen::Matrix<double, 3, 2> AB = A.bottomRows<2>().transpose() * wheel_inv.asDiagonal();
+  Ju.middleRows<2>(kVn) = StS_inv * SB;
+  Ju.bottomRows<3>() = AtA_inv * AB;
+}
+}  // namespace
+
 Plant::Plant(const RobotParams& robot, const ContactParams& contact)
     : robot_(robot),
       contact_(contact),
@@ -94,9 +159,6 @@ void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10
                      Eigen::Matrix<double, 10, 2>& Ju) const {
   // f depends on y only through z = (θ, vn, ω, μ1, μ2, μ3): the partials are
   // taken over z (6 columns) and scattered into Jy at the end.
-  using Mat5z = Eigen::Matrix<double, 5, 6>;
-  using Mat3z = Eigen::Matrix<double, 3, 6>;
-  constexpr int zTh = 0, zV = 1, zMu = 3;
   const Trig th(y[kTheta]);
   const double eps = contact_.eps;
   const Mat52 S = matrix_S(th, robot_);
@@ -117,30 +179,17 @@ void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10
   Dq.middleCols<3>(zMu) = eps * A;
   const double thdot = qd[2];
   const double Vw = std::sqrt(qd[0] * qd[0] + qd[1] * qd[1] + thdot * thdot);
-  Eigen::Matrix<double, 1, 6> dVw = Eigen::Matrix<double, 1, 6>::Zero();
+  Row6 dVw = Row6::Zero();
   if (Vw > 0) dVw = (qd.head<3>().transpose() * Dq.topRows<3>()) / Vw;
   const double den = contact_.delta + Vw;
 
-  // F = −K0 AᵀA μ / (δ + V_w) (linear), or F_i = −φ(x_i) with that x
-  // (docs/MODEL.md 3b): dF = −diag(φ'(x)) dx, dx = −x dV_w/den + K0 AᵀA dμ/den.
+  // The contact force F and dF/dz, the only terms that depend on the law.
   Vec3 F;
   Mat3z dF;
-  if (!saturating_) {
-    F = -(K0_ * (AtA_ * mu)) / den;
-    dF = (-F / den) * dVw;
-    dF.middleCols<3>(zMu) -= K0_ * AtA_ / den;
-  } else {
-    const Vec3 x = (K0_ * (AtA_ * mu)) / den;
-    Vec3 slope;
-    for (int i = 0; i < 3; ++i) {
-      const ContactLimit& l = limit_[static_cast<std::size_t>(i)];
-      F[i] = -law_->force(x[i], l);
-      slope[i] = law_->slope(x[i], l);
-    }
-    dF = (x / den) * dVw;
-    dF.middleCols<3>(zMu) -= K0_ * AtA_ / den;
-    dF = slope.asDiagonal() * dF;
-  }
+  if (!saturating_)
+    linear_force_terms(K0_, AtA_, mu, den, dVw, F, dF);
+  else
+    saturating_force_terms(*law_, limit_, K0_, AtA_, mu, den, dVw, F, dF);
 
   // force = A F + B u; acc = M⁻¹ force − θ̇ q_θ (the −Ṡv − εθ̇Ȧμ terms).
   Vec5 force = A * F;
@@ -161,19 +210,8 @@ void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10
   Jz.middleRows<2>(kVn).col(zTh) += StS_inv_ * (dS.transpose() * acc);
   Jz.bottomRows<3>() = AtA_inv_ * (A.transpose() * dacc);
   Jz.bottomRows<3>().col(zTh) += AtA_inv_ * (dA.transpose() * acc);
-  Jy.setZero();
-  Jy.col(kTheta) = Jz.col(zTh);
-  Jy.middleCols<2>(kVn) = Jz.middleCols<2>(zV);
-  Jy.middleCols<3>(kMu1) = Jz.middleCols<3>(zMu);
-
-  // ∂acc/∂u = M⁻¹ B: f's u-columns are S and A's wheel rows over the wheel
-  // inertia.
-  Ju.setZero();
-  const Eigen::Vector2d wheel_inv(Minv_[3], Minv_[4]);
-  const Eigen::Matrix<double, 2, 2> SB = S.bottomRows<2>().transpose() * wheel_inv.asDiagonal();
-  const Eigen::Matrix<double, 3, 2> AB = A.bottomRows<2>().transpose() * wheel_inv.asDiagonal();
-  Ju.middleRows<2>(kVn) = StS_inv_ * SB;
-  Ju.bottomRows<3>() = AtA_inv_ * AB;
+  scatter_z(Jz, Jy);
+  input_jacobian(S, A, Minv_, StS_inv_, AtA_inv_, Ju);
 }
 
 Vec3 Plant::quasi_steady_slip(const State& y, const Vec2& u) const {

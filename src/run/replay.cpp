@@ -90,11 +90,13 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
   return res;
 }
 
-long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force) {
-  if (shards.empty()) throw InputError("merge: give at least one shard file");
-  check_output(out, force, shards);
-  std::vector<std::unique_ptr<ResultsReader>> in;
-  for (const auto& s : shards) in.push_back(std::make_unique<ResultsReader>(s));
+namespace {
+// merge_results' checks on its shards, before anything is written, and the
+// study they are shards of. Only `run`'s files are shards: a search
+// strategy's hold the runs it chose, not a share of the study's. All must be
+// of one study (text, seed, size and fields alike).
+Study study_of_shards(const std::vector<std::unique_ptr<ResultsReader>>& in,
+                      const std::vector<std::string>& shards) {
   const ResultsMeta& m0 = in[0]->meta();
   for (size_t j = 0; j < in.size(); ++j) {
     const ResultsMeta& m = in[j]->meta();
@@ -106,7 +108,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
       throw InputError("merge: " + shards[j] + " is a shard of a different study than " +
                        shards[0] + " (study text, seed, size or fields differ)");
   }
-  const Study study = study_from_results(*in[0], shards[0]);
+  Study study = study_from_results(*in[0], shards[0]);
   // The merged file is written in the current format, whose grid runs pair
   // their replicates: older grid shards cannot become one.
   for (std::size_t j = 0; j < in.size() && study.is_grid(); ++j)
@@ -115,26 +117,48 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
                        std::to_string(in[j]->meta().format_version) +
                        " (an earlier slipbench) drew a grid study's random keys by run index; "
                        "run the shards again to merge them");
+  return study;
+}
+
+// One shard's table in merge_results' k-way merge: its rows in stored
+// (increasing index) order, read 4096 at a time, so that shards of any size
+// are merged in bounded memory.
+class ShardCursor {
+ public:
+  ShardCursor(const ResultsReader& r, std::size_t row_size) : r_(&r), rs_(row_size) {}
+  /// The row at the cursor; nullptr past the last.
+  const unsigned char* row() {
+    if (pos_ >= r_->rows()) return nullptr;
+    if (pos_ >= first_ + n_) {
+      first_ = pos_;
+      n_ = std::min<long>(4096, r_->rows() - pos_);
+      r_->read(first_, n_, buf_);
+    }
+    return buf_.data() + (pos_ - first_) * rs_;
+  }
+  void next() { ++pos_; }
+
+ private:
+  const ResultsReader* r_;
+  std::size_t rs_;
+  long pos_ = 0, first_ = 0, n_ = 0;  // the cursor; the block in buf_
+  std::vector<unsigned char> buf_;
+};
+}  // namespace
+
+long merge_results(const std::string& out, const std::vector<std::string>& shards, bool force) {
+  if (shards.empty()) throw InputError("merge: give at least one shard file");
+  check_output(out, force, shards);
+  std::vector<std::unique_ptr<ResultsReader>> in;
+  for (const auto& s : shards) in.push_back(std::make_unique<ResultsReader>(s));
+  const Study study = study_of_shards(in, shards);
+  const ResultsMeta& m0 = in[0]->meta();
   const RowSchema schema = in[0]->schema();
   const int f_br = schema.find("bound_ratio");
   const std::size_t rs = schema.row_size();
   // k-way merge of the sorted shard tables, block by block.
-  struct Cursor {
-    long pos = 0, first = 0;
-    std::vector<unsigned char> buf;
-    long n = 0;
-  };
-  std::vector<Cursor> cur(in.size());
-  auto row_at = [&](size_t j) -> const unsigned char* {
-    Cursor& c = cur[j];
-    if (c.pos >= in[j]->rows()) return nullptr;
-    if (c.pos >= c.first + c.n) {
-      c.first = c.pos;
-      c.n = std::min<long>(4096, in[j]->rows() - c.pos);
-      in[j]->read(c.first, c.n, c.buf);
-    }
-    return c.buf.data() + (c.pos - c.first) * rs;
-  };
+  std::vector<ShardCursor> cur;
+  for (const auto& r : in) cur.emplace_back(*r, rs);
   ResultsMeta meta;
   // Shards written before 0.4 say so in the merged study text (they were
   // computed with sim.jacobian = fd; study_from_results added it).
@@ -153,7 +177,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
     int best = -1;
     long bi = 0;
     for (size_t j = 0; j < in.size(); ++j) {
-      const unsigned char* row = row_at(j);
+      const unsigned char* row = cur[j].row();
       if (!row) continue;
       const long idx = schema.index(row);
       if (best < 0 || idx < bi) {
@@ -165,10 +189,10 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
     if (bi == last)
       throw InputError("merge: run " + std::to_string(bi) + " appears in more than one shard");
     last = bi;
-    const unsigned char* row = row_at(best);
+    const unsigned char* row = cur[best].row();
     refs.push_back({bi, 0, schema.ok(row), schema.number(row, f_br)});
     block.insert(block.end(), row, row + rs);
-    ++cur[best].pos;
+    cur[best].next();
     if (block.size() >= 256 * rs) {
       w.append(block.data(), block.size() / rs);
       block.clear();
