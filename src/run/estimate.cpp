@@ -17,7 +17,7 @@
 #include "slipbench/run/falsify.hpp"
 #include "slipbench/run/strategy.hpp"
 #include "slipbench/stats/statistics.hpp"
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {

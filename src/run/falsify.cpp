@@ -12,7 +12,7 @@
 #include "run/summary_text.hpp"
 #include "search/cmaes.hpp"
 #include "slipbench/run/strategy.hpp"
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {

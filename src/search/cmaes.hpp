@@ -27,7 +27,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 
 namespace slipbench {
 

@@ -7,7 +7,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 
 namespace slipbench {
 

@@ -9,7 +9,7 @@
 
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/stepper.hpp"
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 
 namespace slipbench {
 
@@ -40,53 +40,7 @@ double lemma1_r_star(const ControllerParams& c) {
 }
 
 std::optional<Path> build_path(const Scenario& sc, std::string& why) {
-  const PathSpec& p = sc.path;
-  try {
-    switch (p.kind) {
-      case PathKind::kLine:
-        return Path::line();
-      case PathKind::kCircle:
-        return Path::circle(p.radius);
-      case PathKind::kRhombus:
-        return Path::rhombus(p.diag1, p.diag2, p.fillet);
-      case PathKind::kSpline:
-        break;
-    }
-    {
-      if (!p.waypoints.empty()) return Path::spline(parse_waypoints(p.waypoints, ""));
-      // Random spline (docs/MODEL.md 4): waypoints at angles 2πk/n with jittered
-      // radii from the run's own stream, redrawn until |κ| ≤ kappa_max and
-      // the curve is simple.
-      // A waypoint whose offset is a study key (path.wK) keeps it: only the
-      // others are redrawn, and a spline fully given by keys that breaks
-      // kappa_max or crosses itself is an invalid scenario, not redrawn.
-      Stream rng(sc.stream_seed);
-      bool any_drawn = false;
-      for (int attempt = 0; attempt < 1000; ++attempt) {
-        std::vector<std::pair<double, double>> wp(p.spline_points);
-        for (int k = 0; k < p.spline_points; ++k) {
-          const double ang = 2.0 * kPi * k / p.spline_points;
-          const double drawn = rng.uniform(-1.0, 1.0);
-          const bool given = k < kSearchableWaypoints && !std::isnan(p.w[k]);
-          any_drawn = any_drawn || !given;
-          const double rad = p.spline_radius * (1.0 + p.spline_jitter * (given ? p.w[k] : drawn));
-          wp[k] = {rad * std::cos(ang), rad * std::sin(ang)};
-        }
-        Path path = Path::spline(wp);
-        if (path.max_abs_kappa(10000) <= p.kappa_max && !path.self_intersects()) return path;
-        if (!any_drawn) {
-          why = "the spline of path.w1..w" + std::to_string(p.spline_points) +
-                " has max |kappa| > path.kappa_max or crosses itself";
-          return std::nullopt;
-        }
-      }
-      why = "no random spline with max |kappa| <= path.kappa_max in 1000 draws";
-      return std::nullopt;
-    }
-  } catch (const std::exception& e) {
-    why = e.what();
-  }
-  return std::nullopt;
+  return build_path(sc.path, sc.stream_seed, why);
 }
 
 double path_max_kappa(const Scenario& sc, const Path& path) {

@@ -16,7 +16,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {

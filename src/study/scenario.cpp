@@ -238,7 +238,13 @@ const std::vector<KeyDef>& defs() {
                  {},
                  nullptr,
                  nullptr,
-                 [](Scenario& s, const std::string& t) { s.path.waypoints = t; },
+                 [](Scenario& s, const std::string& t) {
+                   // Set once per study (a fixed key, in Study::base): parsed
+                   // here, never again per run (apply_key checked it).
+                   s.path.waypoints = t;
+                   s.path.points = t.empty() ? std::vector<std::pair<double, double>>{}
+                                             : parse_waypoints(t, "");
+                 },
                  [](const Scenario& s) { return s.path.waypoints; }});
     v.push_back(INT("path.spline_points", Check::kAtLeast3, path.spline_points));
     v.push_back(NUM("path.spline_radius", Check::kPositive, path.spline_radius));
@@ -559,8 +565,6 @@ void finalize_scenario(Scenario& sc, const std::string& where) {
   if (sc.path.kind == PathKind::kLine && sc.sim.laps > 0)
     throw InputError(prefix(where) + "key 'sim.laps' = '" + std::to_string(sc.sim.laps) +
                      "': laps are not defined for path.kind = line");
-  if (sc.path.kind == PathKind::kSpline && !sc.path.waypoints.empty())
-    parse_waypoints(sc.path.waypoints, where);
   if (sc.path.kind == PathKind::kRhombus) {
     try {
       (void)Path::rhombus(sc.path.diag1, sc.path.diag2, sc.path.fillet);

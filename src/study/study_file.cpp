@@ -4,7 +4,7 @@
 #include <map>
 #include <sstream>
 
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 #include "util/file_safety.hpp"
 #include "util/text.hpp"
 

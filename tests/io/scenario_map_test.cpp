@@ -14,8 +14,8 @@
 #include "slipbench/io/row_schema.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/sim/simulation.hpp"
-#include "slipbench/study/rng.hpp"
 #include "slipbench/study/sampling.hpp"
+#include "slipbench/util/rng.hpp"
 
 using namespace slipbench;
 

@@ -12,7 +12,7 @@
 #include <numeric>
 #include <string>
 
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 
 using namespace slipbench;
 

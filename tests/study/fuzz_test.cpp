@@ -10,8 +10,8 @@
 #include <sstream>
 
 #include "slipbench/study/default_study.hpp"
-#include "slipbench/study/rng.hpp"
 #include "slipbench/study/sampling.hpp"
+#include "slipbench/util/rng.hpp"
 
 using namespace slipbench;
 

@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "slipbench/study/rng.hpp"
+#include "slipbench/util/rng.hpp"
 
 using namespace slipbench;
 

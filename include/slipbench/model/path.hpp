@@ -28,10 +28,14 @@
 // factories (line, circle, rhombus, spline) make a usable one.
 #pragma once
 
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "slipbench/model/dual.hpp"
@@ -217,6 +221,38 @@ class Path {
 
 // ---------------------------------------------------------------------------
 // Template implementation.
+
+/// Random-spline waypoints whose radial offsets may be study keys
+/// (path.w1 ... path.w12).
+inline constexpr int kSearchableWaypoints = 12;
+
+/// The [path] keys (docs/INTERFACE.md 3.2; docs/MODEL.md 4.2).
+struct PathSpec {
+  PathKind kind = PathKind::kRhombus;               ///< path.kind (rhombus, circle, spline, line)
+  double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
+  double radius = 3.0;                              ///< circle [m]
+  std::string waypoints;                            ///< "x y; x y; ..." (spline); empty: random
+  /// The waypoints parsed, once, when path.waypoints is set (the study
+  /// layer's parse_waypoints): build_path never reads the text.
+  std::vector<std::pair<double, double>> points;
+  int spline_points = 8;
+  double spline_radius = 3.0, spline_jitter = 0.2, kappa_max = 2.0;
+  /// path.wK: waypoint K's radial offset in units of spline_jitter, in
+  /// [−1, 1] (radius spline_radius·(1 + spline_jitter·wK)); NaN (unset): drawn
+  /// from the run's stream. With them a spline's shape is a point of the
+  /// study's parameter space, so search and sampling share it.
+  std::array<double, kSearchableWaypoints> w{NAN, NAN, NAN, NAN, NAN, NAN,
+                                             NAN, NAN, NAN, NAN, NAN, NAN};
+};
+
+/// The path of a run's [path] keys (docs/MODEL.md 4): line, circle,
+/// rhombus, or a spline through the given waypoints or a random one drawn
+/// from the run's stream `stream_seed` (waypoints at angles 2πk/n with
+/// jittered radii, redrawn until |κ| ≤ kappa_max and the curve is simple;
+/// a waypoint whose offset is a study key, path.wK, keeps it). nullopt, with
+/// the reason in `why`, for a path that cannot be built (an invalid
+/// scenario). Pure function.
+std::optional<Path> build_path(const PathSpec& spec, std::uint64_t stream_seed, std::string& why);
 
 namespace detail {
 template <class T>

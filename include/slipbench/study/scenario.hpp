@@ -38,26 +38,6 @@ namespace slipbench {
 /// read (about 100 points at full precision), never cut or lost in a run.
 inline constexpr std::size_t kMaxWaypointsChars = 1023;
 
-/// Random-spline waypoints whose radial offsets may be study keys
-/// (path.w1 ... path.w12).
-inline constexpr int kSearchableWaypoints = 12;
-
-/// The [path] keys (docs/INTERFACE.md 3.2; docs/MODEL.md 4.2).
-struct PathSpec {
-  PathKind kind = PathKind::kRhombus;               ///< path.kind (rhombus, circle, spline, line)
-  double diag1 = 6.28, diag2 = 6.28, fillet = 0.0;  ///< rhombus [m]
-  double radius = 3.0;                              ///< circle [m]
-  std::string waypoints;                            ///< "x y; x y; ..." (spline); empty: random
-  int spline_points = 8;
-  double spline_radius = 3.0, spline_jitter = 0.2, kappa_max = 2.0;
-  /// path.wK: waypoint K's radial offset in units of spline_jitter, in
-  /// [−1, 1] (radius spline_radius·(1 + spline_jitter·wK)); NaN (unset): drawn
-  /// from the run's stream. With them a spline's shape is a point of the
-  /// study's parameter space, so search and sampling share it.
-  std::array<double, kSearchableWaypoints> w{NAN, NAN, NAN, NAN, NAN, NAN,
-                                             NAN, NAN, NAN, NAN, NAN, NAN};
-};
-
 /// The [initial] keys: the start's offset from P(0) (docs/MODEL.md 4.6).
 struct InitialSpec {
   double d0 = 0.0;      ///< initial lateral offset [m]
