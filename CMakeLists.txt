@@ -74,6 +74,7 @@ add_library(slipbench_core
   src/study/scenario.cpp
   src/study/study_file.cpp
   src/study/sampling.cpp
+  src/study/make_study.cpp
   src/sim/closed_loop.cpp
   src/sim/stepper.cpp
   src/sim/ida_stepper.cpp

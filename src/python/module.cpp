@@ -383,20 +383,8 @@ py::tuple path_of_study(const std::string& text, int n, double s_max) {
   return path_points(fixed_scenario(parse_study_text(text, "<study text>")), n, s_max);
 }
 
-}  // namespace
-
-PYBIND11_MODULE(_core, m) {
-  m.doc() = "slipbench's C++ core (use the slipbench package, not this module)";
-  m.attr("version") = SLIPBENCH_VERSION;
-  py::register_exception_translator([](std::exception_ptr p) {
-    try {
-      if (p) std::rethrow_exception(p);
-    } catch (const InputError& e) {
-      PyErr_SetString(PyExc_ValueError, e.what());
-    } catch (const IoError& e) {
-      PyErr_SetString(PyExc_OSError, e.what());
-    }
-  });
+/// The commands: simulate, run, falsify, estimate (as the CLI's).
+void bind_commands(py::module_& m) {
   m.def("simulate", &simulate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"));
   m.def("run", &run_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"), py::arg("out"),
         py::arg("threads"), py::arg("progress"), py::arg("resume"), py::arg("force"),
@@ -409,6 +397,10 @@ PYBIND11_MODULE(_core, m) {
         py::arg("out"), py::arg("event"), py::arg("require"), py::arg("method"), py::arg("p0"),
         py::arg("per_level"), py::arg("budget"), py::arg("threads"), py::arg("progress"),
         py::arg("resume"), py::arg("force"));
+}
+
+/// Reading results files: /runs, metadata, strata, the report, paths.
+void bind_files(py::module_& m) {
   m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
       "key_strata",
@@ -448,6 +440,11 @@ PYBIND11_MODULE(_core, m) {
   m.def("path_of_run", &path_of_run, py::arg("results"), py::arg("run"), py::arg("n"),
         py::arg("s_max"));
   m.def("path_of_study", &path_of_study, py::arg("study_text"), py::arg("n"), py::arg("s_max"));
+}
+
+/// The tables the documents are checked against, the options' defaults and
+/// the report's number formats.
+void bind_tables(py::module_& m) {
   m.def(
       "study_entries",
       [](const std::string& text, const std::string& source) {
@@ -515,4 +512,23 @@ PYBIND11_MODULE(_core, m) {
     }
     return keys;
   });
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "slipbench's C++ core (use the slipbench package, not this module)";
+  m.attr("version") = SLIPBENCH_VERSION;
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const IoError& e) {
+      PyErr_SetString(PyExc_OSError, e.what());
+    }
+  });
+  bind_commands(m);
+  bind_files(m);
+  bind_tables(m);
 }
