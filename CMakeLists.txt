@@ -78,6 +78,8 @@ add_library(slipbench_core
   src/sim/stepper.cpp
   src/sim/ida_stepper.cpp
   src/sim/simulation.cpp
+  src/sim/sampled.cpp
+  src/sim/record.cpp
   src/io/trajectory_file.cpp
   src/io/row_schema.cpp
   src/io/results_file.cpp
