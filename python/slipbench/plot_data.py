@@ -3,11 +3,15 @@ each run's stratum label, the counts outside the ball, the heat map's keys,
 the pairs of a paired comparison, and the number formats.
 
 Nothing here re-implements a rule of the C++ report: stratum labels come
-from ``_core.key_strata`` and numbers are written by the report's own
-formatters (``_core.format_g4``, ``format_shortest``, ``format_value``,
-``format_percent``, ``format_share``: src/util/text.hpp). What is counted here per run (outside
-the ball, the pairs) uses the report's definitions, stated where each is
-counted, and tests/python/test_plot.py checks it against the report.
+from ``_core.key_strata``, the counts outside the ball or the envelope
+(per heat-map cell and in all) from ``_core.outside_counts`` and the pairs
+of a paired comparison from ``_core.compare_pairs``, all computed by the
+report's own code (include/slipbench/report/report.hpp); numbers are
+written by the report's own formatters (``_core.format_g4``,
+``format_shortest``, ``format_value``, ``format_percent``,
+``format_share``: src/util/text.hpp). This module only puts them into
+DataFrames; tests/python/test_plot.py checks them against the report and
+tests/python/test_report_numbers.py against the pandas counts they replaced.
 """
 
 from __future__ import annotations
@@ -83,16 +87,21 @@ def _field_of(key: str) -> str:
     return {EPS_DECADE: "contact.eps", VSTAR_BIN: "controller.v_star"}.get(key, key)
 
 
+def _path_of(df: pd.DataFrame, what: str) -> str:
+    """The results file `df` was read from (read_runs records it in df.attrs)."""
+    path = df.attrs.get("slipbench", {}).get("path")
+    if path is None:
+        raise UsageError(f"{what} needs a DataFrame from slipbench.read_runs")
+    return path
+
+
 def stratum_labels(df: pd.DataFrame, key: str) -> Tuple[pd.Series, List[str]]:
     """Each run's stratum label for `key` and the labels in the report's
     order, computed by the report itself (slipbench._core.key_strata: the
     rules of include/slipbench/report/report.hpp, "Stratum keys") on the
     file `df` was read from (read_runs records it in df.attrs); rows of `df`
     are picked by its index, the row number in the file."""
-    path = df.attrs.get("slipbench", {}).get("path")
-    if path is None:
-        raise UsageError("stratum_labels needs a DataFrame from slipbench.read_runs")
-    of_row, order = _core.key_strata(path, key.strip())
+    of_row, order = _core.key_strata(_path_of(df, "stratum_labels"), key.strip())
     labels = pd.Series(of_row, dtype=object, name=key.strip())
     return labels.iloc[df.index.to_numpy()].set_axis(df.index), list(order)
 
@@ -107,16 +116,12 @@ def ok_mask(df: pd.DataFrame) -> np.ndarray:
 
 def outside_counts(df: pd.DataFrame, field: str = "bound_ratio") -> Dict[str, int]:
     """Among ok runs: how many are outside (`field` > 1 or NaN, as the report
-    counts a NaN bound_ratio), and of those how many are NaN or +inf."""
-    ok = ok_mask(df)
-    v = df[field].to_numpy(dtype=float)[ok]
-    return {
-        "ok": int(ok.sum()),
-        "outside": int((~(v <= 1)).sum()),
-        "nan": int(np.isnan(v).sum()),
-        "inf": int(np.isposinf(v).sum()),
-        "nonpositive": int((v <= 0).sum()),
-    }
+    counts a NaN bound_ratio), and of those how many are NaN or +inf, and how
+    many are zero or negative; counted by the report (_core.outside_counts)
+    on the file `df` was read from."""
+    c = _core.outside_counts(_path_of(df, "outside_counts"), field, [])
+    return {"ok": c["total_ok"], "outside": c["total_outside"], "nan": c["nan"],
+            "inf": c["inf"], "nonpositive": c["nonpositive"]}
 
 
 @dataclasses.dataclass
@@ -134,17 +139,16 @@ class OutsideTable:
 
 def outside_table(df: pd.DataFrame, key1: str, key2: str) -> OutsideTable:
     """Fraction of ok runs outside the ball (bound_ratio > 1, NaN counted
-    outside) per (key1, key2) stratum cell."""
-    l1, o1 = stratum_labels(df, key1)
-    l2, o2 = stratum_labels(df, key2)
-    ok = ok_mask(df)
-    outside = ok & ~(df["bound_ratio"].to_numpy(dtype=float) <= 1)
-    frame = pd.DataFrame({"a": l1.to_numpy(), "b": l2.to_numpy(), "ok": ok, "out": outside})
-    sums = frame.groupby(["a", "b"])[["ok", "out"]].sum()
-    n_ok = sums["ok"].unstack("b").reindex(index=o1, columns=o2).fillna(0).astype(int)
-    n_out = sums["out"].unstack("b").reindex(index=o1, columns=o2).fillna(0).astype(int)
-    for t in (n_ok, n_out):
-        t.index.name, t.columns.name = key1, key2
+    outside) per (key1, key2) stratum cell, counted by the report
+    (_core.outside_counts) on the file `df` was read from."""
+    c = _core.outside_counts(_path_of(df, "outside_table"), "bound_ratio", [key1, key2])
+    o1, o2 = c["labels"]
+
+    def table(counts):
+        return pd.DataFrame(np.asarray(counts, dtype=np.int64).reshape(len(o1), len(o2)),
+                            index=pd.Index(o1, name=key1), columns=pd.Index(o2, name=key2))
+
+    n_ok, n_out = table(c["ok"]), table(c["outside"])
     frac = n_out / n_ok.where(n_ok > 0)
     return OutsideTable(key1, key2, n_ok, n_out, frac)
 
@@ -223,26 +227,25 @@ def compare_pairs(df: pd.DataFrame, keys: Sequence[str], study_text: str,
                   baseline: Optional[str] = None) -> Tuple[str, Dict[str, pd.DataFrame]]:
     """The pairs `slipbench report --compare` forms (report.hpp
     write_compare): runs with the same replicate and the same values of the
-    study's other grid keys, one run per setting. Returns (baseline, {setting:
-    DataFrame with index_base, index, d_ult_base, d_ult, ok_base, ok}) for each
-    non-baseline setting, settings in order of first appearance."""
-    label = setting_labels(df, keys)
-    other = [k for k in grid_keys(study_text) if k not in keys and k in df.columns]
-    group = pd.Series([_core.format_shortest(float(r))
-                       for r in df["replicate"].to_numpy(dtype=float)], index=df.index)
-    for k in other:
-        group = group + "\x1f" + setting_labels(df, [k])
-    settings = list(dict.fromkeys(label))
-    base = baseline if baseline is not None else settings[0]
-    frame = pd.DataFrame({"setting": label, "group": group, "index": df["index"],
-                          "d_ult": df["d_ult"].astype(float), "ok": ok_mask(df)})
-    b = frame[frame.setting == base].set_index("group")
-    pairs = {}
-    for s in settings:
-        if s == base:
-            continue
-        o = frame[frame.setting == s].set_index("group")
-        j = b.join(o, how="inner", lsuffix="_base")
-        pairs[s] = j[["index_base", "index", "d_ult_base", "d_ult", "ok_base", "ok"]]
-    return base, pairs
-
+    study's other grid keys, one run per setting, formed by the report
+    itself (_core.compare_pairs, which reads the study stored in the file
+    `df` was read from; `study_text` is not used, kept for callers). Returns
+    (baseline, {setting: DataFrame with index_base, index, d_ult_base,
+    d_ult, ok_base, ok}) for each non-baseline setting, settings in order of
+    first appearance, pairs in the baseline runs' order. ValueError as the
+    report refuses the comparison (a key it does not vary, no pairs, an
+    unknown baseline)."""
+    del study_text
+    base, settings, pairs = _core.compare_pairs(_path_of(df, "compare_pairs"), list(keys),
+                                                baseline or "")
+    frame = pd.DataFrame({"index": df["index"], "d_ult": df["d_ult"].astype(float),
+                          "ok": ok_mask(df)}, index=df.index)
+    out = {}
+    others = [s for s in settings if s != base]
+    for s, p in zip(others, pairs):
+        rows = np.asarray(p, dtype=np.int64).reshape(-1, 2)
+        b, o = frame.loc[rows[:, 0]], frame.loc[rows[:, 1]]
+        out[s] = pd.DataFrame({"index_base": b["index"].to_numpy(), "index": o["index"].to_numpy(),
+                               "d_ult_base": b["d_ult"].to_numpy(), "d_ult": o["d_ult"].to_numpy(),
+                               "ok_base": b["ok"].to_numpy(), "ok": o["ok"].to_numpy()})
+    return base, out

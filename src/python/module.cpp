@@ -399,7 +399,8 @@ void bind_commands(py::module_& m) {
         py::arg("resume"), py::arg("force"));
 }
 
-/// Reading results files: /runs, metadata, strata, the report, paths.
+/// Reading results files: /runs, metadata, strata, the report's counts and
+/// pairs, the report, paths.
 void bind_files(py::module_& m) {
   m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
@@ -413,6 +414,42 @@ void bind_files(py::module_& m) {
         return py::make_tuple(k.of_row, k.labels);
       },
       py::arg("path"), py::arg("key"));
+  m.def(
+      "outside_counts",
+      [](const std::string& path, const std::string& field, const std::vector<std::string>& keys) {
+        OutsideCounts c;
+        {
+          py::gil_scoped_release nogil;
+          c = outside_counts(ResultsReader(path), field, keys);
+        }
+        py::dict d;
+        d["labels"] = c.labels;
+        d["ok"] = c.ok;
+        d["outside"] = c.outside;
+        d["total_ok"] = c.total_ok;
+        d["total_outside"] = c.total_outside;
+        d["nan"] = c.nan;
+        d["inf"] = c.inf;
+        d["nonpositive"] = c.nonpositive;
+        return d;
+      },
+      py::arg("path"), py::arg("field"), py::arg("keys"));
+  m.def(
+      "compare_pairs",
+      [](const std::string& path, const std::vector<std::string>& keys,
+         const std::string& baseline) {
+        ComparePairs p;
+        {
+          py::gil_scoped_release nogil;
+          CompareOptions co;
+          co.keys = keys;
+          co.baseline = baseline;
+          co.file = path;
+          p = compare_pairs(ResultsReader(path), co);
+        }
+        return py::make_tuple(p.baseline, p.settings, p.pairs);
+      },
+      py::arg("path"), py::arg("keys"), py::arg("baseline"));
   m.def(
       "results_meta",
       [](const std::string& path) {

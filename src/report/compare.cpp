@@ -26,6 +26,7 @@ namespace {
 using text::json_str;
 
 struct CmpRun {
+  long row = 0;       // the /runs row
   int setting = 0;    // id into the settings
   std::string group;  // replicate + the other grid keys' values
   bool ok = false, inside = false, env = false;
@@ -111,9 +112,12 @@ SettingFigures figures_of(const std::vector<const CmpRun*>& rs) {
   return f;
 }
 
-Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
-  // Groups holding both settings (a group holds one run per setting).
-  std::map<std::string, std::pair<const CmpRun*, const CmpRun*>> g;
+// The pair groups of `rs` for settings `base` and `other`: per group (the
+// replicate and the other grid keys), its run of each setting, null where
+// the group has none. Throws if a group holds two runs of one setting.
+using PairGroups = std::map<std::string, std::pair<const CmpRun*, const CmpRun*>>;
+PairGroups pair_groups(const std::vector<const CmpRun*>& rs, int base, int other) {
+  PairGroups g;
   for (const CmpRun* r : rs) {
     if (r->setting != base && r->setting != other) continue;
     auto& slot = r->setting == base ? g[r->group].first : g[r->group].second;
@@ -123,6 +127,12 @@ Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
           "(a grid with repeated values?): their pairs are ambiguous");
     slot = r;
   }
+  return g;
+}
+
+Paired paired_of(const std::vector<const CmpRun*>& rs, int base, int other) {
+  // Groups holding both settings (a group holds one run per setting).
+  const PairGroups g = pair_groups(rs, base, other);
   Paired p;
   p.setting = other;
   std::vector<double> ratios;
@@ -259,13 +269,14 @@ std::string value_text(const RowSchema& s, const unsigned char* row, int field) 
 void read_runs(const ResultsReader& in, const CmpFields& f, Comparison& c) {
   const RowSchema& s = in.schema();
   c.runs.reserve(static_cast<std::size_t>(std::min<long>(in.rows(), 1L << 20)));
-  in.for_each_row([&](const unsigned char* row, long) {
+  in.for_each_row([&](const unsigned char* row, long i) {
     std::string label;
     for (const KeyColumn& k : c.cmp)
       label += (label.empty() ? "" : ", ") + value_text(s, row, k.field);
     auto [it, fresh] = c.setting_id.try_emplace(label, static_cast<int>(c.settings.size()));
     if (fresh) c.settings.push_back(label);
     CmpRun run;
+    run.row = i;
     run.setting = it->second;
     run.group = shortest(s.number(row, f.rep));
     for (int g : c.other_grid) {
@@ -502,6 +513,25 @@ void write_compare_text(std::ostream& os, const Comparison& c, const CompareOpti
   for (const CmpStratum& st : c.strata) write_text_stratum(os, c, st, w);
 }
 
+// The pairs of the overall row (pair_groups over every run), in the
+// baseline runs' file order.
+ComparePairs compare_pairs_of(const Comparison& c) {
+  std::vector<const CmpRun*> all;
+  for (const CmpRun& r : c.runs) all.push_back(&r);
+  ComparePairs out;
+  out.baseline = c.settings[static_cast<std::size_t>(c.base)];
+  out.settings = c.settings;
+  for (int k = 0; k < static_cast<int>(c.settings.size()); ++k) {
+    if (k == c.base) continue;
+    std::vector<std::pair<long, long>> pairs;
+    for (const auto& [key, ab] : pair_groups(all, c.base, k))
+      if (ab.first && ab.second) pairs.emplace_back(ab.first->row, ab.second->row);
+    std::sort(pairs.begin(), pairs.end());
+    out.pairs.push_back(std::move(pairs));
+  }
+  return out;
+}
+
 }  // namespace
 
 }  // namespace slipbench::report_detail
@@ -514,6 +544,10 @@ void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptio
     report_detail::write_compare_json(os, c, opt);
   else
     report_detail::write_compare_text(os, c, opt);
+}
+
+ComparePairs compare_pairs(const ResultsReader& in, const CompareOptions& opt) {
+  return report_detail::compare_pairs_of(report_detail::read_comparison(in, opt));
 }
 
 }  // namespace slipbench

@@ -1,11 +1,12 @@
 // The report's internals (the public part is include/slipbench/report/report.hpp),
 // shared by its files, one concern each:
-//   strata.cpp       stratum keys: the key columns, their cells, key_strata;
+//   strata.cpp       stratum keys: the key columns, their cells, key_strata,
+//                    outside_counts;
 //   aggregate.cpp    the runs read into the headline counts and per-stratum
 //                    aggregates (Report, build);
 //   text_layout.cpp  number formatting, the text's line wrapping and tables;
 //   json.cpp         the report as one JSON object;
-//   compare.cpp      report --compare (write_compare);
+//   compare.cpp      report --compare (write_compare, compare_pairs);
 //   report.cpp       write_report.
 // In namespace report_detail so that these short names (Report, Stratum, pad)
 // cannot collide with the rest of the library now that they are no longer

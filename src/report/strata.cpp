@@ -1,5 +1,6 @@
 // Stratum keys (report.hpp "Stratum keys"): a key resolved to its /runs
-// field, its values collected run by run, then classified into sorted cells.
+// field, its values collected run by run, then classified into sorted cells;
+// key_strata and outside_counts, the strata and counts slipbench.plot draws.
 
 #include <algorithm>
 #include <cmath>
@@ -257,6 +258,51 @@ KeyStrata key_strata(const ResultsReader& in, const std::string& key) {
   for (const report_detail::Cell& c : k.cells) out.labels.push_back(c.label);
   out.of_row.reserve(k.cell_of_run.size());
   for (const int c : k.cell_of_run) out.of_row.push_back(out.labels[static_cast<std::size_t>(c)]);
+  return out;
+}
+
+OutsideCounts outside_counts(const ResultsReader& in, const std::string& field,
+                             const std::vector<std::string>& keys) {
+  const RowSchema& s = in.schema();
+  const int f = s.find(field);
+  if (f < 0 || s.fields()[f].kind == RowField::Kind::kStr)
+    throw InputError("report: '" + field + "' is not a numeric /runs field");
+  if (s.find("outcome") < 0)
+    throw InputError("report: the results file has no /runs field 'outcome'");
+  std::vector<report_detail::KeyColumn> cols;
+  for (const std::string& key : keys) cols.push_back(report_detail::resolve_key(s, key));
+  std::vector<char> ok;
+  std::vector<double> v;
+  in.for_each_row([&](const unsigned char* row, long) {
+    ok.push_back(s.ok(row));
+    v.push_back(s.number(row, f));
+    for (report_detail::KeyColumn& k : cols) report_detail::add_value(k, s, row);
+  });
+  OutsideCounts out;
+  std::size_t cells = 1;
+  for (report_detail::KeyColumn& k : cols) {
+    report_detail::classify(k);
+    std::vector<std::string> labels;
+    for (const report_detail::Cell& c : k.cells) labels.push_back(c.label);
+    cells *= labels.size();
+    out.labels.push_back(std::move(labels));
+  }
+  out.ok.assign(cells, 0);
+  out.outside.assign(cells, 0);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!ok[i]) continue;
+    std::size_t cell = 0;
+    for (const report_detail::KeyColumn& k : cols)
+      cell = cell * k.cells.size() + static_cast<std::size_t>(k.cell_of_run[i]);
+    const bool outside = !(v[i] <= 1);  // NaN: outside
+    ++out.ok[cell];
+    out.outside[cell] += outside;
+    ++out.total_ok;
+    out.total_outside += outside;
+    out.nan += std::isnan(v[i]);
+    out.inf += v[i] == HUGE_VAL;
+    out.nonpositive += v[i] <= 0;
+  }
   return out;
 }
 

@@ -70,6 +70,7 @@
 
 #include <iosfwd>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "slipbench/io/results_file.hpp"
@@ -103,6 +104,24 @@ struct KeyStrata {
 };
 KeyStrata key_strata(const ResultsReader& in, const std::string& key);
 
+/// The ok runs (outcome ok) outside `field` <= 1 (bound_ratio: the ball;
+/// envelope_ratio: the envelope) as the report counts them: a NaN is
+/// outside. Per cell of the stratum keys `keys` (any number, strata by the
+/// rules above: `labels[k]` is key k's strata in the report's order), and
+/// in all: `ok` and `outside` hold one count per cell, row-major (the last
+/// key varies fastest; one cell if `keys` is empty). Of the ok runs, `nan`,
+/// `inf` (+inf) and `nonpositive` (<= 0) count the values a log axis cannot
+/// draw (slipbench.plot's histograms and heat map take their numbers from
+/// here). Throws InputError for an unknown key, a `field` that is not a
+/// numeric /runs field, or a file without outcome.
+struct OutsideCounts {
+  std::vector<std::vector<std::string>> labels;  ///< per key
+  std::vector<long> ok, outside;                 ///< per cell
+  long total_ok = 0, total_outside = 0, nan = 0, inf = 0, nonpositive = 0;
+};
+OutsideCounts outside_counts(const ResultsReader& in, const std::string& field,
+                             const std::vector<std::string>& keys);
+
 /// `report --compare KEY[,KEY...]`: the settings (value combinations) of the
 /// compared keys, paired by the /runs field replicate and the other grid
 /// keys (common random numbers, sampling.hpp). Per stratum (by; default
@@ -125,5 +144,18 @@ struct CompareOptions {
   std::string file;  ///< the results file's name, for the text header
 };
 void write_compare(std::ostream& os, const ResultsReader& in, const CompareOptions& opt);
+
+/// The pairs write_compare's overall row tests (slipbench.plot's paired
+/// scatter draws them), read and checked as write_compare does (the same
+/// InputErrors): the baseline's label, every setting's label in order of
+/// first appearance in /runs, and per setting other than the baseline (in
+/// that order) its pairs as (the baseline run's /runs row, the setting's
+/// run's row), rows counted from 0, in the baseline runs' row order.
+struct ComparePairs {
+  std::string baseline;
+  std::vector<std::string> settings;
+  std::vector<std::vector<std::pair<long, long>>> pairs;
+};
+ComparePairs compare_pairs(const ResultsReader& in, const CompareOptions& opt);
 
 }  // namespace slipbench
