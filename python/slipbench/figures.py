@@ -21,7 +21,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import slipbench
-from slipbench.plot_data import (compare_pairs, g4, is_search, num, ok_mask, outside_counts,
+from slipbench import _core
+from slipbench.plot_data import (_path_of, compare_pairs, g4, is_search, num, ok_mask, outside_counts,
                                  outside_table, pct, ratio)
 
 
@@ -239,35 +240,20 @@ def outcome_bars(rep: dict) -> Drawn:
 
 
 def worst_order(df: pd.DataFrame, runs: Sequence[int]) -> List[int]:
-    """`runs` sorted as the runner ranks the worst (ranks_worse,
-    src/io/row_schema_internal.hpp): runs not ok first by index, then ok
-    runs by bound_ratio descending, NaN last, ties by index. (The file lists
-    its stored trajectories in HDF5 name order, run_10 before run_3.)"""
-    rec = df.set_index("index")
-
-    def rank(k):
-        ok = str(rec.at[k, "outcome"]) == "ok"
-        br = float(rec.at[k, "bound_ratio"])
-        if not ok:
-            return (0, 0, 0.0, k)
-        if math.isnan(br):
-            return (1, 1, 0.0, k)
-        return (1, 0, -br, k)
-
-    return sorted((int(k) for k in runs if int(k) in rec.index), key=rank)
+    """`runs` sorted as the runner ranks the worst (ranks_worse: runs not ok
+    first by index, then ok runs by bound_ratio descending, NaN last), by
+    the C++ rule itself (slipbench._core.rank_runs). (The file lists its
+    stored trajectories in HDF5 name order, run_10 before run_3.)"""
+    return [int(k) for k in _core.rank_runs(_path_of(df, "worst_order"), [int(k) for k in runs])]
 
 
 def search_order(df: pd.DataFrame, runs: Sequence[int], falsify: dict) -> List[int]:
     """`runs` sorted best first by a falsify search's objective (its
-    direction), NaN last: the search stores its best runs' trajectories."""
-    rec = df.set_index("index")
-    sign = -1.0 if falsify.get("direction", "max") == "max" else 1.0
-
-    def rank(k):
-        v = float(rec.at[k, falsify["objective"]])
-        return (math.isnan(v), 0.0 if math.isnan(v) else sign * v, k)
-
-    return sorted((int(k) for k in runs if int(k) in rec.index), key=rank)
+    direction), NaN last: the search stores its best runs' trajectories.
+    The C++ rule (slipbench._core.rank_runs reads the file's strategy;
+    `falsify` is kept for the callers)."""
+    del falsify
+    return [int(k) for k in _core.rank_runs(_path_of(df, "search_order"), [int(k) for k in runs])]
 
 
 def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,

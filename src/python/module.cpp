@@ -402,6 +402,15 @@ void bind_commands(py::module_& m) {
 /// Reading results files: /runs, metadata, strata, the report's counts and
 /// pairs, the report, paths.
 void bind_files(py::module_& m) {
+  m.def(
+      "rank_runs",
+      [](const std::string& path, const std::vector<long>& runs) {
+        // The order of the file's strategy (run/summary_text.hpp), so that
+        // the page ranks stored runs as the runner and the search do.
+        py::gil_scoped_release nogil;
+        return rank_runs(ResultsReader(path), runs);
+      },
+      py::arg("path"), py::arg("runs"));
   m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
       "key_strata",

@@ -1,9 +1,11 @@
 #include "run/summary_text.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
 
+#include "io/row_schema_internal.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {
@@ -56,6 +58,34 @@ std::string falsify_json(const FalsifySummary& f) {
      << ", \"unconverged\": " << f.unconverged
      << ", \"best_unconverged\": " << (f.best_unconverged ? "true" : "false") << "}";
   return os.str();
+}
+
+std::vector<long> rank_runs(const ResultsReader& r, const std::vector<long>& runs) {
+  const RowSchema& s = r.schema();
+  FalsifyOptions fo;
+  const bool search = parse_falsify_strategy(r.meta().strategy, fo) && s.find(fo.objective) >= 0;
+  const int f_obj = search ? s.find(fo.objective) : -1, f_br = s.find("bound_ratio");
+  struct Ranked {
+    long index;
+    bool ok;
+    double value;  // the objective (search) or bound_ratio
+  };
+  std::vector<Ranked> v;
+  r.for_each_row([&](const unsigned char* row, long) {
+    const long k = s.index(row);
+    if (std::find(runs.begin(), runs.end(), k) != runs.end())
+      v.push_back({k, s.ok(row), s.number(row, search ? f_obj : f_br)});
+  });
+  const double sign = fo.minimize ? 1.0 : -1.0;
+  std::sort(v.begin(), v.end(), [&](const Ranked& a, const Ranked& b) {
+    if (!search) return ranks_worse({a.index, a.ok, a.value}, {b.index, b.ok, b.value});
+    if (std::isnan(a.value) != std::isnan(b.value)) return std::isnan(b.value);
+    if (!std::isnan(a.value) && a.value != b.value) return sign * a.value < sign * b.value;
+    return a.index < b.index;
+  });
+  std::vector<long> out;
+  for (const Ranked& x : v) out.push_back(x.index);
+  return out;
 }
 
 ReportOptions report_options_for(const ResultsReader& r, bool json) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/report/report.hpp"
@@ -30,6 +31,14 @@ std::string estimate_words(const EstimateResult& r);
 /// The JSON object of `estimate --json`: the event, p, CoV, bounds, strata,
 /// the output and whether the estimation was interrupted.
 std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out);
+
+/// `runs` (e.g. the file's stored trajectories) in the order the file's
+/// strategy ranks them, most important first: a falsification's by its
+/// objective in its direction (the search keeps its best runs), NaN last,
+/// ties by index; any other file's worst first as the runner ranks them
+/// (ranks_worse: not ok first by index, then bound_ratio descending, NaN
+/// last). Runs the file has no row for are left out. Reads /runs.
+std::vector<long> rank_runs(const ResultsReader& r, const std::vector<long>& runs);
 
 /// Report options for the results file `r`: a falsification's result first
 /// (preface line and JSON member); plain options for other strategies.
