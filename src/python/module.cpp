@@ -399,9 +399,9 @@ void bind_commands(py::module_& m) {
         py::arg("resume"), py::arg("force"));
 }
 
-/// Reading results files: /runs, metadata, strata, the report's counts and
-/// pairs, the report, paths.
-void bind_files(py::module_& m) {
+/// The numbers the figures draw, computed by the report and the runner:
+/// stratum labels, outside counts, compare pairs, the stored runs' order.
+void bind_report_numbers(py::module_& m) {
   m.def(
       "rank_runs",
       [](const std::string& path, const std::vector<long>& runs) {
@@ -411,7 +411,6 @@ void bind_files(py::module_& m) {
         return rank_runs(ResultsReader(path), runs);
       },
       py::arg("path"), py::arg("runs"));
-  m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
       "key_strata",
       [](const std::string& path, const std::string& key) {
@@ -459,6 +458,11 @@ void bind_files(py::module_& m) {
         return py::make_tuple(p.baseline, p.settings, p.pairs);
       },
       py::arg("path"), py::arg("keys"), py::arg("baseline"));
+}
+
+/// Reading results files: /runs, metadata, field kinds, the report, paths.
+void bind_files(py::module_& m) {
+  m.def("read_runs", &read_runs_py, py::arg("path"));
   m.def(
       "results_meta",
       [](const std::string& path) {
@@ -576,5 +580,6 @@ PYBIND11_MODULE(_core, m) {
   });
   bind_commands(m);
   bind_files(m);
+  bind_report_numbers(m);
   bind_tables(m);
 }
