@@ -118,30 +118,32 @@ bool RowSchema::same_as(const RowSchema& o) const {
 
 void RowSchema::pack(const RunFields& f, unsigned char* row) const {
   std::memset(row, 0, size_);
-  for (const auto& [name, v] : f.numbers) {
-    const int i = find(name);
-    if (i < 0) continue;
-    const RowField& fd = fields_[i];
-    unsigned char* p = row + fd.offset;
-    if (fd.kind == RowField::Kind::kF64) {
-      std::memcpy(p, &v, 8);
-    } else if (fd.kind == RowField::Kind::kI64) {
-      const std::int64_t x = static_cast<std::int64_t>(v);
-      std::memcpy(p, &x, 8);
-    } else if (fd.kind == RowField::Kind::kI8) {
-      const std::int8_t x = v != 0 ? 1 : 0;
-      std::memcpy(p, &x, 1);
-    }
+  for (const auto& [name, v] : f.numbers)
+    if (const int i = find(name); i >= 0) put_number(row, i, v);
+  for (const auto& [name, v] : f.texts)
+    if (const int i = find(name); i >= 0) put_text(row, i, v);
+}
+
+void RowSchema::put_number(unsigned char* row, int i, double v) const {
+  const RowField& fd = fields_[i];
+  unsigned char* p = row + fd.offset;
+  if (fd.kind == RowField::Kind::kF64) {
+    std::memcpy(p, &v, 8);
+  } else if (fd.kind == RowField::Kind::kI64) {
+    const std::int64_t x = static_cast<std::int64_t>(v);
+    std::memcpy(p, &x, 8);
+  } else if (fd.kind == RowField::Kind::kI8) {
+    const std::int8_t x = v != 0 ? 1 : 0;
+    std::memcpy(p, &x, 1);
   }
-  for (const auto& [name, v] : f.texts) {
-    const int i = find(name);
-    if (i < 0) continue;
-    const RowField& fd = fields_[i];
-    if (v.size() >= fd.size)
-      throw InputError("key '" + name + "' = '" + v.substr(0, 40) + "...': longer than the " +
-                       std::to_string(fd.size - 1) + " characters a results field holds");
-    std::memcpy(row + fd.offset, v.data(), v.size());
-  }
+}
+
+void RowSchema::put_text(unsigned char* row, int i, const std::string& v) const {
+  const RowField& fd = fields_[i];
+  if (v.size() >= fd.size)
+    throw InputError("key '" + fd.name + "' = '" + v.substr(0, 40) + "...': longer than the " +
+                     std::to_string(fd.size - 1) + " characters a results field holds");
+  std::memcpy(row + fd.offset, v.data(), v.size());
 }
 
 double RowSchema::number(const unsigned char* row, int i) const {

@@ -123,34 +123,21 @@ void pack_run(const RowSchema& schema, long index, const Scenario& sc, const Run
   const std::vector<FieldSource>& src = field_sources();
   std::memset(row, 0, schema.row_size());
   for (std::size_t i = 0; i < src.size(); ++i) {
-    const RowField& fd = schema.fields()[i];
     const FieldSource& s = src[i];
-    if (s.from == FieldSource::From::kKeyText || s.from == FieldSource::From::kSmoothness ||
-        s.from == FieldSource::From::kOutcome) {
-      const std::string v = s.from == FieldSource::From::kKeyText ? scenario_text(sc, s.key)
-                            : s.from == FieldSource::From::kSmoothness
-                                ? std::string(smoothness_name(r.path_smoothness))
-                                : std::string(outcome_name(r.outcome));
-      if (v.size() >= fd.size)
-        throw InputError("key '" + fd.name + "' = '" + v.substr(0, 40) + "...': longer than the " +
-                         std::to_string(fd.size - 1) + " characters a results field holds");
-      std::memcpy(row + fd.offset, v.data(), v.size());
-      continue;
-    }
-    const double v = s.from == FieldSource::From::kIndex       ? static_cast<double>(index)
-                     : s.from == FieldSource::From::kReplicate ? static_cast<double>(sc.replicate)
-                     : s.from == FieldSource::From::kKeyNumber ? scenario_number(sc, s.key)
-                                                               : s.metric(r);
-    unsigned char* p = row + fd.offset;
-    if (fd.kind == RowField::Kind::kF64) {
-      std::memcpy(p, &v, 8);
-    } else if (fd.kind == RowField::Kind::kI64) {
-      const std::int64_t x = static_cast<std::int64_t>(v);
-      std::memcpy(p, &x, 8);
-    } else {
-      const std::int8_t x = v != 0 ? 1 : 0;
-      std::memcpy(p, &x, 1);
-    }
+    const int f = static_cast<int>(i);
+    if (s.from == FieldSource::From::kKeyText)
+      schema.put_text(row, f, scenario_text(sc, s.key));
+    else if (s.from == FieldSource::From::kSmoothness)
+      schema.put_text(row, f, smoothness_name(r.path_smoothness));
+    else if (s.from == FieldSource::From::kOutcome)
+      schema.put_text(row, f, outcome_name(r.outcome));
+    else
+      schema.put_number(row, f,
+                        s.from == FieldSource::From::kIndex ? static_cast<double>(index)
+                        : s.from == FieldSource::From::kReplicate
+                            ? static_cast<double>(sc.replicate)
+                        : s.from == FieldSource::From::kKeyNumber ? scenario_number(sc, s.key)
+                                                                  : s.metric(r));
   }
 }
 

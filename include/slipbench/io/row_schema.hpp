@@ -59,6 +59,14 @@ class RowSchema {
   /// the schema lacks are skipped; fields `f` lacks are zero). Throws
   /// InputError if a text does not fit its field.
   void pack(const RunFields& f, unsigned char* row) const;
+  /// Writes the number v into field i of a row: as a double, an int64
+  /// (truncated) or a boolean (v != 0), by the field's kind; a string field
+  /// is left as it is. pack and pack_run (trajectory_file.hpp) both use it.
+  void put_number(unsigned char* row, int i, double v) const;
+  /// Writes `text` into the string field i of a row (the rest of the field
+  /// left as it is: zeros in a fresh row). Throws InputError if it does not
+  /// fit (a field keeps a final NUL).
+  void put_text(unsigned char* row, int i, const std::string& text) const;
   /// A numeric field as a double (an int64 converted, a boolean 0 or 1);
   /// NaN for a string field.
   double number(const unsigned char* row, int field) const;
