@@ -115,6 +115,23 @@ check_rows("docs/INTERFACE.md", "study keys", rows,
            "study key")
 checked["study keys"] = len(keys)
 
+# Units (slipbench/units.py, the plot's axes): a key's is the first word of
+# its notes when a unit ("kg, mass"; a symbol such as "εD, ..." is none), a
+# column's the unit column; both directions.
+from slipbench import units  # noqa: E402
+
+UNIT = re.compile(r"^(kg|kg·m²|m|N|1/N|m/s|1/m|1/m²|1/s|rad|rad/s|Hz|s)(,| of )")
+doc_units = {}
+for name, r in rows.items():
+    m = UNIT.match(r[4]) if len(r) > 4 else None
+    if m:
+        doc_units[name] = m.group(1)
+for name in sorted(set(doc_units) | set(units.KEYS)):
+    if doc_units.get(name, "") != units.KEYS.get(name, ""):
+        problem(f"docs/INTERFACE.md (study keys): '{name}': unit '{doc_units.get(name, '')}', "
+                f"slipbench/units.py says '{units.KEYS.get(name, '')}'")
+checked["key units"] = len(doc_units)
+
 # /runs fields: | field | kind | meaning |
 kinds = _core.field_kinds()
 rows, _ = table("docs/INTERFACE.md", interface, "runs fields")
@@ -130,6 +147,17 @@ check_rows("docs/INTERFACE.md", "trajectory columns", rows, {c: [] for c in colu
 if set(order) == set(columns) and order != columns:
     problem(f"docs/INTERFACE.md (trajectory columns): order {order}, the files' order {columns}")
 checked["trajectory columns"] = len(columns)
+for c in columns:
+    have = untick(rows[c][1]) if c in rows and len(rows[c]) > 1 else ""
+    if have != units.COLUMNS.get(c, ""):
+        problem(f"docs/INTERFACE.md (trajectory columns): '{c}': unit '{have}', "
+                f"slipbench/units.py says '{units.COLUMNS.get(c, '')}'")
+if set(units.COLUMNS) != set(columns):
+    problem(f"slipbench/units.py: COLUMNS {sorted(units.COLUMNS)} are not the trajectory "
+            f"columns {sorted(columns)}")
+for f in units.METRICS:
+    if f not in kinds:
+        problem(f"slipbench/units.py: METRICS names '{f}', not a /runs field")
 
 # Commands: those `slipbench --help` lists, each with a section.
 exe = os.path.join(BIN, "slipbench")

@@ -389,14 +389,21 @@ def estimate(
     return s["out"], s
 
 
+# The /runs text fields with a closed set of values, categorical in
+# read_runs: every possible value a category (counts show zeros), in the
+# library's order.
 _CATEGORIES = {"outcome": list(_core.outcome_names()), "path.kind": list(_core.path_kinds()),
-               "contact.model": list(_core.contact_models())}
+               "contact.model": list(_core.contact_models()),
+               "controller.law": list(_core.law_names()),
+               "path_smoothness": list(_core.path_smoothness_names()),
+               "sim.integrator": list(_core.integrator_names())}
 
 
 def read_runs(path):
     """The /runs table of a results file as a pandas DataFrame, one row per
     run in index order: numbers as float64 or int64, flags as bool, texts as
-    str, ``outcome``, ``path.kind`` and ``contact.model`` categorical (every possible value a
+    str, ``outcome``, ``path.kind``, ``contact.model``, ``controller.law``,
+    ``path_smoothness`` and ``sim.integrator`` categorical (every possible value a
     category, so counts show zeros). ``df.attrs["slipbench"]`` holds the
     file's metadata (study text, seed, strategy, stored trajectories, ...).
     A file that is not a slipbench results file, or is damaged (its
@@ -419,7 +426,12 @@ def _runs_frame(path):
     for name in order:
         v = cols[name]
         if name in _CATEGORIES:
-            v = pd.Categorical(v, categories=_CATEGORIES[name])
+            # A value the library does not list (a law a test registered, an
+            # older file's word) is a category too, after the known ones:
+            # never read as NaN.
+            known = _CATEGORIES[name]
+            extra = sorted(set(map(str, v)) - set(known))
+            v = pd.Categorical(v, categories=known + extra)
         data[name] = v
     df = pd.DataFrame(data, columns=order)
     df.attrs["slipbench"] = dict(meta, path=os.fspath(path))

@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import slipbench
-from slipbench import _core
+from slipbench import _core, units
 from slipbench.plot_data import (_path_of, compare_pairs, g4, is_search, num, ok_mask, outside_counts,
                                  outside_table, pct, ratio)
 
@@ -108,7 +108,9 @@ def ratio_histogram(df: pd.DataFrame, field: str, strategy: str) -> Drawn:
     ok = ok_mask(df)
     v = df[field].to_numpy(dtype=float)
     drawable = ok & np.isfinite(v) & (v > 0)
-    share = f"{c['outside']} of {c['ok']} ok runs ({pct(c['outside'], c['ok'])})"
+    # A search's runs are counted, never given a share (the report's rule).
+    share = f"{c['outside']} of {c['ok']} ok runs" + (
+        "" if is_search(strategy) else f" ({pct(c['outside'], c['ok'])})")
     not_drawn = (f"not on the log axis: {c['nan']} NaN, {c['inf']} +inf, "
                  f"{c['nonpositive']} zero or negative")
     fig = _figure(9, 4.8)
@@ -135,7 +137,7 @@ def ratio_histogram(df: pd.DataFrame, field: str, strategy: str) -> Drawn:
     ax.text(1.0, 0.98, f" outside the {short} →", transform=top, ha="left", va="top",
             fontsize=9)
     ax.text(1.0, 0.98, "← inside ", transform=top, ha="right", va="top", fontsize=9)
-    ax.set_xlabel(f"{field} (log scale)")
+    ax.set_xlabel(f"{units.label(field)}, log scale")
     ax.set_ylabel("ok runs")
     ax.set_title(f"{field}: outside the {short} {share}\n{not_drawn}", fontsize=10)
     ax.legend(fontsize=8, loc="upper left", title=f"NaN: {c['nan']}, +inf: {c['inf']}",
@@ -184,8 +186,8 @@ def outside_heatmap(df: pd.DataFrame, key1: str, key2: str, strategy: str,
     ax.set_xticks(range(nc), [str(c) for c in t.ok.columns], rotation=30, ha="right",
                   fontsize=8)
     ax.set_yticks(range(nr), [str(r) for r in t.ok.index], fontsize=8)
-    ax.set_xlabel(key2)
-    ax.set_ylabel(key1)
+    ax.set_xlabel(units.label(key2))
+    ax.set_ylabel(units.label(key1))
     ax.set_title("ok runs outside the ball (bound_ratio > 1 or NaN)", fontsize=10)
     fig.colorbar(im, ax=ax, label="fraction outside")
     d.fig = fig
@@ -419,7 +421,7 @@ def search_progress(df: pd.DataFrame, rep: dict) -> Drawn:
     if log:
         ax.set_yscale("log")
     ax.set_xlabel("evaluation (run index)")
-    ax.set_ylabel(obj)
+    ax.set_ylabel(units.label(obj))
     ax.set_title(f"falsify ({fz.get('method')}): {fz.get('direction')} {obj}", fontsize=10)
     ax.legend(fontsize=8)
     d.fig = fig

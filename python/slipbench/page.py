@@ -15,48 +15,26 @@ from typing import Dict, List, Optional, Sequence
 import pandas as pd
 
 from slipbench.figures import Drawn
-from slipbench.plot_data import is_search, num, pct, share, study_entries
+import slipbench
+from slipbench.plot_data import grid_keys, num, pct, study_entries
 
 
-def headline_sentences(rep: dict, strategy: str) -> List[str]:
-    """The report's headline as sentences, from its JSON (the same wording
-    as the text report)."""
-    out = []
-    fz = rep.get("falsify")
-    if fz:
-        held = "requirements held" if fz.get("requirements_held") else "requirements not held"
-        out.append(f"falsify ({fz.get('method')}): {fz.get('direction')} {fz.get('objective')} = "
-                   f"{num(fz.get('best'))} at run {fz.get('run')} after "
-                   f"{fz.get('evaluations')} evaluations; {held}.")
-        out.append(f"{fz.get('counterexamples')} counter-examples ({fz.get('objective')} > "
-                   f"{num(fz.get('threshold'))} with the requirements held), "
-                   f"{fz.get('unconverged')} of them unconverged.")
-    elif is_search(strategy):
-        out.append(f"Strategy: {strategy}. The runs were chosen by the method, not drawn "
-                   f"independently, so the shares below count runs, not probabilities.")
-
-    h, hf = rep["headline"], rep["headline_filleted"]
-    s = (f"Lemma 1 holds in {share(h['inside'], h['n'], h.get('ci'))} on smooth paths (circle, "
-         f"spline, line) with Assumption 1 held and outcome ok"
-         + (" (no such runs)" if h["n"] == 0 else ""))
-    if hf["n"] > 0:
-        s += (f", and in {share(hf['inside'], hf['n'], hf.get('ci'))} on filleted rhombi "
-              f"(curvature jumps at the tangent points)")
-    if h.get("other_law_runs"):
-        s += (f" (runs of controller.law = pena2014 only, whose theorem it is; the "
-              f"{h['other_law_runs']} runs of other laws: report --compare controller.law)")
-    out.append(s + ".")
-    he, hfe = rep["headline_envelope"], rep["headline_filleted_envelope"]
-    if h["n"] + hf["n"] > 0:
-        s = (f"Lemma 1's envelope (envelope_ratio ≤ 1) is kept in {he['kept']} of {he['n']} "
-             f"runs on smooth paths")
-        if hf["n"] > 0:
-            s += f", and in {hfe['kept']} of {hfe['n']} runs on filleted rhombi"
-        out.append(s + ".")
-        if rep.get("unconverged_outside") is not None:
-            out.append(f"Unconverged: {rep['unconverged_outside']} of the runs outside the ball "
-                       f"(envelope transient > 1% of the ball at t_ult).")
-    return out
+def headline_sentences(path: str) -> List[str]:
+    """The report's head (`slipbench report`'s text before its strata: a
+    search's or estimate's result, the headline, the outcome counts, the
+    envelope), one paragraph per statement: the C++ report's own words, so
+    the page and the report never word a result differently. A search's
+    file states counts, not shares (the report decides: its "sample")."""
+    text = slipbench.report(path)
+    paras: List[str] = []
+    for line in text.splitlines():
+        if not line.strip():
+            break  # the strata follow the first blank line
+        if line.startswith("  ") and paras:  # a wrapped continuation
+            paras[-1] += " " + line.strip()
+        else:
+            paras.append(line.strip())
+    return paras
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") -> str:
@@ -69,20 +47,28 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") 
 
 
 def strata_table(rep: dict) -> str:
-    by, names = rep.get("by", []), list(rep.get("outcomes", {}))
-    header = list(by) + ["runs"] + names + ["ok", "inside", "inside 95% CI", "br p50",
-                                            "br p95", "br p99", "br max", "d_ult p95",
-                                            "A1 held", "worst runs"]
+    """The report's strata, every column of its JSON; a grid key the study
+    compares is one of the key columns (the report adds it). A search's file
+    (rep["sample"] false) has counts inside, no share or interval."""
+    # The outcome "ok" is the ok column itself.
+    by, names = rep.get("by", []), [o for o in rep.get("outcomes", {}) if o != "ok"]
+    sample = rep.get("sample", True)
+    inside = ["inside (share)", "inside 95% CI"] if sample else ["inside (count)"]
+    header = (list(by) + ["runs"] + names + ["ok"] + inside
+              + ["br p50 (–)", "br p95 (–)", "br p99 (–)", "br max (–)", "d_ult p95 (m)",
+                 "A1 held (share)", "worst runs"])
     rows = []
     for st in rep.get("strata", []):
         ci = st.get("inside_ci") or [None, None]
         br = st.get("bound_ratio", {})
+        ins = ([num(st.get("inside_fraction")), f"[{num(ci[0])}, {num(ci[1])}]"] if sample
+               else [st.get("inside", "")])
         rows.append([st["key"].get(k, "") for k in by] + [st["runs"]]
                     + [st["outcomes"].get(o, 0) for o in names]
-                    + [st["ok"], num(st.get("inside_fraction")),
-                       f"[{num(ci[0])}, {num(ci[1])}]", num(br.get("p50")),
-                       num(br.get("p95")), num(br.get("p99")), num(br.get("max")),
-                       num(st.get("d_ult_p95")), num(st.get("assumption1_held_fraction")),
+                    + [st["ok"]] + ins
+                    + [num(br.get("p50")), num(br.get("p95")), num(br.get("p99")),
+                       num(br.get("max")), num(st.get("d_ult_p95")),
+                       num(st.get("assumption1_held_fraction")),
                        ", ".join(map(str, st.get("worst", [])))])
     return _table(header, rows, "strata")
 
@@ -101,8 +87,9 @@ def compare_tables(cmp: dict) -> str:
         lab = ", ".join(f"{k} = {v}" for k, v in st["key"].items()) or "all runs"
         parts.append(f"<h3>{html.escape(lab)} ({st['runs']} runs)</h3>")
         parts.append(_table(
-            ["setting", "runs", "ok", "inside d*", "envelope kept", "d_ult p50", "d_ult p95",
-             "corner_dev p50", "u_max p50", "sat_fraction mean", "cpu s p50"],
+            ["setting", "runs", "ok (share)", "inside d* (share)", "envelope kept (share)",
+             "d_ult p50 (m)", "d_ult p95 (m)", "corner_dev p50 (m)", "u_max p50 (N·m)",
+             "sat_fraction mean (–)", "cpu p50 (s)"],
             [[s["setting"], s["runs"], num(s["ok_rate"]), num(s["inside_d_star_rate"]),
               num(s["envelope_kept_rate"]), num(s["d_ult_p50"]), num(s["d_ult_p95"]),
               num(s["corner_dev_p50"]), num(s["u_max_p50"]), num(s["sat_fraction_mean"]),
@@ -119,7 +106,7 @@ def compare_tables(cmp: dict) -> str:
                          f"[{num(r['ci_lo'])}, {num(r['ci_hi'])}]", num(r["ci_level"]),
                          f"{r['above']}/{r['below']}", num(r["sign_test_p"])])
         parts.append(_table(["setting", "pairs", "ok b/c", "McNemar p", "inside d* b/c",
-                             "McNemar p", "ratio n", "d_ult ratio median", "CI", "CI level",
+                             "McNemar p", "ratio n", "d_ult ratio median (–)", "CI", "CI level",
                              "above/below", "sign-test p"], rows, "compare-paired"))
     return "\n".join(parts)
 
@@ -135,9 +122,10 @@ p.skipped { background: #fff7e0; border-left: 4px solid #e0b000; padding: 0.4em 
 table { border-collapse: collapse; font-size: 0.8em; margin: 0.6em 0; }
 th, td { border: 1px solid #ccc; padding: 2px 6px; text-align: right;
          white-space: nowrap; }
-th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
+th { background: #f0f0f0; white-space: normal; vertical-align: bottom; }
+td:first-child, th:first-child { text-align: left; }
 pre { background: #f6f6f6; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
-.scroll { overflow-x: auto; }
+.scroll { overflow-x: auto; max-width: 100%; }  /* a wide table scrolls, not the page */
 """
 
 # Counts the figures that decoded (complete with a nonzero natural width)
@@ -148,6 +136,9 @@ window.addEventListener("load", function () {
   var imgs = Array.prototype.slice.call(document.images);
   var good = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
   document.body.setAttribute("data-figures-loaded", good + "/" + imgs.length);
+  // The page's own width: a table wider than the window must scroll inside
+  // its box, never widen the page (tests/python/test_page_tables.py).
+  document.body.setAttribute("data-page-width", document.documentElement.scrollWidth);
   document.getElementById("figures-status").textContent =
     good + " of " + imgs.length + " figures loaded";
 });
@@ -181,7 +172,7 @@ def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
            f'<p id="figures-status">{n_img} figures (the count of those loaded appears here '
            f'once the page has loaded)</p>',
            '<section id="headline"><h2>Headline</h2>']
-    out += [f"<p>{e(s)}</p>" for s in headline_sentences(rep, strategy)]
+    out += [f"<p>{e(s)}</p>" for s in headline_sentences(path)]
     outcomes = rep.get("outcomes", {})
     out.append(_table(["outcome", "runs", "share"],
                       [[o, k, pct(k, rep["runs"])] for o, k in outcomes.items()], "outcomes"))
@@ -202,8 +193,16 @@ def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
     out.append("</section>")
 
     out.append('<section id="strata"><h2>Per stratum</h2>')
-    out.append("<p>Among ok runs: inside = share with bound_ratio ≤ 1 (NaN counts as outside) "
-               "with its 95% Clopper-Pearson CI; br = bound_ratio quantiles; A1 held = share "
+    inside = ("inside = share with bound_ratio ≤ 1 (NaN counts as outside) with its 95% "
+              "Clopper-Pearson CI" if rep.get("sample", True) else
+              "inside = the count with bound_ratio ≤ 1 (NaN counts as outside; no share or "
+              "interval: the runs were chosen, not sampled)")
+    gk = set() if study_error else set(grid_keys(study_text))
+    grid = [k for k in rep.get("by", []) if k in gk]
+    out.append(f"<p>Strata by {e(', '.join(rep.get('by', [])))}"
+               + (f" (the grid keys {e(', '.join(grid))} among them: the report never pools "
+                  f"a grid key's settings)" if grid else "")
+               + f". Among ok runs: {inside}; br = bound_ratio quantiles; A1 held = share "
                "with Assumption 1 held; the three worst runs of each stratum.</p>")
     out.append(f'<div class="scroll">{strata_table(rep)}</div></section>')
 

@@ -34,8 +34,13 @@ class UsageError(ValueError):
 
 
 def is_search(strategy: str) -> bool:
-    """Whether the runs were chosen by a search (falsify, estimate), not sampled."""
-    return not strategy.startswith("sample")
+    """Whether the runs were chosen (CMA-ES, subset simulation), not drawn
+    independently from the study's distributions: the report's "sample"
+    flag negated (src/report/aggregate.cpp; falsify --method random and
+    estimate --method crude draw independent points, a sample)."""
+    return not (strategy == "" or strategy.startswith("sample")
+                or strategy.startswith("falsify method=random ")
+                or strategy.startswith("estimate method=crude "))
 
 
 # ---------------------------------------------------------------- formatting

@@ -322,7 +322,7 @@ int cmd_report(const std::vector<std::string>& args) {
     write_compare(std::cout, r, co);
     return 0;
   }
-  ReportOptions ro = report_options_for(r, vm.count("json") > 0);
+  ReportOptions ro = report_options_for(r, file, vm.count("json") > 0);
   ro.by = split(by);
   ro.full = vm.count("full") > 0;
   ro.file = file;

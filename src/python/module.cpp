@@ -29,6 +29,8 @@
 #include "run/front_end.hpp"
 #include "run/summary_text.hpp"
 #include "slipbench/io/trajectory_file.hpp"
+#include "slipbench/model/law.hpp"
+#include "slipbench/model/path.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/run/estimate.hpp"
 #include "slipbench/run/falsify.hpp"
@@ -348,7 +350,7 @@ std::string report_py(const std::string& path, bool json, bool full,
     write_compare(os, r, co);
     return os.str();
   }
-  ReportOptions ro = report_options_for(r, json);
+  ReportOptions ro = report_options_for(r, path, json);
   ro.by = by;
   ro.full = full;
   ro.file = path;
@@ -538,6 +540,19 @@ void bind_tables(py::module_& m) {
     std::vector<std::string> v;
     for (PathKind k : {PathKind::kRhombus, PathKind::kCircle, PathKind::kSpline, PathKind::kLine})
       v.push_back(path_kind_name(k));
+    return v;
+  });
+  m.def("law_names", &law_names);
+  m.def("path_smoothness_names", [] {
+    std::vector<std::string> v;
+    for (Smoothness k : {Smoothness::kSmooth, Smoothness::kKappaJumps, Smoothness::kSharp})
+      v.push_back(smoothness_name(k));
+    return v;
+  });
+  m.def("integrator_names", [] {
+    std::vector<std::string> v;
+    for (Integrator k : {Integrator::kRosenbrock, Integrator::kSundials})
+      v.push_back(integrator_name(k));
     return v;
   });
   m.def("trajectory_columns", [] {

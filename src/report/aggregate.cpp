@@ -110,8 +110,10 @@ Fields find_fields(const ResultsReader& in) {
 }
 
 // opt.by without blank entries (the default three if none is left),
-// resolved into the report's key columns.
-void resolve_by(Report& rep, const RowSchema& s, const ReportOptions& opt) {
+// resolved into the report's key columns, after the study's grid keys that
+// --by lacks (report.hpp: a table never pools a grid key's settings).
+void resolve_by(Report& rep, const RowSchema& s, const ReportOptions& opt,
+                const std::vector<std::string>& grid) {
   rep.by = opt.by;
   rep.by.erase(std::remove_if(rep.by.begin(), rep.by.end(),
                               [](const std::string& b) {
@@ -123,6 +125,7 @@ void resolve_by(Report& rep, const RowSchema& s, const ReportOptions& opt) {
     rep.keys.push_back(resolve_key(s, b));
     b = rep.keys.back().name;
   }
+  add_grid_keys(rep.by, rep.keys, s, grid);
 }
 
 // Counts one row toward the headline and the left-out runs.
@@ -184,6 +187,7 @@ void order_outcomes(Report& rep, const std::vector<std::string>& outcome_of_id) 
 // Classifies the keys and gathers the runs into rep.strata, in cell order.
 void fill_strata(Report& rep, const std::vector<Run>& runs) {
   for (KeyColumn& k : rep.keys) classify(k);
+  drop_single_grid_keys(rep.by, rep.keys);
   std::map<std::vector<int>, Stratum> strata;  // ordered by the sorted cells
   std::vector<int> cells(rep.keys.size());
   for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -229,7 +233,25 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   const Fields f = find_fields(in);
   Report rep;
   rep.has_transient = f.transient >= 0;
-  resolve_by(rep, s, opt);
+  {
+    // Independent draws from the study's distributions: `run`'s sample, and
+    // the uniform points of falsify --method random and estimate --method
+    // crude. CMA-ES and subset simulation choose their points from the runs
+    // before them.
+    const std::string& strategy = in.meta().strategy;
+    rep.sample = strategy.empty() || strategy.rfind("sample", 0) == 0 ||
+                 strategy.rfind("falsify method=random ", 0) == 0 ||
+                 strategy.rfind("estimate method=crude ", 0) == 0;
+    const auto method = strategy.find("method=");
+    if (!rep.sample && method != std::string::npos)
+      rep.method = strategy.substr(0, strategy.find(' ')) + " (" +
+                   strategy.substr(method + 7, strategy.find(' ', method) - method - 7) + ")";
+    else if (!rep.sample)
+      rep.method = strategy.substr(0, strategy.find(' '));
+  }
+  const StudyKeys sk = study_keys(in);
+  resolve_by(rep, s, opt, sk.grid);
+  apply_ranges(rep.keys, s, sk);
 
   std::vector<std::string> outcome_of_id;
   std::unordered_map<std::string, int> outcome_id;

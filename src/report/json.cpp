@@ -29,25 +29,31 @@ std::string json_outcomes(const Report& rep, const std::vector<long>& counts) {
 // The members before "by": the run counts, the outcomes and the headlines.
 void write_json_head(std::ostream& os, const Report& rep, const ResultsMeta& meta,
                      const std::string& json_extra) {
-  const double frac =
-      rep.head_n ? static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n) : kNaN;
+  // Not a sample: counts only, fraction and interval null (report.hpp).
+  const double frac = rep.head_n && rep.sample
+                          ? static_cast<double>(rep.head_k) / static_cast<double>(rep.head_n)
+                          : kNaN;
   const ClopperPearson hci = clopper_pearson(rep.head_k, rep.head_n);
-  const double ffrac =
-      rep.fillet_n ? static_cast<double>(rep.fillet_k) / static_cast<double>(rep.fillet_n) : kNaN;
+  const double ffrac = rep.fillet_n && rep.sample
+                           ? static_cast<double>(rep.fillet_k) / static_cast<double>(rep.fillet_n)
+                           : kNaN;
+  auto ci = [&](const ClopperPearson& c) {
+    return rep.sample ? "[" + json_num(c.lo) + ", " + json_num(c.hi) + "]" : std::string("null");
+  };
   const ClopperPearson fci = clopper_pearson(rep.fillet_k, rep.fillet_n);
   os << "{\"runs\": " << rep.total << ", \"runs_planned\": " << meta.runs_planned
      << ", \"shard\": " << json_str(meta.shard)
      << ", \"complete\": " << (meta.complete ? "true" : "false")
+     << ", \"sample\": " << (rep.sample ? "true" : "false")
      << ",\n \"outcomes\": " << json_outcomes(rep, rep.outcome_totals)
      << ",\n \"headline\": {\"inside\": " << rep.head_k << ", \"n\": " << rep.head_n
      << ", \"other_law_runs\": " << rep.other_laws << ", \"left_out\": {\"runs\": " << rep.left_out
      << ", \"other_laws\": " << rep.other_laws << ", \"friction_limited\": " << rep.friction_limited
      << ", \"model_mismatch\": " << rep.model_mismatch << ", \"sampled\": " << rep.sampled
-     << "}, \"fraction\": " << json_num(frac) << ", \"ci\": [" << json_num(hci.lo) << ", "
-     << json_num(hci.hi) << "]},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k
-     << ", \"n\": " << rep.fillet_n << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": ["
-     << json_num(fci.lo) << ", " << json_num(fci.hi)
-     << "]},\n \"headline_envelope\": {\"kept\": " << rep.head_env << ", \"n\": " << rep.head_n
+     << "}, \"fraction\": " << json_num(frac) << ", \"ci\": " << ci(hci)
+     << "},\n \"headline_filleted\": {\"inside\": " << rep.fillet_k << ", \"n\": " << rep.fillet_n
+     << ", \"fraction\": " << json_num(ffrac) << ", \"ci\": " << ci(fci)
+     << "},\n \"headline_envelope\": {\"kept\": " << rep.head_env << ", \"n\": " << rep.head_n
      << "}, \"headline_filleted_envelope\": {\"kept\": " << rep.fillet_env
      << ", \"n\": " << rep.fillet_n << "}, \"unconverged_outside\": "
      << (rep.has_transient ? std::to_string(rep.unconverged) : std::string("null"))
@@ -62,9 +68,11 @@ void write_json_stratum(std::ostream& os, const Report& rep, const Stratum& st) 
        << json_str(rep.keys[j].cells[st.cells[j]].label);
   os << "}, \"runs\": " << st.runs << ", \"outcomes\": " << json_outcomes(rep, st.outcomes)
      << ", \"ok\": " << st.ok << ", \"inside\": " << st.inside
-     << ", \"inside_fraction\": " << json_num(f.inside_frac) << ", \"inside_ci\": ["
-     << json_num(f.ci.lo) << ", " << json_num(f.ci.hi)
-     << "], \"bound_ratio\": {\"p50\": " << json_num(f.p50) << ", \"p95\": " << json_num(f.p95)
+     << ", \"inside_fraction\": " << json_num(rep.sample ? f.inside_frac : kNaN)
+     << ", \"inside_ci\": "
+     << (rep.sample ? "[" + json_num(f.ci.lo) + ", " + json_num(f.ci.hi) + "]"
+                    : std::string("null"))
+     << ", \"bound_ratio\": {\"p50\": " << json_num(f.p50) << ", \"p95\": " << json_num(f.p95)
      << ", \"p99\": " << json_num(f.p99) << ", \"max\": " << json_num(f.max)
      << "}, \"d_ult_p95\": " << json_num(f.d_ult_p95)
      << ", \"assumption1_held_fraction\": " << json_num(f.a1_frac) << ", \"worst\": ["

@@ -16,8 +16,10 @@
 #include <cstddef>
 #include <iosfwd>
 #include <limits>
+#include <map>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "io/row_schema_internal.hpp"
@@ -54,9 +56,10 @@ struct Cell {
 };
 
 /// How a key's values become cells (report.hpp "Stratum keys"): text as is,
-/// by decade, four equal-width bins, or decided from the values (kAuto: one
-/// cell per number if at most 8 distinct, otherwise bins).
-enum class Mode { kText, kDecade, kBins, kAuto };
+/// by decade, four equal-width bins, decided from the values (kAuto: one
+/// cell per number if at most 8 distinct, otherwise bins), or one cell per
+/// distinct number however many (kEach: a grid key's settings, never pooled).
+enum class Mode { kText, kDecade, kBins, kAuto, kEach };
 
 /// One stratum key's column over the runs, filled row by row by add_value,
 /// then classify() assigns the cells.
@@ -64,6 +67,9 @@ struct KeyColumn {
   std::string name;  // as given
   int field = -1;
   Mode mode = Mode::kAuto;
+  bool grid_added = false;  // a grid key the report added to --by (dropped if it has one cell)
+  // The study's support of the field (NaN: unbounded or unknown): bins span it.
+  double range_lo = kNaN, range_hi = kNaN;
   std::vector<double> num;  // per run (numeric fields)
   std::vector<int> text;    // per run: id into texts (text fields)
   std::vector<std::string> texts;
@@ -86,6 +92,25 @@ KeyColumn resolve_key(const RowSchema& s, std::string name);
 /// A short list of valid names after an unknown `name`, for an error message.
 std::string valid_names_hint(const RowSchema& s, const std::string& name);
 
+/// What the stored study says of its keys (empty if its text does not
+/// parse): the grid(...) keys that are /runs fields, in study order (their
+/// settings are what a paired study compares, so no table pools them), and
+/// each bounded distribution's support (uniform, loguniform, truncnormal),
+/// from which a key's bins are cut (report.hpp "Stratum keys").
+struct StudyKeys {
+  std::vector<std::string> grid;
+  std::map<std::string, std::pair<double, double>> range;
+};
+StudyKeys study_keys(const ResultsReader& in);
+/// Sets each key's range_lo/range_hi from the study's support of its field.
+void apply_ranges(std::vector<KeyColumn>& keys, const RowSchema& s, const StudyKeys& sk);
+/// Puts the grid keys `grid` that `keys` lacks in front of `by`/`keys`
+/// (grid_added; numbers kEach, one cell per setting).
+void add_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys, const RowSchema& s,
+                   const std::vector<std::string>& grid);
+/// Removes the grid_added keys whose values are all one cell (classified):
+/// a single setting mixes nothing.
+void drop_single_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys);
 /// Appends the value of `k`'s field in `row` to its column.
 void add_value(KeyColumn& k, const RowSchema& s, const unsigned char* row);
 
@@ -132,6 +157,11 @@ struct Report {
   // is above 1 % of the ball (unconverged: bound_ratio may not be ultimate).
   long head_env = 0, fillet_env = 0, unconverged = 0;
   bool has_transient = false;
+  // The runs are a sample of the study's distributions (strategy "sample"):
+  // only then do shares and their intervals estimate something. A search's
+  // or an estimate's runs were chosen (docs/INTERFACE.md "Report").
+  bool sample = true;
+  std::string method;  // the strategy's first word ("falsify", "estimate") when not a sample
   std::vector<Stratum> strata;  // sorted
 };
 

@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "report/report_internal.hpp"
+#include "slipbench/study/sampling.hpp"
+#include "slipbench/study/study_file.hpp"
 #include "slipbench/util/error.hpp"
 
 namespace slipbench::report_detail {
@@ -56,9 +58,11 @@ std::string bin_label(double a, double b, bool last) {
   // Appended piece by piece: "[" + text, inlined here, makes GCC 12 warn
   // falsely (-Wrestrict).
   std::string l = "[";
-  l += g4(a);
+  // Shortest: the edges are round (cells_of_bins), and 4 digits could give
+  // two bins one label (1.000025 and 1.00005).
+  l += shortest(a);
   l += ", ";
-  l += g4(b);
+  l += shortest(b);
   l += last ? "]" : ")";
   return l;
 }
@@ -106,17 +110,47 @@ void cells_of_decades(const KeyColumn& k, Unsorted& u) {
   }
 }
 
+// `x` with 12 significant digits: lo + b·step without its rounding noise
+// (0.06 rather than 0.060000000000000005), so labels and edges agree.
+double round12(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.12g", x);
+  return std::strtod(b, nullptr);
+}
+
+// The bin width: the smallest 1, 2, 2.5 or 5 × 10^k not below a quarter of
+// the range, so that edges are round numbers a reader can quote.
+double nice_step(double range) {
+  const double w = range / 4;
+  const double m = std::pow(10.0, std::floor(std::log10(w)));
+  for (const double f : {1.0, 2.0, 2.5, 5.0, 10.0})
+    if (f * m >= w * (1 - 1e-9)) return f * m;
+  return 10 * m;
+}
+
 void cells_of_bins(const KeyColumn& k, Unsorted& u) {
   double lo = HUGE_VAL, hi = -HUGE_VAL;
   for (const double v : k.num)
     if (!std::isnan(v)) lo = std::min(lo, v), hi = std::max(hi, v);
-  const double w = (hi - lo) / 4;
-  // One cell when all values are equal: four bins of zero width say nothing.
-  const int nbins = lo < hi ? 4 : (lo == hi ? 1 : 0);
-  for (int b = 0; b < nbins; ++b) {
-    const double a = lo + b * w, e = b == nbins - 1 ? hi : lo + (b + 1) * w;
-    u.cells.push_back({a, bin_label(a, e, b == nbins - 1)});
+  // The distribution's support when the study bounds it (every shard and a
+  // short file get the same bins), widened to the values if they leave it.
+  if (std::isfinite(k.range_lo) && std::isfinite(k.range_hi) && lo <= hi)
+    lo = std::min(lo, k.range_lo), hi = std::max(hi, k.range_hi);
+  // One cell when all values are equal: bins of zero width say nothing.
+  if (!(lo <= hi)) return;
+  std::vector<double> edges;
+  if (lo < hi && std::isfinite(hi - lo)) {
+    const double step = nice_step(hi - lo);
+    const double start = round12(std::floor(lo / step + 1e-9) * step);
+    edges.push_back(start);
+    for (int b = 1; edges.back() < hi && b <= 8; ++b) edges.push_back(round12(start + b * step));
+    edges.back() = std::max(edges.back(), hi);
+  } else {
+    edges = {lo, hi};
   }
+  const int nbins = static_cast<int>(edges.size()) - 1;
+  for (int b = 0; b < nbins; ++b)
+    u.cells.push_back({edges[b], bin_label(edges[b], edges[b + 1], b == nbins - 1)});
   for (std::size_t i = 0; i < u.of_run.size(); ++i) {
     const double v = k.num[i];
     if (std::isnan(v)) {
@@ -164,12 +198,12 @@ void classify(KeyColumn& k) {
   u.of_run.resize(k.mode == Mode::kText ? k.text.size() : k.num.size());
   Mode mode = k.mode;
   std::set<double> distinct;
-  if (mode == Mode::kAuto) {
+  if (mode == Mode::kAuto || mode == Mode::kEach) {
     for (const double v : k.num) {
       if (!std::isnan(v)) distinct.insert(v);
-      if (distinct.size() > kMaxDistinct) break;
+      if (mode == Mode::kAuto && distinct.size() > kMaxDistinct) break;
     }
-    mode = distinct.size() > kMaxDistinct ? Mode::kBins : Mode::kAuto;
+    if (mode == Mode::kAuto && distinct.size() > kMaxDistinct) mode = Mode::kBins;
   }
   if (mode == Mode::kText)
     cells_of_text(k, u);
@@ -234,6 +268,63 @@ KeyColumn resolve_key(const RowSchema& s, std::string name) {
   return k;
 }
 
+StudyKeys study_keys(const ResultsReader& in) {
+  StudyKeys out;
+  try {
+    const Study st = make_study(parse_study_text(in.meta().study_text, "/study"));
+    for (std::size_t j = 0; j < st.keys.size(); ++j) {
+      const Distribution& d = st.dists[j];
+      if (in.schema().find(st.keys[j]) < 0) continue;
+      if (d.kind == Distribution::Kind::kGrid) out.grid.push_back(st.keys[j]);
+      double lo = NAN, hi = NAN;
+      if (d.kind == Distribution::Kind::kUniform || d.kind == Distribution::Kind::kLogUniform)
+        lo = d.params[0], hi = d.params[1];
+      else if (d.kind == Distribution::Kind::kTruncNormal)
+        lo = d.params[2], hi = d.params[3];
+      if (std::isfinite(lo) && std::isfinite(hi)) out.range[st.keys[j]] = {lo, hi};
+    }
+  } catch (const InputError&) {
+    // A stored study that is no longer valid (slipbench.plot draws such a
+    // file without it): no grid keys known, bins from the values alone.
+  }
+  return out;
+}
+
+void apply_ranges(std::vector<KeyColumn>& keys, const RowSchema& s, const StudyKeys& sk) {
+  for (KeyColumn& k : keys) {
+    const auto it = sk.range.find(s.fields()[k.field].name);
+    if (it != sk.range.end()) k.range_lo = it->second.first, k.range_hi = it->second.second;
+  }
+}
+
+void add_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys, const RowSchema& s,
+                   const std::vector<std::string>& grid) {
+  std::vector<std::string> gby;
+  std::vector<KeyColumn> gkeys;
+  for (const std::string& g : grid) {
+    KeyColumn k = resolve_key(s, g);
+    bool given = false;
+    for (const KeyColumn& b : keys) given = given || b.field == k.field;
+    if (given) continue;
+    k.name = g;  // not "eps decade": a grid's settings are its own cells
+    if (k.mode != Mode::kText) k.mode = Mode::kEach;
+    k.grid_added = true;
+    gby.push_back(g);
+    gkeys.push_back(std::move(k));
+  }
+  by.insert(by.begin(), gby.begin(), gby.end());
+  keys.insert(keys.begin(), std::make_move_iterator(gkeys.begin()),
+              std::make_move_iterator(gkeys.end()));
+}
+
+void drop_single_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys) {
+  for (std::size_t j = keys.size(); j-- > 0;)
+    if (keys[j].grid_added && keys[j].cells.size() < 2) {
+      keys.erase(keys.begin() + static_cast<long>(j));
+      by.erase(by.begin() + static_cast<long>(j));
+    }
+}
+
 void add_value(KeyColumn& k, const RowSchema& s, const unsigned char* row) {
   if (k.mode == Mode::kText) {
     const std::string t = s.text(row, k.field);
@@ -251,7 +342,9 @@ namespace slipbench {
 
 KeyStrata key_strata(const ResultsReader& in, const std::string& key) {
   const RowSchema& s = in.schema();
-  report_detail::KeyColumn k = report_detail::resolve_key(s, key);
+  std::vector<report_detail::KeyColumn> one{report_detail::resolve_key(s, key)};
+  report_detail::apply_ranges(one, s, report_detail::study_keys(in));
+  report_detail::KeyColumn& k = one[0];
   in.for_each_row([&](const unsigned char* row, long) { report_detail::add_value(k, s, row); });
   report_detail::classify(k);
   KeyStrata out;
@@ -271,6 +364,7 @@ OutsideCounts outside_counts(const ResultsReader& in, const std::string& field,
     throw InputError("report: the results file has no /runs field 'outcome'");
   std::vector<report_detail::KeyColumn> cols;
   for (const std::string& key : keys) cols.push_back(report_detail::resolve_key(s, key));
+  report_detail::apply_ranges(cols, s, report_detail::study_keys(in));
   std::vector<char> ok;
   std::vector<double> v;
   in.for_each_row([&](const unsigned char* row, long) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <ostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -134,13 +135,24 @@ std::string left_out_note(const Report& rep) {
          "; report --compare shows them)";
 }
 
+// "k of n runs (p %, 95 % CI [..])" for a sample; the count alone for the
+// runs a search or an estimate chose, of which a share estimates nothing.
+std::string share_or_count(const Report& rep, long k, long n) {
+  return rep.sample ? share(k, n) : std::to_string(k) + " of " + std::to_string(n) + " runs";
+}
+
 std::string headline(const Report& rep) {
-  std::string h =
-      "Lemma 1 holds in " + share(rep.head_k, rep.head_n) +
-      " on smooth paths\n  (circle, spline, line) with Assumption 1 held and outcome ok";
+  std::ostringstream os;  // (a chain of + here makes GCC 12 warn falsely, -Wrestrict)
+  if (!rep.sample)
+    os << "Not a sample: " << rep.method << " chose these " << rep.total
+       << " runs, so they are counted,\n  and no share or interval of them estimates a "
+          "probability (the file's result is above).\n";
+  os << "Lemma 1 holds in " << share_or_count(rep, rep.head_k, rep.head_n)
+     << " on smooth paths\n  (circle, spline, line) with Assumption 1 held and outcome ok";
+  std::string h = os.str();
   if (rep.head_n == 0) h += " (no such runs)";
   if (rep.fillet_n > 0)
-    h += "\n  and in " + share(rep.fillet_k, rep.fillet_n) +
+    h += "\n  and in " + share_or_count(rep, rep.fillet_k, rep.fillet_n) +
          " on filleted rhombi\n  (curvature jumps at the tangent points)";
   return h + left_out_note(rep);
 }
@@ -160,9 +172,10 @@ void write_head(std::ostream& os, const Report& rep, const ResultsMeta& meta,
   // The ball is the limit; the envelope is Lemma 1's statement at every t.
   if (rep.head_n + rep.fillet_n > 0) {
     std::string env = "Lemma 1's envelope (envelope_ratio <= 1) is kept in " +
-                      share(rep.head_env, rep.head_n) + "\n  on smooth paths";
+                      share_or_count(rep, rep.head_env, rep.head_n) + "\n  on smooth paths";
     if (rep.fillet_n > 0)
-      env += ", and in " + share(rep.fillet_env, rep.fillet_n) + " on filleted rhombi";
+      env +=
+          ", and in " + share_or_count(rep, rep.fillet_env, rep.fillet_n) + " on filleted rhombi";
     put_wrapped(os, env);
     if (rep.has_transient)
       put_wrapped(os, "Unconverged: " + std::to_string(rep.unconverged) +
@@ -182,8 +195,15 @@ std::vector<std::string> stratum_labels(const Report& rep, const Stratum& st) {
 // ---------- --full: every stratum, two lines each
 
 void write_full_strata(std::ostream& os, const Report& rep) {
-  os << "\nPer stratum, among ok runs: inside = share with bound_ratio <= 1 (95% Clopper-Pearson\n"
-        "CI), br = bound_ratio quantiles, d_ult p95, A1 held = share with Assumption 1 held.\n\n";
+  if (rep.sample)
+    os << "\nPer stratum, among ok runs: inside = share with bound_ratio <= 1 (95% "
+          "Clopper-Pearson\n"
+          "CI), br = bound_ratio quantiles, d_ult p95, A1 held = share with Assumption 1 held.\n\n";
+  else
+    os << "\nPer stratum, among ok runs: inside = the count with bound_ratio <= 1 (no interval:\n"
+          "not a sample), br = bound_ratio quantiles, d_ult p95, A1 held = share with Assumption "
+          "1\n"
+          "held.\n\n";
   // Line 1 of a stratum: its keys (aligned columns), runs, outcomes, worst.
   std::vector<std::size_t> kw(rep.keys.size());
   for (std::size_t j = 0; j < rep.keys.size(); ++j) {
@@ -221,9 +241,11 @@ void write_full_strata(std::ostream& os, const Report& rep) {
     os << line1(stratum_labels(rep, st), std::to_string(st.runs), outs[i],
                 worst_list(st.worst, ", "))
        << "\n";
-    const std::string ci = st.ok ? "[" + g4(f.ci.lo) + ", " + g4(f.ci.hi) + "]" : "-";
-    os << line2({std::to_string(st.ok), g4(f.inside_frac), ci, g4(f.p50), g4(f.p95), g4(f.p99),
-                 g4(f.max), g4(f.d_ult_p95), g4(f.a1_frac)})
+    // Not a sample: the count inside, no interval (share_or_count).
+    const std::string ci = st.ok && rep.sample ? "[" + g4(f.ci.lo) + ", " + g4(f.ci.hi) + "]" : "-";
+    const std::string inside = rep.sample ? g4(f.inside_frac) : std::to_string(st.inside);
+    os << line2({std::to_string(st.ok), inside, ci, g4(f.p50), g4(f.p95), g4(f.p99), g4(f.max),
+                 g4(f.d_ult_p95), g4(f.a1_frac)})
        << "\n";
   }
 }
@@ -283,17 +305,20 @@ class CompactTable {
       for (std::size_t k = 0; k < kHeads.size(); ++k)
         nw_[k] = std::max(nw_[k], vals_.back()[k].size());
     }
-    for (std::size_t j = 0; j < nk_; ++j) {
-      kw_[j] = rep.keys[j].name.size();
-      for (const std::size_t i : rows)
-        kw_[j] = std::max(kw_[j], rep.keys[j].cells[rep.strata[i].cells[j]].label.size());
+    heads_ = rep.by;
+    key_widths(rows);
+    if (too_wide()) {
+      // Short headers first ("law" for controller.law): a cut header names
+      // nothing, and two keys of one section would read the same ("contro..").
+      for (std::string& h : heads_) h = short_head(h);
+      key_widths(rows);
     }
     fit_keys();
   }
 
   // The table's lines, the header first (no rule).
   std::vector<std::string> lines(const std::vector<std::size_t>& rows) const {
-    std::vector<std::string> out = {row(rep_.by, kHeads, nullptr)};
+    std::vector<std::string> out = {row(heads_, kHeads, nullptr)};
     for (std::size_t r = 0; r < rows.size(); ++r) {
       const Stratum& st = rep_.strata[rows[r]];
       out.push_back(row(stratum_labels(rep_, st), vals_[r], &st.worst));
@@ -305,16 +330,38 @@ class CompactTable {
   inline static const std::vector<std::string> kHeads = {"runs", "not ok", "out ball", "out env",
                                                          "br max"};
 
+  // A key's header without its section ("controller.law" -> "law") and a
+  // derived key's without its suffix ("eps decade" -> "eps").
+  static std::string short_head(const std::string& h) {
+    if (h == kEpsDecade) return "eps";
+    if (h == kVstarBin) return "v_star";
+    const auto dot = h.rfind('.');
+    return dot == std::string::npos ? h : h.substr(dot + 1);
+  }
+
+  void key_widths(const std::vector<std::size_t>& rows) {
+    for (std::size_t j = 0; j < nk_; ++j) {
+      kw_[j] = heads_[j].size();
+      for (const std::size_t i : rows)
+        kw_[j] = std::max(kw_[j], rep_.keys[j].cells[rep_.strata[i].cells[j]].label.size());
+    }
+  }
+
+  std::size_t keys_width() const {
+    std::size_t w = 2 * (nk_ - 1);
+    for (const std::size_t k : kw_) w += k;
+    return w;
+  }
+  std::size_t figures_width() const {
+    std::size_t w = 0;
+    for (const std::size_t n : nw_) w += 2 + n;
+    return w;
+  }
+  bool too_wide() const { return keys_width() + figures_width() + kWorstRoom > kWidth; }
+
   // Too wide: narrow the widest key column, one column at a time.
   void fit_keys() {
-    std::size_t figures_width = 0;
-    for (const std::size_t w : nw_) figures_width += 2 + w;
-    auto keys_width = [&] {
-      std::size_t w = 2 * (nk_ - 1);
-      for (const std::size_t k : kw_) w += k;
-      return w;
-    };
-    while (keys_width() + figures_width + kWorstRoom > kWidth) {
+    while (too_wide()) {
       const auto widest = std::max_element(kw_.begin(), kw_.end());
       if (*widest <= kMinKeyWidth) break;
       --*widest;
@@ -343,6 +390,7 @@ class CompactTable {
   }
 
   const Report& rep_;
+  std::vector<std::string> heads_;  // the key columns' headers
   std::size_t nk_;
   std::vector<std::vector<std::string>> vals_;  // per row: the figures
   std::vector<std::size_t> nw_, kw_;            // widths: figures, keys

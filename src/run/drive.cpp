@@ -30,10 +30,12 @@ std::vector<StrategyInfo>& registry() {
   return r;
 }
 
-/// A finished file read back through the strategy: the rows it would be
-/// told, from /runs (sorted by index; a learning strategy's evaluation k is
-/// run k), so that its result (falsify's best run, estimate's p) is the one
-/// the run that wrote the file computed.
+}  // namespace
+
+// A finished file read back through the strategy: the rows it would be
+// told, from /runs (sorted by index; a learning strategy's evaluation k is
+// run k), so that its result (falsify's best run, estimate's p) is the one
+// the run that wrote the file computed.
 void retell_finished(const std::string& out, Strategy& s) {
   const ResultsReader stored(out);
   const RowSchema& schema = stored.schema();
@@ -58,8 +60,6 @@ void retell_finished(const std::string& out, Strategy& s) {
     }
   }
 }
-
-}  // namespace
 
 int register_strategy(const StrategyInfo& info) {
   if (find_strategy(info.name))

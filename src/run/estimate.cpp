@@ -15,6 +15,7 @@
 #include "run/summary_text.hpp"
 #include "search/subset.hpp"
 #include "slipbench/run/falsify.hpp"
+#include "slipbench/run/replay.hpp"
 #include "slipbench/run/strategy.hpp"
 #include "slipbench/stats/statistics.hpp"
 #include "slipbench/util/rng.hpp"
@@ -464,6 +465,46 @@ std::unique_ptr<Strategy> make(const Study& study, const std::any& options, cons
 }
 
 }  // namespace
+
+std::optional<EstimateResult> summarize_estimate(const ResultsReader& r, const std::string& path) {
+  const ResultsMeta& m = r.meta();
+  if (m.strategy.rfind("estimate ", 0) != 0 || !m.complete) return std::nullopt;
+  // "estimate method=M metric=X op=> threshold=T require=R p0=P per_level=N [budget=B]"
+  std::map<std::string, std::string> kv;
+  std::istringstream words(m.strategy.substr(9));
+  for (std::string w; words >> w;)
+    if (const auto eq = w.find('='); eq != std::string::npos)
+      kv[w.substr(0, eq)] = w.substr(eq + 1);
+  auto need = [&](const char* k) -> const std::string& {
+    const auto it = kv.find(k);
+    if (it == kv.end())
+      throw InputError(path + ": strategy '" + text::excerpt(m.strategy) + "' lacks " + k);
+    return it->second;
+  };
+  EstimateOptions o;
+  o.method = need("method");
+  o.event = need("metric") + " " + need("op") + " " + need("threshold");
+  o.require_lemma1 = need("require") == "lemma1";
+  auto number = [&](const char* k) {
+    double x = 0;
+    if (!parse_finite_number(need(k), x))
+      throw InputError(path + ": strategy '" + text::excerpt(m.strategy) + "': " + k +
+                       " is not a number");
+    return x;
+  };
+  o.p0 = number("p0");
+  o.per_level = static_cast<long>(number("per_level"));
+  if (kv.count("budget")) o.budget = static_cast<long>(number("budget"));
+  const Study study = study_from_results(r, path);
+  RunOptions run;
+  std::unique_ptr<EstimateStrategy> s;
+  if (estimate_method(o.method) == EstimateMethod::kSubset)
+    s = std::make_unique<SubsetStrategy>(study, o, run);
+  else
+    s = std::make_unique<CrudeStrategy>(study, o, run);
+  retell_finished(path, *s);
+  return s->result();
+}
 
 const StrategyInfo& subset_strategy() {
   static const StrategyInfo info{"subset", "estimate", ".estimate.h5", &make<SubsetStrategy>};

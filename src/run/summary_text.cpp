@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "io/row_schema_internal.hpp"
+#include "slipbench/run/estimate.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {
@@ -88,13 +89,28 @@ std::vector<long> rank_runs(const ResultsReader& r, const std::vector<long>& run
   return out;
 }
 
-ReportOptions report_options_for(const ResultsReader& r, bool json) {
+ReportOptions report_options_for(const ResultsReader& r, const std::string& path, bool json) {
   ReportOptions ro;
   ro.json = json;
-  if (r.meta().strategy.rfind("falsify", 0) == 0) {
+  const std::string& strategy = r.meta().strategy;
+  if (strategy.rfind("falsify", 0) == 0) {
     const FalsifySummary f = summarize_falsify(r);
     ro.preface.push_back("falsify (" + f.method + "): " + falsify_line(f));
     ro.json_extra = falsify_json(f);
+  } else if (strategy.rfind("estimate ", 0) == 0) {
+    const std::optional<EstimateResult> e = summarize_estimate(r, path);
+    if (e) {
+      std::string words = estimate_words(*e);
+      while (!words.empty() && words.back() == '\n') words.pop_back();
+      ro.preface.push_back("estimate (" + e->options.method + "): " + words);
+      RunSummary sum;
+      sum.written = e->simulations;
+      ro.json_extra = "\"estimate\": " + estimate_json(*e, sum, path);
+    } else {
+      ro.preface.push_back(
+          "estimate: the file is unfinished, so it holds no estimate yet (resume the estimate "
+          "to finish it)");
+    }
   }
   return ro;
 }

@@ -40,8 +40,11 @@ std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const 
 /// last). Runs the file has no row for are left out. Reads /runs.
 std::vector<long> rank_runs(const ResultsReader& r, const std::vector<long>& runs);
 
-/// Report options for the results file `r`: a falsification's result first
-/// (preface line and JSON member); plain options for other strategies.
-ReportOptions report_options_for(const ResultsReader& r, bool json);
+/// Report options for the results file `r` (opened from `path`): the
+/// result of a search or estimate first, as preface lines and a JSON member
+/// (falsify's best run; estimate's p with its CoV and bound, recomputed from
+/// the file by summarize_estimate, or why there is none), so the report says
+/// what the file is before it counts its runs; plain options for a sample.
+ReportOptions report_options_for(const ResultsReader& r, const std::string& path, bool json);
 
 }  // namespace slipbench

@@ -141,17 +141,26 @@ def test_heatmap_table_matches_a_brute_force_count_and_the_report(default_file, 
     assert int(t.ok.to_numpy().sum()) == int((df.outcome == "ok").sum())
 
     # The fullest cell against a count from h5py with the report's binning
-    # redone by hand: decades of contact.eps, 4 equal bins of v_star.
+    # redone by hand: decades of contact.eps; v_star cut from the study's
+    # uniform(a, b) at a round step (a quarter of b - a rounded up to 1, 2,
+    # 2.5 or 5 times a power of ten), edges as Python's shortest text.
     i, j = np.unravel_index(np.argmax(t.ok.to_numpy()), t.ok.shape)
     row, column = t.ok.index[i], t.ok.columns[j]
     col = runs_h5(default_file)
     eps, vs, br = col("contact.eps"), col("controller.v_star"), col("bound_ratio")
     ok = col("outcome") == "ok"
-    lo, hi = vs.min(), vs.max()
-    edges = [lo + b * (hi - lo) / 4 for b in range(4)]
-    vbin = np.array([max(b for b in range(4) if v >= edges[b]) for v in vs])
-    labels = [f"[{edges[b]:.4g}, {(edges[b + 1] if b < 3 else hi):.4g}{')' if b < 3 else ']'}"
-              for b in range(4)]
+    dist = dict(plot.study_entries(df.attrs["slipbench"]["study"]))["controller.v_star"]
+    a, b = map(float, re.match(r"uniform\(([^,]+),([^)]+)\)", dist).groups())
+    lo, hi = min(a, vs.min()), max(b, vs.max())
+    w = (hi - lo) / 4
+    m = 10 ** math.floor(math.log10(w))
+    step = next(f * m for f in (1, 2, 2.5, 5, 10) if f * m >= w * (1 - 1e-9))
+    edges = [float(f"{math.floor(lo / step + 1e-9) * step:.12g}")]
+    while edges[-1] < hi:
+        edges.append(float(f"{edges[0] + len(edges) * step:.12g}"))
+    nb = len(edges) - 1
+    vbin = np.array([max(k for k in range(nb) if v >= edges[k]) for v in vs])
+    labels = [f"[{edges[k]!r}, {edges[k + 1]!r}{')' if k < nb - 1 else ']'}" for k in range(nb)]
     in_cell = (np.array([_decade_label(x) for x in eps]) == row) & \
         (np.array([labels[b] for b in vbin]) == column)
     n_ok = int((in_cell & ok).sum())

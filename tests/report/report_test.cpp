@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <map>
 #include <random>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -88,10 +89,12 @@ class TempFile {
   std::string path_;
 };
 
-void write_rows(const std::string& path, const std::vector<Row>& rows) {
+void write_rows(const std::string& path, const std::vector<Row>& rows,
+                const std::string& study_text = "x", const std::string& strategy = "sample") {
   const RowSchema schema = RowSchema::standard();
   ResultsMeta meta;
-  meta.study_text = "x";
+  meta.study_text = study_text;
+  meta.strategy = strategy;
   meta.seed = 1;
   meta.runs_planned = static_cast<long>(rows.size());
   meta.complete = true;
@@ -361,12 +364,14 @@ TEST(Report, CustomKeys) {
   EXPECT_EQ(num(*a1[0], "runs"), 4);
   EXPECT_EQ(num(*a1[1], "runs"), 16);
 
-  // More than 8 distinct values: four bins over [0, 19], width 4.75 → 5 runs each.
+  // More than 8 distinct values: bins over [0, 19]; a quarter of the range
+  // is 4.75, rounded up to the step 5 → [0, 5) ... [15, 20], 5 runs each.
   const ptree t_ix = parse(report_of(f.path(), {"index"}, true));
   const auto ix = strata(t_ix);
   ASSERT_EQ(ix.size(), 4u);
-  EXPECT_EQ(at(at(*ix[0], "key"), "index").data(), "[0, 4.75)");
-  EXPECT_EQ(at(at(*ix[3], "key"), "index").data(), "[14.25, 19]");
+  EXPECT_EQ(at(at(*ix[0], "key"), "index").data(), "[0, 5)");
+  EXPECT_EQ(at(at(*ix[1], "key"), "index").data(), "[5, 10)");
+  EXPECT_EQ(at(at(*ix[3], "key"), "index").data(), "[15, 20]");
   for (const ptree* p : ix) EXPECT_EQ(num(*p, "runs"), 5);
 
   // A text field other than path.kind: the outcome itself.
@@ -955,4 +960,120 @@ TEST(Compare, HeadlineCountsOnlyThePapersLaw) {
   EXPECT_EQ(t.get<long>("headline.inside"), pena_ok);
   EXPECT_EQ(t.get<long>("headline.other_law_runs"), others);
   EXPECT_NE(report_of(f.path(), {}, false).find("the 80 runs of other laws"), std::string::npos);
+}
+
+// Issue 24, point 4: the runs of a search are no sample, so neither the
+// headline nor a stratum states a share or an interval of them, in text or
+// JSON; the counts stay (the same as the sample's, worked out above for
+// DefaultStrataJson). falsify --method random and estimate --method crude
+// draw independent uniform points: theirs are samples and keep their shares.
+TEST(Report, ASearchFileStatesCountsNotShares) {
+  for (const std::string strategy :
+       {"falsify method=cmaes objective=bound_ratio direction=max require=lemma1 budget=20",
+        "estimate method=subset metric=bound_ratio op=> threshold=1 require=lemma1 p0=0.1 "
+        "per_level=10"}) {
+    TempFile f("search");
+    write_rows(f.path(), kRows, "x", strategy);
+    const ptree t = parse(report_of(f.path(), {}, true));
+    EXPECT_EQ(at(t, "sample").data(), "false");
+    EXPECT_EQ(num(at(t, "headline"), "inside"), 4);
+    EXPECT_EQ(num(at(t, "headline"), "n"), 6);
+    EXPECT_TRUE(std::isnan(num(at(t, "headline"), "fraction")));
+    EXPECT_EQ(at(at(t, "headline"), "ci").data(), "null");
+    EXPECT_EQ(at(at(t, "headline_filleted"), "ci").data(), "null");
+    for (const ptree* st : strata(t)) {
+      EXPECT_TRUE(std::isnan(num(*st, "inside_fraction")));
+      EXPECT_EQ(at(*st, "inside_ci").data(), "null");
+    }
+    const std::string text = report_of(f.path(), {}, false, true);
+    const std::string head = text.substr(0, text.find("Per stratum"));
+    EXPECT_NE(head.find("Not a sample: " + strategy.substr(0, strategy.find(' '))),
+              std::string::npos)
+        << head;
+    EXPECT_NE(head.find("Lemma 1 holds in 4 of 6 runs on smooth paths"), std::string::npos) << head;
+    // No "k of n runs (p%, 95% CI [..])" (the "1% of the ball" of the
+    // unconverged line is a threshold, not a share).
+    EXPECT_FALSE(std::regex_search(head, std::regex("runs \\([0-9.]+%"))) << head;
+    EXPECT_EQ(head.find("CI"), std::string::npos) << head;
+  }
+  for (const std::string strategy :
+       {"sample", "falsify method=random objective=bound_ratio direction=max",
+        "estimate method=crude metric=bound_ratio op=> threshold=1"}) {
+    TempFile f("sampled");
+    write_rows(f.path(), kRows, "x", strategy);
+    const ptree t = parse(report_of(f.path(), {}, true));
+    EXPECT_EQ(at(t, "sample").data(), "true") << strategy;
+    EXPECT_DOUBLE_EQ(num(at(t, "headline"), "fraction"), 4.0 / 6) << strategy;
+    EXPECT_NE(report_of(f.path(), {}, false).find("4 of 6 runs (66.67%, 95% CI"), std::string::npos)
+        << strategy;
+  }
+}
+
+// Issue 24, point 5: a key's bins span the study's distribution (the same
+// bins for every shard and every sample size), widened to round edges. The
+// rows' v_star spans [0.02, 0.04]; the study draws uniform(0.01, 0.05), a
+// quarter of which is the step 0.01.
+TEST(Report, BinsSpanTheStudysDistributionWithRoundEdges) {
+  TempFile f("range");
+  write_rows(f.path(), kRows, "[controller]\nv_star = uniform(0.01, 0.05)\n");
+  const ptree t = parse(report_of(f.path(), {"controller.v_star"}, true));
+  std::vector<std::string> labels;
+  std::vector<long> runs;
+  for (const ptree* st : strata(t)) {
+    labels.push_back(at(at(*st, "key"), "controller.v_star").data());
+    runs.push_back(static_cast<long>(num(*st, "runs")));
+  }
+  // Empty bins are no strata: 0.02 (indices 0-13) and 0.04 (14-19).
+  EXPECT_EQ(labels, (std::vector<std::string>{"[0.02, 0.03)", "[0.04, 0.05]"}));
+  EXPECT_EQ(runs, (std::vector<long>{14, 6}));
+  // Without a readable study: the values' own range [0.02, 0.04], step 0.005.
+  TempFile g("norange");
+  write_rows(g.path(), kRows);
+  const ptree u = parse(report_of(g.path(), {"controller.v_star"}, true));
+  EXPECT_EQ(at(at(*strata(u).front(), "key"), "controller.v_star").data(), "[0.02, 0.025)");
+  EXPECT_EQ(at(at(*strata(u).back(), "key"), "controller.v_star").data(), "[0.035, 0.04]");
+}
+
+// Issue 24, point 3: a grid key's settings are never pooled. Every table
+// of a paired file gets a column per grid key --by lacks, and a stratum
+// holds the runs of one setting only (counted here from the rows).
+TEST(Report, GridKeysAreColumnsOfEveryTable) {
+  TempFile f("gridcols");
+  const std::vector<PRow> rows = paired_rows();
+  write_paired(f.path(), rows, false);
+  std::map<std::pair<std::string, double>, long> per;
+  for (const PRow& r : rows) ++per[{r.law, r.kv}];
+  for (const std::vector<std::string>& by :
+       {std::vector<std::string>{}, {"path.kind"}, {"controller.kv"}}) {
+    const ptree t = parse(report_of(f.path(), by, true));
+    const std::vector<std::string> keys = list(t, "by");
+    ASSERT_NE(std::find(keys.begin(), keys.end(), "controller.law"), keys.end());
+    ASSERT_NE(std::find(keys.begin(), keys.end(), "controller.kv"), keys.end());
+    std::map<std::pair<std::string, double>, long> got;
+    for (const ptree* st : strata(t))
+      got[{at(at(*st, "key"), "controller.law").data(),
+           std::stod(at(at(*st, "key"), "controller.kv").data())}] +=
+          static_cast<long>(num(*st, "runs"));
+    EXPECT_EQ(got, per);
+  }
+  // The text tables name both keys (short headers where the table is full).
+  const std::string full = report_of(f.path(), {}, false, true);
+  EXPECT_NE(full.find("controller.law"), std::string::npos);
+  EXPECT_NE(full.find("controller.kv"), std::string::npos);
+  // --compare controller.law: its blocks are split by the other grid key.
+  const ResultsReader in(f.path());
+  CompareOptions co;
+  co.keys = {"controller.law"};
+  co.json = true;
+  std::ostringstream os;
+  write_compare(os, in, co);
+  const ptree c = parse(os.str());
+  const std::vector<std::string> cby = list(c, "by");
+  EXPECT_NE(std::find(cby.begin(), cby.end(), "controller.kv"), cby.end());
+  std::set<std::string> kvs;
+  for (const auto& kv : c.get_child("strata")) {
+    const auto k = kv.second.get_child("key").find("controller.kv");
+    if (k != kv.second.get_child("key").not_found()) kvs.insert(k->second.data());
+  }
+  EXPECT_EQ(kvs, (std::set<std::string>{"0", "1"}));
 }

@@ -173,3 +173,40 @@ TEST(Estimate, BadOptionsAreRefusedWithNothingWritten) {
     EXPECT_EQ(bytes(d + "/f.h5"), before);
   }
 }
+
+// Issue 24, point 4: `report` of an estimate file says what the file is, p
+// with its CoV (or the bound), recomputed from the file by telling its rows
+// back to a fresh strategy of the file's options: the same JSON as the
+// estimate printed when it wrote the file (subset, crude, and a subset cut
+// by its budget), and no share of the chosen runs.
+TEST(Estimate, ReportStatesTheFilesEstimate) {
+  const std::string d = dir_for("report");
+  const std::string study = write_file(d + "/est.ini", kStudy);
+  for (const std::vector<std::string>& opts : {std::vector<std::string>{"--per-level", "100"},
+                                               {"--method", "crude", "--per-level", "150"},
+                                               {"--per-level", "50", "--budget", "120"}}) {
+    const std::string out = d + "/r.h5";
+    std::vector<std::string> args = {"estimate", study,   "--event", "bound_ratio > 0.6",
+                                     "--json",   "--out", out,       "--force"};
+    args.insert(args.end(), opts.begin(), opts.end());
+    const std::string js = json_of(args, d);
+    std::string rep, err;
+    ASSERT_TRUE(run_child({"report", out, "--json"}, d, &rep, &err).is(0)) << err;
+    const auto at = rep.find("\"estimate\": ");
+    ASSERT_NE(at, std::string::npos) << rep;
+    const std::string member = rep.substr(at + 12);
+    EXPECT_EQ(member.substr(0, member.find(", \"out\"")), js) << opts[1];
+    std::string text;
+    ASSERT_TRUE(run_child({"report", out}, d, &text, &err).is(0)) << err;
+    const bool crude = opts[1] == "crude";
+    EXPECT_EQ(text.rfind(crude ? "estimate (crude): P(bound_ratio > 0.6"
+                               : "estimate (subset): P(bound_ratio > 0.6",
+                         0),
+              0u)
+        << text;
+    // Subset simulation's runs are chosen (no share of them is stated);
+    // crude Monte Carlo's are independent draws, a sample.
+    EXPECT_EQ(text.find("Not a sample: estimate (subset) chose these") != std::string::npos, !crude)
+        << text;
+  }
+}

@@ -16,11 +16,22 @@
 //     descending, NaN last; ties by lower index).
 //   - Stratum keys: "contact.eps" / "eps decade" bin by decade ("rigid" for
 //     ε = 0, "1e-06" for ε in [1e-6, 1e-5)); "controller.v_star" / "v_star
-//     bin" use four equal-width bins over [min, max] of the file's values
-//     (the last bin closed); any other /runs field: text as is, numbers with
-//     at most 8 distinct values one stratum each, otherwise four equal-width
-//     bins. NaN numbers form a stratum "NaN" (sorted last). Strata are sorted
-//     by key, numerically for numbers, bins and decades ("rigid" first).
+//     bin" are binned; any other /runs field: text as is, numbers with at
+//     most 8 distinct values one stratum each, otherwise binned. Bins span
+//     the study's distribution of the key where it is bounded (uniform,
+//     loguniform, truncnormal), else the file's values, widened to edges at
+//     multiples of a round width (a quarter of the range rounded up to 1, 2,
+//     2.5 or 5 × 10^k; the last bin closed). NaN numbers form a stratum
+//     "NaN" (sorted last). Strata are sorted by key, numerically for
+//     numbers, bins and decades ("rigid" first).
+//   - Grid keys: every grid(...) key of the stored study that `by` lacks is
+//     put in front of it (one stratum per setting), unless the file holds a
+//     single setting: no table pools the settings a paired study compares.
+//     write_compare does the same with the grid keys it does not compare.
+//   - Not a sample (the file's strategy chose its runs: falsify's CMA-ES,
+//     estimate's subset simulation; not run's sample, falsify --method
+//     random or estimate --method crude): a line says so and every share
+//     and interval becomes a count (text), null (JSON).
 //   - An unknown key throws InputError naming it; a file lacking a field the
 //     report needs throws InputError.
 //   - Then Lemma 1's envelope on the same runs: how many kept

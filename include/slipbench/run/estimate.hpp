@@ -31,6 +31,7 @@
 // and thread-safe as run_study (runner.hpp). docs/INTERFACE.md 2.9, 4.6, 7.5.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -108,5 +109,13 @@ std::string estimate_strategy(const EstimateOptions& o);
 /// receives the engine's summary.
 EstimateResult estimate(const Study& study, EstimateOptions o, const RunOptions& ro,
                         RunSummary* run_summary = nullptr);
+
+/// The result a finished estimate file `path` holds, computed as the run
+/// that wrote it did: its options read back from the file's strategy text
+/// (estimate_strategy), its study from /study, its rows told back to the
+/// strategy (retell_finished). nullopt for a file of another strategy or an
+/// unfinished one (an interrupted estimate has no result yet). Throws
+/// InputError for a damaged file.
+std::optional<EstimateResult> summarize_estimate(const ResultsReader& r, const std::string& path);
 
 }  // namespace slipbench

@@ -116,6 +116,13 @@ class Strategy {
   }
 };
 
+/// Tells the finished results file `out` back to `s` (a fresh strategy of
+/// the file's own options): the rows it would be told, in the order it asks
+/// for them, so its result (falsify's best run, estimate's p) is the one
+/// the run that wrote the file computed. Throws InputError if a run it asks
+/// for is missing (a damaged file), IoError if `out` cannot be read.
+void retell_finished(const std::string& out, Strategy& s);
+
 /// How a command is made into a strategy: by name, with its options (the
 /// typed options struct of the strategy, e.g. FalsifyOptions, in a
 /// std::any). The factory checks the options against the study and throws
