@@ -25,6 +25,15 @@ arguments (threshold, p0) take an int or a float, not a bool or a string. Ctrl-C
 study as SIGINT stops the command: the runs done are written to the results
 file (incomplete), KeyboardInterrupt is raised, and calling again with
 ``resume=True`` continues. Simulations and studies release the GIL.
+
+Progress of run/falsify/estimate: ``progress=True`` the command line's
+progress line on the process's stderr, ``False`` none, ``"bar"`` a TextBar
+(a text bar updated in place in a Jupyter cell), or a callable, called with
+a ``Progress`` record (done, planned, failed, elapsed, rate, status, final)
+at most every 0.2 s and once at the end (final=True; done == planned unless
+the study was stopped), on the calling thread with the GIL held. An
+exception raised by the callable stops the study as Ctrl-C does (the runs
+done are written, ``resume=True`` continues) and is raised.
 """
 
 from __future__ import annotations
@@ -61,7 +70,75 @@ __all__ = [
     "report",
     "report_json",
     "compare_json",
+    "Progress",
+    "TextBar",
 ]
+
+Progress = _core.Progress
+
+
+class TextBar:
+    """A progress callable (``progress=TextBar()``, or ``progress="bar"``):
+    a text bar that updates in place in a Jupyter cell, through
+    ``IPython.display.display(..., display_id=True)`` and its ``.update()``
+    (no ipywidgets); outside a notebook kernel a ``\\r``-updated line on
+    `file` (default stderr), ended by the final call."""
+
+    def __init__(self, width: int = 30, file=None):
+        self.width = width
+        self.file = file
+        self._handle = None
+
+    def text(self, p) -> str:
+        """The bar's line for the record `p`."""
+        tail = f"{p.failed} failed   {p.elapsed:.1f} s"
+        if p.status or p.planned <= 0:  # an adaptive plan: its status, no share
+            return f"{p.done} runs   {tail}   {p.status}".rstrip()
+        share = min(1.0, p.done / p.planned)
+        filled = int(share * self.width)
+        bar = "#" * filled + "-" * (self.width - filled)
+        return f"[{bar}] {p.done}/{p.planned} runs {share:4.0%}   {tail}"
+
+    def __call__(self, p) -> None:
+        line = self.text(p)
+        display = _notebook_display()
+        if display is not None:
+            show, pretty = display
+            if self._handle is None:
+                self._handle = show(pretty(line), display_id=True)
+            else:
+                self._handle.update(pretty(line))
+            return
+        f = self.file if self.file is not None else sys.stderr
+        f.write("\r" + line + ("\n" if p.final else ""))
+        f.flush()
+
+
+def _notebook_display():
+    """(display, Pretty) of IPython.display when running in a notebook
+    kernel (which renders a display_id's updates in place), else None.
+    IPython is only looked at if it is already imported."""
+    ipython = sys.modules.get("IPython")
+    if ipython is None:
+        return None
+    shell = ipython.get_ipython()
+    if shell is None or getattr(shell, "kernel", None) is None:
+        return None
+    from IPython.display import Pretty, display
+    return display, Pretty
+
+
+def _progress(progress):
+    """progress= of run/falsify/estimate as (engine's stderr line, callable)."""
+    if isinstance(progress, (bool, np.bool_)):
+        return bool(progress), None
+    if isinstance(progress, str):
+        if progress == "bar":
+            return False, TextBar()
+        raise ValueError(f"progress={progress!r}: expected True, False, 'bar' or a callable")
+    if callable(progress):
+        return False, progress
+    raise TypeError(f"progress={progress!r}: expected True, False, 'bar' or a callable")
 
 _FIELD_KINDS = _core.field_kinds()
 _COLUMNS = tuple(_core.trajectory_columns())
@@ -275,7 +352,7 @@ def run(
     study=None,
     out: Optional[str] = None,
     threads: Optional[int] = None,
-    progress: bool = True,
+    progress: Any = True,
     resume: bool = False,
     force: bool = False,
     shard: Optional[Tuple[int, int]] = None,
@@ -291,6 +368,7 @@ def run(
     shard=(I, N) runs only the runs with index % N == I.
     """
     text, is_path = _study(study)
+    line, callback = _progress(progress)
     allowed = "expected (I, N), two integers with 0 <= I < N"
     try:
         si, sn = shard if shard is not None else (0, 1)
@@ -302,7 +380,7 @@ def run(
         raise type(e)(f"shard={shard!r}: {allowed}") from None
     s = _core.run(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
-        _threads(threads), bool(progress), bool(resume), bool(force), si, sn,
+        _threads(threads), line, bool(resume), bool(force), si, sn, callback,
     )
     s.pop("json")  # run has none: its result is the report
     s["report"] = report_json(s["out"])
@@ -325,7 +403,7 @@ def falsify(
     method: str = _FALSIFY["method"],
     threshold: Optional[float] = None,
     threads: Optional[int] = None,
-    progress: bool = True,
+    progress: Any = True,
     resume: bool = False,
     force: bool = False,
     keys: Optional[Mapping[str, Any]] = None,
@@ -338,6 +416,7 @@ def falsify(
     text, is_path = _study(study)
     if not text:
         raise ValueError("falsify: give a study file (its distributions are searched)")
+    line, callback = _progress(progress)
     s = _core.falsify(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
         objective, bool(minimize), require,
@@ -345,7 +424,7 @@ def falsify(
         _integer(budget, "--budget", "expected an integer >= 1"), method,
         float("nan") if threshold is None else _real(threshold, "threshold",
                                                      "expected a finite number"),
-        _threads(threads), bool(progress), bool(resume), bool(force),
+        _threads(threads), line, bool(resume), bool(force), callback,
     )
     s["falsify"] = json.loads(s.pop("json"))["falsify"]
     return s["out"], s
@@ -361,7 +440,7 @@ def estimate(
     per_level: int = _ESTIMATE["per_level"],
     budget: Optional[int] = None,
     threads: Optional[int] = None,
-    progress: bool = True,
+    progress: Any = True,
     resume: bool = False,
     force: bool = False,
     keys: Optional[Mapping[str, Any]] = None,
@@ -375,6 +454,7 @@ def estimate(
     text, is_path = _study(study)
     if not text:
         raise ValueError("estimate: give a study file (its distributions are integrated over)")
+    line, callback = _progress(progress)
     s = _core.estimate(
         text, is_path, _overrides(keys, overrides), os.fspath(out) if out else "",
         event, require, method, _real(p0, "--p0", "expected a number in (0, 0.5]"),
@@ -383,7 +463,7 @@ def estimate(
                  "expected an integer in [10, 1e7] with --method crude" if method == "crude"
                  else "expected an integer in [10, 1e6] with --method subset"),
         0 if budget is None else _budget(budget),
-        _threads(threads), bool(progress), bool(resume), bool(force),
+        _threads(threads), line, bool(resume), bool(force), callback,
     )
     s["estimate"] = json.loads(s.pop("json"))
     return s["out"], s

@@ -37,6 +37,7 @@ import io
 import os
 import re
 import sys
+import textwrap
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import slipbench
@@ -66,22 +67,69 @@ PROG = "slipbench plot"
 # -------------------------------------------------------------------- main
 
 
+USAGE = (f"{PROG} RESULTS.h5 OUTDIR [--by K1,K2] [--compare KEY [--baseline V]] [--worst N] "
+         "[--quiet]")
+
+# Examples that work from a checkout, after `slipbench run`'s (as every
+# command's --help ends; tests/python/test_cli_conventions.py runs them).
+EXAMPLES = (
+    f"{PROG} default.h5 figures",
+    f"{PROG} default.h5 figures --by path.kind,contact.eps --worst 3",
+)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are our one line and exit status 2."""
+    """argparse whose errors are our one line and exit status 2, and whose
+    --help is the C++ commands' (src/cli/main.cpp print_help, Boost's
+    layout): the usage line, "plot options:" with each option as
+    `--name arg (=default)` beside its description, then the examples."""
 
     def error(self, message):
         raise UsageError(f"{message} (see {PROG} --help)")
 
+    def format_help(self) -> str:
+        rows = []
+        for a in self._actions:
+            if not a.option_strings:
+                continue  # the positionals are in the usage line
+            long = [s for s in a.option_strings if s.startswith("--")][0]
+            short = [s for s in a.option_strings if not s.startswith("--")]
+            name = f"{short[0]} [ {long} ]" if short else long
+            if a.nargs != 0:
+                name += " arg"
+                if a.default is not None and a.default is not argparse.SUPPRESS:
+                    name += f" (={a.default})"
+            rows.append(("  " + name, a.help or ""))
+        # As Boost: the description column after the longest name plus one,
+        # never past column 39; lines wrapped at 80 columns.
+        col = min(max(len(n) for n, _ in rows) + 1, 39) + 1
+        out = [f"usage: {USAGE}", "", "plot options:"]
+        for name, desc in rows:
+            lines = textwrap.wrap(desc, 80 - col) or [""]
+            if len(name) >= col:
+                out.append(name)
+                first = " " * col + lines[0]
+            else:
+                first = name.ljust(col) + lines[0]
+            out.append(first)
+            out.extend(" " * col + l for l in lines[1:])
+        out += ["", "examples:"] + ["  " + e for e in EXAMPLES]
+        return "\n".join(out) + "\n"
+
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Figures and an HTML page for a slipbench results file.")
+    p = _Parser(prog=PROG, add_help=False,
+                description="Figures and an HTML page for a slipbench results file.")
+    p.add_argument("-h", "--help", action="help", help="show this help")
     p.add_argument("results", help="the results file (.h5)")
     p.add_argument("outdir", help="the directory the figures and index.html go to")
     p.add_argument("--by", help="stratum keys KEY1[,KEY2,...] as `slipbench report --by`; "
                                 "the heat map uses the first two")
     p.add_argument("--compare", help="a grid key (or KEY,KEY) whose settings are compared paired")
     p.add_argument("--baseline", help="the baseline setting of --compare")
-    p.add_argument("--worst", type=int, default=6, help="stored trajectories drawn (default 6)")
+    p.add_argument("--worst", type=int, default=6, help="stored trajectories drawn")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress line (results, errors and warnings are still printed)")
     return p
 
 

@@ -3,8 +3,9 @@
 // Exit status (docs/INTERFACE.md, README "Exit status"): 0 success; 1 the study
 // ran but some runs failed (recorded, never dropped); 2 bad usage or input;
 // 3 I/O failure; 4 internal error (a bug of ours: the message says what, and
-// a study's finished runs are kept in its journal); 130 interrupted (SIGINT
-// or SIGTERM; the runs done are written).
+// a study's finished runs are kept in its journal); 5 replay's record differs
+// from the stored row; 130 interrupted (SIGINT or SIGTERM; the runs done are
+// written).
 #include <signal.h>
 #include <unistd.h>
 
@@ -34,6 +35,7 @@
 #include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"
 #include "util/file_safety.hpp"
+#include "util/text.hpp"
 
 namespace po = boost::program_options;
 using namespace slipbench;
@@ -67,6 +69,52 @@ const char* kUsage =
     "      figures and one HTML page for any results file (python3 -m slipbench.plot)\n"
     "\n"
     "  slipbench --help | <command> --help | --version\n";
+
+/// --quiet's one meaning on every command (docs/INTERFACE.md 2): no progress
+/// line, neither the terminal's nor the --progress-every log; what the
+/// command prints on stdout (its result, its JSON) and errors and warnings on
+/// stderr are unchanged. Commands without a progress line accept it too, so
+/// a script may pass it to any command.
+const char* kQuietHelp = "no progress line (results, errors and warnings are still printed)";
+
+/// A default as the help shows it: the shortest text that reads back as the
+/// same value (Boost would print 0.1 as 0.10000000000000001).
+std::string default_text(double v) {
+  return text::shortest(v);
+}
+std::string default_text(long v) {
+  return std::to_string(v);
+}
+std::string default_text(const std::string& v) {
+  return v;
+}
+
+/// An option bound to `v` whose default is v's present value, shown shortest.
+template <class T>
+po::typed_value<T>* with_default(T& v) {
+  return po::value<T>(&v)->default_value(v, default_text(v));
+}
+
+/// Prints a command's --help in the one style of every command (slipbench
+/// plot prints the same, python/slipbench/plot.py): the usage line, the
+/// options with their defaults, then examples that work from a checkout
+/// (cwd the checkout, `slipbench` the built binary; tests/python/
+/// test_cli_conventions.py runs every one, in the order of kUsage). `notes`,
+/// if any, go between the options and the examples.
+void print_help(const std::string& usage, const po::options_description& opts,
+                std::initializer_list<const char*> examples, const char* notes = "") {
+  std::cout << "usage: " << usage << "\n\n" << opts << "\n" << notes << "examples:\n";
+  for (const char* e : examples) std::cout << "  " << e << "\n";
+}
+
+/// --progress-every SECONDS of run, falsify and estimate.
+const char* kProgressEveryHelp =
+    "when stderr is not a terminal, one progress line every SECONDS (0: none)";
+constexpr double kProgressEveryDefault = 60;
+
+/// replay's status when the replayed record differs from the stored row:
+/// distinct from 1 (reproduced, but the run is not ok), which is a result.
+constexpr int kReplayDiffers = 5;
 
 void print_record(std::ostream& os, const std::string& source, const Scenario& sc,
                   const RunRecord& r, const std::string& out, size_t samples) {
@@ -123,15 +171,18 @@ int cmd_simulate(const std::vector<std::string>& args) {
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)")("out,o", po::value<std::string>(&out),
                                                               "trajectory file to write (HDF5)")(
-      "force", "replace an existing --out (a regular file only)")("quiet,q",
-                                                                  "print nothing but errors");
+      "force", "replace an existing --out (a regular file only)")("quiet,q", kQuietHelp);
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench simulate [STUDY.ini] [--set section.key=value ...] --out "
-                 "TRAJ.h5 [--force]\n\n"
-              << opts;
+    print_help(
+        "slipbench simulate [STUDY.ini] [--set section.key=value ...] --out TRAJ.h5 "
+        "[--force] [--quiet]",
+        opts,
+        {"slipbench simulate studies/single_circle.ini --out circle.h5",
+         "slipbench simulate --set contact.eps=1e-3 --set controller.v_star=0.05 --out "
+         "soft.h5"});
     return 0;
   }
   if (out.empty()) throw InputError("simulate: --out TRAJ.h5 is required");
@@ -144,7 +195,7 @@ int cmd_simulate(const std::vector<std::string>& args) {
   Trajectory traj;
   const RunRecord rec = simulate(sc, &traj);
   write_trajectory_file(out, traj, run_fields(0, sc, rec), f.canonical_text(), force);
-  if (!vm.count("quiet")) print_record(std::cout, f.source, sc, rec, out, traj.rows.size());
+  print_record(std::cout, f.source, sc, rec, out, traj.rows.size());
   return rec.outcome == Outcome::kOk ? 0 : 1;
 }
 
@@ -202,10 +253,16 @@ int drive_and_print(PreparedCommand& pc, bool json, RunSummary& sum) {
 }
 
 /// The request of a study command: the engine's options shared by run,
-/// falsify and estimate (--threads, --resume, --force, --quiet; the
-/// process's stop token).
+/// falsify and estimate (--threads, --resume, --force, --quiet,
+/// --progress-every; the process's stop token). The progress line: on a
+/// terminal the updating line, else (a pipe, a cluster's log) one line every
+/// --progress-every seconds; --quiet neither.
 CommandRequest request(const std::string& command, const po::variables_map& vm, StudyFile file,
-                       const std::string& study, const std::string& out, int threads) {
+                       const std::string& study, const std::string& out, int threads,
+                       double progress_every) {
+  if (!(progress_every >= 0) || std::isinf(progress_every))
+    throw InputError("--progress-every " + text::shortest(progress_every) +
+                     ": expected seconds >= 0 (0: no progress lines)");
   CommandRequest r;
   r.command = command;
   r.file = std::move(file);
@@ -214,7 +271,9 @@ CommandRequest request(const std::string& command, const po::variables_map& vm, 
   r.threads = threads;
   r.resume = vm.count("resume") > 0;
   r.force = vm.count("force") > 0;
-  r.progress = !vm.count("quiet") && isatty(STDERR_FILENO);
+  const bool quiet = vm.count("quiet") > 0, tty = isatty(STDERR_FILENO) != 0;
+  r.progress = !quiet && tty;
+  r.progress_every = quiet || tty ? 0 : progress_every;
   r.stop = process_stop();
   return r;
 }
@@ -226,6 +285,7 @@ int cmd_run(const std::vector<std::string>& args) {
   long runs = 0;
   long long seed = -1;
   int threads = 0;
+  double every = kProgressEveryDefault;
   opts.add_options()("help,h", "show this help")(
       "runs", po::value<long>(&runs), "override study.runs")("seed", po::value<long long>(&seed),
                                                              "override study.seed")(
@@ -234,14 +294,17 @@ int cmd_run(const std::vector<std::string>& args) {
       "shard", po::value<std::string>(&shard), "run only runs with index % N == I (I/N)")(
       "resume", "continue an interrupted run into --out")("force", "overwrite an existing --out")(
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
-      "override a study key: section.key=value (repeatable)")(
-      "quiet,q", "no progress line (the report is still printed)")(
+      "override a study key: section.key=value (repeatable)")("quiet,q", kQuietHelp)(
+      "progress-every", with_default(every), kProgressEveryHelp)(
       "full", "the report at the end lists every stratum (default: the ones that fail most)");
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench run [STUDY.ini] [options]\n\n" << opts;
+    print_help("slipbench run [STUDY.ini] [options]", opts,
+               {"slipbench run --runs 40 --out default.h5",
+                "slipbench run studies/custom_example.ini --runs 30 --shard 0/2 --out part0.h5",
+                "slipbench run studies/custom_example.ini --runs 30 --shard 1/2 --out part1.h5"});
     return 0;
   }
   StudyFile f = study.empty() ? parse_study_text(default_study_text(), "<default study>")
@@ -255,7 +318,7 @@ int cmd_run(const std::vector<std::string>& args) {
     f.set("study.seed", std::to_string(seed), "--seed");
   }
   for (const auto& s : sets) apply_override(f, s);
-  CommandRequest req = request("run", vm, std::move(f), study, out, threads);
+  CommandRequest req = request("run", vm, std::move(f), study, out, threads, every);
   req.method = "sample";
   if (!shard.empty() && !parse_shard(shard, req.shard_i, req.shard_n))
     throw InputError("--shard '" + shard + "': expected I/N with 0 <= I < N");
@@ -282,15 +345,19 @@ int cmd_report(const std::vector<std::string>& args) {
       "compare", po::value<std::string>(&compare),
       "paired comparison of the settings of KEY[,KEY...] (grid keys of a paired study)")(
       "baseline", po::value<std::string>(&baseline),
-      "with --compare: the setting the others are tested against (default: the first)");
+      "with --compare: the setting the others are tested against (default: the first)")("quiet,q",
+                                                                                        kQuietHelp);
   po::options_description hidden;
   hidden.add_options()("file", po::value<std::string>(&file));
   const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench report RESULTS.h5 [--by key,key,...] [--full] [--json]\n"
-                 "       slipbench report RESULTS.h5 --compare KEY[,KEY...] [--baseline VALUE] "
-                 "[--by ...] [--json]\n\n"
-              << opts;
+    print_help(
+        "slipbench report RESULTS.h5 [--by key,key,...] [--full] [--json]\n"
+        "       slipbench report RESULTS.h5 --compare KEY[,KEY...] [--baseline VALUE] "
+        "[--by ...] [--json]",
+        opts,
+        {"slipbench report default.h5", "slipbench report default.h5 --by path.kind --full",
+         "slipbench report part0.h5 --json"});
     return 0;
   }
   if (file.empty()) throw InputError("report: give a results file");
@@ -336,12 +403,18 @@ int cmd_replay(const std::vector<std::string>& args) {
   long k = -1;
   opts.add_options()("help,h", "show this help")("run", po::value<long>(&k), "run index K")(
       "out,o", po::value<std::string>(&out), "trajectory file to write")(
-      "force", "replace an existing --out (a regular file only)");
+      "force", "replace an existing --out (a regular file only)")("quiet,q", kQuietHelp);
   po::options_description hidden;
   hidden.add_options()("file", po::value<std::string>(&file));
   const po::variables_map vm = parse_args(args, opts, hidden, "file", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench replay RESULTS.h5 --run K --out TRAJ.h5 [--force]\n\n" << opts;
+    print_help("slipbench replay RESULTS.h5 --run K --out TRAJ.h5 [--force]", opts,
+               {"slipbench replay default.h5 --run 3 --out run3.h5"},
+               "exit status:\n"
+               "  0  reproduced bit for bit, and the run is ok\n"
+               "  1  reproduced bit for bit, and the run is not ok (its outcome reproduced)\n"
+               "  5  not reproduced: the replayed record differs from the stored row\n"
+               "  2  bad input    3  I/O failure\n\n");
     return 0;
   }
   if (file.empty() || !vm.count("run") || out.empty())
@@ -358,7 +431,7 @@ int cmd_replay(const std::vector<std::string>& args) {
     for (const auto& n : rr.differing) names += (names.empty() ? "" : ", ") + n;
     std::cerr << "slipbench: replay: run " << k << " of " << file
               << " is not reproduced: fields differ: " << names << "\n";
-    return 1;
+    return kReplayDiffers;
   }
   return rr.outcome == Outcome::kOk ? 0 : 1;
 }
@@ -368,23 +441,24 @@ int cmd_boundary(const std::vector<std::string>& args) {
   std::vector<std::string> sets;
   std::string study;
   BoundaryOptions bo;
-  opts.add_options()("help,h", "show this help")(
-      "key", po::value<std::string>(&bo.key)->default_value(bo.key), "the key to bisect")(
-      "lo", po::value<double>(&bo.lo)->default_value(bo.lo), "lower end (the criterion must hold)")(
-      "hi", po::value<double>(&bo.hi)->default_value(bo.hi), "upper end (the criterion must fail)")(
-      "linear", "bisect linearly (default: in log space)")(
-      "tol", po::value<double>(&bo.rel_tol)->default_value(bo.rel_tol),
-      "relative width to stop at")(
+  opts.add_options()("help,h", "show this help")("key", with_default(bo.key), "the key to bisect")(
+      "lo", with_default(bo.lo), "lower end (the criterion must hold)")(
+      "hi", with_default(bo.hi), "upper end (the criterion must fail)")(
+      "linear", "bisect linearly (default: in log space)")("tol", with_default(bo.rel_tol),
+                                                           "relative width to stop at")(
       "inside", "criterion: outcome ok and bound_ratio <= 1 (default: outcome ok)")(
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
-      "override a study key: section.key=value (repeatable)");
+      "override a study key: section.key=value (repeatable)")("quiet,q", kQuietHelp);
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] "
-                 "[--set section.key=value ...]\n\n"
-              << opts;
+    print_help(
+        "slipbench boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] "
+        "[--set section.key=value ...]",
+        opts,
+        {"slipbench boundary studies/single_circle.ini --inside --tol 0.2",
+         "slipbench boundary --key controller.v_star --lo 0.01 --hi 2 --linear --tol 0.1"});
     return 0;
   }
   bo.log = !vm.count("linear");
@@ -413,12 +487,14 @@ int cmd_boundary(const std::vector<std::string>& args) {
 int cmd_merge(const std::vector<std::string>& args) {
   po::options_description opts("merge options");
   std::vector<std::string> files;
-  opts.add_options()("help,h", "show this help")("force", "overwrite an existing OUT.h5");
+  opts.add_options()("help,h", "show this help")("force", "overwrite an existing OUT.h5")(
+      "quiet,q", kQuietHelp);
   po::options_description hidden;
   hidden.add_options()("files", po::value<std::vector<std::string>>(&files));
   const po::variables_map vm = parse_args(args, opts, hidden, "files", -1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench merge OUT.h5 SHARD.h5 [SHARD.h5 ...]\n\n" << opts;
+    print_help("slipbench merge OUT.h5 SHARD.h5 [SHARD.h5 ...] [--force]", opts,
+               {"slipbench merge merged.h5 part0.h5 part1.h5"});
     return 0;
   }
   if (files.size() < 2)
@@ -450,14 +526,14 @@ int cmd_falsify(const std::vector<std::string>& args) {
   std::string out, study, require = require_name(fo.require_lemma1);
   long long seed = -1;
   int threads = 0;
-  double threshold = NAN;
-  opts.add_options()("help,h", "show this help")(
-      "objective", po::value<std::string>(&fo.objective)->default_value(fo.objective),
-      "the /runs metric to drive to its worst value")("minimize", "search for its minimum")(
-      "require", po::value<std::string>(&require)->default_value(require),
+  double threshold = NAN, every = kProgressEveryDefault;
+  opts.add_options()("help,h", "show this help")("objective", with_default(fo.objective),
+                                                 "the /runs metric to drive to its worst value")(
+      "minimize", "search for its minimum")(
+      "require", with_default(require),
       "lemma1: rank evaluations breaking Lemma 1's hypotheses last; none")(
-      "budget", po::value<long>(&fo.budget)->default_value(fo.budget), "total simulations")(
-      "method", po::value<std::string>(&fo.method)->default_value(fo.method), "cmaes or random")(
+      "budget", with_default(fo.budget), "total simulations")("method", with_default(fo.method),
+                                                              "cmaes or random")(
       "threshold", po::value<double>(&threshold),
       "counter-example beyond this value (default 1 for a maximized *_ratio)")(
       "seed", po::value<long long>(&seed), "override study.seed (the search's seed)")(
@@ -466,12 +542,15 @@ int cmd_falsify(const std::vector<std::string>& args) {
       "resume", "continue an interrupted search into --out")("force", "replace an existing --out")(
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)")("json", "print JSON")(
-      "quiet,q", "no progress line");
+      "quiet,q", kQuietHelp)("progress-every", with_default(every), kProgressEveryHelp);
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench falsify STUDY.ini [options]\n\n" << opts;
+    print_help("slipbench falsify STUDY.ini [options]", opts,
+               {"slipbench falsify studies/falsify_example.ini --budget 40 --out falsify.h5",
+                "slipbench falsify studies/falsify_example.ini --method random --budget 40 --json "
+                "--out random.h5"});
     return 0;
   }
   if (study.empty())
@@ -483,8 +562,8 @@ int cmd_falsify(const std::vector<std::string>& args) {
     if (std::isnan(threshold)) throw InputError("--threshold: expected a finite number");
     fo.threshold = threshold;
   }
-  CommandRequest req =
-      request("falsify", vm, study_with_overrides(study, vm, seed, sets), study, out, threads);
+  CommandRequest req = request("falsify", vm, study_with_overrides(study, vm, seed, sets), study,
+                               out, threads, every);
   req.method = fo.method;
   req.options = fo;
   PreparedCommand pc(std::move(req));
@@ -500,29 +579,32 @@ int cmd_estimate(const std::vector<std::string>& args) {
   std::string out, study, require = require_name(eo.require_lemma1);
   long long seed = -1;
   int threads = 0;
+  double every = kProgressEveryDefault;
   opts.add_options()("help,h", "show this help")("event", po::value<std::string>(&eo.event),
                                                  "'METRIC > X' or 'METRIC < X'")(
-      "require", po::value<std::string>(&require)->default_value(require),
-      "lemma1: the event needs Lemma 1's hypotheses held; none")(
-      "method", po::value<std::string>(&eo.method)->default_value(eo.method), "subset or crude")(
-      "p0", po::value<double>(&eo.p0)->default_value(eo.p0), "conditional probability per level")(
-      "per-level", po::value<long>(&eo.per_level)->default_value(eo.per_level),
-      "simulations per level (crude: in all)")(
+      "require", with_default(require), "lemma1: the event needs Lemma 1's hypotheses held; none")(
+      "method", with_default(eo.method), "subset or crude")("p0", with_default(eo.p0),
+                                                            "conditional probability per level")(
+      "per-level", with_default(eo.per_level), "simulations per level (crude: in all)")(
       "budget", po::value<long>(&eo.budget),
       "at most this many simulations in all (default: no limit)")(
       "seed", po::value<long long>(&seed), "override study.seed")(
       "threads", po::value<int>(&threads), "worker threads (default: all cores)")(
       "out,o", po::value<std::string>(&out), "results file (default: <study.name>.estimate.h5)")(
-      "resume", "continue an interrupted estimation into --out")(
-      "force", "replace an existing --out")("set",
-                                            po::value<std::vector<std::string>>(&sets)->composing(),
-                                            "override a study key: section.key=value (repeatable)")(
-      "json", "print JSON")("quiet,q", "no progress line");
+      "resume", "continue an interrupted estimation into --out")("force",
+                                                                 "replace an existing --out")(
+      "set", po::value<std::vector<std::string>>(&sets)->composing(),
+      "override a study key: section.key=value (repeatable)")("json", "print JSON")(
+      "quiet,q", kQuietHelp)("progress-every", with_default(every), kProgressEveryHelp);
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
   if (vm.count("help")) {
-    std::cout << "usage: slipbench estimate STUDY.ini --event 'METRIC > X' [options]\n\n" << opts;
+    print_help("slipbench estimate STUDY.ini --event 'METRIC > X' [options]", opts,
+               {"slipbench estimate studies/estimate_example.ini --event 'envelope_ratio > 0.8' "
+                "--per-level 100 --out estimate.h5",
+                "slipbench estimate studies/estimate_example.ini --event 'envelope_ratio > 0.8' "
+                "--method crude --per-level 200 --json --out crude.h5"});
     return 0;
   }
   if (study.empty())
@@ -531,8 +613,8 @@ int cmd_estimate(const std::vector<std::string>& args) {
   // Given, 0 is refused (not given, the options' 0 means no limit).
   if (vm.count("budget") && eo.budget < 1)
     throw InputError("--budget " + std::to_string(eo.budget) + ": expected an integer >= 1");
-  CommandRequest req =
-      request("estimate", vm, study_with_overrides(study, vm, seed, sets), study, out, threads);
+  CommandRequest req = request("estimate", vm, study_with_overrides(study, vm, seed, sets), study,
+                               out, threads, every);
   req.method = eo.method;
   req.options = eo;
   PreparedCommand pc(std::move(req));

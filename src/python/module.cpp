@@ -11,7 +11,10 @@
 // signal flag every 50 ms (PyErr_CheckSignals): Ctrl-C sets the study's
 // StopToken, the engine stops scheduling runs and writes what is done into
 // its journal, and KeyboardInterrupt is raised once it has stopped, so the
-// kernel survives and the study can be resumed.
+// kernel survives and the study can be resumed. A progress callback is
+// called by that same polling thread, holding the GIL (ProgressRelay): the
+// engine only leaves its progress in a slot; no engine or TBB thread ever
+// calls into Python.
 //
 // Errors: InputError -> ValueError and IoError -> OSError, with the CLI's
 // one-line message; anything else (a bug of ours) -> RuntimeError.
@@ -23,6 +26,7 @@
 #include <cmath>
 #include <cstring>
 #include <future>
+#include <mutex>
 #include <sstream>
 #include <thread>
 
@@ -58,11 +62,71 @@ StudyFile study_of(const std::string& study, bool is_path, bool default_study,
   return f;
 }
 
+/// Hands the engine's progress to a Python callable. The engine's writer
+/// thread (no GIL) only stores the latest Progress (take); the thread that
+/// called us, holding the GIL, calls the callable from it (tick): at most
+/// every `interval` seconds, and always for the final record. An exception
+/// from the callable stops the study as Ctrl-C does (its journal kept, the
+/// runs done written) and is raised again once it has stopped (rethrow).
+class ProgressRelay {
+ public:
+  ProgressRelay(py::object callback, StopToken stop, double interval)
+      : callback_(std::move(callback)), stop_(std::move(stop)), interval_(interval) {}
+
+  /// RunOptions::on_progress: any thread, without the GIL.
+  void take(const Progress& p) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    latest_ = p;
+    fresh_ = true;
+  }
+
+  /// With the GIL held: calls the callable if a new record is due.
+  void tick() {
+    if (error_) return;
+    Progress p;
+    const auto now = std::chrono::steady_clock::now();
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      if (!fresh_) return;
+      if (!latest_.final && called_ && now - last_ < std::chrono::duration<double>(interval_))
+        return;
+      p = latest_;
+      fresh_ = false;
+    }
+    last_ = now;
+    called_ = true;
+    try {
+      callback_(p);
+    } catch (py::error_already_set&) {
+      error_ = std::current_exception();
+      stop_.request_stop();
+    }
+  }
+
+  /// With the GIL held: raises the callable's exception, if it raised one.
+  void rethrow() const {
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  py::object callback_;
+  StopToken stop_;
+  double interval_;
+  std::mutex mutex_;
+  Progress latest_;
+  bool fresh_ = false, called_ = false;
+  std::chrono::steady_clock::time_point last_;
+  std::exception_ptr error_;
+};
+
 /// Runs `f` on a worker thread with the GIL released; Ctrl-C in the calling
-/// thread requests `stop`. Returns f's result; `interrupted` tells whether
-/// the user asked to stop (the caller raises KeyboardInterrupt then).
+/// thread requests `stop`. Every 50 ms (and once at the end) `relay`, if
+/// any, may call its callable, holding the GIL. Returns f's result;
+/// `interrupted` tells whether the user asked to stop (the caller raises
+/// KeyboardInterrupt then).
 template <class F>
-auto interruptible(const StopToken& stop, F f, bool& interrupted) -> decltype(f()) {
+auto interruptible(const StopToken& stop, F f, bool& interrupted, ProgressRelay* relay = nullptr)
+    -> decltype(f()) {
   using R = decltype(f());
   std::packaged_task<R()> task(std::move(f));
   std::future<R> done = task.get_future();
@@ -79,10 +143,12 @@ auto interruptible(const StopToken& stop, F f, bool& interrupted) -> decltype(f(
         interrupted = true;
         stop.request_stop();
       }
+      if (relay) relay->tick();
     }
     worker.join();
   }
-  return done.get();  // rethrows the study's exception, translated below
+  if (relay) relay->tick();  // the final record (GIL held again here)
+  return done.get();         // rethrows the study's exception, translated below
 }
 
 [[noreturn]] void raise_interrupted(const std::string& what, const std::string& out) {
@@ -127,16 +193,28 @@ CommandRequest request(const std::string& command, const std::string& study, boo
   return r;
 }
 
+/// The minimum time between two calls of a progress callable (seconds):
+/// often enough for a bar to look live, rarely enough to cost nothing.
+constexpr double kCallbackInterval = 0.2;
+
 /// Drives a prepared command on a worker thread (Ctrl-C stops it cleanly,
 /// then raises KeyboardInterrupt) and returns its summary with `text`, what
-/// the command prints, and `json`, its --json (if it has one).
-py::dict drive_py(CommandRequest req) {
+/// the command prints, and `json`, its --json (if it has one). `callback`
+/// (None: none) is called with a Progress as ProgressRelay says; what it
+/// raises stops the study and is raised here.
+py::dict drive_py(CommandRequest req, const py::object& callback) {
   const StopToken stop = req.stop;
+  std::unique_ptr<ProgressRelay> relay;
+  if (!callback.is_none()) {
+    relay = std::make_unique<ProgressRelay>(callback, stop, kCallbackInterval);
+    req.on_progress = [r = relay.get()](const Progress& p) { r->take(p); };
+  }
   PreparedCommand pc(std::move(req));
   bool interrupted = false;
   const RunSummary sum = interruptible(
-      stop, [&] { return pc.run(); }, interrupted);
+      stop, [&] { return pc.run(); }, interrupted, relay.get());
   const std::string& out = pc.options().out;
+  if (relay) relay->rethrow();
   if (interrupted || sum.interrupted) raise_interrupted("slipbench." + pc.info().command, out);
   py::dict d = summary_dict(sum, out);
   d["text"] = pc.strategy().summary_text(sum);
@@ -182,20 +260,20 @@ py::tuple simulate_py(const std::string& study, bool is_path,
 
 py::dict run_py(const std::string& study, bool is_path, const std::vector<std::string>& overrides,
                 const std::string& out, int threads, bool progress, bool resume, bool force,
-                int shard_i, int shard_n) {
+                int shard_i, int shard_n, const py::object& callback) {
   CommandRequest r =
       request("run", study, is_path, true, overrides, out, threads, progress, resume, force);
   r.method = "sample";
   r.shard_i = shard_i;
   r.shard_n = shard_n;
-  return drive_py(std::move(r));
+  return drive_py(std::move(r), callback);
 }
 
 py::dict falsify_py(const std::string& study, bool is_path,
                     const std::vector<std::string>& overrides, const std::string& out,
                     const std::string& objective, bool minimize, const std::string& require,
                     long budget, const std::string& method, double threshold, int threads,
-                    bool progress, bool resume, bool force) {
+                    bool progress, bool resume, bool force, const py::object& callback) {
   FalsifyOptions fo;
   fo.objective = objective;
   fo.minimize = minimize;
@@ -207,14 +285,14 @@ py::dict falsify_py(const std::string& study, bool is_path,
       request("falsify", study, is_path, false, overrides, out, threads, progress, resume, force);
   r.method = method;
   r.options = fo;
-  return drive_py(std::move(r));
+  return drive_py(std::move(r), callback);
 }
 
 py::dict estimate_py(const std::string& study, bool is_path,
                      const std::vector<std::string>& overrides, const std::string& out,
                      const std::string& event, const std::string& require,
                      const std::string& method, double p0, long per_level, long budget, int threads,
-                     bool progress, bool resume, bool force) {
+                     bool progress, bool resume, bool force, const py::object& callback) {
   EstimateOptions eo;
   eo.event = event;
   eo.require_lemma1 = parse_require(require, "require");
@@ -226,7 +304,7 @@ py::dict estimate_py(const std::string& study, bool is_path,
       request("estimate", study, is_path, false, overrides, out, threads, progress, resume, force);
   r.method = method;
   r.options = eo;
-  return drive_py(std::move(r));
+  return drive_py(std::move(r), callback);
 }
 
 /// A results file's metadata (ResultsMeta, its row count and its stored
@@ -388,15 +466,30 @@ void bind_commands(py::module_& m) {
   m.def("simulate", &simulate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"));
   m.def("run", &run_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"), py::arg("out"),
         py::arg("threads"), py::arg("progress"), py::arg("resume"), py::arg("force"),
-        py::arg("shard_i"), py::arg("shard_n"));
+        py::arg("shard_i"), py::arg("shard_n"), py::arg("callback") = py::none());
   m.def("falsify", &falsify_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"),
         py::arg("out"), py::arg("objective"), py::arg("minimize"), py::arg("require"),
         py::arg("budget"), py::arg("method"), py::arg("threshold"), py::arg("threads"),
-        py::arg("progress"), py::arg("resume"), py::arg("force"));
+        py::arg("progress"), py::arg("resume"), py::arg("force"), py::arg("callback") = py::none());
   m.def("estimate", &estimate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"),
         py::arg("out"), py::arg("event"), py::arg("require"), py::arg("method"), py::arg("p0"),
         py::arg("per_level"), py::arg("budget"), py::arg("threads"), py::arg("progress"),
-        py::arg("resume"), py::arg("force"));
+        py::arg("resume"), py::arg("force"), py::arg("callback") = py::none());
+  // The record a progress callable receives (slipbench.run(progress=f)).
+  py::class_<Progress>(m, "Progress")
+      .def_readonly("done", &Progress::done)
+      .def_readonly("planned", &Progress::planned)
+      .def_readonly("failed", &Progress::failed)
+      .def_readonly("elapsed", &Progress::elapsed)
+      .def_readonly("rate", &Progress::rate)
+      .def_readonly("status", &Progress::status)
+      .def_readonly("final", &Progress::final)
+      .def("__repr__", [](const Progress& p) {
+        return "Progress(done=" + std::to_string(p.done) +
+               ", planned=" + std::to_string(p.planned) + ", failed=" + std::to_string(p.failed) +
+               ", elapsed=" + text::shortest(p.elapsed) + ", status='" + p.status +
+               "', final=" + (p.final ? "True" : "False") + ")";
+      });
 }
 
 /// The numbers the figures draw, computed by the report and the runner:

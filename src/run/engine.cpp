@@ -269,7 +269,7 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
   // 21, point 3): refused before any of them.
   check_path(opt.out);
   m.t0 = std::chrono::steady_clock::now();
-  m.last_progress = m.t0;
+  m.last_progress = m.last_log = m.last_call = m.t0;
   m.opt.threads = worker_threads(opt.threads, &m.warnings);
   m.strategy = strategy;
   m.shard = shard_text(opt);
@@ -391,6 +391,14 @@ RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&
                           const std::vector<long>* keep) {
   Impl& m = *impl_;
   m.end_progress();
+  if (m.opt.on_progress) {
+    // The last call: a study that ended has done what it planned (an
+    // adaptive strategy's plan was an upper bound); a stopped one has not.
+    Progress p = m.progress_at(std::chrono::steady_clock::now(), 0, 0);
+    if (!m.opt.stop.stop_requested()) p.planned = p.done;
+    p.final = true;
+    m.opt.on_progress(p);
+  }
   RunSummary sum;
   sum.planned = m.of_shard;
   sum.already = m.already;

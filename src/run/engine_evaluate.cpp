@@ -58,27 +58,53 @@ struct Engine::Impl::Pass {
   std::atomic<long> next{0}, taken{0};
 };
 
+namespace {
+
+/// "120/400 runs   3 failed   2.1 runs/s   ETA 133 s": the progress line's
+/// words, the terminal's and the log's. An adaptive strategy's plan is only
+/// an upper bound (estimate's levels): its own status instead of an ETA.
+std::string progress_words(const Progress& p) {
+  char b[160];
+  if (!p.status.empty()) {
+    std::snprintf(b, sizeof b, "%ld runs   %ld failed   %.1f runs/s   ", p.done, p.failed, p.rate);
+    return b + p.status;
+  }
+  const double eta = static_cast<double>(p.planned - p.done) / std::max(p.rate, 1e-9);
+  std::snprintf(b, sizeof b, "%ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s", p.done,
+                p.planned, p.failed, p.rate, eta);
+  return b;
+}
+
+}  // namespace
+
 void Engine::Impl::show_progress(long c, long failed) {
   // The engine's clock, not this call's: an adaptive strategy calls
   // evaluate for every chain step, each shorter than the line's period.
+  using std::chrono::duration;
   const auto now = std::chrono::steady_clock::now();
-  if (!opt.progress || now - last_progress <= std::chrono::milliseconds(250)) return;
-  last_progress = now;
-  const double el = std::chrono::duration<double>(now - t0).count();
-  const long done_now = already + computed + c;
-  const double rate = (computed + c) / std::max(el, 1e-9);
-  if (!status.empty()) {
-    // An adaptive strategy's plan is only an upper bound (estimate's
-    // levels): its own status instead of an ETA against it.
-    std::fprintf(stderr, "\r  %ld runs   %ld failed   %.1f runs/s   %s   ", done_now, failed, rate,
-                 status.c_str());
-  } else {
-    const double eta = static_cast<double>(of_shard - done_now) / std::max(rate, 1e-9);
-    std::fprintf(stderr, "\r  %ld/%ld runs   %ld failed   %.1f runs/s   ETA %.0f s   ", done_now,
-                 of_shard, failed, rate, eta);
+  const bool line = opt.progress && now - last_progress > std::chrono::milliseconds(250);
+  const bool log = opt.progress_every > 0 && now - last_log >= duration<double>(opt.progress_every);
+  const bool call = opt.on_progress && now - last_call >= std::chrono::milliseconds(100);
+  if (!line && !log && !call) return;
+  const Progress p = progress_at(now, c, failed);
+  if (line) {
+    last_progress = now;
+    std::fprintf(stderr, "\r  %s   ", progress_words(p).c_str());
+    std::fflush(stderr);
+    progress_shown = true;
   }
-  std::fflush(stderr);
-  progress_shown = true;
+  if (log) {
+    // A whole line each time: a log (a pipe, a cluster job's output file)
+    // shows every one, where a \r-updated line would show nothing until
+    // the end.
+    last_log = now;
+    std::fprintf(stderr, "progress: %s   %.0f s elapsed\n", progress_words(p).c_str(), p.elapsed);
+    std::fflush(stderr);
+  }
+  if (call) {
+    last_call = now;
+    opt.on_progress(p);
+  }
 }
 
 void Engine::Impl::journal_rows(Pass& p) {
@@ -209,6 +235,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   pass.queue.push(Item{-1, {}});
   writer.join();
   m.computed += pass.computed.load();
+  m.failed_before += pass.failed.load();
   m.done.insert(m.done.end(), pass.journaled.begin(), pass.journaled.end());
   std::sort(m.done.begin(), m.done.end());
   // The line ends when the strategy is done with the engine (finish), not

@@ -40,8 +40,23 @@ struct Engine::Impl {
   std::vector<std::string> warnings;
   std::string status;  // set_status: shown by the progress line instead of an ETA
   std::chrono::steady_clock::time_point t0;
-  std::chrono::steady_clock::time_point last_progress;  // the writer thread's, during evaluate
+  // The writer thread's, during evaluate: when the terminal's line, the
+  // --progress-every log line and on_progress last showed.
+  std::chrono::steady_clock::time_point last_progress, last_log, last_call;
   bool progress_shown = false;  // a progress line is on the terminal, not yet ended
+  long failed_before = 0;       // runs computed not ok in earlier evaluate passes
+
+  /// The progress after `c` more runs of this pass, `failed` of them not ok.
+  Progress progress_at(std::chrono::steady_clock::time_point now, long c, long failed) const {
+    Progress p;
+    p.elapsed = std::chrono::duration<double>(now - t0).count();
+    p.done = already + computed + c;
+    p.planned = of_shard;
+    p.failed = failed_before + failed;
+    p.rate = static_cast<double>(computed + c) / std::max(p.elapsed, 1e-9);
+    p.status = status;
+    return p;
+  }
 
   /// Ends the progress line (before a message, the summary, or the end).
   void end_progress() {

@@ -36,6 +36,8 @@ PreparedCommand::PreparedCommand(CommandRequest r)
   run_.resume = r.resume;
   run_.force = r.force;
   run_.progress = r.progress;
+  run_.progress_every = r.progress_every;
+  run_.on_progress = std::move(r.on_progress);
   run_.stop = r.stop;
   strategy_ = info_->make(study_, r.options, run_);
 }

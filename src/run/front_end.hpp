@@ -12,6 +12,7 @@
 #pragma once
 
 #include <any>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -32,6 +33,8 @@ struct CommandRequest {
   int threads = 0;         ///< 0: all cores; < 0 refused
   int shard_i = 0, shard_n = 1;
   bool resume = false, force = false, progress = false;
+  double progress_every = 0;                         ///< RunOptions::progress_every
+  std::function<void(const Progress&)> on_progress;  ///< RunOptions::on_progress
   StopToken stop;
 };
 

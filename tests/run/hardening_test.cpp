@@ -702,6 +702,8 @@ TEST(Replay, ComparesWithTheStoredRow) {
   Exit e = run_child({"replay", ref.file, "--run", "3", "--out", d + "/a.h5"}, d, &out, &err);
   EXPECT_TRUE(ran(e)) << err;
   EXPECT_NE(out.find("(identical to the stored row)"), std::string::npos) << out;
+  // Reproduced bit for bit: 0 if the run is ok, else 1 (docs/INTERFACE.md 2.4).
+  EXPECT_TRUE(e.is(out.find(": ok -> ") != std::string::npos ? 0 : 1)) << out;
   e = run_child({"replay", ref.partial, "--run", "30", "--out", d + "/b.h5"}, d, &out, &err);
   EXPECT_TRUE(ran(e)) << err;
   EXPECT_NE(out.find("holds no row"), std::string::npos) << out;
@@ -746,7 +748,8 @@ TEST(Replay, ComparesWithTheStoredRow) {
     w.commit();
   }
   e = run_child({"replay", d + "/altered.h5", "--run", "3", "--out", d + "/c.h5"}, d, &out, &err);
-  EXPECT_TRUE(e.is(1)) << err;
+  // Not reproduced: 5, whatever the run's outcome (1 is a reproduced run that is not ok).
+  EXPECT_TRUE(e.is(5)) << err;
   EXPECT_NE(out.find("DIFFERS"), std::string::npos) << out;
   EXPECT_TRUE(one_line_error(err));
   EXPECT_NE(err.find("e_ult"), std::string::npos) << err;

@@ -30,6 +30,17 @@ class StopToken {
   std::shared_ptr<std::atomic<bool>> flag_;
 };
 
+/// Where a study is (RunOptions::on_progress, the progress line).
+struct Progress {
+  long done = 0;       ///< runs done, those found done by --resume included
+  long planned = 0;    ///< runs of this shard (an adaptive strategy's: an upper bound)
+  long failed = 0;     ///< of the runs computed now, those not ok
+  double elapsed = 0;  ///< wall seconds since the engine started
+  double rate = 0;     ///< runs computed now per wall second
+  std::string status;  ///< the strategy's status (Strategy::status), may be empty
+  bool final = false;  ///< the last call: the study ended (done == planned unless stopped)
+};
+
 /// How a study is run (the CLI's run options, docs/INTERFACE.md 2.3).
 struct RunOptions {
   std::string out;  ///< the results file
@@ -42,8 +53,17 @@ struct RunOptions {
   int shard_i = 0, shard_n = 1;
   bool resume = false;
   bool force = false;
-  bool progress = false;  ///< a live progress line on stderr
-  StopToken stop;         ///< set it to stop the study (see StopToken)
+  bool progress = false;  ///< a live progress line on stderr (\r-updated: a terminal's)
+  /// > 0: one full progress line on stderr every progress_every wall seconds
+  /// (for a log: a pipe, a cluster job's output); 0: none. Independent of
+  /// `progress` (the CLI sets one or the other).
+  double progress_every = 0;
+  /// Called with the study's progress on the engine's writer thread (never a
+  /// worker of the pool) at most every 100 ms while runs finish, and once at
+  /// the end with final = true. It must be quick and must not throw; to stop
+  /// the study it requests `stop`. Empty: not called.
+  std::function<void(const Progress&)> on_progress;
+  StopToken stop;  ///< set it to stop the study (see StopToken)
   /// Test seam: called in the worker before run i is computed. An exception
   /// from it stands for a bug of ours inside the pool: the study stops with
   /// the message, the finished runs kept in the journal for --resume.
