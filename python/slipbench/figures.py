@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import matplotlib
 import numpy as np
@@ -256,6 +256,21 @@ def search_order(df: pd.DataFrame, runs: Sequence[int], falsify: dict) -> List[i
     return [int(k) for k in _core.rank_runs(_path_of(df, "search_order"), [int(k) for k in runs])]
 
 
+def worst_stored(df: pd.DataFrame, stored: Sequence[int], n: int,
+                 rep: dict) -> Tuple[List[int], str]:
+    """The first `n` of the stored runs `stored` as the file ranks them (a
+    falsify search: its objective, best first; else the worst runs first)
+    and how they were chosen, for a caption."""
+    fz = rep.get("falsify") or {}
+    if fz.get("objective") in df.columns:
+        return (search_order(df, stored, fz)[:n],
+                f"the search's best evaluations (its worst cases for the controller), "
+                f"ranked by its objective ({fz.get('direction')} {fz['objective']})")
+    return (worst_order(df, stored)[:n],
+            "the worst runs, ranked as the runner ranks them (not ok first, then the "
+            "largest bound_ratio)")
+
+
 def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
                rep: dict, trajectories_error: str = "", study_error: str = "") -> Drawn:
     """Small panels of the stored trajectories over their reference paths.
@@ -274,15 +289,7 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
         d.skipped = ("the file stores no trajectories (study.trajectories = 0; "
                      "`slipbench replay FILE --run K` makes one).")
         return d
-    fz = rep.get("falsify") or {}
-    if fz.get("objective") in df.columns:
-        runs = search_order(df, stored, fz)[:n]
-        which = (f"the search's best evaluations (its worst cases for the controller), "
-                 f"ranked by its objective ({fz.get('direction')} {fz['objective']})")
-    else:
-        runs = worst_order(df, stored)[:n]
-        which = ("the worst runs, ranked as the runner ranks them (not ok first, then the "
-                 "largest bound_ratio)")
+    runs, which = worst_stored(df, stored, n, rep)
     ncol = min(3, len(runs))
     nrow = math.ceil(len(runs) / ncol)
     fig = _figure(4.2 * ncol, 3.9 * nrow)
@@ -297,12 +304,13 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
             damaged.append((k, str(e)))
             continue
         r = traj.record
-        if not study_error:  # the path is made from the study
-            try:
-                px, py = traj.path_xy()
-                ax.plot(px, py, color="0.6", lw=1.0, label="reference path")
-            except (ValueError, RuntimeError) as e:
-                notes.append(f"run {k}: path not drawn ({e})")
+        # The path (made from the study, so not with an invalid one), the
+        # ±d* band and the tube, axes in metres, as trajectory_figure's x–y.
+        from slipbench.trajectory_figures import path_and_tube
+
+        run_notes: list = []
+        path_and_tube(ax, traj, not study_error, run_notes)
+        notes += [m for m in run_notes if m not in notes]  # one per distinct bound
         ok = r.get("outcome") == "ok"
         ax.plot(traj.x1, traj.x2, color="tab:blue" if ok else "tab:red", lw=1.0,
                 label="robot")
@@ -326,10 +334,12 @@ def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,
                      f"read, each is damaged: {bad}.")
         return d
     d.fig = fig
-    grey = "" if study_error else " the reference path in grey,"
+    grey = "" if study_error else (" the reference path in grey with the ±d* band (green) "
+                                   "and the tube the run is stopped at (red) dashed,")
     d.caption = (f"{drawn} of the {len(stored)} stored trajectories, {which}: robot "
-                 f"position (x1, x2) in blue (ok) or red,{grey} the "
-                 f"start as a green dot, the end as a cross."
+                 f"position (x1, x2) in metres in blue (ok) or red,{grey} the "
+                 f"start as a green dot, the end as a cross; each run's own figure "
+                 f"(run_K.png) follows."
                  + (f" Not drawn, damaged: {bad}." if damaged else "")
                  + (f" No reference path is drawn: {study_error}." if study_error else "")
                  + (" " + "; ".join(notes) if notes else ""))

@@ -14,6 +14,7 @@ from typing import Dict, List, Optional, Sequence
 
 import pandas as pd
 
+from slipbench import _core
 from slipbench.figures import Drawn
 from slipbench.plot_data import is_search, num, pct, share, study_entries
 
@@ -220,6 +221,43 @@ def page(path: str, df: pd.DataFrame, rep: dict, figs: Sequence[Drawn],
                    f'the stored trajectories and the study keys that fill in the heat map\'s '
                    f'keys when the report\'s strata vary too little.</p>')
     out.append(f'<pre>{e(study_text)}</pre></section>')
+    out.append(f"<script>{LOAD_SCRIPT}</script>")
+    out.append("</body></html>")
+    return "\n".join(out) + "\n"
+
+
+def trajectory_page(path: str, traj, fig: Drawn, pngs: Dict[str, bytes]) -> str:
+    """The self-contained index.html of a trajectory file (``slipbench plot
+    TRAJ.h5 OUTDIR``): its figure, the run's record (every field, as the
+    file stores it) and the study text as run."""
+    e = html.escape
+    r = traj.record
+    fname = os.path.basename(path)
+    n_img = 1 if fig.name in pngs else 0
+    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+           f"<title>slipbench: {e(fname)}</title>", f"<style>{CSS}</style></head>",
+           f'<body data-figures-loaded="0/{n_img}">',
+           f"<h1>{e(fname)}: run {e(str(r.get('index')))}, outcome {e(str(r.get('outcome')))}"
+           f"</h1>",
+           f'<p class="meta">a trajectory file ({len(traj)} grid points)</p>',
+           f'<p id="figures-status">{n_img} figures (the count of those loaded appears here '
+           f'once the page has loaded)</p>', '<section id="figures"><h2>Figure</h2>']
+    if fig.name in pngs:
+        b64 = base64.b64encode(pngs[fig.name]).decode("ascii")
+        out.append(f'<figure id="fig-{fig.name}"><img alt="{e(fig.title)}" '
+                   f'src="data:image/png;base64,{b64}">'
+                   f"<figcaption><b>{e(fig.name)}.png</b>: {e(fig.caption)}</figcaption></figure>")
+    else:
+        out.append(f'<p class="skipped" id="fig-{fig.name}"><b>{e(fig.name)}.png</b> not '
+                   f'drawn: {e(fig.skipped)}</p>')
+    out.append("</section>")
+    # Full precision (the shortest text that reads back as the same double).
+    rows = [[k, _core.format_shortest(v) if isinstance(v, float) else num(v)
+             if isinstance(v, int) else v] for k, v in r.items()]
+    out.append('<section id="record"><h2>The run\'s record</h2>')
+    out.append(f'<div class="scroll">{_table(["field", "value"], rows, "record")}</div>'
+               f"</section>")
+    out.append(f'<section id="study"><h2>Study</h2><pre>{e(str(traj.study))}</pre></section>')
     out.append(f"<script>{LOAD_SCRIPT}</script>")
     out.append("</body></html>")
     return "\n".join(out) + "\n"

@@ -2,6 +2,7 @@
 
     python3 -m slipbench.plot RESULTS.h5 OUTDIR [--by KEY1,KEY2] [--compare KEY
                               [--baseline V]] [--worst N]
+    python3 -m slipbench.plot TRAJ.h5 OUTDIR
 
 The canned scripts in studies/analysis/ know their study; this module knows
 only the results format, so it works for a sampled study, a paired grid
@@ -18,11 +19,16 @@ and the numbers both state are counted by slipbench.plot_data. Their public
 names are importable from here too, as before the split.
 
 OUTDIR receives bound_ratio.png, envelope_ratio.png, outside_heatmap.png,
-outcomes.png, worst_runs.png, compare.png (with --compare), search.png (a
-falsify search) and index.html, which embeds every figure as a data: URI,
+outcomes.png, worst_runs.png, run_K.png (one per stored worst run, up to
+--worst: slipbench.trajectory_figures), compare.png (with --compare),
+search.png (a falsify search) and index.html, which embeds every figure as a data: URI,
 so the page can be mailed or archived as one file. A figure that cannot be
 drawn (no ok runs, no stored trajectories, a search instead of a sample) is
 replaced on the page by a sentence saying why.
+
+Given a trajectory file (``slipbench simulate`` or ``replay``) instead,
+OUTDIR receives trajectory.png (the run against Lemma 1's bounds) and an
+index.html with it, the run's record and its study.
 
 Exit status: 0 done; 2 bad input (not a results file, an unknown key, bad
 arguments, a --compare that `slipbench report --compare` refuses); 3 an
@@ -46,10 +52,12 @@ import slipbench
 from slipbench.figures import (MAX_OUTCOME_BARS, OUTCOME_COLORS, SMOOTHNESS, Drawn,
                                compare_scatter, outcome_bars, outside_heatmap, ratio_histogram,
                                search_order, search_progress, worst_order, worst_runs)
-from slipbench.page import CSS, LOAD_SCRIPT, compare_tables, headline_sentences, page, strata_table
+from slipbench.page import (CSS, LOAD_SCRIPT, compare_tables, headline_sentences, page, strata_table,
+                            trajectory_page)
 from slipbench.plot_data import (EPS_DECADE, VSTAR_BIN, OutsideTable, UsageError, compare_pairs,
                                  default_heatmap_keys, grid_keys, outside_counts, outside_table,
                                  setting_labels, stratum_labels, study_entries)
+from slipbench.trajectory_figures import stored_run_figures, trajectory_figure
 
 __all__ = [
     "CSS", "Drawn", "EPS_DECADE", "LOAD_SCRIPT", "MAX_OUTCOME_BARS", "OUTCOME_COLORS", "PROG",
@@ -57,7 +65,7 @@ __all__ = [
     "compare_tables", "default_heatmap_keys", "grid_keys", "headline_sentences", "main",
     "make_plots", "outcome_bars", "outside_counts", "outside_heatmap", "outside_table", "page",
     "ratio_histogram", "search_order", "search_progress", "setting_labels", "strata_table",
-    "stratum_labels", "study_entries", "worst_order", "worst_runs",
+    "stratum_labels", "study_entries", "trajectory_figure", "worst_order", "worst_runs",
 ]
 
 PROG = "slipbench plot"
@@ -74,8 +82,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Figures and an HTML page for a slipbench results file.")
-    p.add_argument("results", help="the results file (.h5)")
+    p = _Parser(prog=PROG, description="Figures and an HTML page for a slipbench results file, "
+                                       "or the figure of one trajectory file.")
+    p.add_argument("results", help="the results file (.h5), or a trajectory file of "
+                                   "`slipbench simulate` or `replay`")
     p.add_argument("outdir", help="the directory the figures and index.html go to")
     p.add_argument("--by", help="stratum keys KEY1[,KEY2,...] as `slipbench report --by`; "
                                 "the heat map uses the first two")
@@ -113,6 +123,11 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
         raise UsageError(f"--worst {worst}: expected a count >= 0")
     if baseline and not compare:
         raise UsageError("--baseline needs --compare KEY")
+    if _is_trajectory_file(path):
+        if by or compare:
+            raise UsageError(f"{path}: a trajectory file (one run): --by and --compare need a "
+                             f"results file")
+        return _plot_trajectory(path, outdir, log)
     try:
         # Not read_runs: a damaged /trajectories group leaves /runs intact, so
         # the page is drawn without the trajectories and says why.
@@ -157,6 +172,9 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
             outcome_bars(rep),
             worst_runs(path, df, list(meta.get("trajectories", [])), worst, rep,
                        trajectories_error, study_error)]
+    # Each stored worst run against Lemma 1's bounds, in worst_runs' order.
+    figs += stored_run_figures(path, df, list(meta.get("trajectories", [])), worst, rep,
+                               trajectories_error, study_error)
     if strategy.startswith("falsify"):
         figs.append(search_progress(df, rep))
     if cmp is not None:
@@ -167,6 +185,39 @@ def make_plots(path: str, outdir: str, by: Sequence[str] = (), compare: Sequence
     out = os.path.join(outdir, "index.html")
     with open(out, "w", encoding="utf-8") as fh:
         fh.write(page(path, df, rep, figs, pngs, cmp, study_error))
+    written.append(out)
+    log(f"wrote {out}")
+    return written
+
+
+def _is_trajectory_file(path: str) -> bool:
+    """Whether `path` is a trajectory file (format "slipbench-trajectory",
+    written by `simulate` and `replay`); anything else, a missing or foreign
+    file included, goes on to the results file's reader and its errors."""
+    import h5py
+
+    try:
+        if not os.path.isfile(path) or not h5py.is_hdf5(path):
+            return False
+        with h5py.File(path, "r") as f:
+            return slipbench._attr(f.attrs.get("format", "")) == "slipbench-trajectory"
+    except (OSError, KeyError, TypeError, RuntimeError, UnicodeDecodeError):
+        return False
+
+
+def _plot_trajectory(path: str, outdir: str, log) -> List[str]:
+    """A trajectory file: OUTDIR/trajectory.png (trajectory_figure) and an
+    index.html with it and the run's record."""
+    try:
+        traj = slipbench.read_trajectory(path)
+    except ValueError as e:  # damaged: one line, exit 2
+        raise UsageError(str(e)) from None
+    fig = trajectory_figure(traj, "trajectory")
+    os.makedirs(outdir, exist_ok=True)
+    written, pngs = _write_figures(outdir, [fig], log)
+    out = os.path.join(outdir, "index.html")
+    with open(out, "w", encoding="utf-8") as fh:
+        fh.write(trajectory_page(path, traj, fig, pngs))
     written.append(out)
     log(f"wrote {out}")
     return written

@@ -532,6 +532,10 @@ void bind_tables(py::module_& m) {
   m.def("format_value", &text::value_label, py::arg("key"), py::arg("x"));
   m.def("format_percent", &text::percent, py::arg("k"), py::arg("n"));
   m.def("format_share", &text::share, py::arg("k"), py::arg("n"), py::arg("lo"), py::arg("hi"));
+  // Lemma 1's ρ (Boost.Math's W0(1/e)), for the envelope and the ball a
+  // trajectory figure draws (python/slipbench/trajectory_figures.py), so
+  // the constant is the one the metrics use, not re-typed.
+  m.def("lemma1_rho", &lemma1_rho);
   m.def("outcome_names", &outcome_names);
   m.def("contact_models", [] { return contact_model_names(); });
   m.def("path_kinds", [] {
