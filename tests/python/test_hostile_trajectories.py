@@ -10,6 +10,7 @@ header) read as "no trajectories", and a plot page counted an unreadable
 trajectory among those it drew."""
 
 import html
+import os
 import random
 import re
 import shutil
@@ -183,6 +184,7 @@ def test_a_damaged_trajectories_group_is_an_error_not_none_stored(stored, tmp_pa
     for name in ("bound_ratio", "envelope_ratio", "outcomes"):
         assert (tmp_path / "p" / f"{name}.png").exists(), name
     assert not (tmp_path / "p" / "worst_runs.png").exists()
+    assert not [f for f in os.listdir(tmp_path / "p") if f.startswith("run_")]
 
 
 def test_the_plot_counts_only_the_trajectories_it_drew(stored, tmp_path):
@@ -206,3 +208,11 @@ def test_the_plot_counts_only_the_trajectories_it_drew(stored, tmp_path):
     assert f'data-drawn="{n - 1}"' in attrs and f'data-damaged="{k}"' in attrs, attrs
     assert f"worst_runs.png</b>: {n - 1} of the {n} stored trajectories," in caption, caption
     assert f"Not drawn, damaged: run {k}: " in caption, caption
+    # Its own trajectory figure is not drawn either, and the page says why;
+    # the other stored runs (all 3 are within --worst 6) get theirs.
+    m = re.search(rf'<p class="skipped" id="fig-run_{k}">(.*?)</p>', page)
+    assert m and "damaged" in html.unescape(m.group(1)), page[-3000:]
+    assert not (tmp_path / "p" / f"run_{k}.png").exists()
+    for j in set(ref) - {k}:
+        assert (tmp_path / "p" / f"run_{j}.png").exists(), j
+        assert f'<figure id="fig-run_{j}"' in page, j

@@ -84,7 +84,12 @@ def falsify_file(cli, root, tmp_path_factory):
     return out
 
 
-def test_every_figure_is_a_png_and_the_page_is_self_contained(default_plot):
+def run_figures(outdir):
+    """The trajectory figures (run_K) a page's OUTDIR holds."""
+    return sorted(f.stem for f in outdir.iterdir() if re.fullmatch(r"run_\d+\.png", f.name))
+
+
+def test_every_figure_is_a_png_and_the_page_is_self_contained(default_file, default_plot):
     outdir, p = default_plot
     for name in FIGURES:
         data = (outdir / f"{name}.png").read_bytes()
@@ -94,7 +99,14 @@ def test_every_figure_is_a_png_and_the_page_is_self_contained(default_plot):
     page = (outdir / "index.html").read_text()
     assert 'src="http' not in page and "file:" not in page and "<link" not in page
     srcs = re.findall(r'<img[^>]* src="([^"]*)"', page)
-    assert len(srcs) == len(FIGURES)
+    # Besides FIGURES, one trajectory figure per stored worst run (--worst 6).
+    runs = run_figures(outdir)
+    stored = slipbench.read_runs(default_file).attrs["slipbench"]["trajectories"]
+    assert len(runs) == min(6, len(stored)) > 0
+    for name in runs:
+        assert (outdir / f"{name}.png").read_bytes()[:8] == PNG_SIGNATURE
+        assert f"{name}.png" in p.stdout
+    assert len(srcs) == len(FIGURES) + len(runs)
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "<pre>[study]" in page and "default" in page  # the study text, its name
     assert "Lemma 1 holds in" in page and 'class="strata"' in page
@@ -212,9 +224,24 @@ def test_page_renders_in_headless_chromium(default_plot, tmp_path):
     rc, dom = _chromium([f"--user-data-dir={profile}", "--dump-dom", url])
     assert rc == 0
     n = len(re.findall(r"<img\b", dom))
-    assert n == len(FIGURES)
+    runs = run_figures(outdir)
+    assert runs and n == len(FIGURES) + len(runs)  # the trajectory figures too
+    for name in runs:
+        assert f'<figure id="fig-{name}"' in dom, name
     assert f'data-figures-loaded="{n}/{n}"' in dom
     assert f"{n} of {n} figures loaded" in dom
+
+
+def test_a_trajectory_files_page_renders_in_headless_chromium(cli, root, tmp_path):
+    traj = tmp_path / "t.h5"
+    cli("simulate", root / "studies/single_circle.ini", "--set", "sim.t_end=20", "--out", traj,
+        "--quiet")
+    assert plot.main([str(traj), str(tmp_path / "p")]) == 0
+    url = (tmp_path / "p" / "index.html").resolve().as_uri()
+    rc, dom = _chromium([f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", url])
+    assert rc == 0
+    assert len(re.findall(r"<img\b", dom)) == 1 and '<figure id="fig-trajectory"' in dom
+    assert 'data-figures-loaded="1/1"' in dom and "1 of 1 figures loaded" in dom
 
 
 def test_compare_writes_the_paired_scatter_and_tables(laws_file, tmp_path):
@@ -325,6 +352,7 @@ def test_one_run_and_no_ok_runs_still_make_a_page(cli, tmp_path):
         assert not (tmp_path / "bad" / f"{name}.png").exists()
         assert f'<p class="skipped" id="fig-{name}">' in page
     assert "no run ended ok" in page and "stores no trajectories" in page
+    assert not run_figures(tmp_path / "bad")  # nothing stored: no trajectory figure
     assert (tmp_path / "bad" / "outcomes.png").exists()
 
 
@@ -400,6 +428,12 @@ def test_an_invalid_stored_study_degrades_the_page_as_the_report_does(default_fi
         assert (tmp_path / "p" / f"{name}.png").exists(), name
     _, caption = figure_html(page, "worst_runs")
     assert "No reference path is drawn" in caption
+    # The trajectory figures are drawn without the path, and say so.
+    runs = run_figures(tmp_path / "p")
+    assert runs
+    for name in runs:
+        _, caption = figure_html(page, name)
+        assert "No reference path is drawn" in caption and "study.runz" in caption
 
 
 @pytest.mark.parametrize("value", ["", " , ", "contact.eps", "path.kind"])
