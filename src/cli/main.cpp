@@ -63,8 +63,8 @@ const char* kUsage =
     "      the probability of a rare event of a /runs metric (subset simulation)\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
-    "  plot RESULTS.h5 OUTDIR [--by K1,K2] [--compare KEY] [--worst N]\n"
-    "      figures and one HTML page for any results file (python3 -m slipbench.plot)\n"
+    "  plot RESULTS.h5|TRAJ.h5 OUTDIR [--by K1,K2] [--compare KEY] [--worst N]\n"
+    "      figures and an HTML page of a results or trajectory file (python3 -m slipbench.plot)\n"
     "\n"
     "  slipbench --help | <command> --help | --version\n";
 
