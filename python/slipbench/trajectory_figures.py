@@ -71,15 +71,6 @@ def _num(r: dict, key: str, default: float = math.nan) -> float:
         return math.nan
 
 
-def ultimate_window(traj) -> np.ndarray:
-    """The grid points of the ultimate window, t ≥ sim.ult_fraction·t_end_used
-    to a tolerance of 1e-9·max(1, t_end_used) (docs/MODEL.md 8)."""
-    r = traj.record
-    t_end = _num(r, "t_end_used")
-    t_ult = _num(r, "sim.ult_fraction") * t_end
-    return np.asarray(traj.t) >= t_ult - 1e-9 * max(1.0, t_end)
-
-
 def lemma1_envelope(traj) -> Tuple[np.ndarray, float]:
     """(envelope at every grid time, the ball's level ρδ1/c0) of Lemma 1
     (docs/MODEL.md 5.4) from the run's gains and V(0), the first grid
