@@ -83,6 +83,7 @@ add_library(slipbench_core
   src/sim/record.cpp
   src/io/trajectory_file.cpp
   src/io/row_schema.cpp
+  src/io/run_ranking.cpp
   src/io/results_file.cpp
   src/io/journal.cpp
   src/util/file_safety.cpp
@@ -105,6 +106,7 @@ add_library(slipbench_core
   src/run/falsify.cpp
   src/run/estimate.cpp
   src/run/summary_text.cpp
+  src/run/stored_runs.cpp
   src/search/cmaes.cpp
   src/search/subset.cpp
 )

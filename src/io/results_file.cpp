@@ -397,6 +397,22 @@ void ResultsWriter::add_trajectory(long index, const Trajectory& traj, const Run
   }
 }
 
+void ResultsWriter::set_stored_order(const std::vector<long>& order, const std::string& rule,
+                                     double u_tolerance) {
+  if (order.empty()) return;
+  try {
+    H5::Group g = impl_->file->openGroup("trajectories");
+    const std::vector<std::int64_t> v(order.begin(), order.end());
+    const hsize_t n = v.size();
+    g.createAttribute("order", H5::PredType::STD_I64LE, H5::DataSpace(1, &n))
+        .write(H5::PredType::NATIVE_INT64, v.data());
+    h5::put_str_attr(g, "rule", rule);
+    h5::put_num_attr(g, "u_tolerance", H5::PredType::IEEE_F64LE, u_tolerance);
+  } catch (const H5::Exception& e) {
+    throw IoError(impl_->path + ": write failed: " + e.getDetailMsg());
+  }
+}
+
 void ResultsWriter::add_table(const std::string& name, const std::vector<std::string>& columns,
                               const std::vector<double>& values,
                               const std::vector<std::pair<std::string, std::string>>& attrs) {
@@ -564,6 +580,43 @@ std::vector<long> ResultsReader::trajectory_indices() const {
     throw InputError(impl_->path + ": /trajectories is damaged: " + h5::error_text(e));
   }
   return v;
+}
+
+std::vector<long> ResultsReader::trajectory_order() const {
+  std::vector<long> stored = trajectory_indices();
+  std::vector<long> order;
+  try {
+    if (stored.empty() || !impl_->file->openGroup("trajectories").attrExists("order")) return order;
+    const H5::Attribute a = impl_->file->openGroup("trajectories").openAttribute("order");
+    const hssize_t n = a.getSpace().getSimpleExtentNpoints();
+    if (a.getTypeClass() == H5T_INTEGER && n == static_cast<hssize_t>(stored.size())) {
+      std::vector<std::int64_t> v(static_cast<std::size_t>(n));
+      a.read(H5::PredType::NATIVE_INT64, v.data());
+      order.assign(v.begin(), v.end());
+    }
+  } catch (const H5::Exception& e) {
+    throw InputError(impl_->path + ": /trajectories is damaged: " + h5::error_text(e));
+  }
+  std::vector<long> a = order, b = stored;
+  std::sort(a.begin(), a.end());
+  std::sort(b.begin(), b.end());
+  if (a != b)
+    throw InputError(impl_->path +
+                     ": /trajectories attribute 'order' does not list exactly the stored runs "
+                     "(expected an int64 list of the run_K groups' indices)");
+  return order;
+}
+
+std::string ResultsReader::trajectory_rule() const {
+  try {
+    if (!impl_->file->nameExists("trajectories")) return {};
+    const H5::Group g = impl_->file->openGroup("trajectories");
+    return g.attrExists("rule") ? get_str_attr(g, "rule") : std::string();
+  } catch (const H5::Exception& e) {
+    throw InputError(impl_->path + ": /trajectories is damaged: " + h5::error_text(e));
+  } catch (const NotOurs& e) {
+    throw InputError(impl_->path + ": /trajectories attribute 'rule': " + e.what());
+  }
 }
 
 }  // namespace slipbench

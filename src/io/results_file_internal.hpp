@@ -35,6 +35,13 @@ class ResultsWriter {
   /// here: the reader refuses a file whose indices do not increase).
   void append(const unsigned char* rows, std::size_t n);
   void add_trajectory(long index, const Trajectory& traj, const RunFields& fields);
+  /// Records on /trajectories which runs it stores, worst first, and why
+  /// (docs/INTERFACE.md 4.4): the int64 attribute `order`, the string
+  /// `rule` (e.g. lemma1) and the float64 `u_tolerance` (the near-duplicate
+  /// distance). Call after add_trajectory of every run in `order`; nothing
+  /// is written if `order` is empty (no group then).
+  void set_stored_order(const std::vector<long>& order, const std::string& rule,
+                        double u_tolerance);
   /// Adds the dataset `name`: a table of float64 `columns` (`values` row
   /// after row), chunked with Fletcher-32 like /runs, with fixed-length
   /// string attributes `attrs` (a strategy's own output, e.g. /search).

@@ -182,13 +182,4 @@ std::string_view RowSchema::text_view(const unsigned char* row, int i) const {
   return std::string_view(p, strnlen(p, fd.size));
 }
 
-bool ranks_worse(const RunRank& a, const RunRank& b) {
-  if (a.ok != b.ok) return !a.ok;
-  if (!a.ok) return a.index < b.index;
-  const bool an = std::isnan(a.bound_ratio), bn = std::isnan(b.bound_ratio);
-  if (an != bn) return bn;
-  if (!an && a.bound_ratio != b.bound_ratio) return a.bound_ratio > b.bound_ratio;
-  return a.index < b.index;
-}
-
 }  // namespace slipbench

@@ -1,6 +1,6 @@
 // The row schema's internals (the public layout is
-// include/slipbench/io/row_schema.hpp): the widths of its string fields and
-// the ranking of runs by how badly they did.
+// include/slipbench/io/row_schema.hpp): the widths of its string fields
+// (the ranking of runs is io/run_ranking.hpp).
 #pragma once
 
 #include <cstddef>
@@ -18,16 +18,5 @@ namespace slipbench {
 /// refused when the study is read, never cut (RowSchema::pack).
 inline constexpr std::size_t kWordFieldBytes = 32;
 inline constexpr std::size_t kOutcomeFieldBytes = 24;
-
-/// The ranking of runs by how badly they did (docs/INTERFACE.md "Report": the
-/// report's worst runs and the study.trajectories stored).
-struct RunRank {
-  long index;
-  bool ok;             ///< outcome == "ok"
-  double bound_ratio;  ///< may be NaN
-};
-/// Strict weak order "a is worse than b": runs not ok first (by index), then
-/// ok runs by bound_ratio descending (NaN last), ties by lower index.
-bool ranks_worse(const RunRank& a, const RunRank& b);
 
 }  // namespace slipbench

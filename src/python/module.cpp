@@ -248,10 +248,12 @@ py::dict meta_dict(const ResultsReader& r) {
   // caller, which decides (read_runs and read_trajectory raise it,
   // slipbench.plot draws what does not need the trajectories).
   try {
-    meta["trajectories"] = r.trajectory_indices();
+    meta["trajectories"] = stored_runs_worst_first(r);  // worst first (INTERFACE.md 4.4)
+    meta["trajectories_rule"] = r.trajectory_rule();
     meta["trajectories_error"] = "";
   } catch (const InputError& e) {
     meta["trajectories"] = std::vector<long>{};
+    meta["trajectories_rule"] = "";
     meta["trajectories_error"] = e.what();
   }
   return meta;

@@ -185,6 +185,8 @@ void order_outcomes(Report& rep, const std::vector<std::string>& outcome_of_id) 
 void fill_strata(Report& rep, const std::vector<Run>& runs) {
   for (KeyColumn& k : rep.keys) classify(k);
   std::map<std::vector<int>, Stratum> strata;  // ordered by the sorted cells
+  std::vector<Outcome> outcome_of;             // display position → outcome
+  for (const std::string& n : rep.outcome_names) outcome_of.push_back(outcome_from_name(n));
   std::vector<int> cells(rep.keys.size());
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const Run& r = runs[i];
@@ -203,7 +205,9 @@ void fill_strata(Report& rep, const std::vector<Run>& runs) {
       if (!std::isnan(r.bound_ratio)) st.br.push_back(r.bound_ratio);
       if (!std::isnan(r.d_ult)) st.d_ult.push_back(r.d_ult);
     }
-    keep_worst(st.worst, {r.index, r.ok, r.bound_ratio});
+    // The rule that picks a sampled study's stored runs (lemma1_rank), so
+    // the "worst runs" a stratum names are the ones a reader finds stored.
+    keep_worst(st.worst, lemma1_rank(r.index, outcome_of[pos], r.bound_ratio, r.envelope_ratio));
   }
   for (auto& [c, st] : strata) rep.strata.push_back(std::move(st));
 }

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "io/row_schema_internal.hpp"
+#include "io/run_ranking.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/stats/statistics.hpp"

@@ -98,7 +98,7 @@ RunSummary drive(const Study& study, const RunOptions& run, Strategy& s) {
   }
   const std::optional<std::vector<long>> keep = s.keep();
   return engine.finish(
-      !stopped, [&](ResultsWriter& w) { s.extra(w); }, keep ? &*keep : nullptr);
+      !stopped, [&](ResultsWriter& w) { s.extra(w); }, keep ? &*keep : nullptr, s.stored_count());
 }
 
 }  // namespace slipbench

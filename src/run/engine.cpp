@@ -38,10 +38,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-bool worse(const RunRef& a, const RunRef& b) {
-  return ranks_worse({a.index, a.ok, a.bound_ratio}, {b.index, b.ok, b.bound_ratio});
-}
-
 std::string shard_text(const RunOptions& o) {
   return o.shard_n > 1 ? std::to_string(o.shard_i) + "/" + std::to_string(o.shard_n) : "";
 }
@@ -65,20 +61,14 @@ int worker_threads(int requested, std::vector<std::string>* warnings) {
   return requested;
 }
 
-void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RunRef> refs,
-                            int threads,
-                            const std::function<std::vector<double>(const RunRef&)>& u_of,
-                            long count) {
-  const long k =
-      std::min<long>(count >= 0 ? count : study.trajectories, static_cast<long>(refs.size()));
-  if (k <= 0) return;
-  std::partial_sort(refs.begin(), refs.begin() + k, refs.end(), worse);
-  std::vector<RunRef> pick(refs.begin(), refs.begin() + k);
-  std::sort(pick.begin(), pick.end(),
-            [](const RunRef& a, const RunRef& b) { return a.index < b.index; });
-  // In batches of the thread count: memory holds at most that many
-  // trajectories (each up to SimSpec::kMaxSamples rows), whatever
-  // study.trajectories is. Each is re-simulated from its point u.
+namespace {
+
+/// Re-simulates `pick` from their points u_of(run) and adds their
+/// trajectories, in batches of the thread count: memory holds at most that
+/// many trajectories (each up to SimSpec::kMaxSamples rows), whatever
+/// study.trajectories is.
+void simulate_into(ResultsWriter& w, const Study& study, const std::vector<RunRef>& pick,
+                   int threads, const std::function<std::vector<double>(const RunRef&)>& u_of) {
   tbb::task_arena arena(worker_threads(threads, nullptr));
   const std::size_t batch = static_cast<std::size_t>(arena.max_concurrency());
   for (std::size_t b = 0; b < pick.size(); b += batch) {
@@ -92,6 +82,38 @@ void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<Ru
     });
     for (std::size_t j = 0; j < n; ++j) w.add_trajectory(pick[b + j].index, trajs[j], fields[j]);
   }
+}
+
+void record_order(ResultsWriter& w, const std::vector<RunRef>& pick, const std::string& rule) {
+  std::vector<long> order;
+  for (const RunRef& r : pick) order.push_back(r.index);
+  w.set_stored_order(order, rule, kStoredRunTolerance);
+}
+
+}  // namespace
+
+void add_worst_trajectories(ResultsWriter& w, const Study& study, const std::vector<RunRef>& refs,
+                            int threads,
+                            const std::function<std::vector<double>(const RunRef&)>& u_of,
+                            const std::string& rule, long count) {
+  const long k = count >= 0 ? count : study.trajectories;
+  if (k <= 0 || refs.empty()) return;
+  std::vector<RunRank> ranks;
+  ranks.reserve(refs.size());
+  for (const RunRef& r : refs) ranks.push_back(r.rank);
+  const std::vector<std::size_t> chosen =
+      choose_stored(ranks, k, PointSpace(study), [&](std::size_t j) { return u_of(refs[j]); });
+  std::vector<RunRef> pick;
+  for (const std::size_t j : chosen) pick.push_back(refs[j]);
+  simulate_into(w, study, pick, threads, u_of);
+  record_order(w, pick, rule);
+}
+
+void add_named_trajectories(ResultsWriter& w, const Study& study, const std::vector<RunRef>& runs,
+                            int threads,
+                            const std::function<std::vector<double>(const RunRef&)>& u_of) {
+  simulate_into(w, study, runs, threads, u_of);
+  record_order(w, runs, "named");
 }
 
 namespace {
@@ -282,7 +304,7 @@ Engine::Engine(const Study& study, const RunOptions& opt, const std::string& str
     m.schema = RowSchema::with_columns(extra);
   }
   m.rs = m.schema.row_size();
-  m.f_br = m.schema.find("bound_ratio");
+  m.rule = rank_rule_for(strategy, m.schema);
   m.f_u0 = static_cast<int>(RowSchema::standard().fields().size());
   m.of_shard = planned > opt.shard_i ? (planned - opt.shard_i + opt.shard_n - 1) / opt.shard_n : 0;
 
@@ -336,7 +358,7 @@ std::vector<RunRef> Engine::Impl::journal_refs() {
     if (!jw->read_record(seq, idx, row.data()))
       throw IoError(journal + ": cannot read back journal record " + std::to_string(seq));
     if (mine(idx))
-      refs.push_back({idx, seq, schema.ok(row.data()), schema.number(row.data(), f_br)});
+      refs.push_back({idx, seq, schema.ok(row.data()), rank_key(rule, schema, row.data())});
   }
   std::sort(refs.begin(), refs.end(), [](const RunRef& a, const RunRef& b) {
     return a.index != b.index ? a.index < b.index : a.pos < b.pos;
@@ -373,14 +395,18 @@ long Engine::Impl::write_results(const std::vector<RunRef>& refs, bool complete,
   }
   w.append(block.data(), block.size() / rs);
   if (complete && keep) {
-    // The runs the strategy names, ranked first in the order given.
+    // The runs the strategy names, in the order given.
     std::vector<RunRef> chosen;
-    for (const RunRef& r : refs)
-      if (std::find(keep->begin(), keep->end(), r.index) != keep->end()) chosen.push_back(r);
-    for (RunRef& r : chosen) r.ok = false;  // ranks_worse orders runs that are not ok by index
-    add_worst(w, chosen, static_cast<long>(chosen.size()));
+    for (const long k : *keep) {
+      const auto it = std::lower_bound(refs.begin(), refs.end(), k,
+                                       [](const RunRef& r, long i) { return r.index < i; });
+      if (it != refs.end() && it->index == k &&
+          std::none_of(chosen.begin(), chosen.end(), [&](const RunRef& c) { return c.index == k; }))
+        chosen.push_back(*it);
+    }
+    add_named_trajectories(w, study, chosen, opt.threads, journal_u());
   } else if (complete) {
-    add_worst(w, refs);
+    add_worst_trajectories(w, study, refs, opt.threads, journal_u(), rule.name(), stored_count);
   }
   if (extra) extra(w);
   w.commit();
@@ -388,8 +414,9 @@ long Engine::Impl::write_results(const std::vector<RunRef>& refs, bool complete,
 }
 
 RunSummary Engine::finish(bool complete, const std::function<void(ResultsWriter&)>& extra,
-                          const std::vector<long>* keep) {
+                          const std::vector<long>* keep, long stored) {
   Impl& m = *impl_;
+  m.stored_count = stored;
   m.end_progress();
   RunSummary sum;
   sum.planned = m.of_shard;

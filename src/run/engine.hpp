@@ -40,6 +40,7 @@
 #include <vector>
 
 #include "io/results_file_internal.hpp"
+#include "run/stored_runs.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/run/engine_types.hpp"
 #include "slipbench/run/strategy.hpp"
@@ -58,22 +59,31 @@ RunFields evaluate_fields(const Study& study, long index, const std::vector<doub
 void evaluate_row(const Study& study, long index, const std::vector<double>& u,
                   const RowSchema& schema, unsigned char* row);
 
-/// A run as the worst-run ranking sees it; `pos` locates its row (a journal
-/// record, a table row) for the caller.
+/// A run as the stored-run choice sees it; `pos` locates its row (a journal
+/// record, a table row) for the caller, `rank` is its place in the file's
+/// rule (rank_key of its row, run/stored_runs.hpp).
 struct RunRef {
   long index;
   long pos;
   bool ok;
-  double bound_ratio;
+  RunRank rank;
 };
 
-/// Adds the `count` (−1: study.trajectories) worst runs of `refs`
-/// (ranks_worse) to `w`, re-simulated from their points u_of(run) on
-/// `threads` threads (0: all cores), in index order.
-void add_worst_trajectories(ResultsWriter& w, const Study& study, std::vector<RunRef> refs,
+/// Adds the `count` (−1: study.trajectories) runs of `refs` that the file's
+/// rule ranks first, never two near-duplicates (choose_stored,
+/// run/stored_runs.hpp), to `w`, re-simulated from their points u_of(run) on
+/// `threads` threads (0: all cores), and records their order (worst first)
+/// and `rule` on /trajectories (ResultsWriter::set_stored_order).
+void add_worst_trajectories(ResultsWriter& w, const Study& study, const std::vector<RunRef>& refs,
                             int threads,
                             const std::function<std::vector<double>(const RunRef&)>& u_of,
-                            long count = -1);
+                            const std::string& rule, long count = -1);
+
+/// Adds the trajectories of `runs` (a strategy's own choice, Strategy::keep)
+/// in the order given, with the rule "named".
+void add_named_trajectories(ResultsWriter& w, const Study& study, const std::vector<RunRef>& runs,
+                            int threads,
+                            const std::function<std::vector<double>(const RunRef&)>& u_of);
 
 /// True if the file's runs were computed before the key sim.jacobian existed
 /// (no such field, or its first row leaves it empty): with the
@@ -147,12 +157,14 @@ class Engine {
   void set_status(std::string status);
 
   /// Writes the results file: the journal's rows sorted by index, `complete`
-  /// as given, the worst runs' trajectories if complete (or, if `keep` is
-  /// given, those of the runs it lists), then `extra` (the strategy's own
-  /// datasets), and renames it into place. Returns the summary. Throws
-  /// IoError (the journal kept, the message says so).
+  /// as given, if complete the trajectories of the `stored` (−1:
+  /// study.trajectories) runs the file's rule ranks first
+  /// (add_worst_trajectories) or, if `keep` is given, of the runs it lists,
+  /// then `extra` (the strategy's own datasets), and renames it into place.
+  /// Returns the summary. Throws IoError (the journal kept, the message
+  /// says so).
   RunSummary finish(bool complete, const std::function<void(ResultsWriter&)>& extra = nullptr,
-                    const std::vector<long>* keep = nullptr);
+                    const std::vector<long>* keep = nullptr, long stored = -1);
 
  private:
   struct Impl;

@@ -26,7 +26,11 @@ struct Engine::Impl {
   RowSchema schema;
   std::size_t rs = 0;
   long planned = 0, of_shard = 0;
-  int f_br = -1, f_u0 = -1;
+  int f_u0 = -1;
+  /// The file's rule for its stored runs (rank_rule_for of the strategy),
+  /// and how many it stores (-1: study.trajectories; Engine::finish).
+  RankRule rule;
+  long stored_count = -1;
   std::unique_ptr<JournalWriter> jw;
   // The writer thread appends while workers read stored rows (resume): one
   // journal call at a time (JournalWriter is not thread-safe).
@@ -139,17 +143,15 @@ struct Engine::Impl {
   /// Rethrows the first error of the pass, saying where the runs done are.
   void rethrow(Pass& p);
 
-  void add_worst(ResultsWriter& w, const std::vector<RunRef>& refs, long count = -1) {
-    std::vector<unsigned char> row(rs);
-    add_worst_trajectories(
-        w, study, refs, opt.threads,
-        [&](const RunRef& r) {
-          long idx = 0;
-          if (!jw->read_record(r.pos, idx, row.data()))
-            throw IoError(journal + ": cannot read back journal record " + std::to_string(r.pos));
-          return u_of(row.data());
-        },
-        count);
+  /// A stored run's point: its journal record's u.<key> columns.
+  std::function<std::vector<double>(const RunRef&)> journal_u() {
+    return [this](const RunRef& r) {
+      std::vector<unsigned char> row(rs);
+      long idx = 0;
+      if (!jw->read_record(r.pos, idx, row.data()))
+        throw IoError(journal + ": cannot read back journal record " + std::to_string(r.pos));
+      return u_of(row.data());
+    };
   }
 };
 

@@ -90,14 +90,6 @@ struct Tracker {
 
 }  // namespace
 
-bool lemma1_requirements_held(const RowSchema& s, const unsigned char* row) {
-  static const int f_a1 = RowSchema::standard().find("assumption1_held");
-  static const int f_a4 = RowSchema::standard().find("assumption4_held");
-  static const int f_sat = RowSchema::standard().find("sat_fraction");
-  return s.ok(row) && s.number(row, f_a1) == 1 && s.number(row, f_a4) == 1 &&
-         s.number(row, f_sat) == 0;
-}
-
 std::string falsify_strategy(const FalsifyOptions& o) {
   std::ostringstream os;
   os << "falsify method=" << o.method << " objective=" << o.objective
@@ -262,18 +254,9 @@ class FalsifyStrategy final : public Strategy {
     ++batch_no_;
   }
 
-  std::optional<std::vector<long>> keep() const override {
-    // The best runs' trajectories (at least three), in value order.
-    std::vector<std::pair<double, long>> ranked;
-    for (const SearchRow& r : track_.table)
-      if (r.held == 1 && !std::isnan(r.value))
-        ranked.push_back({o_.minimize ? r.value : -r.value, static_cast<long>(r.evaluation)});
-    std::sort(ranked.begin(), ranked.end());
-    std::vector<long> keep;
-    const std::size_t want = static_cast<std::size_t>(std::max<long>(3, study_.trajectories));
-    for (std::size_t j = 0; j < ranked.size() && j < want; ++j) keep.push_back(ranked[j].second);
-    return keep;
-  }
+  // The best runs by the objective (the file's rule "objective"), at least
+  // three, never two near-duplicates (run/stored_runs.hpp).
+  long stored_count() const override { return std::max<long>(3, study_.trajectories); }
 
   void extra(ResultsWriter& w) const override {
     std::vector<double> flat;

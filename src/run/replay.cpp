@@ -154,7 +154,8 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
   const Study study = study_of_shards(in, shards);
   const ResultsMeta& m0 = in[0]->meta();
   const RowSchema schema = in[0]->schema();
-  const int f_br = schema.find("bound_ratio");
+  // The shards' rule (the same strategy text in every shard: study_of_shards).
+  const RankRule rule = rank_rule_for(m0.strategy, schema);
   const std::size_t rs = schema.row_size();
   // k-way merge of the sorted shard tables, block by block.
   std::vector<ShardCursor> cur;
@@ -190,7 +191,7 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
       throw InputError("merge: run " + std::to_string(bi) + " appears in more than one shard");
     last = bi;
     const unsigned char* row = cur[best].row();
-    refs.push_back({bi, 0, schema.ok(row), schema.number(row, f_br)});
+    refs.push_back({bi, 0, schema.ok(row), rank_key(rule, schema, row)});
     block.insert(block.end(), row, row + rs);
     cur[best].next();
     if (block.size() >= 256 * rs) {
@@ -201,8 +202,9 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
   w.append(block.data(), block.size() / rs);
   // Shards of a sampled study: run i was made at the sampler's point.
   if (meta.complete)
-    add_worst_trajectories(w, study, refs, 0,
-                           [&](const RunRef& r) { return sampler_point(study, r.index); });
+    add_worst_trajectories(
+        w, study, refs, 0, [&](const RunRef& r) { return sampler_point(study, r.index); },
+        rule.name());
   w.commit();
   return static_cast<long>(refs.size());
 }

@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <sstream>
 
-#include "io/row_schema_internal.hpp"
+#include "run/stored_runs.hpp"
 #include "util/text.hpp"
 
 namespace slipbench {
@@ -62,30 +62,22 @@ std::string falsify_json(const FalsifySummary& f) {
 
 std::vector<long> rank_runs(const ResultsReader& r, const std::vector<long>& runs) {
   const RowSchema& s = r.schema();
-  FalsifyOptions fo;
-  const bool search = parse_falsify_strategy(r.meta().strategy, fo) && s.find(fo.objective) >= 0;
-  const int f_obj = search ? s.find(fo.objective) : -1, f_br = s.find("bound_ratio");
-  struct Ranked {
-    long index;
-    bool ok;
-    double value;  // the objective (search) or bound_ratio
-  };
-  std::vector<Ranked> v;
+  const RankRule rule = rank_rule_for(r.meta().strategy, s);
+  std::vector<RunRank> v;
   r.for_each_row([&](const unsigned char* row, long) {
     const long k = s.index(row);
-    if (std::find(runs.begin(), runs.end(), k) != runs.end())
-      v.push_back({k, s.ok(row), s.number(row, search ? f_obj : f_br)});
+    if (std::find(runs.begin(), runs.end(), k) != runs.end()) v.push_back(rank_key(rule, s, row));
   });
-  const double sign = fo.minimize ? 1.0 : -1.0;
-  std::sort(v.begin(), v.end(), [&](const Ranked& a, const Ranked& b) {
-    if (!search) return ranks_worse({a.index, a.ok, a.value}, {b.index, b.ok, b.value});
-    if (std::isnan(a.value) != std::isnan(b.value)) return std::isnan(b.value);
-    if (!std::isnan(a.value) && a.value != b.value) return sign * a.value < sign * b.value;
-    return a.index < b.index;
-  });
+  std::sort(v.begin(), v.end(), ranks_worse);
   std::vector<long> out;
-  for (const Ranked& x : v) out.push_back(x.index);
+  for (const RunRank& x : v) out.push_back(x.index);
   return out;
+}
+
+std::vector<long> stored_runs_worst_first(const ResultsReader& r) {
+  std::vector<long> order = r.trajectory_order();
+  if (order.empty()) order = rank_runs(r, r.trajectory_indices());
+  return order;
 }
 
 ReportOptions report_options_for(const ResultsReader& r, bool json) {

@@ -33,12 +33,18 @@ std::string estimate_words(const EstimateResult& r);
 std::string estimate_json(const EstimateResult& r, const RunSummary& sum, const std::string& out);
 
 /// `runs` (e.g. the file's stored trajectories) in the order the file's
-/// strategy ranks them, most important first: a falsification's by its
-/// objective in its direction (the search keeps its best runs), NaN last,
-/// ties by index; any other file's worst first as the runner ranks them
-/// (ranks_worse: not ok first by index, then bound_ratio descending, NaN
-/// last). Runs the file has no row for are left out. Reads /runs.
+/// rule ranks them, worst (most important) first: rank_rule_for its
+/// strategy (run/stored_runs.hpp; docs/INTERFACE.md 4.4): a falsification's
+/// by its objective in its direction, an estimate's by its event's metric,
+/// any other file's by Lemma 1 (ok runs outside the ball or envelope, then
+/// runs not ok by outcome, then the other ok runs). Runs the file has no row
+/// for are left out. Reads /runs.
 std::vector<long> rank_runs(const ResultsReader& r, const std::vector<long>& runs);
+
+/// The file's stored trajectories worst first: the order it records
+/// (ResultsReader::trajectory_order), or for a file written before that,
+/// rank_runs of them.
+std::vector<long> stored_runs_worst_first(const ResultsReader& r);
 
 /// Report options for the results file `r`: a falsification's result first
 /// (preface line and JSON member); plain options for other strategies.

@@ -21,6 +21,7 @@
 
 #include "io/results_file_internal.hpp"
 #include "io/row_schema_internal.hpp"
+#include "io/run_ranking.hpp"
 #include "slipbench/io/results_file.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/scenario.hpp"
@@ -217,15 +218,27 @@ TEST(Quantile, Type7) {
   EXPECT_THROW(quantile(x, 1.5), std::invalid_argument);
 }
 
-TEST(Ranking, NotOkFirstByIndexThenRatioDescending) {
-  std::vector<RunRank> v = {{0, true, 0.5},  {1, true, kNaN}, {2, false, kNaN}, {3, true, 2.0},
-                            {4, false, 9.0}, {5, true, 2.0},  {6, false, 1.0}};
+TEST(Ranking, Lemma1OutsideFirstThenFailuresBySeverityThenInside) {
+  const Outcome ok = Outcome::kOk;
+  // index, outcome, bound_ratio, envelope_ratio
+  std::vector<RunRank> v = {
+      lemma1_rank(0, ok, 0.5, 0.9),                      // inside
+      lemma1_rank(1, ok, kNaN, 0.8),                     // outside (NaN ratio), env 0.8
+      lemma1_rank(2, Outcome::kChattering, kNaN, kNaN),  // failed
+      lemma1_rank(3, ok, 2.0, 3.0),                      // outside, env 3
+      lemma1_rank(4, Outcome::kLeftTube, 9.0, 9.0),      // failed, most severe
+      lemma1_rank(5, ok, 0.9, 1.5),                      // outside the envelope only
+      lemma1_rank(6, Outcome::kChattering, 1.0, 1.0),    // failed, same outcome as 2
+      lemma1_rank(7, ok, 0.95, kNaN),                    // inside (NaN envelope is not outside)
+      lemma1_rank(8, Outcome::kInvalidScenario, kNaN, kNaN),  // least severe
+      lemma1_rank(9, ok, 3.0, kNaN),                          // outside, envelope unknown
+  };
   std::sort(v.begin(), v.end(), ranks_worse);
   std::vector<long> order;
   for (const RunRank& r : v) order.push_back(r.index);
-  // Not ok by index (2, 4, 6, whatever their ratio), then 2.0 (tie: 3 before 5),
-  // 0.5, and the ok run without a ratio last.
-  EXPECT_EQ(order, (std::vector<long>{2, 4, 6, 3, 5, 0, 1}));
+  // Outside by envelope_ratio (3, 1.5, 0.8, then NaN), then left_tube,
+  // chattering by index, invalid_scenario, then inside by bound_ratio.
+  EXPECT_EQ(order, (std::vector<long>{3, 5, 1, 9, 4, 2, 6, 8, 7, 0}));
 }
 
 TEST(Report, DefaultStrataJson) {

@@ -111,6 +111,15 @@ class ResultsReader {
   /// Throws InputError if the group is there but cannot be listed ("FILE:
   /// /trajectories is damaged: ...") or holds a group not named run_<index>.
   std::vector<long> trajectory_indices() const;
+  /// The stored trajectories worst first, as the file records them (the
+  /// /trajectories attribute `order`, docs/INTERFACE.md 4.4); empty for a
+  /// file written before the attribute (rank_runs, run/summary_text.hpp,
+  /// ranks those). Throws InputError as trajectory_indices, and if `order`
+  /// is not an int64 list of exactly the stored runs.
+  std::vector<long> trajectory_order() const;
+  /// The rule `order` follows (the attribute `rule`: lemma1, objective,
+  /// event, named); empty for a file written before it.
+  std::string trajectory_rule() const;
 
  private:
   struct Impl;

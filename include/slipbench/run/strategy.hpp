@@ -97,9 +97,14 @@ class Strategy {
   /// (which an adaptive strategy only bounds), e.g. "stratum 2/4, level 3".
   virtual std::string status() const { return {}; }
 
-  /// The runs whose trajectories the file keeps, first the most important;
-  /// none: the study's `trajectories` worst runs (ranks_worse).
+  /// The runs whose trajectories the file keeps, first the most important
+  /// (stored with the rule "named", in this order); none: the file's rule
+  /// chooses (docs/INTERFACE.md 4.4: the best-ranked runs by the strategy's
+  /// question, never two within the near-duplicate tolerance).
   virtual std::optional<std::vector<long>> keep() const { return std::nullopt; }
+  /// How many runs the rule stores when keep() names none; −1: the study's
+  /// `trajectories`.
+  virtual long stored_count() const { return -1; }
   /// Writes the strategy's own datasets (e.g. falsify's /search).
   virtual void extra(ResultsWriter& w) const { (void)w; }
 
