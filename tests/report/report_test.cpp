@@ -293,7 +293,9 @@ TEST(Report, DefaultStrataJson) {
   //   p50: h = 3 → 0.9;  p95: h = 5.7 → 1.2 + 0.7·0.3 = 1.41;
   //   p99: h = 5.94 → 1.2 + 0.94·0.3 = 1.482;  max 1.5.
   // d_ult 0.01 0.02 0.02 0.03 0.04 0.05 0.06: p95 → 0.05 + 0.7·0.01 = 0.057.
-  // A1 held among ok: all but 3 → 6/7. Worst: 5 (left_tube), 7 (1.5), 2 (1.2).
+  // A1 held among ok: all but 3 → 6/7. Worst (lemma1_rank; no envelope_ratio
+  // here, so NaN): the ok runs outside the ball by bound_ratio, 7 (1.5) and
+  // 2 (1.2), then 5 (left_tube).
   EXPECT_EQ(num(A, "runs"), 8);
   EXPECT_EQ(num(at(A, "outcomes"), "ok"), 7);
   EXPECT_EQ(num(at(A, "outcomes"), "left_tube"), 1);
@@ -308,13 +310,14 @@ TEST(Report, DefaultStrataJson) {
   EXPECT_NEAR(num(at(A, "bound_ratio"), "max"), 1.5, 1e-12);
   EXPECT_NEAR(num(A, "d_ult_p95"), 0.057, 1e-12);
   EXPECT_DOUBLE_EQ(num(A, "assumption1_held_fraction"), 6.0 / 7);
-  EXPECT_EQ(list(A, "worst"), (std::vector<std::string>{"5", "7", "2"}));
+  EXPECT_EQ(list(A, "worst"), (std::vector<std::string>{"7", "2", "5"}));
 
   // C: ok 8,9,11,12 (4); inside 0.2, 0.8, 0.8 → 3/4; CI hi = 0.975^(1/4) (k = n−1).
   // Sorted 0.2 0.8 0.8 2.0 (h = 3p): p50: h = 1.5 → 0.8; p95: h = 2.85 →
   //   0.8 + 0.85·1.2 = 1.82; p99: h = 2.97 → 0.8 + 0.97·1.2 = 1.964; max 2.0.
   // d_ult 0.1 0.2 0.3 0.4: p95 → 0.3 + 0.85·0.1 = 0.385. A1: 8, 9, 11 → 3/4.
-  // Worst: not ok by index, 10 (NaN) before 13 (ratio 5.0), then 12 (2.0).
+  // Worst: 12 (ok, outside: 2.0), then not ok by severity, 10 (diverged)
+  // before 13 (nonfinite).
   EXPECT_EQ(num(C, "runs"), 6);
   EXPECT_EQ(num(C, "inside"), 3);
   EXPECT_DOUBLE_EQ(num(C, "inside_fraction"), 0.75);
@@ -325,12 +328,13 @@ TEST(Report, DefaultStrataJson) {
   EXPECT_NEAR(num(at(C, "bound_ratio"), "max"), 2.0, 1e-12);
   EXPECT_NEAR(num(C, "d_ult_p95"), 0.385, 1e-12);
   EXPECT_DOUBLE_EQ(num(C, "assumption1_held_fraction"), 0.75);
-  EXPECT_EQ(list(C, "worst"), (std::vector<std::string>{"10", "13", "12"}));
+  EXPECT_EQ(list(C, "worst"), (std::vector<std::string>{"12", "10", "13"}));
 
   // B: ok 14,15,16,18,19 (5); inside 0.6, 0.4 → 2/5 (19's NaN is not inside).
   // Ratios without NaN 0.4 0.6 1.1 1.1: p50: h = 1.5 → 0.6 + 0.5·0.5 = 0.85;
   //   p95, p99, max: 1.1. d_ult 0.01 0.05 0.07 0.09: p95 → 0.07 + 0.85·0.02 = 0.087.
-  // A1: 5/5. Worst: 17 (not ok), then the tie 1.1 → 15 before 16.
+  // A1: 5/5. Worst: the ok runs outside, the tie 1.1 → 15 before 16, then
+  // 19 (NaN bound_ratio: outside, unknown how far); 17 (not ok) after them.
   EXPECT_EQ(num(B, "runs"), 6);
   EXPECT_EQ(num(B, "ok"), 5);
   EXPECT_EQ(num(B, "inside"), 2);
@@ -340,7 +344,7 @@ TEST(Report, DefaultStrataJson) {
   EXPECT_NEAR(num(at(B, "bound_ratio"), "max"), 1.1, 1e-12);
   EXPECT_NEAR(num(B, "d_ult_p95"), 0.087, 1e-12);
   EXPECT_DOUBLE_EQ(num(B, "assumption1_held_fraction"), 1.0);
-  EXPECT_EQ(list(B, "worst"), (std::vector<std::string>{"17", "15", "16"}));
+  EXPECT_EQ(list(B, "worst"), (std::vector<std::string>{"15", "16", "19"}));
 }
 
 TEST(Report, CustomKeys) {
@@ -357,13 +361,13 @@ TEST(Report, CustomKeys) {
   EXPECT_EQ(at(at(R, "key"), "contact.eps").data(), "1e-06");
   // 12 runs, ok 4 + 5 = 9, inside 3 + 2 = 5. Ratios 0.2 0.4 0.6 0.8 0.8 1.1 1.1 2.0
   // (m = 8, h = 7p): p50: h = 3.5 → 0.8; p95: h = 6.65 → 1.1 + 0.65·0.9 = 1.685.
-  // Worst: the three not ok, by index: 10, 13, 17.
+  // Worst: the ok runs outside, 12 (2.0), then 15 and 16 (1.1, by index).
   EXPECT_EQ(num(R, "runs"), 12);
   EXPECT_EQ(num(R, "ok"), 9);
   EXPECT_EQ(num(R, "inside"), 5);
   EXPECT_NEAR(num(at(R, "bound_ratio"), "p50"), 0.8, 1e-12);
   EXPECT_NEAR(num(at(R, "bound_ratio"), "p95"), 1.685, 1e-12);
-  EXPECT_EQ(list(R, "worst"), (std::vector<std::string>{"10", "13", "17"}));
+  EXPECT_EQ(list(R, "worst"), (std::vector<std::string>{"12", "15", "16"}));
 
   // A numeric field with two values: one stratum each ("0" before "1").
   // Not held: 3, 10, 12, 17 → 4 runs; held: 16.
@@ -459,7 +463,7 @@ TEST(Report, TextOutput) {
   // Every stratum fails here (A: 2 out of the ball, C: 1, B: 3 with the NaN
   // one), so the compact table has all three.
   EXPECT_NE(s.find("[0.035, 0.04]"), std::string::npos);
-  EXPECT_NE(s.find("5, 7, 2"), std::string::npos);  // A's worst runs
+  EXPECT_NE(s.find("7, 2, 5"), std::string::npos);  // A's worst runs
   for (const std::string& line : l) EXPECT_LE(line.size(), 100u) << line;
 }
 
