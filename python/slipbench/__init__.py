@@ -398,7 +398,9 @@ def read_runs(path):
     run in index order: numbers as float64 or int64, flags as bool, texts as
     str, ``outcome``, ``path.kind`` and ``contact.model`` categorical (every possible value a
     category, so counts show zeros). ``df.attrs["slipbench"]`` holds the
-    file's metadata (study text, seed, strategy, stored trajectories, ...).
+    file's metadata (study text, seed, strategy, ``trajectories``: the
+    stored runs worst first by the file's rule, docs/INTERFACE.md 4.4, and
+    ``trajectories_rule``, ...).
     A file that is not a slipbench results file, or is damaged (its
     /trajectories group included), raises ValueError; a missing one OSError."""
     df = _runs_frame(path)

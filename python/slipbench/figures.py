@@ -240,10 +240,11 @@ def outcome_bars(rep: dict) -> Drawn:
 
 
 def worst_order(df: pd.DataFrame, runs: Sequence[int]) -> List[int]:
-    """`runs` sorted as the runner ranks the worst (ranks_worse: runs not ok
-    first by index, then ok runs by bound_ratio descending, NaN last), by
-    the C++ rule itself (slipbench._core.rank_runs). (The file lists its
-    stored trajectories in HDF5 name order, run_10 before run_3.)"""
+    """`runs` sorted worst first by the file's rule (docs/INTERFACE.md 4.4:
+    for a sampled study ok runs outside the ball or envelope, then runs not
+    ok by outcome, then the rest), by the C++ rule itself
+    (slipbench._core.rank_runs): the order the file records for its stored
+    runs."""
     return [int(k) for k in _core.rank_runs(_path_of(df, "worst_order"), [int(k) for k in runs])]
 
 
