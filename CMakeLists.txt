@@ -83,6 +83,7 @@ add_library(slipbench_core
   src/sim/record.cpp
   src/io/trajectory_file.cpp
   src/io/row_schema.cpp
+  src/io/run_ranking.cpp
   src/io/results_file.cpp
   src/io/journal.cpp
   src/util/file_safety.cpp
@@ -105,6 +106,7 @@ add_library(slipbench_core
   src/run/falsify.cpp
   src/run/estimate.cpp
   src/run/summary_text.cpp
+  src/run/stored_runs.cpp
   src/search/cmaes.cpp
   src/search/subset.cpp
 )
@@ -270,6 +272,9 @@ slipbench_test(falsify_test tests/run/falsify_test.cpp)
 add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(estimate_test tests/run/estimate_test.cpp)
+slipbench_test(stored_runs_test tests/run/stored_runs_test.cpp)
+add_dependencies(stored_runs_test slipbench)
+target_compile_definitions(stored_runs_test PRIVATE SLIPBENCH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(estimate_test slipbench)
 slipbench_test(hardening3_test tests/run/hardening3_test.cpp)
 add_dependencies(hardening3_test slipbench)

@@ -485,7 +485,9 @@ def read_runs(path):
     str, ``outcome``, ``path.kind``, ``contact.model``, ``controller.law``,
     ``path_smoothness`` and ``sim.integrator`` categorical (every possible value a
     category, so counts show zeros). ``df.attrs["slipbench"]`` holds the
-    file's metadata (study text, seed, strategy, stored trajectories, ...).
+    file's metadata (study text, seed, strategy, ``trajectories``: the
+    stored runs worst first by the file's rule, docs/INTERFACE.md 4.4, and
+    ``trajectories_rule``, ...).
     A file that is not a slipbench results file, or is damaged (its
     /trajectories group included), raises ValueError; a missing one OSError."""
     df = _runs_frame(path)
