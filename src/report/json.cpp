@@ -19,6 +19,17 @@ std::string json_num(double x) {
 
 namespace {
 
+// "[lo, hi]" (appended piece by piece: a chain of + here makes GCC 12 warn
+// falsely, -Wrestrict).
+std::string json_pair(double lo, double hi) {
+  std::string s = "[";
+  s += json_num(lo);
+  s += ", ";
+  s += json_num(hi);
+  s += "]";
+  return s;
+}
+
 std::string json_outcomes(const Report& rep, const std::vector<long>& counts) {
   std::string o = "{";
   for (std::size_t i = 0; i < rep.outcome_names.size(); ++i)
@@ -38,7 +49,7 @@ void write_json_head(std::ostream& os, const Report& rep, const ResultsMeta& met
                            ? static_cast<double>(rep.fillet_k) / static_cast<double>(rep.fillet_n)
                            : kNaN;
   auto ci = [&](const ClopperPearson& c) {
-    return rep.sample ? "[" + json_num(c.lo) + ", " + json_num(c.hi) + "]" : std::string("null");
+    return rep.sample ? json_pair(c.lo, c.hi) : std::string("null");
   };
   const ClopperPearson fci = clopper_pearson(rep.fillet_k, rep.fillet_n);
   os << "{\"runs\": " << rep.total << ", \"runs_planned\": " << meta.runs_planned
@@ -69,9 +80,7 @@ void write_json_stratum(std::ostream& os, const Report& rep, const Stratum& st) 
   os << "}, \"runs\": " << st.runs << ", \"outcomes\": " << json_outcomes(rep, st.outcomes)
      << ", \"ok\": " << st.ok << ", \"inside\": " << st.inside
      << ", \"inside_fraction\": " << json_num(rep.sample ? f.inside_frac : kNaN)
-     << ", \"inside_ci\": "
-     << (rep.sample ? "[" + json_num(f.ci.lo) + ", " + json_num(f.ci.hi) + "]"
-                    : std::string("null"))
+     << ", \"inside_ci\": " << (rep.sample ? json_pair(f.ci.lo, f.ci.hi) : std::string("null"))
      << ", \"bound_ratio\": {\"p50\": " << json_num(f.p50) << ", \"p95\": " << json_num(f.p95)
      << ", \"p99\": " << json_num(f.p99) << ", \"max\": " << json_num(f.max)
      << "}, \"d_ult_p95\": " << json_num(f.d_ult_p95)
