@@ -299,6 +299,10 @@ if(SLIPBENCH_PYTHON)
   # docs/INTERFACE.md's tables and docs/MODEL.md's outcomes against the code (issue 15).
   add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/docs_test.py ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
   set_tests_properties(docs PROPERTIES LABELS unit ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
+  # examples/robustness.ipynb executed headless, every cell (issue 24).
+  add_test(NAME notebook COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/notebook_test.py ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+  set_tests_properties(notebook PROPERTIES LABELS "slow;python"
+    ENVIRONMENT "PYTHONPATH=${SLIPBENCH_PYTHON_DIR}")
   # The folders as layers, no include cycle between them (issue 23).
   add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/layering_test.py ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(layering PROPERTIES LABELS unit)

@@ -8,7 +8,7 @@ pkgs=(cmake g++ make ninja-build pkg-config
       libhdf5-dev hdf5-tools libsundials-dev libgtest-dev libbenchmark-dev
       python3 python3-h5py python3-numpy python3-matplotlib python3-pandas
       libpagmo-dev python3-openturns pybind11-dev python3-dev python3-pytest clang-format
-      chromium)
+      chromium python3-nbclient python3-nbformat python3-ipykernel)
 missing=()
 for p in "${pkgs[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

@@ -62,6 +62,7 @@ __version__ = _core.version
 __all__ = [
     "Trajectory",
     "simulate",
+    "replay",
     "run",
     "falsify",
     "estimate",
@@ -291,6 +292,8 @@ class Trajectory:
     def __init__(self, columns, record, study, path_source=None):
         self.columns: Dict[str, np.ndarray] = {c: np.asarray(columns[c]) for c in _COLUMNS}
         self.record: Dict[str, Any] = _typed_record(record)
+        # slipbench.replay sets it: {stored, differing, identical, outcome}.
+        self.replay: Optional[Dict[str, Any]] = None
         self.study: str = study
         self._path_source = path_source
 
@@ -477,6 +480,24 @@ _CATEGORIES = {"outcome": list(_core.outcome_names()), "path.kind": list(_core.p
                "controller.law": list(_core.law_names()),
                "path_smoothness": list(_core.path_smoothness_names()),
                "sim.integrator": list(_core.integrator_names())}
+
+
+def replay(results, run: int, out, force: bool = False) -> Trajectory:
+    """Run `run` of a results file made again, bit for bit (``slipbench
+    replay``), into the trajectory file `out`; returns its Trajectory.
+    ``traj.replay`` says how it compares with the stored row: ``stored``
+    (the file holds the run's row), ``differing`` (the fields, timing
+    excluded, that differ: empty when reproduced) and ``identical``. An
+    existing `out` is replaced only with force=True. Releases the GIL while
+    it simulates. Raises ValueError for bad input (a run the study does not
+    have, a file that is not ours), OSError for I/O."""
+    src, dst = _path(results), _path(out)
+    k = _integer(run, "run", "expected a run index, an integer")
+    r = _core.replay(src, k, dst, bool(force))
+    traj = read_trajectory(dst)
+    r["identical"] = bool(r["stored"] and not r["differing"])
+    traj.replay = r
+    return traj
 
 
 def read_runs(path):

@@ -61,6 +61,20 @@ class Drawn:
     skipped: str = ""
     data: Dict[str, object] = dataclasses.field(default_factory=dict)
 
+    def png(self, dpi: int = 100) -> Optional[bytes]:
+        """The figure as PNG bytes (None if it was not drawn)."""
+        if self.fig is None:
+            return None
+        import io
+
+        buf = io.BytesIO()
+        self.fig.savefig(buf, format="png", dpi=dpi)
+        return buf.getvalue()
+
+    def _repr_png_(self) -> Optional[bytes]:
+        # A notebook shows a Drawn as its image (no pyplot, no %matplotlib).
+        return self.png()
+
 
 def _figure(w: float, h: float) -> Figure:
     fig = Figure(figsize=(w, h), dpi=100, layout="constrained")

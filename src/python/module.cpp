@@ -260,6 +260,22 @@ py::tuple simulate_py(const std::string& study, bool is_path,
                         f.canonical_text());
 }
 
+/// `slipbench replay`: run k of `results` again into the trajectory file
+/// `out`, compared with its stored row (replay.hpp); the GIL is released
+/// while it simulates.
+py::dict replay_py(const std::string& results, long k, const std::string& out, bool force) {
+  ReplayResult rr;
+  {
+    py::gil_scoped_release nogil;
+    rr = replay_run(results, k, out, force);
+  }
+  py::dict d;
+  d["outcome"] = std::string(outcome_name(rr.outcome));
+  d["stored"] = rr.stored;
+  d["differing"] = rr.differing;
+  return d;
+}
+
 py::dict run_py(const std::string& study, bool is_path, const std::vector<std::string>& overrides,
                 const std::string& out, int threads, bool progress, bool resume, bool force,
                 int shard_i, int shard_n, const py::object& callback) {
@@ -468,6 +484,8 @@ py::tuple path_of_study(const std::string& text, int n, double s_max) {
 /// The commands: simulate, run, falsify, estimate (as the CLI's).
 void bind_commands(py::module_& m) {
   m.def("simulate", &simulate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"));
+  m.def("replay", &replay_py, py::arg("results"), py::arg("run"), py::arg("out"),
+        py::arg("force"));
   m.def("run", &run_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"), py::arg("out"),
         py::arg("threads"), py::arg("progress"), py::arg("resume"), py::arg("force"),
         py::arg("shard_i"), py::arg("shard_n"), py::arg("callback") = py::none());
