@@ -484,8 +484,7 @@ py::tuple path_of_study(const std::string& text, int n, double s_max) {
 /// The commands: simulate, run, falsify, estimate (as the CLI's).
 void bind_commands(py::module_& m) {
   m.def("simulate", &simulate_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"));
-  m.def("replay", &replay_py, py::arg("results"), py::arg("run"), py::arg("out"),
-        py::arg("force"));
+  m.def("replay", &replay_py, py::arg("results"), py::arg("run"), py::arg("out"), py::arg("force"));
   m.def("run", &run_py, py::arg("study"), py::arg("is_path"), py::arg("overrides"), py::arg("out"),
         py::arg("threads"), py::arg("progress"), py::arg("resume"), py::arg("force"),
         py::arg("shard_i"), py::arg("shard_n"), py::arg("callback") = py::none());
