@@ -310,5 +310,5 @@ endif()
 
 # The slow tier: whole studies, fault injection through the binary, fuzzing
 # (tens of seconds each); `make test` runs both tiers.
-set_tests_properties(hardening_test hardening2_test simulation_test fuzz_test PROPERTIES
+set_tests_properties(hardening_test hardening2_test simulation_test fuzz_test stored_runs_test PROPERTIES
   LABELS slow)

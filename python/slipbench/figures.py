@@ -284,8 +284,9 @@ def worst_stored(df: pd.DataFrame, stored: Sequence[int], n: int,
                 f"the search's best evaluations (its worst cases for the controller), "
                 f"ranked by its objective ({fz.get('direction')} {fz['objective']})")
     return (worst_order(df, stored)[:n],
-            "the worst runs, ranked as the runner ranks them (not ok first, then the "
-            "largest bound_ratio)")
+            "the worst runs by the file's rule (docs/INTERFACE.md 4.4: ok runs outside the "
+            "ball or the envelope by envelope_ratio, then runs not ok by outcome, then the "
+            "other ok runs by bound_ratio)")
 
 
 def worst_runs(path: str, df: pd.DataFrame, stored: Sequence[int], n: int,

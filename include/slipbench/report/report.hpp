@@ -12,8 +12,10 @@
 //     counts as outside) with its 95% Clopper–Pearson interval,
 //     p50/p95/p99/max of bound_ratio and p95 of d_ult (NaN excluded), the
 //     fraction with assumption1_held; and the three worst runs of the
-//     stratum (runs not ok first, by index; then ok runs by bound_ratio
-//     descending, NaN last; ties by lower index).
+//     stratum by the stored runs' rule "lemma1" (io/run_ranking.hpp,
+//     docs/INTERFACE.md 4.4: ok runs outside the ball or the envelope by
+//     envelope_ratio, then runs not ok by outcome, then the other ok runs by
+//     bound_ratio; ties by lower index).
 //   - Stratum keys: "contact.eps" / "eps decade" bin by decade ("rigid" for
 //     ε = 0, "1e-06" for ε in [1e-6, 1e-5)); "controller.v_star" / "v_star
 //     bin" are binned; any other /runs field: text as is, numbers with at
