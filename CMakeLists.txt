@@ -291,10 +291,25 @@ slipbench_test(hardening3_files_test tests/run/hardening3_files_test.cpp)
 add_dependencies(hardening3_files_test slipbench)
 target_link_libraries(hardening3_files_test PRIVATE ${HDF5_CXX_LIBRARIES})
 if(SLIPBENCH_PYTHON)
+  # Two ctest entries, so that `ctest -j` runs the figure tests (matplotlib
+  # and Chromium, most of the time) beside the rest: python_figures takes the
+  # files listed, python every other file of tests/python.
+  set(SLIPBENCH_PY_FIGURE_TESTS test_plot.py test_trajectory_figures.py test_figure_values.py
+      test_page_tables.py)
+  set(SLIPBENCH_PY_FIGURE_PATHS "")
+  set(SLIPBENCH_PY_IGNORE "")
+  foreach(t ${SLIPBENCH_PY_FIGURE_TESTS})
+    list(APPEND SLIPBENCH_PY_FIGURE_PATHS ${CMAKE_CURRENT_SOURCE_DIR}/tests/python/${t})
+    list(APPEND SLIPBENCH_PY_IGNORE --ignore=${CMAKE_CURRENT_SOURCE_DIR}/tests/python/${t})
+  endforeach()
   add_test(NAME python
-    COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests/python
+    COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${SLIPBENCH_PY_IGNORE}
+            ${CMAKE_CURRENT_SOURCE_DIR}/tests/python
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(python PROPERTIES LABELS "slow;python"
+  add_test(NAME python_figures
+    COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${SLIPBENCH_PY_FIGURE_PATHS}
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(python python_figures PROPERTIES LABELS "slow;python"
     ENVIRONMENT "PYTHONPATH=${SLIPBENCH_PYTHON_DIR};SLIPBENCH=$<TARGET_FILE:slipbench>")
   # docs/INTERFACE.md's tables and docs/MODEL.md's outcomes against the code (issue 15).
   add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/docs_test.py ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
