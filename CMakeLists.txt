@@ -103,6 +103,7 @@ add_library(slipbench_core
   src/run/boundary.cpp
   src/run/engine.cpp
   src/run/engine_evaluate.cpp
+  src/run/worker.cpp
   src/run/falsify.cpp
   src/run/estimate.cpp
   src/run/summary_text.cpp

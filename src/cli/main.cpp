@@ -22,8 +22,10 @@
 #include <vector>
 
 #include "io/results_file_internal.hpp"
+#include "run/engine.hpp"
 #include "run/front_end.hpp"
 #include "run/summary_text.hpp"
+#include "run/worker.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "slipbench/report/report.hpp"
 #include "slipbench/run/boundary.hpp"
@@ -61,8 +63,10 @@ const char* kUsage =
     "      search the study's distributions for the worst value of a /runs metric\n"
     "  estimate STUDY.ini --event 'METRIC > X' [--require lemma1|none] [--method subset|crude]\n"
     "      [--p0 0.1] [--per-level N] [--budget N] [--seed S] [--threads T] [--out F.h5]\n"
-    "      [--resume] [--json]\n"
+    "      [--resume] [--json] [--workers W [--worker-cmd CMD]]\n"
     "      the probability of a rare event of a /runs metric (subset simulation)\n"
+    "  worker [--threads T]\n"
+    "      compute runs for falsify/estimate --workers (the protocol on stdin/stdout)\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
     "  plot RESULTS.h5|TRAJ.h5 OUTDIR [--by K1,K2] [--compare KEY] [--worst N]\n"
@@ -506,6 +510,67 @@ int cmd_merge(const std::vector<std::string>& args) {
   return 0;
 }
 
+/// --workers and --worker-cmd of falsify and estimate (docs/INTERFACE.md 2.7).
+struct WorkerArgs {
+  int workers = 0;
+  std::string cmd;
+};
+
+void add_worker_options(po::options_description& opts, WorkerArgs& w) {
+  opts.add_options()("workers", po::value<int>(&w.workers),
+                     "compute the runs in W worker processes (slipbench worker; default 0: "
+                     "this process's threads)")(
+      "worker-cmd", po::value<std::string>(&w.cmd),
+      "the shell command that starts one worker (default: this binary's own worker, "
+      "threads/W threads each; on SLURM e.g. 'srun -n1 -c4 --exclusive slipbench worker')");
+}
+
+/// A word for /bin/sh: single-quoted, a ' inside as '\''.
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (const char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+/// The request's workers: --worker-cmd as given, else this binary's own
+/// `worker` on this machine, the coordinator's threads shared among them.
+void apply_workers(CommandRequest& r, const WorkerArgs& w, int threads) {
+  r.workers = w.workers;
+  r.worker_cmd = w.cmd;
+  if (w.workers <= 0 || !w.cmd.empty()) return;
+  std::error_code ec;
+  const std::string exe = std::filesystem::read_symlink("/proc/self/exe", ec).string();
+  if (ec) throw IoError("--workers: cannot find this binary (/proc/self/exe); give --worker-cmd");
+  const int each = std::max(1, worker_threads(threads, nullptr) / w.workers);
+  r.worker_cmd = shell_quote(exe) + " worker --threads " + std::to_string(each);
+}
+
+int cmd_worker(const std::vector<std::string>& args) {
+  po::options_description opts("worker options");
+  int threads = 0;
+  opts.add_options()("help,h", "show this help")("threads", po::value<int>(&threads),
+                                                 "threads per batch (default: all cores)");
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(opts).run(), vm);
+  po::notify(vm);
+  if (vm.count("help")) {
+    print_help("slipbench worker [--threads T]", opts,
+               {"slipbench falsify studies/falsify_example.ini --budget 40 --workers 2 --out "
+                "workers.h5"},
+               "A long-lived process that computes the runs of falsify and estimate --workers:\n"
+               "it reads batches of (index, u) on stdin and writes packed rows on stdout (the\n"
+               "protocol of docs/INTERFACE.md 2.7). The coordinator starts it, with\n"
+               "--worker-cmd; it ends when its input does.\n\n");
+    return 0;
+  }
+  if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
+  if (isatty(STDIN_FILENO) || isatty(STDOUT_FILENO))
+    throw InputError(
+        "worker: its stdin and stdout are a coordinator's (falsify or estimate --workers "
+        "starts it), not a terminal");
+  return serve_worker(STDIN_FILENO, STDOUT_FILENO, threads);
+}
+
 /// The study file of falsify or estimate, with --seed (if given) and --set applied.
 StudyFile study_with_overrides(const std::string& path, const po::variables_map& vm, long long seed,
                                const std::vector<std::string>& sets) {
@@ -543,6 +608,8 @@ int cmd_falsify(const std::vector<std::string>& args) {
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)")("json", "print JSON")(
       "quiet,q", kQuietHelp)("progress-every", with_default(every), kProgressEveryHelp);
+  WorkerArgs workers;
+  add_worker_options(opts, workers);
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
@@ -566,6 +633,7 @@ int cmd_falsify(const std::vector<std::string>& args) {
                                out, threads, every);
   req.method = fo.method;
   req.options = fo;
+  apply_workers(req, workers, threads);
   PreparedCommand pc(std::move(req));
   RunSummary sum;
   return drive_and_print(pc, vm.count("json") > 0, sum);
@@ -596,6 +664,8 @@ int cmd_estimate(const std::vector<std::string>& args) {
       "set", po::value<std::vector<std::string>>(&sets)->composing(),
       "override a study key: section.key=value (repeatable)")("json", "print JSON")(
       "quiet,q", kQuietHelp)("progress-every", with_default(every), kProgressEveryHelp);
+  WorkerArgs workers;
+  add_worker_options(opts, workers);
   po::options_description hidden;
   hidden.add_options()("study", po::value<std::string>(&study));
   const po::variables_map vm = parse_args(args, opts, hidden, "study", 1);
@@ -617,6 +687,7 @@ int cmd_estimate(const std::vector<std::string>& args) {
                                out, threads, every);
   req.method = eo.method;
   req.options = eo;
+  apply_workers(req, workers, threads);
   PreparedCommand pc(std::move(req));
   RunSummary sum;
   return drive_and_print(pc, vm.count("json") > 0, sum);
@@ -684,11 +755,12 @@ int main(int argc, char** argv) {
     if (cmd == "falsify") return cmd_falsify(args);
     if (cmd == "estimate") return cmd_estimate(args);
     if (cmd == "plot") return cmd_plot(args);
-    std::cerr
-        << "slipbench: unknown command '" << one_line_message(cmd)
-        << "' (commands: simulate, run, replay, report, merge, boundary, falsify, estimate, plot; "
-           "see slipbench "
-           "--help)\n";
+    if (cmd == "worker") return cmd_worker(args);
+    std::cerr << "slipbench: unknown command '" << one_line_message(cmd)
+              << "' (commands: simulate, run, replay, report, merge, boundary, falsify, estimate, "
+                 "plot, worker; "
+                 "see slipbench "
+                 "--help)\n";
     return 2;
   } catch (const IoError& e) {
     std::cerr << "slipbench: " << e.what() << "\n";

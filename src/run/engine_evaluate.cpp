@@ -11,6 +11,7 @@
 
 #include "run/engine_impl.hpp"
 #include "run/tasks.hpp"
+#include "run/worker.hpp"
 
 namespace slipbench {
 
@@ -215,11 +216,69 @@ void Engine::Impl::rethrow(Pass& p) {
   }
 }
 
+bool Engine::Impl::evaluate_remote(long n, const std::function<bool(long, Proposal&)>& propose,
+                                   std::vector<unsigned char>* rows) {
+  if (!pool)
+    pool = std::make_unique<WorkerPool>(study, schema, opt.workers, opt.worker_cmd, warnings);
+  long k_next = 0, now = 0, failed = 0;
+  std::vector<std::pair<long, long>> journaled;
+  Proposal p;
+  // Proposals are made here, in position order, as workers need them: memory
+  // holds the chunks in flight, not the batch (a fixed plan's batch is all
+  // its runs). A run done before (resume) gets its stored row as locally.
+  const auto next = [&](std::vector<RemoteTask>& out, std::size_t max) {
+    while (out.size() < max && k_next < n) {
+      const long k = k_next++;
+      if (!propose(k, p)) continue;
+      if (p.u.size() != study.dimensions())
+        throw std::logic_error("a proposal with " + std::to_string(p.u.size()) +
+                               " coordinates for " + std::to_string(study.dimensions()) +
+                               " random keys");
+      unsigned char* dst = rows ? rows->data() + static_cast<std::size_t>(k) * rs : nullptr;
+      if (find_done(p.index) && (!rows || stored_row(p, dst))) continue;
+      out.push_back(RemoteTask{k, p.index, p.u, p.columns});
+    }
+  };
+  std::vector<unsigned char> row(rs);
+  const auto done = [&](const RemoteTask& t, const unsigned char* r) {
+    std::memcpy(row.data(), r, rs);
+    set_point(t.u, t.columns, row.data());
+    if (rows) std::memcpy(rows->data() + static_cast<std::size_t>(t.pos) * rs, row.data(), rs);
+    const long seq = jw->records();
+    if (jw->append(t.index, row.data()))
+      warnings.push_back(journal +
+                         " was removed during the run (output directory deleted?); "
+                         "re-created it with every finished run");
+    journaled.emplace_back(t.index, seq);
+    failed += !schema.ok(row.data());
+    show_progress(++now, failed);
+  };
+  bool complete = false;
+  try {
+    complete = pool->run(next, done, opt.stop);
+  } catch (const InputError& e) {
+    end_progress();
+    throw InputError(e.what() + keep_hint());
+  } catch (const IoError& e) {
+    end_progress();
+    throw IoError(e.what() + keep_hint());
+  } catch (const std::exception& e) {
+    end_progress();
+    throw std::runtime_error(e.what() + keep_hint());
+  }
+  computed += now;
+  failed_before += failed;
+  done_insert(journaled);
+  if (!complete) end_progress();
+  return complete;
+}
+
 bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propose,
                       std::vector<unsigned char>* rows) {
   Impl& m = *impl_;
   if (m.complete_already) throw std::logic_error("Engine::evaluate on a complete file");
   if (rows) rows->assign(static_cast<std::size_t>(n) * m.rs, 0);
+  if (m.opt.workers > 0) return m.evaluate_remote(n, propose, rows);
   // Workers take the next position from one counter (dynamic dispatch: run
   // costs are heavy-tailed); one writer thread journals the rows in
   // completion order.
@@ -236,8 +295,7 @@ bool Engine::evaluate(long n, const std::function<bool(long, Proposal&)>& propos
   writer.join();
   m.computed += pass.computed.load();
   m.failed_before += pass.failed.load();
-  m.done.insert(m.done.end(), pass.journaled.begin(), pass.journaled.end());
-  std::sort(m.done.begin(), m.done.end());
+  m.done_insert(pass.journaled);
   // The line ends when the strategy is done with the engine (finish), not
   // after each call, unless a message follows now. Stopped means: some
   // position was never taken (a stop request after the last one was taken

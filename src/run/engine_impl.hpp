@@ -4,6 +4,7 @@
 // workers, the writer thread, the progress line).
 #pragma once
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -16,6 +17,7 @@
 
 #include "io/journal.hpp"
 #include "run/engine.hpp"
+#include "run/worker.hpp"
 
 namespace slipbench {
 
@@ -95,12 +97,19 @@ struct Engine::Impl {
   /// all by position (no field looked up by name).
   void evaluate_into(const Proposal& p, unsigned char* row) const {
     evaluate_row(study, p.index, p.u, schema, row);
+    set_point(p.u, p.columns, row);
+  }
+
+  /// Writes a run's point into its u.<key> columns and the strategy's
+  /// columns after them (what evaluate_row leaves to the caller).
+  void set_point(const std::vector<double>& u, const std::vector<double>& columns,
+                 unsigned char* row) const {
     const std::size_t u0 = static_cast<std::size_t>(f_u0);
-    for (std::size_t d = 0; d < p.u.size(); ++d)
-      std::memcpy(row + schema.fields()[u0 + d].offset, &p.u[d], 8);
-    const std::size_t first = u0 + p.u.size();
-    for (std::size_t c = 0; c < p.columns.size(); ++c)
-      std::memcpy(row + schema.fields()[first + c].offset, &p.columns[c], 8);
+    for (std::size_t d = 0; d < u.size(); ++d)
+      std::memcpy(row + schema.fields()[u0 + d].offset, &u[d], 8);
+    const std::size_t first = u0 + u.size();
+    for (std::size_t c = 0; c < columns.size(); ++c)
+      std::memcpy(row + schema.fields()[first + c].offset, &columns[c], 8);
   }
 
   /// The u of a stored row (its u.<key> columns).
@@ -109,6 +118,12 @@ struct Engine::Impl {
     for (std::size_t d = 0; d < u.size(); ++d)
       u[d] = schema.number(row, f_u0 + static_cast<int>(d));
     return u;
+  }
+
+  /// Adds a pass's (index, journal record) pairs to `done`, sorted.
+  void done_insert(const std::vector<std::pair<long, long>>& journaled) {
+    done.insert(done.end(), journaled.begin(), journaled.end());
+    std::sort(done.begin(), done.end());
   }
 
   const std::pair<long, long>* find_done(long index) const {
@@ -157,6 +172,15 @@ struct Engine::Impl {
   bool stored_row(const Proposal& p, unsigned char* out);
   /// Rethrows the first error of the pass, saying where the runs done are.
   void rethrow(Pass& p);
+  /// Engine::evaluate with opt.workers worker processes (worker.hpp): the
+  /// proposals made here in position order, chunk by chunk as workers ask,
+  /// each row journaled as it arrives.
+  bool evaluate_remote(long n, const std::function<bool(long, Proposal&)>& propose,
+                       std::vector<unsigned char>* rows);
+
+  /// The worker processes (opt.workers > 0), started by the first
+  /// evaluate. Last: destroyed first, while what it refers to lives.
+  std::unique_ptr<WorkerPool> pool;
 
   /// A stored run's point: its journal record's u.<key> columns.
   std::function<std::vector<double>(const RunRef&)> journal_u() {

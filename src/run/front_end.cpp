@@ -5,6 +5,10 @@
 
 namespace slipbench {
 
+namespace {
+constexpr int kMaxWorkers = 1024;
+}  // namespace
+
 std::string method_list(const std::string& command) {
   std::vector<std::string> names;
   for (const std::string& n : strategy_names())
@@ -28,6 +32,13 @@ PreparedCommand::PreparedCommand(CommandRequest r)
   if (r.shard_n < 1 || r.shard_i < 0 || r.shard_i >= r.shard_n)
     throw InputError("--shard " + std::to_string(r.shard_i) + "/" + std::to_string(r.shard_n) +
                      ": expected I/N with 0 <= I < N");
+  // A worker is a process and a socket: a thousand is past any allocation
+  // this is for, and far below the descriptors a process may open.
+  if (r.workers < 0 || r.workers > kMaxWorkers)
+    throw InputError("--workers " + std::to_string(r.workers) + ": expected 0 to " +
+                     std::to_string(kMaxWorkers) + " (0: no worker processes)");
+  if (r.workers > 0 && r.worker_cmd.find_first_not_of(" \t") == std::string::npos)
+    throw InputError("--worker-cmd: expected the command that starts one worker");
   run_.out = r.out.empty() ? study_.name + info_->suffix : r.out;
   if (!r.study_path.empty()) run_.inputs.push_back(r.study_path);
   run_.threads = r.threads;
@@ -39,6 +50,8 @@ PreparedCommand::PreparedCommand(CommandRequest r)
   run_.progress_every = r.progress_every;
   run_.on_progress = std::move(r.on_progress);
   run_.stop = r.stop;
+  run_.workers = r.workers;
+  run_.worker_cmd = r.worker_cmd;
   strategy_ = info_->make(study_, r.options, run_);
 }
 

@@ -36,6 +36,8 @@ struct CommandRequest {
   double progress_every = 0;                         ///< RunOptions::progress_every
   std::function<void(const Progress&)> on_progress;  ///< RunOptions::on_progress
   StopToken stop;
+  int workers = 0;         ///< RunOptions::workers; < 0 refused
+  std::string worker_cmd;  ///< RunOptions::worker_cmd; required if workers > 0
 };
 
 /// A command checked and made ready on the calling thread (so that a bad

@@ -64,6 +64,17 @@ struct RunOptions {
   /// the study it requests `stop`. Empty: not called.
   std::function<void(const Progress&)> on_progress;
   StopToken stop;  ///< set it to stop the study (see StopToken)
+  /// > 0: the runs are computed by this many worker processes (`slipbench
+  /// worker`, docs/INTERFACE.md 2.7), each started by `/bin/sh -c
+  /// worker_cmd` with a socket as its stdin and stdout; `threads` then only
+  /// re-simulates the stored trajectories here. The results are the same
+  /// bytes as with 0 (timing fields apart), whatever the count and whichever
+  /// worker is lost (its runs are computed again). 0: this process's threads.
+  int workers = 0;
+  /// The command that starts one worker, e.g. "srun -n1 -c4 --exclusive
+  /// slipbench worker" inside a SLURM allocation; required if workers > 0
+  /// (the CLI's default: this binary's own `worker`).
+  std::string worker_cmd;
   /// Test seam: called in the worker before run i is computed. An exception
   /// from it stands for a bug of ours inside the pool: the study stops with
   /// the message, the finished runs kept in the journal for --resume.
