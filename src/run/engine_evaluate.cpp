@@ -254,17 +254,20 @@ bool Engine::Impl::evaluate_remote(long n, const std::function<bool(long, Propos
     show_progress(++now, failed);
   };
   bool complete = false;
+  // Where the runs done are, if any: workers refused at the start leave an
+  // empty journal, which the engine removes.
+  const auto hint = [&] { return jw->records() > 0 ? keep_hint() : std::string(); };
   try {
     complete = pool->run(next, done, opt.stop);
   } catch (const InputError& e) {
     end_progress();
-    throw InputError(e.what() + keep_hint());
+    throw InputError(e.what() + hint());
   } catch (const IoError& e) {
     end_progress();
-    throw IoError(e.what() + keep_hint());
+    throw IoError(e.what() + hint());
   } catch (const std::exception& e) {
     end_progress();
-    throw std::runtime_error(e.what() + keep_hint());
+    throw std::runtime_error(e.what() + hint());
   }
   computed += now;
   failed_before += failed;
