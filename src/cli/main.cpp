@@ -65,7 +65,7 @@ const char* kUsage =
     "      [--p0 0.1] [--per-level N] [--budget N] [--seed S] [--threads T] [--out F.h5]\n"
     "      [--resume] [--json] [--workers W [--worker-cmd CMD]]\n"
     "      the probability of a rare event of a /runs metric (subset simulation)\n"
-    "  worker [--threads T]\n"
+    "  worker [--threads T] [--check]\n"
     "      compute runs for falsify/estimate --workers (the protocol on stdin/stdout)\n"
     "  boundary [STUDY.ini] [--key K] [--lo A] [--hi B] [--inside] [--set ...]\n"
     "      bisect one key for the stability boundary of a fixed scenario\n"
@@ -510,7 +510,7 @@ int cmd_merge(const std::vector<std::string>& args) {
   return 0;
 }
 
-/// --workers and --worker-cmd of falsify and estimate (docs/INTERFACE.md 2.7).
+/// --workers and --worker-cmd of falsify and estimate (docs/INTERFACE.md 2.12).
 struct WorkerArgs {
   int workers = 0;
   std::string cmd;
@@ -542,28 +542,37 @@ void apply_workers(CommandRequest& r, const WorkerArgs& w, int threads) {
   const std::string exe = std::filesystem::read_symlink("/proc/self/exe", ec).string();
   if (ec) throw IoError("--workers: cannot find this binary (/proc/self/exe); give --worker-cmd");
   const int each = std::max(1, worker_threads(threads, nullptr) / w.workers);
-  r.worker_cmd = shell_quote(exe) + " worker --threads " + std::to_string(each);
+  // exec: the worker is the shell's process, so a lost one is reported by
+  // its own status, without the shell's "Killed" line.
+  r.worker_cmd = "exec " + shell_quote(exe) + " worker --threads " + std::to_string(each);
 }
 
 int cmd_worker(const std::vector<std::string>& args) {
   po::options_description opts("worker options");
   int threads = 0;
   opts.add_options()("help,h", "show this help")("threads", po::value<int>(&threads),
-                                                 "threads per batch (default: all cores)");
+                                                 "threads per batch (default: all cores)")(
+      "check",
+      "print the version, protocol and threads a worker here would have, and exit (e.g. "
+      "srun -n2 slipbench worker --check: do the nodes run this build?)")("quiet,q", kQuietHelp);
   po::variables_map vm;
   po::store(po::command_line_parser(args).options(opts).run(), vm);
   po::notify(vm);
   if (vm.count("help")) {
-    print_help("slipbench worker [--threads T]", opts,
-               {"slipbench falsify studies/falsify_example.ini --budget 40 --workers 2 --out "
-                "workers.h5"},
+    print_help("slipbench worker [--threads T] [--check]", opts, {"slipbench worker --check"},
                "A long-lived process that computes the runs of falsify and estimate --workers:\n"
                "it reads batches of (index, u) on stdin and writes packed rows on stdout (the\n"
-               "protocol of docs/INTERFACE.md 2.7). The coordinator starts it, with\n"
-               "--worker-cmd; it ends when its input does.\n\n");
+               "protocol of docs/INTERFACE.md 2.12). The coordinator starts it, with\n"
+               "--worker-cmd; it ends when its input does. (Started by hand, with a terminal\n"
+               "as its stdin or stdout, it exits 2.)\n\n");
     return 0;
   }
   if (threads < 0) throw InputError("--threads " + std::to_string(threads) + ": expected >= 1");
+  if (vm.count("check")) {
+    std::cout << "slipbench worker: slipbench " << SLIPBENCH_VERSION << ", worker protocol "
+              << kWorkerProtocol << ", " << worker_threads(threads, nullptr) << " threads\n";
+    return 0;
+  }
   if (isatty(STDIN_FILENO) || isatty(STDOUT_FILENO))
     throw InputError(
         "worker: its stdin and stdout are a coordinator's (falsify or estimate --workers "

@@ -2,7 +2,7 @@
 // processes, `slipbench worker`, each started by a shell command (by default
 // this binary's own `worker`; on a cluster `srun -n1 ... slipbench worker`,
 // which places it on a node of the allocation and forwards its stdin and
-// stdout). docs/INTERFACE.md 2.7 describes the protocol; README "Scale-out"
+// stdout). docs/INTERFACE.md 2.12 describes the protocol; README "Scale-out"
 // says why it is pipes (a socket pair) over srun and not ZeroMQ.
 //
 //   Engine::evaluate ──chunks of (index, u)──▶ WorkerPool ──BATCH──▶ worker k

@@ -12,8 +12,8 @@ import pytest
 
 # In the order of `slipbench --help`: a later command's examples use the
 # files an earlier one's made (default.h5 from run, part0/1.h5 for merge).
-COMMANDS = ["simulate", "run", "replay", "report", "merge", "falsify", "estimate", "boundary",
-            "plot"]
+COMMANDS = ["simulate", "run", "replay", "report", "merge", "falsify", "estimate", "worker",
+            "boundary", "plot"]
 
 OPTION = re.compile(r"^  (-\w \[ )?--[a-z][\w-]*( \])?( arg( \(=[^)]*\))?)?( +\S.*)?$")
 

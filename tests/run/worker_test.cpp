@@ -209,7 +209,7 @@ TEST(Workers, AWorkerKilledMidBatchLosesNothing) {
     unsetenv("SLIPBENCH_TEST_WORKER_DIE");
     ASSERT_TRUE(e.is(0)) << err;
     EXPECT_TRUE(fs::exists(mark)) << "no worker was killed";
-    EXPECT_NE(err.find("was lost (exited with status 137"), std::string::npos) << err;
+    EXPECT_NE(err.find("was lost (killed by signal 9"), std::string::npos) << err;
     EXPECT_NE(err.find("they were computed again"), std::string::npos) << err;
     EXPECT_EQ(first_difference(ref, out), "") << cmd[0];
   }

@@ -65,7 +65,7 @@ struct RunOptions {
   std::function<void(const Progress&)> on_progress;
   StopToken stop;  ///< set it to stop the study (see StopToken)
   /// > 0: the runs are computed by this many worker processes (`slipbench
-  /// worker`, docs/INTERFACE.md 2.7), each started by `/bin/sh -c
+  /// worker`, docs/INTERFACE.md 2.12), each started by `/bin/sh -c
   /// worker_cmd` with a socket as its stdin and stdout; `threads` then only
   /// re-simulates the stored trajectories here. The results are the same
   /// bytes as with 0 (timing fields apart), whatever the count and whichever
