@@ -2,9 +2,10 @@
 // workers `slipbench worker` processes: the results file is the one the
 // single process writes (every object, /runs' timing field and the creation
 // time apart) for 1, 2 and 3 workers, with a worker killed mid-batch (its
-// chunk computed again), and after kill -9 of the coordinator and --resume;
-// a worker of another version or protocol, a command that starts none, a
-// bug inside a worker and bad --workers values are refused with one line.
+// chunk computed again), after kill -9 of the coordinator and --resume, and
+// after SIGINT and --resume; a worker of another version or protocol, a
+// command that starts none, a bug inside a worker and bad --workers values
+// are refused with one line.
 #include <gtest/gtest.h>
 #include <hdf5.h>
 #include <sys/stat.h>
@@ -228,6 +229,23 @@ TEST(Workers, KillNineOfTheCoordinatorThenResumeWithWorkers) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     kills += kill_until_done(with(cmd, {"--workers", "2", "--resume", "--out", out}), d, wall, g);
     EXPECT_EQ(first_difference(ref, out), "") << cmd[0];
+#if !defined(__SANITIZE_THREAD__)
+    // SIGINT (Ctrl-C): the workers, in their own process group, are not hit;
+    // the coordinator takes back the chunks in flight, writes what is done
+    // (exit 130), and --resume completes the same file. (Not under TSan,
+    // which defers signals: falsify_test says why.)
+    const std::string si = d + "/" + cmd[0] + "_si.h5";
+    Child c(with(cmd, {"--workers", "2", "--out", si}), d + "/o", d + "/e");
+    std::error_code ec;
+    while (c.running() && !(fs::file_size(si + ".journal", ec) > 20000 && !ec))
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    ASSERT_TRUE(c.running()) << cmd[0] << ": finished before the signal";
+    c.signal(SIGINT);
+    ASSERT_TRUE(c.wait().is(130)) << c.err();
+    EXPECT_FALSE(ResultsReader(si).meta().complete);
+    ASSERT_TRUE(run_child(with(cmd, {"--workers", "2", "--resume", "--out", si}), d).is(0));
+    EXPECT_EQ(first_difference(ref, si), "") << cmd[0];
+#endif
   }
   EXPECT_GE(kills, 1);
 }
