@@ -103,6 +103,7 @@ add_library(slipbench_core
   src/run/boundary.cpp
   src/run/engine.cpp
   src/run/engine_evaluate.cpp
+  src/run/worker.cpp
   src/run/falsify.cpp
   src/run/estimate.cpp
   src/run/summary_text.cpp
@@ -272,6 +273,9 @@ slipbench_test(falsify_test tests/run/falsify_test.cpp)
 add_dependencies(falsify_test slipbench)
 target_link_libraries(falsify_test PRIVATE ${HDF5_CXX_LIBRARIES})
 slipbench_test(estimate_test tests/run/estimate_test.cpp)
+# falsify and estimate --workers: local `slipbench worker` processes (issue 25).
+slipbench_test(worker_test tests/run/worker_test.cpp)
+add_dependencies(worker_test slipbench)
 slipbench_test(stored_runs_test tests/run/stored_runs_test.cpp)
 add_dependencies(stored_runs_test slipbench)
 target_compile_definitions(stored_runs_test PRIVATE SLIPBENCH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
