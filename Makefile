@@ -9,7 +9,7 @@ JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
 WERROR     ?= OFF
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: all deps configure build python test test-fast test-sanitize run bench studies clean format format-check test-tsan
+.PHONY: all deps configure build python test test-fast test-sanitize run bench studies clean format format-check test-tsan test-slurm
 
 all: build
 
@@ -58,6 +58,16 @@ test-tsan: deps
 	rm -f build-tsan/tsan-report.*
 	cd build-tsan && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$(CURDIR)/tests/tsan.supp:log_path=$(CURDIR)/build-tsan/tsan-report ctest --output-on-failure -j $(JOBS) -R '^($(subst $(eval) ,|,$(TSAN_TESTS)))$$'
 	@if ls build-tsan/tsan-report.* >/dev/null 2>&1; then cat build-tsan/tsan-report.*; echo "test-tsan: ThreadSanitizer reports above"; exit 1; fi
+
+# studies/slurm/job_array.sh on a real single-node SLURM started here on
+# localhost (slurm-wlm and munge, installed by `scripts/deps.sh slurm`): the
+# README's job array, a requeue mid-run and a failing merge, the merged file
+# compared bit for bit with an unsharded run (tests/slurm/test_slurm.sh).
+# Root only: it starts munged, slurmctld and slurmd (its own directory,
+# ports and key) and stops them by PID on every exit path. Not in `make test`.
+test-slurm: build
+	@./scripts/deps.sh slurm
+	tests/slurm/test_slurm.sh $(BUILD)
 
 # Exit status 1 of `slipbench run` means "some runs are not ok": a result of
 # the study, not a failure of make.

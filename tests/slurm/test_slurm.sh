@@ -1,0 +1,345 @@
+#!/usr/bin/env bash
+# make test-slurm: studies/slurm/job_array.sh on a real single-node SLURM
+# (Debian 12's slurm-wlm 22.05 and munge), started here as root on localhost.
+#
+#   tests/slurm/test_slurm.sh BUILD_DIR
+#
+# Everything lives in a fresh temporary directory of its own: slurm.conf and
+# cgroup.conf (the node's CPUs and memory read from this machine), a munge key,
+# socket, state, spool, logs and pid files; free high ports, a cluster name of
+# its own. No system-wide /etc/slurm, /etc/munge or running munged is used.
+# munged, slurmctld and slurmd are started in the foreground in the
+# background, so their PIDs are known; a trap stops each of them by PID (TERM,
+# then KILL) on every exit path, then checks that none is left.
+#
+# The checks: the node comes up idle; the README's command (a 4-task array)
+# runs and its merge job writes the merged file and report; the merged file
+# equals an unsharded `slipbench run` of the same study bit for bit (timing
+# aside, tests/slurm/compare_results.py); one task is requeued mid-run
+# (`scontrol requeue`) and continues its shard (--resume), the merged file
+# still equal; a failing merge is reported (job FAILED, the message in its
+# log); the cleanup leaves no daemon of ours alive, also on a failure path
+# (a child run of this script that fails on purpose once the node is up).
+#
+# Every wait has a deadline; on a failure the daemons' and jobs' logs are
+# printed. KEEP=1 keeps the temporary directory.
+set -euo pipefail
+SRC=$(cd "$(dirname "$0")/../.." && pwd)
+BUILD=$(cd "${1:?usage: test_slurm.sh BUILD_DIR [--fail-when-up PIDFILE]}" && pwd)
+MODE=${2:-}
+PY=/usr/bin/python3
+RUNS=${SLURM_TEST_RUNS:-1200}   # the study's runs: each task takes seconds
+START=$SECONDS
+say() { echo "test-slurm: $*"; }
+
+if [ "$(id -u)" -ne 0 ]; then
+  echo "test-slurm: must run as root (it starts munged, slurmctld and slurmd; CI runs as root)" >&2
+  exit 1
+fi
+for c in munged mungekey munge unmunge slurmctld slurmd sbatch squeue sinfo scontrol scancel; do
+  command -v "$c" > /dev/null || { echo "test-slurm: $c not found (scripts/deps.sh slurm installs slurm-wlm and munge)" >&2; exit 1; }
+done
+
+T=$(mktemp -d /tmp/slipbench-slurm.XXXXXX)
+mkdir -p "$T"/{munge,state,spool,log,run,work}
+chmod 711 "$T" "$T/munge"  # munged wants its socket's directories searchable by all
+PIDS=()     # the daemons started here, in start order
+NAMES=()
+CLUSTER=""
+
+dump_logs() {
+  for f in "$T"/log/* "$T"/work/*.log "$T"/work/results/*.log; do
+    [ -f "$f" ] || continue
+    echo "----- $f (last 40 lines)"
+    tail -n 40 "$f"
+  done
+}
+
+# Stops the daemons by PID, newest first: TERM, up to 10 s, then KILL. Then
+# checks that none of them, and no process started from this directory (a
+# job's slurmstepd or slipbench), is alive.
+cleanup() {
+  local rc=$? i pid left=()
+  trap - EXIT INT TERM ERR
+  set +e
+  cd /
+  # Jobs first (SLURM_CONF is ours once slurmctld was started).
+  if [[ " ${NAMES[*]} " == *" slurmctld "* ]] && [ "${SLURM_CONF:-}" = "$T/slurm.conf" ]; then
+    timeout 10 scancel --quiet --user=root > /dev/null 2>&1
+  fi
+  for ((i = ${#PIDS[@]} - 1; i >= 0; i--)); do
+    pid=${PIDS[i]}
+    kill -TERM "$pid" 2> /dev/null || continue
+    for _ in $(seq 100); do kill -0 "$pid" 2> /dev/null || break; sleep 0.1; done
+    if kill -0 "$pid" 2> /dev/null; then
+      echo "test-slurm: ${NAMES[i]} ($pid) ignored TERM; KILL" >&2
+      kill -KILL "$pid" 2> /dev/null
+    fi
+    wait "$pid" 2> /dev/null
+  done
+  for pid in "${PIDS[@]}"; do kill -0 "$pid" 2> /dev/null && left+=("$pid"); done
+  # Anything else still running from the temporary directory: a job's
+  # processes (their cwd or command line is under $T).
+  for p in /proc/[0-9]*; do
+    pid=${p#/proc/}
+    [ "$pid" = $$ ] && continue
+    if [[ "$(readlink "$p/cwd" 2> /dev/null)" == "$T"* ]] ||
+      { tr '\0' ' ' < "$p/cmdline"; } 2> /dev/null | grep -qF "$T"; then
+      [ "$pid" = "$BASHPID" ] || left+=("$pid")
+    fi
+  done
+  if [ ${#left[@]} -gt 0 ]; then
+    echo "test-slurm: processes still alive after the cleanup: ${left[*]}" >&2
+    ps -o pid,ppid,args -p "$(IFS=,; echo "${left[*]}")" >&2
+    kill -KILL "${left[@]}" 2> /dev/null
+    rc=1
+  elif [ ${#PIDS[@]} -gt 0 ]; then
+    echo "test-slurm: stopped ${NAMES[*]} (pids ${PIDS[*]}); none is left"
+  fi
+  if [ "$rc" -ne 0 ] && [ "$MODE" != --fail-when-up ]; then
+    dump_logs >&2
+    echo "test-slurm: FAILED (exit $rc) after $((SECONDS - START)) s; files in $T" >&2
+  elif [ "${KEEP:-0}" = 1 ]; then
+    echo "test-slurm: files kept in $T"
+  else
+    rm -rf "$T"
+  fi
+  exit "$rc"
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+trap 'echo "test-slurm: line $LINENO: \`$BASH_COMMAND\` failed" >&2' ERR
+
+fail() { echo "test-slurm: $*" >&2; exit 1; }
+
+# waits until CMD succeeds, at most SECS seconds: wait_for SECS WHAT CMD...
+wait_for() {
+  local secs=$1 what=$2 t0=$SECONDS
+  shift 2
+  local i
+  until "$@" > /dev/null 2>&1; do
+    [ $((SECONDS - t0)) -lt "$secs" ] || fail "timed out after $secs s waiting for $what"
+    for i in "${!PIDS[@]}"; do
+      kill -0 "${PIDS[i]}" 2> /dev/null || fail "${NAMES[i]} (pid ${PIDS[i]}) exited while waiting for $what"
+    done
+    sleep 0.2
+  done
+}
+
+start() { # start NAME CMD...: in the background, its PID recorded
+  local name=$1
+  shift
+  "$@" > "$T/log/$name.out" 2>&1 &
+  PIDS+=($!)
+  NAMES+=("$name")
+}
+
+free_port() {
+  "$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
+}
+
+# --- munged, with a key, socket and files of its own
+mungekey --create --keyfile="$T/munge/munge.key"
+SOCK=$T/munge/munge.socket
+start munged munged --foreground --key-file="$T/munge/munge.key" --socket="$SOCK" \
+  --pid-file="$T/run/munged.pid" --log-file="$T/log/munged.log" --seed-file="$T/munge/munged.seed"
+wait_for 20 "munged to answer on $SOCK" bash -c "munge -n -S '$SOCK' | unmunge -S '$SOCK'"
+
+# --- slurm.conf for localhost
+CPUS=$(nproc)
+MEM_MB=$(($(awk '/^MemTotal:/ { print $2 }' /proc/meminfo) / 1024))
+CTLD_PORT=$(free_port)
+SLURMD_PORT=$(free_port)
+while [ "$SLURMD_PORT" = "$CTLD_PORT" ]; do SLURMD_PORT=$(free_port); done
+CLUSTER=sbtest$$
+export SLURM_CONF=$T/slurm.conf
+cat > "$SLURM_CONF" << EOF
+# written by tests/slurm/test_slurm.sh
+ClusterName=$CLUSTER
+SlurmctldHost=localhost(127.0.0.1)
+SlurmctldPort=$CTLD_PORT
+SlurmdPort=$SLURMD_PORT
+SlurmUser=root
+SlurmdUser=root
+AuthType=auth/munge
+CredType=cred/munge
+AuthInfo=socket=$SOCK,cred_expire=10
+StateSaveLocation=$T/state
+SlurmdSpoolDir=$T/spool
+SlurmctldPidFile=$T/run/slurmctld.pid
+SlurmdPidFile=$T/run/slurmd.pid
+SlurmctldLogFile=$T/log/slurmctld.log
+SlurmdLogFile=$T/log/slurmd.log
+PlugStackConfig=$T/plugstack.conf
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+SlurmdParameters=config_overrides
+SchedulerType=sched/backfill
+SelectType=select/cons_tres
+SelectTypeParameters=CR_CPU
+MpiDefault=none
+SwitchType=switch/none
+JobAcctGatherType=jobacct_gather/none
+AccountingStorageType=accounting_storage/none
+JobCompType=jobcomp/none
+ReturnToService=2
+MinJobAge=600
+MailProg=/bin/true
+KillWait=5
+InactiveLimit=0
+SlurmctldTimeout=30
+SlurmdTimeout=30
+NodeName=localhost NodeAddr=127.0.0.1 CPUs=$CPUS RealMemory=$MEM_MB State=UNKNOWN
+PartitionName=test Nodes=localhost Default=YES MaxTime=INFINITE State=UP
+EOF
+echo "IgnoreSystemd=yes" > "$T/cgroup.conf"
+: > "$T/plugstack.conf"
+say "slurm.conf in $T: node localhost with $CPUS CPUs and $MEM_MB MB, ports $CTLD_PORT/$SLURMD_PORT, cluster $CLUSTER"
+
+start slurmctld slurmctld -D -c -i -f "$SLURM_CONF"
+start slurmd slurmd -D -N localhost -f "$SLURM_CONF"
+node_idle() { [ "$(timeout 10 sinfo -h -n localhost -o %t)" = idle ]; }
+wait_for 60 "sinfo to show the node idle" node_idle
+say "node idle after $((SECONDS - START)) s: $(sinfo -h -o '%P %a %D %t %c')"
+
+if [ "$MODE" = --fail-when-up ]; then
+  printf '%s\n' "${PIDS[@]}" > "${3:?}"
+  fail "failing on purpose with the daemons up (the cleanup test)"
+fi
+
+# --- the cleanup on a failure path: a child run fails once its node is up;
+# its daemons must be gone when it exits.
+pidfile=$T/child.pids
+if "$0" "$BUILD" --fail-when-up "$pidfile" > "$T/log/child.out" 2>&1; then
+  fail "the child run meant to fail exited 0"
+fi
+[ -s "$pidfile" ] || { cat "$T/log/child.out" >&2; fail "the child run wrote no pids"; }
+while read -r pid; do
+  if kill -0 "$pid" 2> /dev/null; then fail "daemon $pid of the failing child run is still alive"; fi
+done < "$pidfile"
+grep -q "none is left" "$T/log/child.out" || { cat "$T/log/child.out" >&2; fail "the child's cleanup did not confirm"; }
+say "cleanup on a failure path: the failing child run's daemons ($(tr '\n' ' ' < "$pidfile")) are gone"
+
+# --- the job array, as README "Scale-out" says
+cd "$T/work"
+ln -s "$BUILD" build
+ln -s "$SRC/studies" studies
+# a job (or every task of an array) has ended
+UNFINISHED='JobState=(PENDING|RUNNING|COMPLETING|CONFIGURING|REQUEUED|REQUEUE_HOLD|REQUEUE_FED|SUSPENDED|RESIZING|SIGNALING|STAGE_OUT)'
+finished() {
+  local s
+  s=$(timeout 10 scontrol show job "$1") || return 1
+  ! grep -qE "$UNFINISHED" <<< "$s"
+}
+wait_gone() { wait_for "$1" "job $2 to finish" finished "$2"; }
+job_state() { timeout 10 scontrol show job "$1" 2> /dev/null | grep -o 'JobState=[A-Z_]*' | head -1 | cut -d= -f2; }
+
+cmd=(sbatch --array=0-3 studies/slurm/job_array.sh studies/custom_example.ini results/custom --runs "$RUNS")
+echo "\$ ${cmd[*]}"
+out=$("${cmd[@]}")
+echo "$out"
+ARRAY=$(sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out")
+[ -n "$ARRAY" ] || fail "sbatch printed no job id"
+
+# Requeue one task mid-run: the first running task whose journal holds rows
+# (some 40 runs of its 300: a journal row is about 1.5 kB) and that has not
+# written its shard file.
+REQ=""
+t0=$SECONDS
+while [ -z "$REQ" ]; do
+  [ $((SECONDS - t0)) -lt 90 ] || fail "no task of $ARRAY was caught mid-run within 90 s"
+  for i in $(timeout 10 squeue -h -j "$ARRAY" -t R -o %K 2> /dev/null); do
+    j=results/custom.shard$i.h5.journal
+    if [ -f "$j" ] && [ "$(stat -c %s "$j")" -gt 60000 ] && [ ! -f "results/custom.shard$i.h5" ]; then
+      REQ=$i
+      break
+    fi
+  done
+  sleep 0.1
+done
+echo "\$ scontrol requeue ${ARRAY}_$REQ"
+timeout 10 scontrol requeue "${ARRAY}_$REQ"
+wait_for 30 "task ${ARRAY}_$REQ to leave RUNNING" bash -c "[ \"\$(scontrol show job ${ARRAY}_$REQ | grep -o 'JobState=[A-Z_]*')\" != JobState=RUNNING ]"
+echo "\$ squeue"
+timeout 10 squeue
+
+wait_gone 150 "$ARRAY"
+MERGE=$(cat "results/custom.merge-of-$ARRAY" 2> /dev/null) || fail "task 0 wrote no merge marker"
+wait_gone 60 "$MERGE"
+for i in 0 1 2 3; do
+  s=$(job_state "${ARRAY}_$i")
+  [ "$s" = COMPLETED ] || fail "task ${ARRAY}_$i ended $s"
+done
+s=$(job_state "$MERGE")
+[ "$s" = COMPLETED ] || fail "merge job $MERGE ended $s: $(cat results/custom.merge.log)"
+echo "\$ ls results"
+ls results
+echo "\$ cat slipbench-${ARRAY}_$REQ.log"
+cat "slipbench-${ARRAY}_$REQ.log"
+if [ "$REQ" != 0 ]; then
+  echo "\$ cat slipbench-${ARRAY}_0.log"
+  cat "slipbench-${ARRAY}_0.log"
+fi
+echo "\$ cat results/custom.merge.log"
+cat results/custom.merge.log
+echo "\$ head -4 results/custom.report.txt"
+head -4 results/custom.report.txt
+
+# The requeued task started twice and its second start continued the shard.
+[ "$(grep -c "^job_array.sh: task $REQ of 4:" "slipbench-${ARRAY}_$REQ.log")" -ge 2 ] ||
+  fail "task $REQ's log does not show two starts"
+grep -q "^job_array.sh: task $REQ: stopped by a signal, its finished runs kept" "slipbench-${ARRAY}_$REQ.log" ||
+  fail "task $REQ's slipbench did not stop cleanly on the requeue's SIGTERM"
+resumed=$(sed -n 2p "results/custom.shard$REQ.report.txt")
+[[ "$resumed" =~ \(([0-9]+)\ now,\ ([0-9]+)\ from\ before\) ]] || fail "shard $REQ's report lacks 'N now, M from before': $resumed"
+timeout 10 scontrol show job "${ARRAY}_$REQ" | grep -q ' Restarts=1 ' || fail "SLURM does not count a restart of task $REQ"
+{ [ "${BASH_REMATCH[1]}" -gt 0 ] && [ "${BASH_REMATCH[2]}" -gt 0 ]; } ||
+  fail "the requeued task $REQ did not continue mid-run: $resumed"
+say "task $REQ was requeued mid-run and continued: $resumed"
+# Each task ran with the CPUs SLURM gave it (the default: 1 per task here).
+grep -q "with 1 threads" "slipbench-${ARRAY}_1.log" || fail "task 1 did not run 1 thread per allocated CPU"
+[ "$(grep -c 'submitted merge job' "slipbench-${ARRAY}_0.log")" -eq 1 ] || fail "task 0 did not submit exactly one merge job"
+grep -q "^slipbench merge: $RUNS runs from 4 files" results/custom.merge.log || fail "merge log lacks the merge line"
+
+# --- the merged file equals an unsharded run, bit for bit (timing aside)
+build/slipbench run studies/custom_example.ini --runs "$RUNS" --threads "$CPUS" --out unsharded.h5 --quiet > /dev/null ||
+  [ $? -eq 1 ] || fail "the unsharded run failed"
+"$PY" "$SRC/tests/slurm/compare_results.py" results/custom.h5 unsharded.h5
+# ... and the comparison can fail: one bit of one field of one row flipped.
+cp unsharded.h5 flipped.h5
+"$PY" -c '
+import sys, h5py, numpy as np
+with h5py.File(sys.argv[1], "r+") as f:
+    r = f["runs"][()]
+    x = r["e_ult"].copy()
+    x.view(np.uint64)[len(x) // 2] ^= np.uint64(1)
+    r["e_ult"] = x
+    f["runs"][...] = r' flipped.h5
+if "$PY" "$SRC/tests/slurm/compare_results.py" results/custom.h5 flipped.h5 > flipped.txt; then
+  fail "compare_results.py did not see a flipped bit"
+fi
+grep -q "field e_ult differs in 1 rows" flipped.txt || fail "compare_results.py: $(cat flipped.txt)"
+
+# --- a failing merge is reported: SLIPBENCH is a wrapper whose merge fails
+cat > failing-slipbench << EOF
+#!/bin/sh
+if [ "\$1" = merge ]; then echo "slipbench: merge: disk full (a stand-in failure)" >&2; exit 3; fi
+exec "$BUILD/slipbench" "\$@"
+EOF
+chmod +x failing-slipbench
+out=$(SLIPBENCH=./failing-slipbench sbatch --array=0-1 studies/slurm/job_array.sh studies/custom_example.ini bad/custom --runs 8)
+BAD=$(sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out")
+[ -n "$BAD" ] || fail "sbatch printed no job id: $out"
+wait_gone 60 "$BAD"
+BADMERGE=$(cat "bad/custom.merge-of-$BAD" 2> /dev/null) || fail "the second array wrote no merge marker"
+wait_gone 60 "$BADMERGE"
+s=$(job_state "$BADMERGE")
+[ "$s" = FAILED ] || fail "the failing merge job $BADMERGE ended $s, not FAILED"
+exitcode=$(timeout 10 scontrol show job "$BADMERGE" | grep -o ' ExitCode=[0-9:]*' | cut -d= -f2)
+[ "$exitcode" = 3:0 ] || fail "the failing merge job's ExitCode is $exitcode, not 3:0"
+grep -q "slipbench-merge: slipbench merge of the 2 shards into bad/custom.h5 failed (exit 3)" bad/custom.merge.log ||
+  fail "the merge log does not say what failed: $(cat bad/custom.merge.log)"
+say "a failing merge is reported: job $BADMERGE FAILED, ExitCode=$exitcode, log: $(grep slipbench-merge: bad/custom.merge.log)"
+
+say "passed in $((SECONDS - START)) s"
