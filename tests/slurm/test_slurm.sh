@@ -237,7 +237,7 @@ job_state() { timeout 10 scontrol show job "$1" 2> /dev/null | grep -o 'JobState
 
 cmd=(sbatch --array=0-3 studies/slurm/job_array.sh studies/custom_example.ini results/custom --runs "$RUNS")
 echo "\$ ${cmd[*]}"
-out=$("${cmd[@]}")
+out=$(timeout 30 "${cmd[@]}")
 echo "$out"
 ARRAY=$(sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out")
 [ -n "$ARRAY" ] || fail "sbatch printed no job id"
@@ -303,7 +303,7 @@ grep -q "with 1 threads" "slipbench-${ARRAY}_1.log" || fail "task 1 did not run 
 grep -q "^slipbench merge: $RUNS runs from 4 files" results/custom.merge.log || fail "merge log lacks the merge line"
 
 # --- the merged file equals an unsharded run, bit for bit (timing aside)
-build/slipbench run studies/custom_example.ini --runs "$RUNS" --threads "$CPUS" --out unsharded.h5 --quiet > /dev/null ||
+timeout 300 build/slipbench run studies/custom_example.ini --runs "$RUNS" --threads "$CPUS" --out unsharded.h5 --quiet > /dev/null ||
   [ $? -eq 1 ] || fail "the unsharded run failed"
 "$PY" "$SRC/tests/slurm/compare_results.py" results/custom.h5 unsharded.h5
 # ... and the comparison can fail: one bit of one field of one row flipped.
@@ -328,7 +328,7 @@ if [ "\$1" = merge ]; then echo "slipbench: merge: disk full (a stand-in failure
 exec "$BUILD/slipbench" "\$@"
 EOF
 chmod +x failing-slipbench
-out=$(SLIPBENCH=./failing-slipbench sbatch --array=0-1 studies/slurm/job_array.sh studies/custom_example.ini bad/custom --runs 8)
+out=$(SLIPBENCH=./failing-slipbench timeout 30 sbatch --array=0-1 studies/slurm/job_array.sh studies/custom_example.ini bad/custom --runs 8)
 BAD=$(sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out")
 [ -n "$BAD" ] || fail "sbatch printed no job id: $out"
 wait_gone 60 "$BAD"
