@@ -42,7 +42,7 @@ if [ "${SLURM_ARRAY_TASK_MIN:-0}" -ne 0 ] || [ "${SLURM_ARRAY_TASK_MAX:-$((N - 1
 fi
 THREADS=${SLIPBENCH_THREADS:-${SLURM_CPUS_ON_NODE:-${SLURM_CPUS_PER_TASK:-1}}}
 mkdir -p "$(dirname "$PREFIX")"
-echo "job_array.sh: task $I of $N: shard $I/$N of $STUDY with $THREADS threads on ${SLURMD_NODENAME:-$(hostname -s)}"
+echo "job_array.sh: task $I of $N: slipbench run $STUDY --shard $I/$N --threads $THREADS on ${SLURMD_NODENAME:-$(hostname -s)}"
 # A requeue, a preemption, the time limit or scancel sends SIGTERM to every
 # process of the job, then SIGKILL after KillWait: slipbench stops cleanly on
 # it with its finished runs written (exit 130), and the next start continues

@@ -17,8 +17,9 @@
 # equals an unsharded `slipbench run` of the same study bit for bit (timing
 # aside, tests/slurm/compare_results.py); one task is requeued mid-run
 # (`scontrol requeue`) and continues its shard (--resume), the merged file
-# still equal; a failing merge is reported (job FAILED, the message in its
-# log); the cleanup leaves no daemon of ours alive, also on a failure path
+# still equal; a failing merge and a failing task are reported (job FAILED,
+# the message in its log; the merge job of a failed array cancelled); the
+# cleanup leaves no daemon of ours alive, also on a failure path
 # (a child run of this script that fails on purpose once the node is up).
 #
 # Every wait has a deadline; on a failure the daemons' and jobs' logs are
@@ -243,15 +244,15 @@ ARRAY=$(sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out")
 [ -n "$ARRAY" ] || fail "sbatch printed no job id"
 
 # Requeue one task mid-run: the first running task whose journal holds rows
-# (some 40 runs of its 300: a journal row is about 1.5 kB) and that has not
-# written its shard file.
+# (some 40 to 160 runs of its 300: a journal row is about 1.5 kB) and that
+# has not written its shard file.
 REQ=""
 t0=$SECONDS
 while [ -z "$REQ" ]; do
   [ $((SECONDS - t0)) -lt 90 ] || fail "no task of $ARRAY was caught mid-run within 90 s"
   for i in $(timeout 10 squeue -h -j "$ARRAY" -t R -o %K 2> /dev/null); do
     j=results/custom.shard$i.h5.journal
-    if [ -f "$j" ] && [ "$(stat -c %s "$j")" -gt 60000 ] && [ ! -f "results/custom.shard$i.h5" ]; then
+    if [ -f "$j" ] && [ "$(stat -c %s "$j")" -gt 60000 ] && [ "$(stat -c %s "$j")" -lt 250000 ] && [ ! -f "results/custom.shard$i.h5" ]; then
       REQ=$i
       break
     fi
@@ -298,7 +299,7 @@ timeout 10 scontrol show job "${ARRAY}_$REQ" | grep -q ' Restarts=1 ' || fail "S
   fail "the requeued task $REQ did not continue mid-run: $resumed"
 say "task $REQ was requeued mid-run and continued: $resumed"
 # Each task ran with the CPUs SLURM gave it (the default: 1 per task here).
-grep -q "with 1 threads" "slipbench-${ARRAY}_1.log" || fail "task 1 did not run 1 thread per allocated CPU"
+grep -q -- "--shard 1/4 --threads 1 on localhost" "slipbench-${ARRAY}_1.log" || fail "task 1 did not run 1 thread per allocated CPU"
 [ "$(grep -c 'submitted merge job' "slipbench-${ARRAY}_0.log")" -eq 1 ] || fail "task 0 did not submit exactly one merge job"
 grep -q "^slipbench merge: $RUNS runs from 4 files" results/custom.merge.log || fail "merge log lacks the merge line"
 
@@ -321,25 +322,47 @@ if "$PY" "$SRC/tests/slurm/compare_results.py" results/custom.h5 flipped.h5 > fl
 fi
 grep -q "field e_ult differs in 1 rows" flipped.txt || fail "compare_results.py: $(cat flipped.txt)"
 
-# --- a failing merge is reported: SLIPBENCH is a wrapper whose merge fails
+# --- failures are reported. Two more arrays at once, SLIPBENCH a wrapper
+# that fails (exit 3, as an I/O failure does): one's merge, the other's
+# shard 1 (its merge job is then cancelled: the dependency cannot be met).
 cat > failing-slipbench << EOF
 #!/bin/sh
-if [ "\$1" = merge ]; then echo "slipbench: merge: disk full (a stand-in failure)" >&2; exit 3; fi
+case "\$1 \$*" in
+  "merge "*) [ "\$FAIL" = merge ] && { echo "slipbench: merge: disk full (a stand-in failure)" >&2; exit 3; } ;;
+  "run "*"--shard 1/2"*) [ "\$FAIL" = run ] && { echo "slipbench: run: disk full (a stand-in failure)" >&2; exit 3; } ;;
+esac
 exec "$BUILD/slipbench" "\$@"
 EOF
 chmod +x failing-slipbench
-out=$(SLIPBENCH=./failing-slipbench timeout 30 sbatch --array=0-1 studies/slurm/job_array.sh studies/custom_example.ini bad/custom --runs 8)
-BAD=$(sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out")
-[ -n "$BAD" ] || fail "sbatch printed no job id: $out"
+submit() { # submit FAIL PREFIX: prints the array's job id
+  local out
+  out=$(FAIL=$1 SLIPBENCH=./failing-slipbench timeout 30 sbatch --array=0-1 studies/slurm/job_array.sh \
+    studies/custom_example.ini "$2" --runs 8)
+  sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out"
+}
+BAD=$(submit merge badmerge/custom)
+BADRUN=$(submit run badrun/custom)
+{ [ -n "$BAD" ] && [ -n "$BADRUN" ]; } || fail "sbatch printed no job id"
 wait_gone 60 "$BAD"
-BADMERGE=$(cat "bad/custom.merge-of-$BAD" 2> /dev/null) || fail "the second array wrote no merge marker"
+wait_gone 60 "$BADRUN"
+BADMERGE=$(cat "badmerge/custom.merge-of-$BAD" 2> /dev/null) || fail "array $BAD wrote no merge marker"
+CANCELLED=$(cat "badrun/custom.merge-of-$BADRUN" 2> /dev/null) || fail "array $BADRUN wrote no merge marker"
 wait_gone 60 "$BADMERGE"
+wait_gone 60 "$CANCELLED"
 s=$(job_state "$BADMERGE")
 [ "$s" = FAILED ] || fail "the failing merge job $BADMERGE ended $s, not FAILED"
 exitcode=$(timeout 10 scontrol show job "$BADMERGE" | grep -o ' ExitCode=[0-9:]*' | cut -d= -f2)
 [ "$exitcode" = 3:0 ] || fail "the failing merge job's ExitCode is $exitcode, not 3:0"
-grep -q "slipbench-merge: slipbench merge of the 2 shards into bad/custom.h5 failed (exit 3)" bad/custom.merge.log ||
-  fail "the merge log does not say what failed: $(cat bad/custom.merge.log)"
-say "a failing merge is reported: job $BADMERGE FAILED, ExitCode=$exitcode, log: $(grep slipbench-merge: bad/custom.merge.log)"
+grep -q "slipbench-merge: slipbench merge of the 2 shards into badmerge/custom.h5 failed (exit 3)" badmerge/custom.merge.log ||
+  fail "the merge log does not say what failed: $(cat badmerge/custom.merge.log)"
+say "a failing merge is reported: job $BADMERGE FAILED, ExitCode=$exitcode, log: $(grep slipbench-merge: badmerge/custom.merge.log)"
+s=$(job_state "${BADRUN}_1")
+[ "$s" = FAILED ] || fail "the failing task ${BADRUN}_1 ended $s, not FAILED"
+grep -q "^job_array.sh: task 1: slipbench run exited 3; the merge job will not run" "slipbench-${BADRUN}_1.log" ||
+  fail "task ${BADRUN}_1's log does not say what failed: $(cat "slipbench-${BADRUN}_1.log")"
+s=$(job_state "$CANCELLED")
+[ "$s" = CANCELLED ] || fail "the merge job $CANCELLED of a failed array ended $s, not CANCELLED"
+[ ! -e badrun/custom.h5 ] || fail "a merged file was written from a failed array"
+say "a failing task is reported: ${BADRUN}_1 FAILED, log: $(grep 'task 1: slipbench run exited' "slipbench-${BADRUN}_1.log"); its merge job $CANCELLED $s"
 
 say "passed in $((SECONDS - START)) s"
