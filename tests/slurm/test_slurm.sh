@@ -334,13 +334,15 @@ esac
 exec "$BUILD/slipbench" "\$@"
 EOF
 chmod +x failing-slipbench
-submit() { # submit FAIL PREFIX: prints the array's job id
-  local out
-  out=$(FAIL=$1 SLIPBENCH=./failing-slipbench timeout 30 sbatch --array=0-1 studies/slurm/job_array.sh \
-    studies/custom_example.ini "$2" --runs 8)
+submit() { # submit FAIL PREFIX [SBATCH OPTIONS]: prints the array's job id
+  local out fail=$1 prefix=$2
+  shift 2
+  out=$(FAIL=$fail SLIPBENCH=./failing-slipbench timeout 30 sbatch "$@" --array=0-1 studies/slurm/job_array.sh \
+    studies/custom_example.ini "$prefix" --runs 8)
   sed -n 's/^Submitted batch job \([0-9]*\)$/\1/p' <<< "$out"
 }
-BAD=$(submit merge badmerge/custom)
+# (this one with the CPUs per task given: every CPU of the node)
+BAD=$(submit merge badmerge/custom --cpus-per-task="$CPUS")
 BADRUN=$(submit run badrun/custom)
 { [ -n "$BAD" ] && [ -n "$BADRUN" ]; } || fail "sbatch printed no job id"
 wait_gone 60 "$BAD"
@@ -355,6 +357,8 @@ exitcode=$(timeout 10 scontrol show job "$BADMERGE" | grep -o ' ExitCode=[0-9:]*
 [ "$exitcode" = 3:0 ] || fail "the failing merge job's ExitCode is $exitcode, not 3:0"
 grep -q "slipbench-merge: slipbench merge of the 2 shards into badmerge/custom.h5 failed (exit 3)" badmerge/custom.merge.log ||
   fail "the merge log does not say what failed: $(cat badmerge/custom.merge.log)"
+grep -q -- "--shard 1/2 --threads $CPUS on localhost" "slipbench-${BAD}_1.log" ||
+  fail "sbatch --cpus-per-task=$CPUS did not give $CPUS threads: $(head -1 "slipbench-${BAD}_1.log")"
 say "a failing merge is reported: job $BADMERGE FAILED, ExitCode=$exitcode, log: $(grep slipbench-merge: badmerge/custom.merge.log)"
 s=$(job_state "${BADRUN}_1")
 [ "$s" = FAILED ] || fail "the failing task ${BADRUN}_1 ended $s, not FAILED"
