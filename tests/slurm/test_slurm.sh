@@ -212,7 +212,7 @@ fi
 # --- the cleanup on a failure path: a child run fails once its node is up;
 # its daemons must be gone when it exits.
 pidfile=$T/child.pids
-if "$0" "$BUILD" --fail-when-up "$pidfile" > "$T/log/child.out" 2>&1; then
+if KEEP=0 "$0" "$BUILD" --fail-when-up "$pidfile" > "$T/log/child.out" 2>&1; then
   fail "the child run meant to fail exited 0"
 fi
 [ -s "$pidfile" ] || { cat "$T/log/child.out" >&2; fail "the child run wrote no pids"; }
