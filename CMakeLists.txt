@@ -327,6 +327,16 @@ if(SLIPBENCH_PYTHON)
   set_tests_properties(layering PROPERTIES LABELS unit)
 endif()
 
+# Start the longest tests first: a fresh build directory has no ctest cost
+# data, and ctest -j2 otherwise starts them in number order, leaving the
+# Python figures (minutes) to run alone at the end. COST is ctest's own
+# ordering hint (seconds, roughly as measured in CI).
+foreach(t python_figures python readme studies_quick hardening_test)
+  if(TEST ${t})
+    set_tests_properties(${t} PROPERTIES COST 200)
+  endif()
+endforeach()
+
 # The slow tier: whole studies, fault injection through the binary, fuzzing
 # (tens of seconds each); `make test` runs both tiers.
 set_tests_properties(hardening_test hardening2_test simulation_test fuzz_test stored_runs_test PROPERTIES
