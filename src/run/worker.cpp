@@ -3,7 +3,12 @@
 //
 // Frames, both ways: a 16-byte header (magic "SLPW", protocol u32, type u32,
 // payload length u32; little-endian: the machines of one allocation share
-// the architecture) and the payload. Strings are u32 length + bytes.
+// the architecture), the payload and a newline byte (0x0a). Strings are u32
+// length + bytes. The newline is for srun: slurmstepd forwards a step's
+// stdout line by line (up to 1024 bytes at a time), holding back the bytes
+// after the last newline until more come or the output ends, so a frame
+// without one would wait there forever (protocol 1 did: its workers hung
+// under srun before their READY).
 //   HELLO  coordinator → worker: version, study text, seed u64, paired_grid
 //          u8, the extra /runs columns (u32 count + strings), row size u64
 //   READY  worker → coordinator: version, threads u32, row size u64
@@ -47,6 +52,8 @@ namespace {
 
 enum FrameType : std::uint32_t { kHello = 1, kReady = 2, kBatch = 3, kRows = 4, kError = 5 };
 constexpr std::size_t kHeader = 16;
+// Every frame's last byte, after its payload (see the top: srun).
+constexpr char kEnd = '\n';
 // A batch is at most a few hundred runs: a larger length is a stream that
 // is not this protocol, refused before anything is allocated for it.
 constexpr std::uint32_t kMaxPayload = 1u << 28;
@@ -120,6 +127,7 @@ std::string frame(std::uint32_t type, const std::string& payload) {
   o.u32(type);
   o.u32(static_cast<std::uint32_t>(payload.size()));
   o.b += payload;
+  o.b += kEnd;
   return o.b;
 }
 
@@ -223,9 +231,11 @@ int serve_worker(int in, int out, int threads) {
     try {
       if (read_exact(in, head, kHeader) == 0) return 0;
       h = parse_header(head);
-      buf.resize(h.length);
-      if (h.length && read_exact(in, buf.data(), h.length) == 0)
+      buf.resize(h.length + 1);
+      if (read_exact(in, buf.data(), h.length + 1) == 0)
         throw ProtocolError("the input ended inside a frame");
+      if (buf[h.length] != kEnd) throw ProtocolError("a frame without its end byte");
+      buf.pop_back();
     } catch (const ProtocolError& e) {
       return fail(e.what());
     }
@@ -470,9 +480,14 @@ struct WorkerPool::Impl {
           throw InputError("--worker-cmd '" + cmd + "': " + name(k) + ": " + e.what());
         throw std::runtime_error(name(k) + ": " + e.what());
       }
-      if (s.in.size() - off - kHeader < h.length) break;
+      if (s.in.size() - off - kHeader < h.length + 1) break;
+      if (s.in[off + kHeader + h.length] != kEnd) {
+        const std::string what = name(k) + ": a frame without its end byte";
+        if (s.state == State::kStarting) throw InputError("--worker-cmd '" + cmd + "': " + what);
+        throw std::runtime_error(what);
+      }
       In r{s.in.data() + off + kHeader, s.in.data() + off + kHeader + h.length};
-      off += kHeader + h.length;
+      off += kHeader + h.length + 1;
       try {
         if (h.type == kError) {
           const std::string msg = r.str();

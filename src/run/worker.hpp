@@ -46,7 +46,7 @@ namespace slipbench {
 
 /// The protocol's version: a frame of another version is refused. Raised
 /// whenever a frame's layout or meaning changes.
-inline constexpr std::uint32_t kWorkerProtocol = 1;
+inline constexpr std::uint32_t kWorkerProtocol = 2;
 
 /// `slipbench worker`: serves the protocol on `in` / `out` (its stdin and
 /// stdout) until `in` closes, evaluating each batch on `threads` threads

@@ -148,7 +148,7 @@ std::string fake_worker(const std::string& d, const std::string& name, const std
   const std::string p = write_file(d + "/" + name + ".py", R"(import struct, sys
 inp, out = sys.stdin.buffer, sys.stdout.buffer
 def frame(proto, typ, payload):
-    out.write(b"SLPW" + struct.pack("<III", proto, typ, len(payload)) + payload)
+    out.write(b"SLPW" + struct.pack("<III", proto, typ, len(payload)) + payload + b"\n")
     out.flush()
 def s(t):
     b = t.encode()
@@ -158,7 +158,7 @@ def read_frame():
     if len(h) < 16:
         sys.exit(0)
     n = struct.unpack("<I", h[12:16])[0]
-    return struct.unpack("<I", h[8:12])[0], inp.read(n)
+    return struct.unpack("<I", h[8:12])[0], inp.read(n + 1)[:-1]
 def hello_row_size():
     typ, p = read_frame()
     return struct.unpack("<Q", p[-8:])[0]
@@ -212,6 +212,55 @@ TEST(Workers, AWorkerKilledMidBatchLosesNothing) {
     EXPECT_TRUE(fs::exists(mark)) << "no worker was killed";
     EXPECT_NE(err.find("was lost (killed by signal 9"), std::string::npos) << err;
     EXPECT_NE(err.find("they were computed again"), std::string::npos) << err;
+    EXPECT_EQ(first_difference(ref, out), "") << cmd[0];
+  }
+}
+
+// srun's I/O forwarding: slurmstepd passes a step's stdout on line by line,
+// at most 1024 bytes at a time, and holds the bytes after the last newline
+// until more come or the output ends. A relay that does the same (in Python)
+// stands between the coordinator and each worker here: protocol 1, whose
+// frames had no end byte, hung there before the first READY (as it did
+// under a real srun, tests/slurm/test_slurm.sh); every frame now ends with
+// a newline, and the file is the single process's.
+TEST(Workers, ALineBufferingForwarderAsSrunsPassesEveryFrame) {
+  const std::string d = dir_for("linebuf");
+  const std::string study = write_file(d + "/wk.ini", kStudy);
+  const std::string relay = write_file(d + "/relay.py", R"(import os, subprocess, sys, threading
+# stdin passes as it comes; stdout line by line, the partial line held back.
+p = subprocess.Popen(sys.argv[1:], stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
+def feed():
+    while True:
+        b = os.read(0, 65536)
+        if not b:
+            break
+        p.stdin.write(b)
+    p.stdin.close()
+threading.Thread(target=feed, daemon=True).start()
+held = b""
+while True:
+    b = os.read(p.stdout.fileno(), 65536)
+    if not b:
+        break
+    held += b
+    while True:
+        nl = held.find(b"\n", 0, 1024)
+        if nl < 0 and len(held) < 1024:
+            break
+        n = nl + 1 if nl >= 0 else 1024
+        os.write(1, held[:n])
+        held = held[n:]
+os.write(1, held)
+sys.exit(p.wait())
+)");
+  const std::string wcmd = "/usr/bin/python3 " + relay + " '" + binary_under_test() + "' worker";
+  for (const auto& cmd : commands(study)) {
+    const std::string ref = d + "/" + cmd[0] + ".h5", out = d + "/" + cmd[0] + "_lb.h5";
+    ASSERT_TRUE(run_child(with(cmd, {"--out", ref}), d).is(0));
+    std::string err;
+    const Exit e = run_child(with(cmd, {"--workers", "2", "--worker-cmd", wcmd, "--out", out}), d,
+                             nullptr, &err, -1, 120);
+    ASSERT_TRUE(e.is(0)) << cmd[0] << ": exit " << e.code << ": " << err;
     EXPECT_EQ(first_difference(ref, out), "") << cmd[0];
   }
 }
@@ -275,7 +324,7 @@ TEST(Workers, ForeignWorkersAndBadOptionsAreRefusedWithOneLine) {
       // Another slipbench's worker: its READY names another version.
       {{"--workers", "2", "--worker-cmd",
         fake_worker(d, "old",
-                    "hello_row_size()\nframe(1, 2, s('0.0.1') + struct.pack('<IQ', 1, 0))\n"
+                    "hello_row_size()\nframe(2, 2, s('0.0.1') + struct.pack('<IQ', 1, 0))\n"
                     "inp.read()\n")},
        2,
        "is slipbench 0.0.1, this coordinator slipbench " + version},
@@ -283,19 +332,19 @@ TEST(Workers, ForeignWorkersAndBadOptionsAreRefusedWithOneLine) {
       {{"--workers", "1", "--worker-cmd",
         fake_worker(d, "proto", "hello_row_size()\nframe(7, 2, b'')\ninp.read()\n")},
        2,
-       "worker protocol 7, this slipbench " + version + " speaks protocol 1"},
+       "worker protocol 7, this slipbench " + version + " speaks protocol 2"},
       // A worker's exception (a bug of ours, not an outcome) stops the study.
       {{"--workers", "1", "--worker-cmd",
         fake_worker(d, "bug",
-                    "rs = hello_row_size()\nframe(1, 2, s('" + version +
+                    "rs = hello_row_size()\nframe(2, 2, s('" + version +
                         "') + struct.pack('<IQ', 1, rs))\nread_frame()\n"
-                        "frame(1, 5, s('in run 0: boom'))\ninp.read()\n")},
+                        "frame(2, 5, s('in run 0: boom'))\ninp.read()\n")},
        4,
        "worker 1: in run 0: boom"},
       // A worker that dies on every batch: the chunk is lost 3 times.
       {{"--workers", "2", "--worker-cmd",
         fake_worker(d, "crash",
-                    "rs = hello_row_size()\nframe(1, 2, s('" + version +
+                    "rs = hello_row_size()\nframe(2, 2, s('" + version +
                         "') + struct.pack('<IQ', 1, rs))\nread_frame()\nsys.exit(1)\n")},
        4,
        "were lost with 3 workers in a row"},

@@ -4,10 +4,13 @@
 usage: compare_results.py A.h5 B.h5
 
 Compares, read with h5py: every field of every row of /runs (the raw bytes
-of each field's column; cpu_seconds, the only timing field, aside), /study,
-every dataset and attribute under /trajectories (a stored run's cpu_seconds
-aside), and the root attributes but `created` (the file's creation time). Prints one line per difference and
-exits 1 if there is any, else prints what it compared and exits 0."""
+of each field's column; cpu_seconds, the only timing field, aside), the root
+attributes but `created` (the file's creation time), and every other object
+of the file, recursively: each dataset bit for bit and each attribute (a
+stored run's cpu_seconds aside): /study, /trajectories, and falsify's
+/search or estimate's /levels. Either file having an object the other lacks
+is a difference. Prints one line per difference and exits 1 if there is
+any, else prints what it compared and exits 0."""
 import sys
 
 import h5py
@@ -65,22 +68,27 @@ with h5py.File(a_path, "r") as a, h5py.File(b_path, "r") as b:
     if not same_value(a["study"][()], b["study"][()]):
         diffs.append("/study differs")
     same_attrs("/", attrs(a, {"created"}), attrs(b, {"created"}))
-    ta, tb = walk(a["trajectories"]), walk(b["trajectories"])
+    # Everything else, recursively: /study, /trajectories, /search, /levels.
+    ta = {p: v for p, v in walk(a).items() if p != "/runs"}
+    tb = {p: v for p, v in walk(b).items() if p != "/runs"}
     if set(ta) != set(tb):
-        diffs.append(f"/trajectories: {sorted(set(ta) ^ set(tb))} only in one file")
+        only = sorted(set(ta) ^ set(tb))
+        diffs.append(f"{len(only)} objects only in one file: {', '.join(only[:5])}"
+                     + (" ..." if len(only) > 5 else ""))
     values = 0
     for p in sorted(set(ta) & set(tb)):
-        x, y = a["trajectories" + p], b["trajectories" + p]
-        same_attrs("/trajectories" + p, attrs(x, TIMING), attrs(y, TIMING))
+        x, y = a[p], b[p]
+        same_attrs(p, attrs(x, TIMING), attrs(y, TIMING))
         if ta[p] is not None:
             values += x.size
             if not same_value(x[()], y[()]):
-                diffs.append(f"/trajectories{p} differs")
+                diffs.append(f"{p} differs")
 
 for d in diffs[:20] + ([f"... {len(diffs) - 20} more"] if len(diffs) > 20 else []):
     print(f"compare_results: {a_path} vs {b_path}: {d}")
 if diffs:
     sys.exit(1)
+tops = sorted(p for p in ta if p.count("/") == 1)
 print(f"compare_results: identical bit for bit: {ra.shape[0]} rows x {len(fields)} fields of /runs "
-      f"(cpu_seconds aside), /study, {len(ta)} objects of /trajectories ({values} values), "
+      f"(cpu_seconds aside), {', '.join(tops)} ({len(ta)} objects, {values} values), "
       f"the root attributes but 'created'")
