@@ -317,13 +317,13 @@ if [[ " $PARTS " == *" array "* ]]; then
   # ... and the comparison can fail: one bit of one field of one row flipped.
   cp unsharded.h5 flipped.h5
   "$PY" -c '
-  import sys, h5py, numpy as np
-  with h5py.File(sys.argv[1], "r+") as f:
-      r = f["runs"][()]
-      x = r["e_ult"].copy()
-      x.view(np.uint64)[len(x) // 2] ^= np.uint64(1)
-      r["e_ult"] = x
-      f["runs"][...] = r' flipped.h5
+import sys, h5py, numpy as np
+with h5py.File(sys.argv[1], "r+") as f:
+    r = f["runs"][()]
+    x = r["e_ult"].copy()
+    x.view(np.uint64)[len(x) // 2] ^= np.uint64(1)
+    r["e_ult"] = x
+    f["runs"][...] = r' flipped.h5
   if "$PY" "$SRC/tests/slurm/compare_results.py" results/custom.h5 flipped.h5 > flipped.txt; then
     fail "compare_results.py did not see a flipped bit"
   fi
