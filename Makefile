@@ -62,7 +62,9 @@ test-tsan: deps
 # studies/slurm/job_array.sh on a real single-node SLURM started here on
 # localhost (slurm-wlm and munge, installed by `scripts/deps.sh slurm`): the
 # README's job array, a requeue mid-run and a failing merge, the merged file
-# compared bit for bit with an unsharded run (tests/slurm/test_slurm.sh).
+# compared bit for bit with an unsharded run; falsify and estimate over 2
+# worker steps (studies/slurm/workers.sh), one killed mid-batch, each file
+# compared with a single process's (tests/slurm/test_slurm.sh).
 # Root only: it starts munged, slurmctld and slurmd (its own directory,
 # ports and key) and stops them by PID on every exit path. Not in `make test`.
 test-slurm: build

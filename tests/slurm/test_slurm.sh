@@ -21,6 +21,10 @@
 # the message in its log; the merge job of a failed array cancelled); the
 # cleanup leaves no daemon of ours alive, also on a failure path
 # (a child run of this script that fails on purpose once the node is up).
+# Then falsify and estimate over 2 worker steps (salloc, and
+# studies/slurm/workers.sh under sbatch), a step killed mid-batch with
+# scancel and a worker killed inside its step: each file equal to a
+# single-process run's, no step or worker left (see that section below).
 #
 # Every wait has a deadline; on a failure the daemons' and jobs' logs are
 # printed. KEEP=1 keeps the temporary directory.
@@ -32,7 +36,9 @@ PY=/usr/bin/python3
 RUNS=${SLURM_TEST_RUNS:-1200}   # the study's runs: each task takes seconds
 # The parts to run (all by default; e.g. SLURM_TEST_PARTS=workers while
 # working on one): "array" (the job array, and the cleanup on a failure
-# path), "workers" (falsify and estimate over worker steps).
+# path), "workers" (falsify and estimate over worker steps); "hold" (a
+# debugging aid, not in the default) keeps the cluster up after the node is
+# idle until $T/hold, which holds its SLURM_CONF, is removed.
 PARTS=${SLURM_TEST_PARTS:-array workers}
 START=$SECONDS
 say() { echo "test-slurm: $*"; }
