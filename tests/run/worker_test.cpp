@@ -250,7 +250,8 @@ while True:
         n = nl + 1 if nl >= 0 else 1024
         os.write(1, held[:n])
         held = held[n:]
-os.write(1, held)
+if held:
+    os.write(1, held)
 sys.exit(p.wait())
 )");
   const std::string wcmd = "/usr/bin/python3 " + relay + " '" + binary_under_test() + "' worker";
