@@ -38,9 +38,7 @@ def is_search(strategy: str) -> bool:
     independently from the study's distributions: the report's "sample"
     flag negated (src/report/aggregate.cpp; falsify --method random and
     estimate --method crude draw independent points, a sample)."""
-    return not (strategy == "" or strategy.startswith("sample")
-                or strategy.startswith("falsify method=random ")
-                or strategy.startswith("estimate method=crude "))
+    return not _core.is_sample_strategy(strategy)
 
 
 # ---------------------------------------------------------------- formatting

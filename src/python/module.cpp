@@ -659,6 +659,7 @@ void bind_tables(py::module_& m) {
     return v;
   });
   m.def("law_names", &law_names);
+  m.def("is_sample_strategy", &is_sample_strategy);
   m.def("path_smoothness_names", [] {
     std::vector<std::string> v;
     for (Smoothness k : {Smoothness::kSmooth, Smoothness::kKappaJumps, Smoothness::kSharp})

@@ -109,6 +109,13 @@ Fields find_fields(const ResultsReader& in) {
   return f;
 }
 
+// rep.by: the keys' names, as resolved (blanks trimmed) and as the grid
+// keys were added or dropped.
+void set_by_from_keys(Report& rep) {
+  rep.by.clear();
+  for (const KeyColumn& k : rep.keys) rep.by.push_back(k.name);
+}
+
 // opt.by without blank entries (the default three if none is left),
 // resolved into the report's key columns, after the study's grid keys that
 // --by lacks (report.hpp: a table never pools a grid key's settings).
@@ -121,11 +128,9 @@ void resolve_by(Report& rep, const RowSchema& s, const ReportOptions& opt,
                               }),
                rep.by.end());
   if (rep.by.empty()) rep.by = {"path.kind", kEpsDecade, kVstarBin};
-  for (std::string& b : rep.by) {
-    rep.keys.push_back(resolve_key(s, b));
-    b = rep.keys.back().name;
-  }
-  add_grid_keys(rep.by, rep.keys, s, grid);
+  for (const std::string& b : rep.by) rep.keys.push_back(resolve_key(s, b));
+  add_grid_keys(rep.keys, s, grid);
+  set_by_from_keys(rep);
 }
 
 // Counts one row toward the headline and the left-out runs.
@@ -187,7 +192,8 @@ void order_outcomes(Report& rep, const std::vector<std::string>& outcome_of_id) 
 // Classifies the keys and gathers the runs into rep.strata, in cell order.
 void fill_strata(Report& rep, const std::vector<Run>& runs) {
   for (KeyColumn& k : rep.keys) classify(k);
-  drop_single_grid_keys(rep.by, rep.keys);
+  drop_single_grid_keys(rep.keys);
+  set_by_from_keys(rep);
   std::map<std::vector<int>, Stratum> strata;  // ordered by the sorted cells
   std::vector<Outcome> outcome_of;             // display position → outcome
   for (const std::string& n : rep.outcome_names) outcome_of.push_back(outcome_from_name(n));
@@ -218,6 +224,24 @@ void fill_strata(Report& rep, const std::vector<Run>& runs) {
 
 }  // namespace
 
+}  // namespace slipbench::report_detail
+
+namespace slipbench {
+
+bool is_sample_strategy(const std::string& strategy) {
+  // Independent draws from the study's distributions: `run`'s sample, and
+  // the uniform points of falsify --method random and estimate --method
+  // crude. CMA-ES and subset simulation choose their points from the runs
+  // before them.
+  return strategy.empty() || strategy.rfind("sample", 0) == 0 ||
+         strategy.rfind("falsify method=random ", 0) == 0 ||
+         strategy.rfind("estimate method=crude ", 0) == 0;
+}
+
+}  // namespace slipbench
+
+namespace slipbench::report_detail {
+
 Figures figures(const Stratum& s) {
   Figures f{};
   const double ok = static_cast<double>(s.ok);
@@ -238,14 +262,8 @@ Report build(const ResultsReader& in, const ReportOptions& opt) {
   Report rep;
   rep.has_transient = f.transient >= 0;
   {
-    // Independent draws from the study's distributions: `run`'s sample, and
-    // the uniform points of falsify --method random and estimate --method
-    // crude. CMA-ES and subset simulation choose their points from the runs
-    // before them.
     const std::string& strategy = in.meta().strategy;
-    rep.sample = strategy.empty() || strategy.rfind("sample", 0) == 0 ||
-                 strategy.rfind("falsify method=random ", 0) == 0 ||
-                 strategy.rfind("estimate method=crude ", 0) == 0;
+    rep.sample = is_sample_strategy(strategy);
     const auto method = strategy.find("method=");
     if (!rep.sample && method != std::string::npos)
       rep.method = strategy.substr(0, strategy.find(' ')) + " (" +

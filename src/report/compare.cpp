@@ -385,19 +385,16 @@ Comparison read_comparison(const ResultsReader& in, const CompareOptions& opt) {
   c.keys = stratum_keys(s, opt, c.cmp);
   {
     // The other grid keys stratify too: a setting's row never pools them.
-    std::vector<std::string> grid, by;
+    std::vector<std::string> grid;
     for (int g : c.other_grid) grid.push_back(s.fields()[g].name);
-    add_grid_keys(by, c.keys, s, grid);
+    add_grid_keys(c.keys, s, grid);
     apply_ranges(c.keys, s, study_keys(in));
   }
   read_runs(in, f, c);
   for (const std::string& k : opt.keys) c.key_names += (c.key_names.empty() ? "" : ",") + k;
   c.base = baseline_of(c, opt);
   for (KeyColumn& k : c.keys) classify(k);
-  {
-    std::vector<std::string> names(c.keys.size());
-    drop_single_grid_keys(names, c.keys);
-  }
+  drop_single_grid_keys(c.keys);
   check_pairs_share_keys(c);
   build_strata(c);
   return c;

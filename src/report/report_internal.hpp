@@ -105,13 +105,13 @@ struct StudyKeys {
 StudyKeys study_keys(const ResultsReader& in);
 /// Sets each key's range_lo/range_hi from the study's support of its field.
 void apply_ranges(std::vector<KeyColumn>& keys, const RowSchema& s, const StudyKeys& sk);
-/// Puts the grid keys `grid` that `keys` lacks in front of `by`/`keys`
-/// (grid_added; numbers kEach, one cell per setting).
-void add_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys, const RowSchema& s,
+/// Puts the grid keys `grid` that `keys` lacks in front of `keys`, named as
+/// the study names them (grid_added; numbers kEach, one cell per setting).
+void add_grid_keys(std::vector<KeyColumn>& keys, const RowSchema& s,
                    const std::vector<std::string>& grid);
 /// Removes the grid_added keys whose values are all one cell (classified):
 /// a single setting mixes nothing.
-void drop_single_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys);
+void drop_single_grid_keys(std::vector<KeyColumn>& keys);
 /// Appends the value of `k`'s field in `row` to its column.
 void add_value(KeyColumn& k, const RowSchema& s, const unsigned char* row);
 

@@ -297,9 +297,8 @@ void apply_ranges(std::vector<KeyColumn>& keys, const RowSchema& s, const StudyK
   }
 }
 
-void add_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys, const RowSchema& s,
+void add_grid_keys(std::vector<KeyColumn>& keys, const RowSchema& s,
                    const std::vector<std::string>& grid) {
-  std::vector<std::string> gby;
   std::vector<KeyColumn> gkeys;
   for (const std::string& g : grid) {
     KeyColumn k = resolve_key(s, g);
@@ -309,20 +308,14 @@ void add_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys, c
     k.name = g;  // not "eps decade": a grid's settings are its own cells
     if (k.mode != Mode::kText) k.mode = Mode::kEach;
     k.grid_added = true;
-    gby.push_back(g);
     gkeys.push_back(std::move(k));
   }
-  by.insert(by.begin(), gby.begin(), gby.end());
   keys.insert(keys.begin(), std::make_move_iterator(gkeys.begin()),
               std::make_move_iterator(gkeys.end()));
 }
 
-void drop_single_grid_keys(std::vector<std::string>& by, std::vector<KeyColumn>& keys) {
-  for (std::size_t j = keys.size(); j-- > 0;)
-    if (keys[j].grid_added && keys[j].cells.size() < 2) {
-      keys.erase(keys.begin() + static_cast<long>(j));
-      by.erase(by.begin() + static_cast<long>(j));
-    }
+void drop_single_grid_keys(std::vector<KeyColumn>& keys) {
+  std::erase_if(keys, [](const KeyColumn& k) { return k.grid_added && k.cells.size() < 2; });
 }
 
 void add_value(KeyColumn& k, const RowSchema& s, const unsigned char* row) {

@@ -37,7 +37,10 @@ std::vector<StrategyInfo>& registry() {
 // run k), so that its result (falsify's best run, estimate's p) is the one
 // the run that wrote the file computed.
 void retell_finished(const std::string& out, Strategy& s) {
-  const ResultsReader stored(out);
+  retell_finished(ResultsReader(out), out, s);
+}
+
+void retell_finished(const ResultsReader& stored, const std::string& out, Strategy& s) {
   const RowSchema& schema = stored.schema();
   std::vector<unsigned char> buf;
   Proposal p;

@@ -502,7 +502,7 @@ std::optional<EstimateResult> summarize_estimate(const ResultsReader& r, const s
     s = std::make_unique<SubsetStrategy>(study, o, run);
   else
     s = std::make_unique<CrudeStrategy>(study, o, run);
-  retell_finished(path, *s);
+  retell_finished(r, path, *s);
   return s->result();
 }
 

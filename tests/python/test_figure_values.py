@@ -11,16 +11,7 @@ import pytest
 
 import slipbench
 from slipbench import figures, plot
-
-
-def _runs(path):
-    with h5py.File(path, "r") as f:
-        r = f["runs"][:]
-    out = {}
-    for name in r.dtype.names:
-        v = r[name]
-        out[name] = (np.array([x.decode() for x in v]) if v.dtype.kind == "S" else v)
-    return out
+from test_plot import runs_h5
 
 
 @pytest.fixture(scope="module")
@@ -51,15 +42,15 @@ def test_histogram_counts_the_ok_runs_a_log_axis_can_draw(sampled, field):
     ax = d.fig.axes[0]
     _labelled(ax)
     assert "(–)" in ax.get_xlabel()
-    r = _runs(sampled)
-    v, ok = r[field], r["outcome"] == "ok"
+    r = runs_h5(sampled)
+    v, ok = r(field), r("outcome") == "ok"
     drawable = ok & np.isfinite(v) & (v > 0)
     heights = sum(p.get_height() for p in ax.patches if p.get_width() > 0)
     assert heights == int(drawable.sum())
     # The stacked groups are the path classes: each group's bars count its runs.
     for cont, label in zip(ax.containers, [t.get_text() for t in ax.get_legend().get_texts()]):
         cls = {"smooth": "smooth", "filleted": "kappa_jumps", "sharp": "sharp"}[label.split()[0]]
-        n = int((drawable & (r["path_smoothness"] == cls)).sum())
+        n = int((drawable & (r("path_smoothness") == cls)).sum())
         assert sum(p.get_height() for p in cont.patches) == n, label
 
 
@@ -71,22 +62,22 @@ def test_heatmap_cells_are_the_share_outside_counted_from_the_rows(sampled):
     img = np.ma.filled(ax.images[0].get_array().astype(float), np.nan)
     rows = [t.get_text() for t in ax.get_yticklabels()]
     cols = [t.get_text() for t in ax.get_xticklabels()]
-    r = _runs(sampled)
-    ok = r["outcome"] == "ok"
+    r = runs_h5(sampled)
+    ok = r("outcome") == "ok"
     for i, kind in enumerate(rows):
         for j, dec in enumerate(cols):
-            eps = r["contact.eps"]
+            eps = r("contact.eps")
             if dec == "rigid":
                 in_dec = eps == 0
             else:
                 lo = float(dec)
                 in_dec = (eps >= lo) & (eps < lo * 10)
-            cell = ok & (r["path.kind"] == kind) & in_dec
+            cell = ok & (r("path.kind") == kind) & in_dec
             n = int(cell.sum())
             if n == 0:
                 assert np.isnan(img[i, j]), (kind, dec)
             else:
-                out = int((cell & ~(r["bound_ratio"] <= 1)).sum())
+                out = int((cell & ~(r("bound_ratio") <= 1)).sum())
                 assert img[i, j] == pytest.approx(out / n), (kind, dec)
 
 
@@ -95,14 +86,14 @@ def test_outcome_bars_are_the_outcome_counts(sampled):
     d = figures.outcome_bars(rep)
     ax = d.fig.axes[0]
     assert ax.get_xlabel() == "runs" and ax.get_title()
-    r = _runs(sampled)
+    r = runs_h5(sampled)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     for cont, label in zip(ax.containers, labels):
         outcome = label.split(" (")[0]
         kinds = [t.get_text() for t in ax.get_yticklabels()]
         widths = [p.get_width() for p in cont.patches]
         for kind, w in zip(kinds, widths):
-            assert w == int(((r["outcome"] == outcome) & (r["path.kind"] == kind)).sum())
+            assert w == int(((r("outcome") == outcome) & (r("path.kind") == kind)).sum())
 
 
 def test_worst_runs_draws_the_stored_trajectories(sampled):
@@ -134,14 +125,14 @@ def test_search_progress_draws_every_evaluation(searched):
     _labelled(ax)
     obj = rep["falsify"]["objective"]
     assert ax.get_ylabel() == f"{obj} (–)"
-    r = _runs(searched)
-    ok = r["outcome"] == "ok"
+    r = runs_h5(searched)
+    ok = r("outcome") == "ok"
     pts = {ln.get_label().split(":")[0]: ln for ln in ax.get_lines()}
     for name, mask in (("ok", ok), ("not ok", ~ok)):
-        sel = mask & np.isfinite(r[obj])
-        np.testing.assert_array_equal(pts[name].get_xdata(), r["index"][sel])
-        np.testing.assert_array_equal(pts[name].get_ydata(), r[obj][sel])
-    best = max(r[obj][np.isfinite(r[obj])])
+        sel = mask & np.isfinite(r(obj))
+        np.testing.assert_array_equal(pts[name].get_xdata(), r("index")[sel])
+        np.testing.assert_array_equal(pts[name].get_ydata(), r(obj)[sel])
+    best = max(r(obj)[np.isfinite(r(obj))])
     assert rep["falsify"]["best"] == pytest.approx(best)
 
 

@@ -105,6 +105,12 @@ struct ReportOptions {
   std::string file;
 };
 
+/// Whether the runs of a file of strategy `strategy` (its attribute) are a
+/// sample of the study's distributions, so that shares of them estimate
+/// probabilities (the contract's "Not a sample"; slipbench.plot asks the same
+/// through _core.is_sample_strategy).
+bool is_sample_strategy(const std::string& strategy);
+
 /// Writes the report of `in` to `os` (see the contract above).
 void write_report(std::ostream& os, const ResultsReader& in, const ReportOptions& opt);
 

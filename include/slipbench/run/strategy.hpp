@@ -127,6 +127,9 @@ class Strategy {
 /// the run that wrote the file computed. Throws InputError if a run it asks
 /// for is missing (a damaged file), IoError if `out` cannot be read.
 void retell_finished(const std::string& out, Strategy& s);
+/// The same from the reader `stored` of that file (`out` names it in
+/// messages), for a caller that has it open already.
+void retell_finished(const ResultsReader& stored, const std::string& out, Strategy& s);
 
 /// How a command is made into a strategy: by name, with its options (the
 /// typed options struct of the strategy, e.g. FalsifyOptions, in a
