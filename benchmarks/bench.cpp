@@ -336,7 +336,8 @@ BENCHMARK(BM_LapTight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->MinTime
 const double kRates[] = {0, 20, 100};
 void BM_LapSampled(benchmark::State& st) {
   const double eps = st.range(1) == 0 ? 0.0 : 1e-3;
-  Scenario sc = lap_scenario(eps, "rosenbrock");
+  const char* integ = st.range(2) == 0 ? "rosenbrock" : "ros34pw2";
+  Scenario sc = lap_scenario(eps, integ);
   const double f = kRates[st.range(0)];
   if (f > 0) sc.controller.rate = f;
   RunRecord r;
@@ -348,12 +349,14 @@ void BM_LapSampled(benchmark::State& st) {
   st.counters["rejected"] = static_cast<double>(r.rejected_steps);
   st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
   char label[64];
-  std::snprintf(label, sizeof label, "%s eps=%g",
-                f > 0 ? (std::to_string(static_cast<int>(f)) + " Hz").c_str() : "continuous", eps);
+  std::snprintf(label, sizeof label, "%s eps=%g %s",
+                f > 0 ? (std::to_string(static_cast<int>(f)) + " Hz").c_str() : "continuous", eps,
+                integ);
+  st.counters["jac"] = static_cast<double>(r.jac_evals);
   st.SetLabel(label);
 }
 BENCHMARK(BM_LapSampled)
-    ->ArgsProduct({{0, 1, 2}, {0, 1}})
+    ->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.2);
 

@@ -37,6 +37,7 @@
 #include "slipbench/study/default_study.hpp"
 #include "slipbench/study/study_file.hpp"
 #include "util/file_safety.hpp"
+#include "util/numerics_version.hpp"
 #include "util/text.hpp"
 
 namespace po = boost::program_options;
@@ -434,7 +435,15 @@ int cmd_replay(const std::vector<std::string>& args) {
     std::string names;
     for (const auto& n : rr.differing) names += (names.empty() ? "" : ", ") + n;
     std::cerr << "slipbench: replay: run " << k << " of " << file
-              << " is not reproduced: fields differ: " << names << "\n";
+              << " is not reproduced: fields differ: " << names << " (largest relative difference "
+              << rr.largest_rel_diff << ")";
+    if (!rr.same_numerics)
+      std::cerr << "; the file was written by slipbench "
+                << (rr.file_version.empty() ? "(unknown version)" : rr.file_version)
+                << ", which rounds differently from this " << SLIPBENCH_VERSION
+                << " (the integrator changed in " << current_epoch_start()
+                << "): differences at rounding level are expected";
+    std::cerr << "\n";
     return kReplayDiffers;
   }
   return rr.outcome == Outcome::kOk ? 0 : 1;

@@ -23,6 +23,7 @@
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/sim/stepper.hpp"
 #include "util/file_safety.hpp"
+#include "util/numerics_version.hpp"
 
 namespace slipbench {
 
@@ -210,6 +211,19 @@ std::unique_ptr<ResultsReader> Engine::Impl::open_earlier(bool have_journal) {
                      ": --resume: written by a slipbench before 0.4 (no sim.jacobian field: "
                      "its runs used the finite-difference Jacobian, new ones would use the "
                      "exact one): run the study again with --force");
+  // Rows of another numerics epoch (util/numerics_version.hpp) were
+  // rounded differently: rows added now would not be the file's.
+  if (numerics_epoch(r.meta().version) != numerics_epoch(SLIPBENCH_VERSION)) {
+    std::string why = opt.out;
+    why.append(": --resume: written by slipbench ")
+        .append(r.meta().version.empty() ? "(unknown version)" : r.meta().version)
+        .append(", whose runs are computed with other rounding than this ")
+        .append(SLIPBENCH_VERSION)
+        .append("'s (the integrator changed in ")
+        .append(current_epoch_start())
+        .append("): run the study again with --force, or resume with that version");
+    throw InputError(why);
+  }
   if (r.meta().strategy != strategy)
     throw InputError(opt.out + ": --resume: the file holds the results of '" + r.meta().strategy +
                      "', not of '" + strategy + "'");

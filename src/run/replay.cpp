@@ -2,6 +2,7 @@
 #include "slipbench/run/replay.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <memory>
 
@@ -9,6 +10,7 @@
 #include "run/engine.hpp"
 #include "slipbench/io/trajectory_file.hpp"
 #include "util/file_safety.hpp"
+#include "util/numerics_version.hpp"
 
 namespace slipbench {
 
@@ -73,6 +75,8 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
   const RunFields fields = evaluate_fields(study, k, u, &traj);
   write_trajectory_file(out, traj, fields, study.text, force);
   ReplayResult res;
+  res.file_version = r.meta().version;
+  res.same_numerics = numerics_epoch(r.meta().version) == numerics_epoch(SLIPBENCH_VERSION);
   {
     std::vector<unsigned char> now(rs);
     schema.pack(fields, now.data());
@@ -83,8 +87,15 @@ ReplayResult replay_run(const std::string& results, long k, const std::string& o
     for (std::size_t i = 0; res.stored && i < n_standard; ++i) {
       const RowField& f = schema.fields()[i];
       if (!RowSchema::is_timing(f.name) && r.has_field(f.name) &&
-          std::memcmp(now.data() + f.offset, stored.data() + f.offset, f.size) != 0)
+          std::memcmp(now.data() + f.offset, stored.data() + f.offset, f.size) != 0) {
         res.differing.push_back(f.name);
+        if (f.kind == RowField::Kind::kF64) {
+          const int fi = static_cast<int>(i);
+          const double a = schema.number(stored.data(), fi), b = schema.number(now.data(), fi);
+          const double rel = std::abs(a - b) / std::max(std::abs(a), std::abs(b));
+          if (std::isfinite(rel)) res.largest_rel_diff = std::max(res.largest_rel_diff, rel);
+        }
+      }
     }
   }
   return res;
@@ -108,6 +119,21 @@ Study study_of_shards(const std::vector<std::unique_ptr<ResultsReader>>& in,
       throw InputError("merge: " + shards[j] + " is a shard of a different study than " +
                        shards[0] + " (study text, seed, size or fields differ)");
   }
+  // Shards of two numerics epochs (util/numerics_version.hpp) would make
+  // one file of runs rounded two ways.
+  for (size_t j = 1; j < in.size(); ++j)
+    if (numerics_epoch(in[j]->meta().version) != numerics_epoch(m0.version)) {
+      std::string why = "merge: ";
+      why.append(shards[j])
+          .append(" was written by slipbench ")
+          .append(in[j]->meta().version)
+          .append(" and ")
+          .append(shards[0])
+          .append(" by ")
+          .append(m0.version)
+          .append(", which compute runs with different rounding; run the shards with one version");
+      throw InputError(why);
+    }
   Study study = study_from_results(*in[0], shards[0]);
   // The merged file is written in the current format, whose grid runs pair
   // their replicates: older grid shards cannot become one.

@@ -146,7 +146,7 @@ void finish_record(RunRecord& rec, const Verdict& verdict, double t, const Metri
   rec.steps = is.steps;
   rec.rejected_steps = is.rejected;
   rec.jac_evals = is.jac_evals;
-  rec.rhs_evals = integrator == Integrator::kRosenbrock ? sys.rhs_evals() : is.rhs_evals;
+  rec.rhs_evals = integrator != Integrator::kSundials ? sys.rhs_evals() : is.rhs_evals;
   rec.cpu_seconds = thread_cpu_seconds() - cpu0;
 }
 

@@ -1,5 +1,6 @@
 #include "slipbench/sim/stepper.hpp"
 
+#include "slipbench/sim/rosenbrock_w.hpp"
 #include "slipbench/study/scenario.hpp"
 
 namespace slipbench {
@@ -80,10 +81,78 @@ class RosenbrockStepper final : public Stepper {
   State y_;
 };
 
+/// ROS34PW2 with Jacobian and LU reuse (include/slipbench/sim/rosenbrock_w.hpp).
+class RosenbrockWStepper final : public Stepper {
+ public:
+  RosenbrockWStepper(ClosedLoop& sys, const StepperOptions& o)
+      : sys_(sys), rb_(options(o)), h_max_(o.h_max), dae_((sys.mass().array() == 0.0).any()) {}
+
+  void restart(double t, const State& y) override {
+    t_ = t;
+    y_ = y;
+    // A state event: the right-hand side jumped, so J is evaluated afresh;
+    // the step size is kept as RosenbrockStepper::restart keeps it.
+    rb_.invalidate();
+    const double h0 = rb_.initial_step(sys_, y_, h_max_, t_);
+    h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
+  }
+
+  void resume(double t, const State& y) override {
+    // A held torque jumped (docs/MODEL.md 6c): J of the plant at the same
+    // state is still a good W-matrix (the W-method keeps its order with any),
+    // so J, its LU and the step size are all kept.
+    if (!(h_ > 0)) return restart(t, y);
+    t_ = t;
+    y_ = y;
+  }
+
+  StepStatus step(double t_limit) override {
+    const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
+    if (st == StepStatus::kAccepted) {
+      t_ = rb_.t1();
+      y_ = rb_.y1();
+      // At ε = 0 the accepted point is put back on the constraint (μ = μ̄,
+      // ClosedLoop::consistent, exact at ε = 0). Without it, on the paper's
+      // rigid lap, the residual of the slip's constraint after the first
+      // corner stayed near 1e-6 step after step (even with J fresh at every
+      // step), held the error estimate near 0.7 at any step size, and the run
+      // ended in a step-size underflow at t = 23.6 s. Projecting onto
+      // the constraint is the standard remedy for index-1 DAEs (Hairer &
+      // Wanner VII.2); the dense output over the step is left as computed.
+      if (dae_) y_ = sys_.consistent(t_, y_);
+      h_ = rb_.h_next();
+    }
+    return st;
+  }
+
+  double t1() const override { return t_; }
+  const State& y1() const override { return y_; }
+  void dense(double t, State& out) const override { rb_.dense(t, out); }
+  IntegratorStats stats() const override { return rb_.stats(); }
+  std::string name() const override { return "ros34pw2"; }
+
+ private:
+  static RosenbrockW<10>::Options options(const StepperOptions& o) {
+    RosenbrockW<10>::Options r;
+    r.rtol = o.rtol;
+    r.atol = o.atol;
+    r.h_max = o.h_max;
+    r.max_steps = o.max_steps;
+    return r;
+  }
+  ClosedLoop& sys_;
+  RosenbrockW<10> rb_;
+  double h_max_;
+  bool dae_;  ///< E singular (ε = 0): an index-1 DAE
+  double t_ = 0, h_ = 0;
+  State y_;
+};
+
 }  // namespace
 
 std::unique_ptr<Stepper> make_stepper(Integrator kind, ClosedLoop& sys, const StepperOptions& opt) {
   if (kind == Integrator::kSundials) return make_ida_stepper(sys, opt);
+  if (kind == Integrator::kRos34pw2) return std::make_unique<RosenbrockWStepper>(sys, opt);
   return std::make_unique<RosenbrockStepper>(sys, opt);
 }
 

@@ -267,14 +267,15 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("sensor.heading_sigma", Check::kNonNegative, sensor.heading_sigma));
     v.push_back(NUM("sim.t_end", Check::kPositive, sim.t_end));
     v.push_back(NUM("sim.laps", Check::kNonNegative, sim.laps));
-    v.push_back({{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, sundials"},
+    v.push_back({{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, ros34pw2, sundials"},
                  Check::kAny,
-                 {"rosenbrock", "sundials"},
+                 {"rosenbrock", "ros34pw2", "sundials"},
                  nullptr,
                  nullptr,
                  [](Scenario& s, const std::string& t) {
-                   s.sim.integrator =
-                       t == "sundials" ? Integrator::kSundials : Integrator::kRosenbrock;
+                   s.sim.integrator = t == "sundials"   ? Integrator::kSundials
+                                      : t == "ros34pw2" ? Integrator::kRos34pw2
+                                                        : Integrator::kRosenbrock;
                  },
                  [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(
@@ -323,7 +324,15 @@ const KeyDef* find_def(const std::string& name) {
 }  // namespace
 
 const char* integrator_name(Integrator i) {
-  return i == Integrator::kSundials ? "sundials" : "rosenbrock";
+  switch (i) {
+    case Integrator::kSundials:
+      return "sundials";
+    case Integrator::kRos34pw2:
+      return "ros34pw2";
+    case Integrator::kRosenbrock:
+      break;
+  }
+  return "rosenbrock";
 }
 
 const char* jacobian_kind_name(JacobianKind k) {

@@ -599,7 +599,10 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
   // Each stored row is the run this slipbench computes for the same study
   // (runs are pure functions of study, seed and index; a file without the
   // sim.jacobian field is recomputed with sim.jacobian = fd, as 0.1.0 did):
-  // keys, outcome and the metric exactly; the missing field reads as "not
+  // keys and outcome exactly, the metric to rounding (the stages' LU has
+  // rounded differently since issue 26: bound_ratio here is 1e-11 … 2e-6,
+  // e_ult at the integration's noise floor, so the tolerance is absolute at
+  // atol / r* ≈ 4e-9 plus a relative 1e-4); the missing field reads as "not
   // recorded".
   const Study st = study_from_results(r, old);
   for (long i = 0; i < 6; ++i) {
@@ -613,14 +616,18 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
     EXPECT_EQ(s.text(row, s.find("outcome")), s.text(now.data(), s.find("outcome")));
     const double a = s.number(row, s.find("bound_ratio")),
                  b = s.number(now.data(), s.find("bound_ratio"));
-    EXPECT_EQ(a, b) << "run " << i;
+    EXPECT_NEAR(a, b, 1e-8 + 1e-4 * std::abs(a)) << "run " << i;
   }
   std::string out, err;
   EXPECT_TRUE(run_child({"report", old}, d, &out, &err).is(0)) << err;
   EXPECT_NE(out.find("6 runs"), std::string::npos) << out;
-  EXPECT_TRUE(ran(run_child({"replay", old, "--run", "3", "--out", d + "/t.h5"}, d, &out, &err)))
+  // Its runs are of another numerics epoch (util/numerics_version.hpp):
+  // the replay differs at rounding level, and says why.
+  EXPECT_TRUE(run_child({"replay", old, "--run", "3", "--out", d + "/t.h5"}, d, &out, &err).is(5))
       << err;
   EXPECT_NE(out.find("run 3 of"), std::string::npos) << out;
+  EXPECT_NE(err.find("written by slipbench 0.1.0"), std::string::npos) << err;
+  EXPECT_NE(err.find("largest relative difference"), std::string::npos) << err;
   // --resume is refused (its runs used the finite-difference Jacobian of
   // slipbench < 0.4, new ones would not) and leaves it byte for byte.
   EXPECT_TRUE(run_child({"run", std::string(SLIPBENCH_TEST_DATA) + "/results_format2_v010.ini",

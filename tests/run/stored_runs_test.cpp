@@ -209,6 +209,10 @@ TEST(StoredRuns, DefaultStudyStoresOkRunsOutsideBeforeChatteringSameOnThreadsAnd
 TEST(StoredRuns, DenseOneDimensionalStudySkipsNearDuplicates) {
   // One random key, 400 runs: neighbours are 1/400 apart in u, so the worst
   // runs (highest speed) crowd together and the tolerance must space them.
+  // The robot starts 0.1 m off the path, so bound_ratio grows smoothly with
+  // v* (0.46 at the top); started on the path every metric was rounding
+  // noise (bound_ratio ~1e-15), and which runs crowded changed with the
+  // solver's rounding.
   const std::string d = fresh_dir("stored_", "dense");
   const std::string study = write_file(d + "/dense.ini", R"([study]
 name = dense
@@ -221,6 +225,8 @@ R = 0.2
 [path]
 kind = rhombus
 fillet = 0.3
+[initial]
+d0 = 0.1
 [sim]
 t_end = 10
 output_dt = 0.5

@@ -32,39 +32,41 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
   const std::vector<Path> paths = {
       Path::circle(2.5), Path::rhombus(6.28, 6.28, 0.5), Path::rhombus(6.28, 6.28, 0.0),
       Path::spline({{2.5, 0}, {0.8, 2.1}, {-1.9, 1.7}, {-2.4, -0.6}, {-0.5, -2.3}, {1.9, -1.6}})};
-  for (double eps : {0.0, 1e-6}) {
-    for (const Path& path : paths) {
-      ContactParams cp;
-      cp.eps = eps;
-      const Plant plant(RobotParams{}, cp);
-      ControllerParams ctl;
-      ctl.v_star = 0.05;
-      ctl.R = 0.5;
-      const Controller controller(ctl, plant, path);
-      ClosedLoop sys(plant, controller, path);
-      const PathPoint a = path.at(0.3);
-      State y = State::Zero();
-      y[kX1] = a.x - 0.05 * std::sin(a.gamma);
-      y[kX2] = a.y + 0.05 * std::cos(a.gamma);
-      y[kTheta] = a.gamma + 0.1 - kPi / 2;
-      y[kVn] = 0.05;
-      const Projection pr = path.project(y[kX1], y[kX2], 0.3, 0, 1.0);
-      sys.set_branch(pr.branch, pr.s);
-      y = sys.consistent(0.0, y);
-      StepperOptions so;
-      auto st = make_stepper(Integrator::kRosenbrock, sys, so);
-      st->restart(0.0, y);
-      ASSERT_EQ(st->step(100.0), StepStatus::kAccepted);  // warm-up
-      State out;
-      const long before = g_allocs.load();
-      for (int i = 0; i < 20; ++i) {
-        ASSERT_EQ(st->step(100.0), StepStatus::kAccepted);
-        st->dense(st->t1(), out);
-        (void)path.project(out[kX1], out[kX2], pr.s, pr.branch, 1.0);
+  for (Integrator integ : {Integrator::kRosenbrock, Integrator::kRos34pw2})
+    for (double eps : {0.0, 1e-6}) {
+      for (const Path& path : paths) {
+        ContactParams cp;
+        cp.eps = eps;
+        const Plant plant(RobotParams{}, cp);
+        ControllerParams ctl;
+        ctl.v_star = 0.05;
+        ctl.R = 0.5;
+        const Controller controller(ctl, plant, path);
+        ClosedLoop sys(plant, controller, path);
+        const PathPoint a = path.at(0.3);
+        State y = State::Zero();
+        y[kX1] = a.x - 0.05 * std::sin(a.gamma);
+        y[kX2] = a.y + 0.05 * std::cos(a.gamma);
+        y[kTheta] = a.gamma + 0.1 - kPi / 2;
+        y[kVn] = 0.05;
+        const Projection pr = path.project(y[kX1], y[kX2], 0.3, 0, 1.0);
+        sys.set_branch(pr.branch, pr.s);
+        y = sys.consistent(0.0, y);
+        StepperOptions so;
+        auto st = make_stepper(integ, sys, so);
+        st->restart(0.0, y);
+        ASSERT_EQ(st->step(100.0), StepStatus::kAccepted);  // warm-up
+        State out;
+        const long before = g_allocs.load();
+        for (int i = 0; i < 20; ++i) {
+          ASSERT_EQ(st->step(100.0), StepStatus::kAccepted);
+          st->dense(st->t1(), out);
+          (void)path.project(out[kX1], out[kX2], pr.s, pr.branch, 1.0);
+        }
+        EXPECT_EQ(g_allocs.load() - before, 0)
+            << integrator_name(integ) << " " << path_kind_name(path.kind()) << " eps=" << eps;
       }
-      EXPECT_EQ(g_allocs.load() - before, 0) << path_kind_name(path.kind()) << " eps=" << eps;
     }
-  }
 }
 
 TEST(Allocation, CounterWorks) {

@@ -23,7 +23,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-const char* const kIntegrators[] = {"rosenbrock", "sundials"};
+const char* const kIntegrators[] = {"rosenbrock", "ros34pw2", "sundials"};
 
 // Work (accepted + rejected steps) below which a run counts as ending
 // quickly. Every case here needs well under 5000; an integrator creeping

@@ -93,7 +93,11 @@ std::vector<std::pair<std::string, std::string>> with(
 // the trajectories they gave then (hashes of the 23 columns of 0.4, written
 // by the code of c612ce4's `slipbench simulate`), also with the new keys
 // present at values that leave the model as it was. Not under the
-// sanitizers, whose builds may round differently.
+// sanitizers, whose builds may round differently. The three Rosenbrock
+// hashes were re-recorded when the stages' LU became StructuredLU (issue
+// 26), which rounds differently: against the build before it the default
+// and kanayama trajectories differ by at most 2e-13 in any column (u1, u2)
+// and 6e-15 in the state, outcomes equal; IDA's hash is c612ce4's.
 TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -105,17 +109,17 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
     std::uint64_t hash;
   };
   const std::vector<Golden> golden = {
-      {"default", {}, 601, 0x06b5e2aab18909d7ULL},
+      {"default", {}, 601, 0xc49a734fefb1d4ffULL},
       {"kanayama_fillet_soft",
        {"controller.law=kanayama", "path.fillet=0.5", "contact.eps=1e-4", "sim.t_end=30"},
        301,
-       0xa6d72a554d408d15ULL},
+       0x18e2575177d8ca48ULL},
       {"samson_spline_fd",
        {"controller.law=samson", "path.kind=spline",
         "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6",
         "contact.eps=1e-6", "sim.jacobian=fd", "sim.t_end=30"},
        301,
-       0x0338e0c4be8bebc0ULL},
+       0x82df679a28f8bb9dULL},
       {"pena_circle_ida",
        {"path.kind=circle", "sim.integrator=sundials", "contact.eps=1e-5", "initial.d0=0.2",
         "sim.t_end=30"},

@@ -323,3 +323,256 @@ TEST(Rosenbrock, NonAutonomousFormEqualsTheAutonomizedSystem) {
     EXPECT_GT(std::abs(yw[2] - ya[2]), 1e3 * std::abs(yn[2] - ya[2]) + 1e-9) << tab->name;
   }
 }
+
+// ---------------------------------------------------------------------------
+// ROS34PW2, the Rosenbrock–W method (include/slipbench/sim/rosenbrock_w.hpp).
+
+#include <Eigen/LU>
+#include <random>
+
+#include "slipbench/sim/rosenbrock_w.hpp"
+
+namespace {
+
+// SmoothProblem whose Jacobian can be made wrong on purpose: J_used =
+// scale·J + shift·I (a W-method keeps its order with any matrix).
+struct PerturbedJacobian : SmoothProblem {
+  double scale = 1.0, shift = 0.0;
+  void jacobian(const Vec& y, const Vec& f, Mat& J) {
+    SmoothProblem::jacobian(y, f, J);
+    J = scale * J + shift * Mat::Identity();
+  }
+};
+
+template <class Sys>
+typename Sys::Vec fixed_steps_w(Sys& sys, typename Sys::Vec y, double t_end, int n,
+                                IntegratorStats* stats = nullptr, int max_age = 20) {
+  typename RosenbrockW<Sys::N>::Options o;
+  o.rtol = 1e6;
+  o.atol = 1e6;
+  o.h_max = t_end / n;
+  o.jac_max_age = max_age;
+  RosenbrockW<Sys::N> rb(o);
+  double t = 0;
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(rb.step_to(sys, t, y, t_end / n, (i + 1) * t_end / n), StepStatus::kAccepted);
+    t = rb.t1();
+    y = rb.y1();
+  }
+  if (stats) *stats = rb.stats();
+  return y;
+}
+
+template <class Sys>
+typename Sys::Vec integrate_w(Sys& sys, typename Sys::Vec y, double t_end, double rtol, double atol,
+                              IntegratorStats* stats = nullptr) {
+  typename RosenbrockW<Sys::N>::Options o;
+  o.rtol = rtol;
+  o.atol = atol;
+  RosenbrockW<Sys::N> rb(o);
+  double t = 0, h = rb.initial_step(sys, y, t_end);
+  while (t < t_end) {
+    const StepStatus st = rb.step_to(sys, t, y, h, t_end);
+    EXPECT_EQ(st, StepStatus::kAccepted);
+    if (st != StepStatus::kAccepted) break;
+    t = rb.t1();
+    y = rb.y1();
+    h = rb.h_next();
+  }
+  if (stats) *stats = rb.stats();
+  return y;
+}
+
+}  // namespace
+
+// The transformed coefficients give back the published original form of
+// Rang & Angermann (2005, Table for ROS34PW2): Γ from C, A = aΓ, b = mΓ with
+// m = (a₄ⱼ, 1), b̂ = (m − e)Γ; and the dense formula ends on the solution.
+TEST(RosenbrockW, TransformedTableauGivesThePublishedMethod) {
+  using T = Ros34pw2Tableau;
+  Eigen::Matrix4d Ginv = Eigen::Matrix4d::Zero(), a = Ginv;
+  for (int i = 0; i < 4; ++i) {
+    Ginv(i, i) = 1.0 / T::gamma;
+    for (int j = 0; j < i; ++j) {
+      Ginv(i, j) = -T::c[i][j];
+      a(i, j) = T::a[i][j];
+    }
+  }
+  const Eigen::Matrix4d G = Ginv.inverse(), A = a * G;
+  Eigen::RowVector4d m(T::a[3][0], T::a[3][1], T::a[3][2], 1.0),
+      e(T::e[0], T::e[1], T::e[2], T::e[3]);
+  const Eigen::RowVector4d b = m * G, bh = (m - e) * G;
+  const double g21 = -8.7173304301691801e-01, g31 = -9.0338057013044082e-01,
+               g32 = 5.4180672388095326e-02, g41 = 2.4212380706095346e-01,
+               g42 = -1.2232505839045147e+00, g43 = 5.4526025533510214e-01;
+  EXPECT_NEAR(G(1, 0), g21, 1e-14);
+  EXPECT_NEAR(G(2, 0), g31, 1e-14);
+  EXPECT_NEAR(G(2, 1), g32, 1e-14);
+  EXPECT_NEAR(G(3, 0), g41, 1e-14);
+  EXPECT_NEAR(G(3, 1), g42, 1e-14);
+  EXPECT_NEAR(G(3, 2), g43, 1e-14);
+  EXPECT_NEAR(A(1, 0), 8.7173304301691801e-01, 1e-14);
+  EXPECT_NEAR(A(2, 0), 8.4457060015369423e-01, 1e-14);
+  EXPECT_NEAR(A(2, 1), -1.1299064236484185e-01, 1e-14);
+  EXPECT_NEAR(A(3, 0), 0.0, 1e-14);
+  EXPECT_NEAR(A(3, 1), 0.0, 1e-14);
+  EXPECT_NEAR(A(3, 2), 1.0, 1e-14);
+  const double bp[4] = {2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00,
+                        4.3586652150845900e-01};
+  const double bhp[4] = {3.7810903145819369e-01, -9.6042292212423178e-02, 0.5,
+                         2.1793326075422950e-01};
+  for (int j = 0; j < 4; ++j) {
+    EXPECT_NEAR(b[j], bp[j], 1e-14) << j;
+    EXPECT_NEAR(bh[j], bhp[j], 1e-14) << j;
+    EXPECT_NEAR(T::alpha[j], A.row(j).sum(), 1e-14) << j;
+    EXPECT_NEAR(T::gam[j], G.row(j).sum(), 1e-14) << j;
+    EXPECT_NEAR(T::d[0][j] + T::d[1][j] + T::d[2][j], m[j], 1e-13) << j;
+  }
+}
+
+// StructuredLU (structured_lu.hpp) against Eigen's PartialPivLU on the full
+// matrix: dense matrices (no decoupled column), and matrices with decoupled
+// columns (zero off the diagonal, as the wheel angles' and, under a held
+// torque, the position's columns of W), with and without pivoting.
+TEST(StructuredLU, SolvesAsEigensFullLUDoes) {
+  std::mt19937_64 gen(7);
+  std::normal_distribution<double> z;
+  for (int k = 0; k < 200; ++k) {
+    Eigen::Matrix<double, 10, 10> a;
+    Eigen::Matrix<double, 10, 1> b, x;
+    for (int i = 0; i < 10; ++i) {
+      b[i] = z(gen);
+      for (int j = 0; j < 10; ++j) a(i, j) = z(gen);
+    }
+    if (k % 2) a.row(3) *= 1e-6;  // pivoting matters
+    // k % 4 == 0, 1: dense; 2: φ-like (2 decoupled); 3: held-torque-like (4).
+    int expect_core = 10;
+    if (k % 4 >= 2) {
+      const int cols[4] = {3, 4, 0, 1};
+      const int nd = k % 4 == 2 ? 2 : 4;
+      for (int m = 0; m < nd; ++m) {
+        const double d = a(cols[m], cols[m]) + 5.0;
+        a.col(cols[m]).setZero();
+        a(cols[m], cols[m]) = d;
+      }
+      expect_core = 10 - nd;
+    }
+    StructuredLU<10> lu;
+    lu.compute(a);
+    EXPECT_EQ(lu.core_size(), expect_core) << k;
+    lu.solve(b, x);
+    const Eigen::Matrix<double, 10, 1> ref = a.partialPivLu().solve(b);
+    EXPECT_LT((x - ref).norm(), 1e-9 * ref.norm()) << k;
+    EXPECT_LT((a * x - b).norm(), 1e-10 * (a.norm() * x.norm() + b.norm())) << k;
+    lu.solve(b, b);  // in place
+    EXPECT_EQ(b, x);
+  }
+}
+
+// The W property: order 3 with the exact Jacobian, with a wrong one, and with
+// one kept for 20 steps. RODAS4P, not a W-method, loses its order with the
+// wrong Jacobian (the contrast shows the test can fail).
+TEST(RosenbrockW, OrderThreeWithAnyJacobian) {
+  struct Case {
+    double scale, shift;
+    int max_age;
+  };
+  for (const Case c :
+       {Case{1.0, 0.0, 1}, Case{0.5, 0.3, 1}, Case{0.0, 0.0, 1}, Case{1.0, 0.0, 20}}) {
+    PerturbedJacobian sys;
+    sys.lambda = -1.0;
+    sys.scale = c.scale;
+    sys.shift = c.shift;
+    std::vector<double> hs, errs;
+    for (int n : {20, 40, 80, 160}) {
+      const auto y = fixed_steps_w(sys, SmoothProblem::exact(0), 2.0, n, nullptr, c.max_age);
+      hs.push_back(2.0 / n);
+      errs.push_back((y - SmoothProblem::exact(2.0)).cwiseAbs().maxCoeff());
+    }
+    EXPECT_NEAR(fitted_slope(hs, errs), 3.0, 0.3) << c.scale << " " << c.shift << " " << c.max_age;
+  }
+  PerturbedJacobian wrong;
+  wrong.lambda = -1.0;
+  wrong.scale = 0.5;
+  wrong.shift = 0.3;
+  std::vector<double> hs, errs;
+  for (int n : {20, 40, 80, 160}) {
+    const auto y = fixed_steps(wrong, SmoothProblem::exact(0), 2.0, n, &rodas4p_tableau());
+    hs.push_back(2.0 / n);
+    errs.push_back((y - SmoothProblem::exact(2.0)).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(fitted_slope(hs, errs), 2.5);
+}
+
+TEST(RosenbrockW, DenseOutputIsThirdOrderAccurate) {
+  SmoothProblem sys;
+  std::vector<double> hs, errs;
+  for (int n : {40, 80, 160, 320}) {
+    RosenbrockW<4>::Options o;
+    o.rtol = o.atol = 1e6;
+    RosenbrockW<4> rb(o);
+    SmoothProblem::Vec y = SmoothProblem::exact(0), out;
+    const double h = 1.0 / n;
+    ASSERT_EQ(rb.step_to(sys, 0.0, y, h, h), StepStatus::kAccepted);
+    double e = 0;
+    for (double th : {0.2, 0.5, 0.7}) {
+      rb.dense(th * h, out);
+      e = std::max(e, (out - SmoothProblem::exact(th * h)).cwiseAbs().maxCoeff());
+    }
+    rb.dense(h, out);
+    EXPECT_EQ(out, rb.y1());
+    rb.dense(0.0, out);
+    EXPECT_EQ(out, y);
+    hs.push_back(h);
+    errs.push_back(e);
+  }
+  EXPECT_GT(fitted_slope(hs, errs), 3.6);
+}
+
+// The IVP Test Set references, as for RODAS4P, with the Jacobian kept across
+// steps for the ODEs (far fewer Jacobians than steps; W is factored again
+// whenever h changes, w_ratio = 0) and evaluated at every step for the
+// index-1 DAE (the policy: the W property does not cover algebraic rows).
+TEST(RosenbrockW, TestSetReferencesWithJacobianReuse) {
+  {
+    VanDerPol sys;
+    IntegratorStats st;
+    const auto y = integrate_w(sys, VanDerPol::Vec(2.0, 0.0), 2000.0, 1e-9, 1e-9, &st);
+    EXPECT_NEAR(y[0], 1.706167732170469, 1e-6);
+    EXPECT_NEAR(y[1], -0.8928097010248125e-3, 1e-6);
+    EXPECT_LT(st.steps, 60000);
+  }
+  for (bool dae : {false, true}) {
+    Robertson sys(dae);
+    IntegratorStats st;
+    const auto y = integrate_w(sys, Robertson::Vec(1, 0, 0), 1e11, 1e-8, 1e-14, &st);
+    EXPECT_NEAR(y[0], 0.2083340149701255e-7, 1e-5 * 0.2083340149701255e-7) << dae;
+    EXPECT_NEAR(y[1], 0.8333360770334713e-13, 1e-5 * 0.8333360770334713e-13) << dae;
+    EXPECT_NEAR(y[2], 0.9999999791665050, 1e-9) << dae;
+    if (dae) {
+      EXPECT_NEAR(y.sum(), 1.0, 1e-13);
+    }
+    if (dae)
+      EXPECT_GE(st.jac_evals, st.steps);
+    else
+      EXPECT_LT(st.jac_evals, st.steps / 2);
+    EXPECT_LE(st.decompositions, st.steps + st.rejected) << dae;
+  }
+}
+
+TEST(RosenbrockW, NonFiniteRightHandSideFailsCleanly) {
+  Blowup sys;
+  RosenbrockW<1>::Options o;
+  RosenbrockW<1> rb(o);
+  EXPECT_EQ(rb.step_to(sys, 0.0, Blowup::Vec(1.0), 0.1, 1.0), StepStatus::kNonFinite);
+}
+
+// Non-autonomous form = the autonomized system (as for RODAS4P).
+TEST(RosenbrockW, NonAutonomousFormEqualsTheAutonomizedSystem) {
+  SmoothProblem aut;
+  SmoothProblemNonAutonomous non;
+  const SmoothProblem::Vec ya = fixed_steps_w(aut, SmoothProblem::exact(0), 2.0, 40, nullptr, 1);
+  const SmoothProblemNonAutonomous::Vec yn =
+      fixed_steps_w(non, SmoothProblemNonAutonomous::Vec(1, 1, 0), 2.0, 40, nullptr, 1);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(yn[i], ya[i], 1e-13) << i;
+}

@@ -184,6 +184,44 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
   }
 }
 
+// ROS34PW2 (sim.integrator = ros34pw2, the Rosenbrock–W method with its
+// Jacobian kept across steps) against IDA, continuous and at 20 Hz sampled
+// control: the rigid case exercises its projection onto the slip's
+// constraint (without it the paper's rigid lap ended in a step-size
+// underflow at t = 23.6 s), the soft ones the Jacobian reuse. Tolerances
+// as in RosenbrockAndIdaAgree; the check fails if the W-method's order or
+// its reuse policy is broken (a stale J at a stiff ε gives no convergence).
+TEST(Simulation, RosenbrockWAndIdaAgree) {
+  for (double rate : {0.0, 20.0}) {
+    for (double eps : {0.0, 1e-6, 1e-3}) {
+      Scenario sc = base_scenario("rhombus");
+      sc.contact.eps = eps;
+      if (rate > 0) sc.controller.rate = rate;
+      sc.sim.t_end = 40;
+      sc.sim.output_dt = 0.5;
+      sc.sim.rtol = 1e-9;
+      sc.sim.atol = 1e-11;
+      Trajectory a, b;
+      sc.sim.integrator = Integrator::kRos34pw2;
+      const RunRecord ra = simulate(sc, &a);
+      sc.sim.integrator = Integrator::kSundials;
+      const RunRecord rb = simulate(sc, &b);
+      ASSERT_EQ(ra.outcome, Outcome::kOk) << eps << " " << rate << ": " << ra.message;
+      ASSERT_EQ(rb.outcome, Outcome::kOk) << eps << " " << rate;
+      ASSERT_EQ(a.rows.size(), b.rows.size());
+      double pose = 0;
+      for (size_t i = 0; i < a.rows.size(); ++i)
+        pose = std::max(
+            {pose, std::abs(a.rows[i][1] - b.rows[i][1]), std::abs(a.rows[i][2] - b.rows[i][2])});
+      EXPECT_LT(pose, 1e-5) << "eps=" << eps << " rate=" << rate;
+      EXPECT_EQ(ra.branch_switches, rb.branch_switches) << eps << " " << rate;
+      if (eps > 0 && rate == 0) {
+        EXPECT_LT(ra.jac_evals, ra.steps) << eps;  // J was kept
+      }
+    }
+  }
+}
+
 // The sharp rhombus at ε = 4e-11 (where a stiff solver without event handling
 // breaks down at the corner): neither integrator fails. The run itself may
 // leave the tube: at the vertex α jumps to −π/2 and the commands saturate

@@ -34,6 +34,12 @@ struct ReplayResult {
   Outcome outcome = Outcome::kOk;
   bool stored = false;                 ///< the file holds run K's row
   std::vector<std::string> differing;  ///< fields (timing excluded) that differ from it
+  /// The largest relative difference among the differing numeric fields.
+  double largest_rel_diff = 0;
+  std::string file_version;  ///< the slipbench version that wrote the file
+  /// False if that version computes runs with other rounding than this one
+  /// (another numerics epoch: differences at rounding level are expected).
+  bool same_numerics = true;
 };
 /// Re-simulates run K of a results file into a trajectory file and compares
 /// its record with the stored row, if any (runs are pure functions of the

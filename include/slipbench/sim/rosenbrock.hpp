@@ -35,11 +35,11 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "slipbench/sim/structured_lu.hpp"
 #include "slipbench/util/defaults.hpp"
 
 namespace slipbench {
@@ -213,9 +213,9 @@ class Rosenbrock {
       // Stage 1.
       if (has_ft) {
         ftmp_ = f0_ + (h * tb.gam[0]) * ft_;
-        u_[0] = lu_.solve(ftmp_);
+        lu_.solve(ftmp_, u_[0]);
       } else {
-        u_[0] = lu_.solve(f0_);
+        lu_.solve(f0_, u_[0]);
       }
       // Stages 2..6.
       for (int i = 1; i < 6; ++i) {
@@ -229,7 +229,7 @@ class Rosenbrock {
         ++stats_.rhs_evals;
         ftmp_ += E.cwiseProduct(ctmp_);
         if (has_ft && tb.gam[i] != 0.0) ftmp_ += (h * tb.gam[i]) * ft_;
-        u_[i] = lu_.solve(ftmp_);
+        lu_.solve(ftmp_, u_[i]);
       }
       // Stage-6 argument (= embedded solution) + u₆ is the solution.
       y1_ = ytmp_ + u_[5];
@@ -309,7 +309,7 @@ class Rosenbrock {
   Vec u_[6];
   Vec rd_[2];
   Mat J_, W_;
-  Eigen::PartialPivLU<Mat> lu_{N};
+  StructuredLU<N> lu_;
   double t0_ = 0, t1_ = 0, h_ = 1, h_next_ = 0;
 };
 

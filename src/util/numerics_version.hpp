@@ -1,0 +1,48 @@
+// Which slipbench versions compute the same runs bit for bit.
+//
+// A run is a pure function of the study text, the seed and its index for one
+// build's numerics; a release that changes how a run is computed (its
+// rounding included) starts a new numerics epoch. Files of another epoch
+// still open, report, merge among themselves and replay, but `--resume`
+// must not add rows computed differently to them (an evaluation must not
+// depend on resume), shards of two epochs do not merge, and a replay that
+// differs says that the file is of another epoch.
+//
+// The epochs' first versions, in order; 0.4.0 (the exact Jacobian became the
+// default) is also detected from the files themselves (no sim.jacobian
+// field), 0.7.0 changed the integrator's linear algebra and the law's
+// automatic differentiation (issue 26: rounding only, outcomes unchanged on
+// the default study).
+#pragma once
+
+#include <array>
+#include <cstdio>
+#include <string>
+
+namespace slipbench {
+
+inline constexpr std::array<const char*, 2> kNumericsEpochStarts = {"0.4.0", "0.7.0"};
+
+/// "major.minor.patch" as one comparable number; -1 if unreadable (a file
+/// without a version attribute: older than any epoch start).
+inline long version_number(const std::string& v) {
+  int a = 0, b = 0, c = 0;
+  if (std::sscanf(v.c_str(), "%d.%d.%d", &a, &b, &c) < 2) return -1;
+  return (static_cast<long>(a) * 1000 + b) * 1000 + c;
+}
+
+/// The numerics epoch of a version: how many epoch starts it is at or past.
+inline int numerics_epoch(const std::string& version) {
+  const long n = version_number(version);
+  int e = 0;
+  for (const char* s : kNumericsEpochStarts)
+    if (n >= version_number(s)) ++e;
+  return e;
+}
+
+/// The first version of the epoch of this build (for messages).
+inline const char* current_epoch_start() {
+  return kNumericsEpochStarts.back();
+}
+
+}  // namespace slipbench
