@@ -242,11 +242,37 @@ add_dependencies(runner_test slipbench)
 slipbench_test(report_test tests/report/report_test.cpp)
 slipbench_test(paired_stats_test tests/stats/paired_stats_test.cpp)
 
+# Other libraries' integrators as Steppers (benchmarks/peers/peers.hpp): the
+# work-precision benchmark's peers, linked only into it and its test, so
+# CVODE and ARKODE are no dependency of the library.
+# odeint's rosenbrock4 in a C++17 unit of its own: Boost 1.74's uBLAS (its
+# state type) calls std::allocator::construct, which C++20 removed
+# (benchmarks/peers/odeint_rodas4.hpp).
+add_library(slipbench_peers_odeint OBJECT benchmarks/peers/odeint_rodas4.cpp)
+set_target_properties(slipbench_peers_odeint PROPERTIES CXX_STANDARD 17
+  POSITION_INDEPENDENT_CODE ON)
+target_include_directories(slipbench_peers_odeint PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/benchmarks)
+target_link_libraries(slipbench_peers_odeint PRIVATE Boost::boost)
+add_library(slipbench_peers STATIC
+  benchmarks/peers/ode_form.cpp
+  benchmarks/peers/cvode_stepper.cpp
+  benchmarks/peers/arkode_stepper.cpp
+  benchmarks/peers/odeint_stepper.cpp
+  $<TARGET_OBJECTS:slipbench_peers_odeint>)
+target_include_directories(slipbench_peers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/benchmarks)
+target_link_libraries(slipbench_peers PUBLIC slipbench_core
+  PRIVATE SUNDIALS::cvode_shared SUNDIALS::arkode_shared)
+slipbench_test(peers_test tests/benchmarks/peers_test.cpp)
+target_link_libraries(peers_test PRIVATE slipbench_peers)
+
 # Not in the sanitizer build: timings under ASan mean nothing, and the
 # benchmarks' code paths are the tests' (saves a minute of CI).
 if(NOT SLIPBENCH_SANITIZE AND NOT SLIPBENCH_TSAN)
   add_executable(slipbench_bench benchmarks/bench.cpp)
   target_link_libraries(slipbench_bench PRIVATE slipbench_core benchmark::benchmark)
+  # `make bench-wp` (benchmarks/README.md "Work-precision").
+  add_executable(slipbench_wp benchmarks/wp.cpp)
+  target_link_libraries(slipbench_wp PRIVATE slipbench_peers benchmark::benchmark)
 endif()
 
 # The studies' quick form: the scripts run and produce their outputs.

@@ -9,7 +9,7 @@ JOBS       ?= $(shell nproc 2>/dev/null || echo 2)
 WERROR     ?= OFF
 GENERATOR  := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: all deps configure build python test test-fast test-sanitize run bench studies clean format format-check test-tsan test-slurm
+.PHONY: all deps configure build python test test-fast test-sanitize run bench bench-wp studies clean format format-check test-tsan test-slurm
 
 all: build
 
@@ -82,6 +82,15 @@ run: build python
 bench: build
 	$(BUILD)/slipbench_bench $(BENCH_ARGS) --benchmark_out=$(BUILD)/bench.json --benchmark_out_format=json
 	/usr/bin/python3 scripts/bench_table.py $(BUILD)/bench.json
+
+# The work-precision diagram (benchmarks/README.md "Work-precision", issue
+# 26): build/slipbench_wp's sweep (about 3 minutes on 2 cores), then the
+# figure benchmarks/work_precision.png and the tables. Not in .ci/run (CI's
+# budget); its peers' test (peers_test) is in `make test`. WP_ARGS: extra
+# Google Benchmark flags, e.g. --benchmark_filter=wp/rhombus.
+bench-wp: build
+	$(BUILD)/slipbench_wp $(WP_ARGS) --benchmark_out=$(BUILD)/wp.json --benchmark_out_format=json
+	/usr/bin/python3 scripts/wp_diagram.py $(BUILD)/wp.json benchmarks
 
 # Runs the studies and regenerates docs/RESULTS.md and docs/figures/.
 # STUDIES_ARGS: .ci/run passes the quick form into the build directory (the

@@ -445,13 +445,10 @@ void ContinuousLoop::restart_at(End& e) {
   stepper_.restart(e.t1, e.y1);
 }
 
-}  // namespace
-
-RunRecord simulate(const Scenario& sc, Trajectory* traj) {
-  return simulate(sc, traj, RhsFault());
-}
-
-RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) {
+/// simulate() with its two seams: the fault (may be empty) and the stepper
+/// factory (null: make_stepper for sc.sim.integrator).
+RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fault,
+                        const StepperFactory* factory) {
   const double cpu0 = sim_detail::thread_cpu_seconds();
   RunRecord rec;
   std::string why;
@@ -492,7 +489,9 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
     return rec;
   }
 
-  std::unique_ptr<Stepper> stepper = make_stepper(sc.sim.integrator, m.sys, stepper_options(sc));
+  std::unique_ptr<Stepper> stepper =
+      factory ? (*factory)(m.sys, stepper_options(sc))
+              : make_stepper(sc.sim.integrator, m.sys, stepper_options(sc));
   stepper->restart(0.0, y);
   double t = 0.0;
   const Verdict verdict =
@@ -502,6 +501,20 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) 
           : ContinuousLoop(sc, path, m.sys, *stepper, grid, scheduled, t_end, cpu0).run(t, rec);
   sim_detail::finish_record(rec, verdict, t, metrics, *stepper, m.sys, sc.sim.integrator, cpu0);
   return rec;
+}
+
+}  // namespace
+
+RunRecord simulate(const Scenario& sc, Trajectory* traj) {
+  return simulate_with(sc, traj, RhsFault(), nullptr);
+}
+
+RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault) {
+  return simulate_with(sc, traj, fault, nullptr);
+}
+
+RunRecord simulate(const Scenario& sc, Trajectory* traj, const StepperFactory& factory) {
+  return simulate_with(sc, traj, RhsFault(), &factory);
 }
 
 }  // namespace slipbench

@@ -29,12 +29,15 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "slipbench/model/path.hpp"
 #include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/stepper.hpp"
 #include "slipbench/study/scenario.hpp"
 
 namespace slipbench {
@@ -181,5 +184,21 @@ RunRecord simulate(const Scenario& sc, Trajectory* traj = nullptr);
 /// (closed_loop.hpp), for tests of the fault classification only. An
 /// exception thrown by `fault` propagates.
 RunRecord simulate(const Scenario& sc, Trajectory* traj, const RhsFault& fault);
+
+/// Makes the integrator of a run (never null) for its closed loop, which
+/// outlives the stepper, with the driver's options (tolerances from
+/// sim.rtol/atol, the driver's h_max, sim.max_steps).
+/// make_stepper(sc.sim.integrator, ...) is the one simulate() uses.
+using StepperFactory =
+    std::function<std::unique_ptr<Stepper>(ClosedLoop& sys, const StepperOptions& opt)>;
+/// The same run with the integrator `factory` makes instead of
+/// sc.sim.integrator's: a seam for benchmarks and tests only (the
+/// work-precision benchmark, benchmarks/wp.cpp, drives other libraries'
+/// steppers through it, so that every method runs the same driver, events
+/// and right-hand side). Everything else is as simulate(sc, traj): the
+/// record's rhs_evals still follows sc.sim.integrator's rule (rosenbrock:
+/// every ClosedLoop::rhs call, which is also every call a stepper of
+/// another library makes). An exception thrown by `factory` propagates.
+RunRecord simulate(const Scenario& sc, Trajectory* traj, const StepperFactory& factory);
 
 }  // namespace slipbench
