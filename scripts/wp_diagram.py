@@ -4,7 +4,8 @@
 
 usage: scripts/wp_diagram.py BENCH.json OUTDIR
 
-BENCH.json is build/slipbench_wp's Google Benchmark JSON (names
+BENCH.json is build/slipbench_wp's Google Benchmark JSON, with or without
+--benchmark_repetitions (then each point's CPU time is the median; names
 wp/<path>/eps=<eps>/<method>/rtol=<rtol>, counters pose_err, failed, steps, ...;
 benchmarks/wp.cpp). Writes OUTDIR/work_precision.png (one log-log panel per
 case: CPU time per lap against final-pose error, one line per method) and
@@ -19,7 +20,7 @@ tight), the first segment between two ok points whose errors bracket the
 target; "<= t" if its loosest point is already as accurate (the time to
 reach the target is at most that), "not reached" if no point is. A failed
 point (outcome not ok) breaks the line there and is drawn as an x at the
-panel's right edge.
+panel's least accurate end (the x axis runs from less to more accurate).
 """
 import json
 import math
@@ -53,11 +54,26 @@ NAMES = {
 
 
 def load(path):
+    """The points, one per benchmark; with --benchmark_repetitions, the
+    repetitions' median CPU time (the counters are the same in each: runs are
+    deterministic) and its coefficient of variation."""
     d = json.load(open(path))
-    points = []
+    agg = {}
+    for b in d["benchmarks"]:
+        if b.get("run_type") == "aggregate":
+            agg.setdefault(b["run_name"], {})[b["aggregate_name"]] = b
+    points, seen = [], set()
     for b in d["benchmarks"]:
         if b.get("run_type", "iteration") != "iteration" or not b["name"].startswith("wp/"):
             continue
+        run = b.get("run_name", b["name"])
+        if run in seen:
+            continue
+        seen.add(run)
+        a = agg.get(run, {})
+        if "median" in a:
+            cv = a.get("cv", {}).get("cpu_time")
+            b = dict(b, cpu_time=a["median"]["cpu_time"], cv=cv)
         parts = b["name"].split("/")
         case = (parts[1], float(parts[2].split("=")[1]))
         method = parts[3]
@@ -72,6 +88,9 @@ def load(path):
             "ours": b.get("ours", 0) == 1, "gap": b.get("truth_gap", float("nan")),
             "truth_by_ida": b.get("truth_by_ida", 1) == 1,
             "label": b.get("label", b.get("error_message", "")),
+            "cv": b.get("cv"), "reps": len([1 for x in d["benchmarks"]
+                                            if x.get("run_type", "iteration") == "iteration"
+                                            and x.get("run_name", x["name"]) == run]),
         })
     return d["context"], points
 
@@ -91,14 +110,25 @@ def time_at(pts, target):
     if ok[0]["err"] <= target:
         return ok[0]["ms"], "<="
     lt = math.log(target)
-    for a, b in zip(pts, pts[1:]):
-        if a["failed"] or b["failed"] or not (a["err"] > 0 and b["err"] > 0):
+    for i, a in enumerate(pts):
+        if a["failed"] or not a["err"] > 0:
+            continue
+        if abs(math.log(a["err"]) - lt) < 1e-12:  # a point itself (also one between failures)
+            return a["ms"], "="
+        b = pts[i + 1] if i + 1 < len(pts) else None
+        if b is None or b["failed"] or not b["err"] > 0:
             continue
         la, lb = math.log(a["err"]), math.log(b["err"])
         if min(la, lb) <= lt <= max(la, lb):
             w = 0.0 if la == lb else (lt - la) / (lb - la)
             return math.exp(math.log(a["ms"]) + w * (math.log(b["ms"]) - math.log(a["ms"]))), "="
     return None, None
+
+
+def fmt_tol(t):
+    """1e-06 -> 1e-6."""
+    e = round(math.log10(t))
+    return f"1e{e}" if abs(t - 10.0 ** e) < 1e-6 * t else f"{t:g}"
 
 
 def case_name(case):
@@ -163,7 +193,7 @@ def main():
                 if m == default:
                     for p in pts:
                         if not p["failed"] and p["rtol"] in (1e-4, 1e-6, 1e-10):
-                            ax.annotate(f"rtol {p['rtol']:g}", (p["err"], p["ms"]), fontsize=7,
+                            ax.annotate(f"rtol {fmt_tol(p['rtol'])}", (p["err"], p["ms"]), fontsize=7,
                                         xytext=(4, -9), textcoords="offset points", color=c)
             gap = pts_case[0]["gap"]
             if math.isfinite(gap) and gap > 0:
@@ -196,7 +226,7 @@ def main():
 
     print(f"Machine: {ctx.get('host_name', '?')}, {ctx['num_cpus']} CPUs at "
           f"{ctx['mhz_per_cpu']} MHz, date {ctx['date']}, commit {commit()}; figure {png}\n")
-    print(f"CPU time per lap at the final-pose error of {default} at rtol {TABLE_RTOL:g} "
+    print(f"CPU time per lap at the final-pose error of {default} at rtol {fmt_tol(TABLE_RTOL)} "
           "(interpolated log-log along each line; ratio = method / ours):\n")
     print("| case | ours: error, time | method | time at that error | ratio | "
           "steps, rejected, rhs, J at rtol 1e-6 |")
@@ -204,7 +234,7 @@ def main():
     for case in cases:
         ref = [p for p in line(points, case, default) if p["rtol"] == TABLE_RTOL]
         if not ref or ref[0]["failed"]:
-            print(f"| {case_name(case)} | {default} failed at rtol {TABLE_RTOL:g} | | | | |")
+            print(f"| {case_name(case)} | {default} failed at rtol {fmt_tol(TABLE_RTOL)} | | | | |")
             continue
         r = ref[0]
         for m in methods:
@@ -229,7 +259,7 @@ def main():
           "(< 1, in bold: the method is faster there; n.r.: never that accurate; "
           "<= x: already that accurate at its loosest tolerance, at most x; †: our error is "
           "within 10 times the truth gap, so not resolved):\n")
-    print("| case | method | " + " | ".join(f"rtol {t:g}" for t in AHEAD_RTOLS) + " |")
+    print("| case | method | " + " | ".join(f"rtol {fmt_tol(t)}" for t in AHEAD_RTOLS) + " |")
     print("|---|---|" + "---|" * len(AHEAD_RTOLS))
     for case in cases:
         mine = line(points, case, default)
@@ -256,10 +286,15 @@ def main():
                     s = "<= " + s
                 cells.append((f"**{s}**" if q < 1 else s) + mark)
             print(f"| {case_name(case)} | {m} | " + " | ".join(cells) + " |")
+    cvs = sorted(p["cv"] for p in points if p.get("cv") is not None)
+    if cvs:
+        print(f"\nCPU times: medians of {max(p['reps'] for p in points)} repetitions; their "
+              f"coefficient of variation: median {100 * cvs[len(cvs) // 2]:.1f} %, "
+              f"90th percentile {100 * cvs[int(0.9 * (len(cvs) - 1))]:.1f} %")
     fails = [p for p in points if p["failed"]]
     print(f"\nFailed points: {len(fails)} of {len(points)}")
     for p in fails:
-        print(f"- {case_name(p['case'])}, {p['method']}, rtol {p['rtol']:g}: {p['label']}")
+        print(f"- {case_name(p['case'])}, {p['method']}, rtol {fmt_tol(p['rtol'])}: {p['label']}")
     gaps = {case_name(c): next(p["gap"] for p in points if p["case"] == c) for c in cases}
     print("\nTruth gap per case (distance between the truth and " + default +
           " at rtol 1e-12 [m]): " + ", ".join(f"{k}: {v:.2g}" for k, v in gaps.items()))
