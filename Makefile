@@ -84,7 +84,7 @@ bench: build
 	/usr/bin/python3 scripts/bench_table.py $(BUILD)/bench.json
 
 # The work-precision diagram (benchmarks/README.md "Work-precision", issue
-# 26): build/slipbench_wp's sweep (about 3 minutes on 2 cores), then the
+# 26): build/slipbench_wp's sweep (about 2 minutes on 2 cores), then the
 # figure benchmarks/work_precision.png and the tables. Not in .ci/run (CI's
 # budget); its peers' test (peers_test) is in `make test`. WP_ARGS: extra
 # Google Benchmark flags, e.g. --benchmark_filter=wp/rhombus.
