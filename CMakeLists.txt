@@ -211,6 +211,7 @@ slipbench_test(plant_test tests/model/plant_test.cpp)
 slipbench_test(path_test tests/model/path_test.cpp)
 slipbench_test(controller_test tests/model/controller_test.cpp)
 slipbench_test(law_test tests/model/law_test.cpp)
+slipbench_test(dual_test tests/model/dual_test.cpp)
 slipbench_test(rosenbrock_test tests/sim/rosenbrock_test.cpp)
 slipbench_test(ida_test tests/sim/ida_test.cpp)
 

@@ -31,38 +31,43 @@ struct CommandTerms {
   Mat2y dvc, dr;
 };
 
-/// `c` from the law's command `k`, taken in DualJet numbers over
-/// (x1, x2, θ, t) with the rate seeded along q̇. A command `frozen` clamps
-/// is the constant ±limit: its derivatives and rate are zero. The rate's
-/// dependence on v (and μ, with slip) is through q̇, linear: added here by
-/// the chain rule with S and A, which give q̇'s pose rows.
-void command_terms(const Command<DualJet>& k, const SatMode& frozen, const double lim[2],
+/// `c` from the law's command `k`, taken in nested dual numbers over
+/// (x1, x2, θ) and, with K = 4 lanes, t (dual.hpp) with the rate seeded along
+/// q̇. A command `frozen` clamps is the constant ±limit: its derivatives and
+/// rate are zero. The rate's dependence on v (and μ, with slip) is through
+/// q̇, linear: added here by the chain rule with S and A, which give q̇'s
+/// pose rows. Without the t lane (a law that does not read t) the t
+/// derivatives are zero.
+template <int K>
+void command_terms(const Command<DualT<Jet<K>>>& k, const SatMode& frozen, const double lim[2],
                    const Mat52& S, const Mat53& A, double eps, bool with_slip, CommandTerms& c) {
   c.dvc = Mat2y::Zero();
   c.dr = Mat2y::Zero();
   c.dvc_dt = Eigen::Vector2d::Zero();
   c.dr_dt = Eigen::Vector2d::Zero();
-  const DualJet* cmd[2] = {&k.vn, &k.omega};
+  const DualT<Jet<K>>* cmd[2] = {&k.vn, &k.omega};
   const signed char mode[2] = {frozen.v, frozen.w};
   for (int i = 0; i < 2; ++i) {
-    const DualJet& q = *cmd[i];
+    const DualT<Jet<K>>& q = *cmd[i];
     if (mode[i] != 0) {
       c.vc[i] = mode[i] * lim[i];
       c.r[i] = 0.0;
       continue;
     }
-    c.vc[i] = q.v.v;
-    c.r[i] = q.d.v;
+    c.vc[i] = q.v.val();
+    c.r[i] = q.d.val();
     const int pose[3] = {kX1, kX2, kTheta};
     const int jet_of[3] = {kJetX1, kJetX2, kJetTheta};
     Eigen::RowVector3d grad;  // ∂v_c/∂(x1, x2, θ)
     for (int j = 0; j < 3; ++j) {
-      grad[j] = q.v.g[jet_of[j]];
+      grad[j] = q.v.grad(jet_of[j]);
       c.dvc(i, pose[j]) = grad[j];
-      c.dr(i, pose[j]) = q.d.g[jet_of[j]];
+      c.dr(i, pose[j]) = q.d.grad(jet_of[j]);
     }
-    c.dvc_dt[i] = q.v.g[kJetT];
-    c.dr_dt[i] = q.d.g[kJetT];
+    if constexpr (K > kJetT) {
+      c.dvc_dt[i] = q.v.grad(kJetT);
+      c.dr_dt[i] = q.d.grad(kJetT);
+    }
     // r = ∇_p v_c · q̇[0..2] + ∂v_c/∂t, q̇ linear in v (and μ).
     c.dr.block<1, 2>(i, kVn) = grad * S.topRows<3>();
     if (with_slip) c.dr.block<1, 3>(i, kMu1) = eps * (grad * A.topRows<3>());
@@ -173,9 +178,29 @@ ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const Sa
   return out;
 }
 
+template <int K>
+Command<DualT<Jet<K>>> Controller::command_jets(const State& y, const EvalPoint& at, const Vec5& qd,
+                                                const Vec5& dqd_dth) const {
+  using JK = Jet<K>;
+  using DJ = DualT<JK>;
+  auto seeded = [](double val, int input, double rate, double drate_dth) {
+    JK d(rate);
+    d.set_grad(kJetTheta, drate_dth);
+    return DJ(JK::variable(val, input), d);
+  };
+  const DJ x1 = seeded(y[kX1], kJetX1, qd[0], dqd_dth[0]);
+  const DJ x2 = seeded(y[kX2], kJetX2, qd[1], dqd_dth[1]);
+  const DJ theta = seeded(y[kTheta], kJetTheta, qd[2], dqd_dth[2]);
+  // Time's tangent is 1 either way (the rate is evaluate()'s); its lane only
+  // where the law reads t.
+  JK tv(at.t);
+  if constexpr (K > kJetT) tv.set_grad(kJetT, 1.0);
+  const DJ t(tv, JK(1.0));
+  return command_at<DJ>(x1, x2, theta, t, at, nullptr, nullptr);
+}
+
 ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
                                      const SatMode& frozen) const {
-  using J4 = Jet<kJetInputs>;
   ControlJacobian out;
   const RobotParams& rb = plant_->robot();
   const double th = y[kTheta];
@@ -184,28 +209,25 @@ ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
   const Trig tr(th);
   const Mat52 S = matrix_S(tr, rb);
   const Mat52 dS = matrix_dS(tr);
+  const Mat53 A = matrix_A(tr, rb);
   const Vec5 qd = rate_direction(y, tr, S, *plant_, with_slip);
   // ∂q̇/∂θ at fixed v, μ: the rate direction's own θ-dependence, seeded into
-  // the tangents' gradients so that DualJet's ∂(rate)/∂θ includes it.
+  // the tangents' gradients so that the jets' ∂(rate)/∂θ includes it.
   Vec5 dqd_dth = dS * v;
   if (with_slip) dqd_dth += plant_->eps() * (matrix_dA(tr) * y.segment<3>(kMu1));
 
-  auto seeded = [](double val, int input, double rate, double drate_dth) {
-    J4 d(rate);
-    d.g[kJetTheta] = drate_dth;
-    return DualJet(J4::variable(val, input), d);
-  };
-  const DualJet x1 = seeded(y[kX1], kJetX1, qd[0], dqd_dth[0]);
-  const DualJet x2 = seeded(y[kX2], kJetX2, qd[1], dqd_dth[1]);
-  const DualJet theta = seeded(th, kJetTheta, qd[2], dqd_dth[2]);
-  const DualJet t(J4::variable(at.t, kJetT), J4(1.0));
-  const Command<DualJet> k = command_at<DualJet>(x1, x2, theta, t, at, nullptr, nullptr);
-
   // Per command: v_c and its rate r with their derivatives in y and t
-  // (zero where clamped: the command is then a constant).
+  // (zero where clamped: the command is then a constant). A law that does
+  // not read t needs no t lane: PoseJet's jets are two pairs of doubles
+  // against DualJet's three (dual.hpp), the same numbers in the pose lanes.
   CommandTerms c;
   const double lim[2] = {p_.vn_limit(), p_.omega_max};
-  command_terms(k, frozen, lim, S, matrix_A(tr, rb), plant_->eps(), with_slip, c);
+  if (law_->time_dependent())
+    command_terms(command_jets<kJetInputs>(y, at, qd, dqd_dth), frozen, lim, S, A, plant_->eps(),
+                  with_slip, c);
+  else
+    command_terms(command_jets<kJetT>(y, at, qd, dqd_dth), frozen, lim, S, A, plant_->eps(),
+                  with_slip, c);
   out.singular =
       std::isnan(c.vc[0]) || std::isnan(c.vc[1]) || std::isnan(c.r[0]) || std::isnan(c.r[1]);
 

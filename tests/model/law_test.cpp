@@ -10,8 +10,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <map>
+#include <random>
 #include <string>
+#include <utility>
 
 #include "../test_util.hpp"
 #include "slipbench/model/controller.hpp"
@@ -347,4 +350,101 @@ TEST(Laws, KanayamaRestartsWhereItsReferenceCrossesAPieceStart) {
   EXPECT_GE(expected, 10);  // 1.5 laps of 8 piece starts
   apply_key(sc, "controller.law", "samson");
   EXPECT_EQ(simulate(sc).time_events, 0);
+}
+
+namespace {
+
+/// A law's input at a seeded pose and time as Controller::command_at builds
+/// it (docs/MODEL.md 4, 5b), over any scalar.
+template <class T>
+LawInput<T> input_at(const Path& path, const ControllerParams& p, const Projection& pr,
+                     int ref_branch, const T& x1, const T& x2, const T& theta, const T& t) {
+  const Foot<T> f = path.foot<T>(pr.branch, x1, x2, pr.s);
+  const T psi = theta + 0.5 * kPi;
+  const T raw = psi - f.gamma;
+  const T alpha = raw + (wrap_angle(value(raw)) - value(raw));
+  LawInput<T> in{t, x1, x2, psi, f.s, f.d, alpha, f.kappa, f.dkappa};
+  if (law(p.law).moving_reference())
+    in.ref = path.point_on<T>(ref_branch, Controller::kRefS0 + p.v_star * t);
+  return in;
+}
+
+/// The pose (and time) seeded as Controller::jacobian seeds them: lane i the
+/// input, tangent the rate with a θ-derivative.
+template <int K>
+DualT<Jet<K>> seeded(double v, int lane, double rate, double drate_dth) {
+  Jet<K> d(rate);
+  d.set_grad(kJetTheta, drate_dth);
+  Jet<K> x(v);
+  if (lane < K) x.set_grad(lane, 1.0);
+  return {x, d};
+}
+
+bool same_bits(double a, double b) {
+  return std::isnan(a) ? std::isnan(b) : std::memcmp(&a, &b, sizeof a) == 0;
+}
+
+}  // namespace
+
+// The exact Jacobian takes a law that does not read t in PoseJet numbers,
+// the pose lanes alone (Controller::jacobian). For every law, on a segment,
+// an arc and a spline piece, those lanes are DualJet's first three bit for
+// bit (the t lane never feeds another lane), and so are the value and the
+// rate; for the time-dependent laws only the dropped lane differs.
+TEST(Laws, PoseJetLanesAreDualJetsWithoutTheTimeLane) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int compared = 0;
+  for (const char* kind : {"rhombus", "circle", "spline"}) {
+    Scenario sc;
+    apply_key(sc, "path.kind", kind);
+    apply_key(sc, "path.fillet", "0.5");
+    apply_key(sc, "path.waypoints", "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6");
+    apply_key(sc, "controller.R", "0.5");
+    finalize_scenario(sc);
+    const Path path = path_of(sc);
+    for (const std::string& name : law_names()) {
+      ControllerParams p = sc.controller;
+      p.law = find_law(name);
+      const TrackingLaw& lw = law(p.law);
+      for (int trial = 0; trial < 8; ++trial) {
+        const double s = path.length() * (trial + 0.3) / 8.0;
+        const PathPoint a = path.at(s);
+        const double d = 0.1 * u(rng);
+        const double x1 = a.x - d * std::sin(a.gamma), x2 = a.y + d * std::cos(a.gamma);
+        const double th = a.gamma - kPi / 2 + 0.3 * u(rng), t = s / p.v_star;
+        const Projection pr = path.project(x1, x2, s, path.branch_at(s), 1.0);
+        const int rb = path.branch_at(Controller::kRefS0 + p.v_star * t);
+        double qd[3], dq[3];
+        for (int i = 0; i < 3; ++i) qd[i] = 0.05 * u(rng), dq[i] = 0.05 * u(rng);
+        const LawInput<DualJet> in4 = input_at<DualJet>(
+            path, p, pr, rb, seeded<4>(x1, kJetX1, qd[0], dq[0]),
+            seeded<4>(x2, kJetX2, qd[1], dq[1]), seeded<4>(th, kJetTheta, qd[2], dq[2]),
+            seeded<4>(t, kJetT, 1.0, 0.0));
+        const LawInput<PoseJet> in3 = input_at<PoseJet>(
+            path, p, pr, rb, seeded<3>(x1, kJetX1, qd[0], dq[0]),
+            seeded<3>(x2, kJetX2, qd[1], dq[1]), seeded<3>(th, kJetTheta, qd[2], dq[2]),
+            seeded<3>(t, kJetT, 1.0, 0.0));
+        const Command<DualJet> c4 = lw.command(p, in4);
+        const Command<PoseJet> c3 = lw.command(p, in3);
+        const std::pair<const DualJet*, const PoseJet*> cmds[2] = {{&c4.vn, &c3.vn},
+                                                                   {&c4.omega, &c3.omega}};
+        for (const auto& [q4, q3] : cmds) {
+          const std::string where = name + " " + kind + " trial " + std::to_string(trial);
+          EXPECT_TRUE(same_bits(q4->v.val(), q3->v.val())) << where << " value";
+          EXPECT_TRUE(same_bits(q4->d.val(), q3->d.val())) << where << " rate";
+          for (int j = 0; j < 3; ++j) {
+            EXPECT_TRUE(same_bits(q4->v.grad(j), q3->v.grad(j))) << where << " lane " << j;
+            EXPECT_TRUE(same_bits(q4->d.grad(j), q3->d.grad(j))) << where << " rate lane " << j;
+          }
+          if (!lw.time_dependent()) {
+            EXPECT_EQ(q4->v.grad(kJetT), 0.0) << where;
+            EXPECT_EQ(q4->d.grad(kJetT), 0.0) << where;
+          }
+          compared += std::isfinite(q4->d.grad(kJetTheta));
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 150);
 }

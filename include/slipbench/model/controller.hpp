@@ -164,9 +164,11 @@ class Controller {
   /// u and its exact derivatives ∂u/∂y, ∂u/∂t at (y, at) with the commands
   /// clamped as `frozen` says (required: the Jacobian is taken on the frozen
   /// modes the integrator steps on). The law is evaluated once in DualJet
-  /// numbers: the gradient over (x1, x2, θ, t) of v_c and of d/dt v_c; the
-  /// rate's dependence on v (and μ) through q̇ is linear and added by the
-  /// chain rule. Equals evaluate()'s u to rounding.
+  /// numbers: the gradient over (x1, x2, θ, t) of v_c and of d/dt v_c (in
+  /// PoseJet numbers, over the pose alone, for a law that is not
+  /// time_dependent(): ∂u/∂t is then zero); the rate's dependence on v (and
+  /// μ) through q̇ is linear and added by the chain rule. Equals evaluate()'s
+  /// u to rounding.
   ControlJacobian jacobian(const State& y, const EvalPoint& at, const SatMode& frozen) const;
   /// At t = 0 on `branch` (the reference on its start interval).
   ControlOutput evaluate(const State& y, int branch, double s_hint,
@@ -179,6 +181,12 @@ class Controller {
   template <class T>
   Command<T> command_at(const T& x1, const T& x2, const T& theta, const T& t, const EvalPoint& at,
                         Foot<T>* foot, T* alpha) const;
+  /// The command in nested dual numbers with K lanes (dual.hpp: DualJet's
+  /// 4, or PoseJet's 3 without t), the pose seeded with the rate direction
+  /// qd and its θ-derivative dqd_dth.
+  template <int K>
+  Command<DualT<Jet<K>>> command_jets(const State& y, const EvalPoint& at, const Vec5& qd,
+                                      const Vec5& dqd_dth) const;
 
   ControllerParams p_;
   const Plant* plant_;

@@ -11,6 +11,7 @@
 //    v_c, d/dt v_c, ∇v_c and ∇(d/dt v_c): mixed second derivatives of the law,
 //    exactly (no truncation), without heap allocation (Eigen's
 //    AutoDiffScalar with a dynamic derivative vector would allocate).
+//    `PoseJet` = DualT<Jet<3>> drops the t lane for laws that do not read t.
 //
 // Formulas are written once as templates over a scalar `T` and instantiated
 // with `double`, `Dual` and `DualJet`. `value(x)` returns the real part of
@@ -34,60 +35,108 @@ namespace slipbench {
 
 // ---------------------------------------------------------------------------
 // Jet<K>: a value and its gradient over K seeded inputs (ϵ_i ϵ_j = 0).
+//
+// Stored as K + 1 doubles, value first, in pairs of GCC's vector extension
+// (the width of an SSE2 register) and, for an odd count, one scalar after
+// them: each operation is a few packed instructions on whole pairs, the
+// value's lane computed with its pair's partial and overwritten by its own
+// formula. Written per lane as separate `double v` and `double g[K]`, GCC
+// mixed packed and scalar code with round trips through the stack, and a
+// 3-lane jet cost more than the 4-lane one. Measured side by side in
+// BM_ClosedLoopJacobian against that code: 0.83× its time with DualJet,
+// 0.70× with PoseJet (with a zero padding lane in place of the scalar tail
+// the 4-lane jet took 1.26×). Every lane still gets the same IEEE
+// operations in the same order as that per-lane code, so the numbers are
+// unchanged bit for bit (tests/model/dual_test.cpp).
 
 template <int K>
 struct Jet {
-  double v = 0.0;             ///< value
-  std::array<double, K> g{};  ///< ∂/∂ input i
+  using Pair = double __attribute__((vector_size(16)));
+  static constexpr int kPairs = (K + 1) / 2;
+  static constexpr bool kTail = (K + 1) % 2 != 0;
+  struct NoTail {};
+  Pair x[kPairs];  ///< flat index 0: the value; 1 + i: ∂/∂ input i
+  [[no_unique_address]] std::conditional_t<kTail, double, NoTail> tail{};  ///< flat index K
 
-  constexpr Jet() = default;
-  constexpr Jet(double value) : v(value) {}  // NOLINT implicit: constants
+  Jet() : x{} {}
+  Jet(double value) : x{} { x[0] = Pair{value, 0.0}; }  // NOLINT implicit: constants
   /// The seeded input i with value `value`.
-  static constexpr Jet variable(double value, int i) {
+  static Jet variable(double value, int i) {
     Jet j(value);
-    j.g[i] = 1.0;
+    j.set_grad(i, 1.0);
     return j;
   }
+  __attribute__((always_inline)) double val() const { return x[0][0]; }
+  /// ∂/∂ input i.
+  __attribute__((always_inline)) double grad(int i) const {
+    if constexpr (kTail) {
+      if (i + 1 == K) return tail;
+    }
+    return x[(i + 1) / 2][(i + 1) % 2];
+  }
+  __attribute__((always_inline)) void set_grad(int i, double gi) {
+    if constexpr (kTail) {
+      if (i + 1 == K) {
+        tail = gi;
+        return;
+      }
+    }
+    x[(i + 1) / 2][(i + 1) % 2] = gi;
+  }
+  __attribute__((always_inline)) static Pair splat(double a) { return Pair{a, a}; }
 
   __attribute__((always_inline)) Jet& operator+=(const Jet& o) {
-    v += o.v;
-    for (int i = 0; i < K; ++i) g[i] += o.g[i];
+    for (int k = 0; k < kPairs; ++k) x[k] += o.x[k];
+    if constexpr (kTail) tail += o.tail;
     return *this;
   }
   __attribute__((always_inline)) Jet& operator-=(const Jet& o) {
-    v -= o.v;
-    for (int i = 0; i < K; ++i) g[i] -= o.g[i];
+    for (int k = 0; k < kPairs; ++k) x[k] -= o.x[k];
+    if constexpr (kTail) tail -= o.tail;
     return *this;
   }
+  /// g ← g·b + a·g_b, v ← a·b.
   __attribute__((always_inline)) Jet& operator*=(const Jet& o) {
-    for (int i = 0; i < K; ++i) g[i] = g[i] * o.v + v * o.g[i];
-    v *= o.v;
+    const double a = val(), b = o.val();
+    const Pair A = splat(a), B = splat(b);
+    for (int k = 0; k < kPairs; ++k) x[k] = x[k] * B + A * o.x[k];
+    if constexpr (kTail) tail = tail * b + a * o.tail;
+    x[0][0] = a * b;
     return *this;
   }
+  /// v ← a/b, g ← (g − v·g_b)/b (with the reciprocal, as before).
   __attribute__((always_inline)) Jet& operator/=(const Jet& o) {
-    const double inv = 1.0 / o.v;
-    v *= inv;
-    for (int i = 0; i < K; ++i) g[i] = (g[i] - v * o.g[i]) * inv;
+    const double inv = 1.0 / o.val();
+    const double q = val() * inv;
+    const Pair Q = splat(q), I = splat(inv);
+    for (int k = 0; k < kPairs; ++k) x[k] = (x[k] - Q * o.x[k]) * I;
+    if constexpr (kTail) tail = (tail - q * o.tail) * inv;
+    x[0][0] = q;
     return *this;
   }
   __attribute__((always_inline)) Jet& operator*=(double b) {
-    v *= b;
-    for (int i = 0; i < K; ++i) g[i] *= b;
+    const Pair B = splat(b);
+    for (int k = 0; k < kPairs; ++k) x[k] *= B;
+    if constexpr (kTail) tail *= b;
     return *this;
   }
   __attribute__((always_inline)) Jet& operator/=(double b) { return *this *= (1.0 / b); }
+  // ∂ + (−0) and ∂ − (+0) are ∂ exactly, signed zeros included.
   __attribute__((always_inline)) Jet& operator+=(double b) {
-    v += b;
+    x[0] += Pair{b, -0.0};
     return *this;
   }
   __attribute__((always_inline)) Jet& operator-=(double b) {
-    v -= b;
+    x[0] -= Pair{b, 0.0};
     return *this;
   }
   /// f(v) with f'(v) = dfdv: the chain rule.
   __attribute__((always_inline)) Jet chain(double fv, double dfdv) const {
-    Jet r(fv);
-    for (int i = 0; i < K; ++i) r.g[i] = dfdv * g[i];
+    Jet r;
+    const Pair D = splat(dfdv);
+    for (int k = 0; k < kPairs; ++k) r.x[k] = D * x[k];
+    if constexpr (kTail) r.tail = dfdv * tail;
+    r.x[0][0] = fv;
     return r;
   }
 };
@@ -144,24 +193,24 @@ SLIPBENCH_AD Jet<K> operator/(Jet<K> a, double b) {
 }
 template <int K>
 SLIPBENCH_AD Jet<K> operator/(double b, const Jet<K>& a) {
-  const double q = b / a.v;
-  return a.chain(q, -q / a.v);
+  const double q = b / a.val();
+  return a.chain(q, -q / a.val());
 }
 template <int K>
 SLIPBENCH_AD bool operator<(const Jet<K>& a, const Jet<K>& b) {
-  return a.v < b.v;
+  return a.val() < b.val();
 }
 template <int K>
 SLIPBENCH_AD bool operator>(const Jet<K>& a, const Jet<K>& b) {
-  return a.v > b.v;
+  return a.val() > b.val();
 }
 template <int K>
 SLIPBENCH_AD bool operator<(const Jet<K>& a, double b) {
-  return a.v < b;
+  return a.val() < b;
 }
 template <int K>
 SLIPBENCH_AD bool operator>(const Jet<K>& a, double b) {
-  return a.v > b;
+  return a.val() > b;
 }
 
 /// sin and cos of one argument together (GCC turns the pair into one sincos
@@ -173,54 +222,63 @@ SLIPBENCH_AD void sin_cos(double x, double& s, double& c) {
 template <int K>
 SLIPBENCH_AD void sin_cos(const Jet<K>& x, Jet<K>& s, Jet<K>& c) {
   double sv, cv;
-  sin_cos(x.v, sv, cv);
+  sin_cos(x.val(), sv, cv);
   s = x.chain(sv, cv);
   c = x.chain(cv, -sv);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> sin(const Jet<K>& a) {
   double s, c;
-  sin_cos(a.v, s, c);
+  sin_cos(a.val(), s, c);
   return a.chain(s, c);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> cos(const Jet<K>& a) {
   double s, c;
-  sin_cos(a.v, s, c);
+  sin_cos(a.val(), s, c);
   return a.chain(c, -s);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> tan(const Jet<K>& a) {
-  const double t = std::tan(a.v);
+  const double t = std::tan(a.val());
   return a.chain(t, 1.0 + t * t);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> tanh(const Jet<K>& a) {
-  const double t = std::tanh(a.v);
+  const double t = std::tanh(a.val());
   return a.chain(t, 1.0 - t * t);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> exp(const Jet<K>& a) {
-  const double e = std::exp(a.v);
+  const double e = std::exp(a.val());
   return a.chain(e, e);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> sqrt(const Jet<K>& a) {
-  const double r = std::sqrt(a.v);
+  const double r = std::sqrt(a.val());
   return a.chain(r, 0.5 / r);
 }
 template <int K>
 SLIPBENCH_AD Jet<K> atan2(const Jet<K>& y, const Jet<K>& x) {
-  const double r2 = x.v * x.v + y.v * y.v;
-  Jet<K> r(std::atan2(y.v, x.v));
-  for (int i = 0; i < K; ++i) r.g[i] = (x.v * y.g[i] - y.v * x.g[i]) / r2;
+  using Pair = typename Jet<K>::Pair;
+  const double xv = x.val(), yv = y.val(), r2 = xv * xv + yv * yv;
+  const Pair X = Jet<K>::splat(xv), Y = Jet<K>::splat(yv), R2 = Jet<K>::splat(r2);
+  Jet<K> r;
+  for (int k = 0; k < Jet<K>::kPairs; ++k) r.x[k] = (X * y.x[k] - Y * x.x[k]) / R2;
+  if constexpr (Jet<K>::kTail) r.tail = (xv * y.tail - yv * x.tail) / r2;
+  r.x[0][0] = std::atan2(yv, xv);
   return r;
 }
 template <int K>
 SLIPBENCH_AD Jet<K> hypot(const Jet<K>& x, const Jet<K>& y) {
-  const double h = std::hypot(x.v, y.v);
-  Jet<K> r(h);
-  for (int i = 0; i < K; ++i) r.g[i] = (x.v * x.g[i] + y.v * y.g[i]) / h;
+  using Pair = typename Jet<K>::Pair;
+  const double xv = x.val(), yv = y.val();
+  const double h = std::hypot(xv, yv);
+  const Pair X = Jet<K>::splat(xv), Y = Jet<K>::splat(yv), H = Jet<K>::splat(h);
+  Jet<K> r;
+  for (int k = 0; k < Jet<K>::kPairs; ++k) r.x[k] = (X * x.x[k] + Y * y.x[k]) / H;
+  if constexpr (Jet<K>::kTail) r.tail = (xv * x.tail + yv * y.tail) / h;
+  r.x[0][0] = h;
   return r;
 }
 
@@ -268,6 +326,11 @@ using Dual = DualT<double>;
 enum JetInput : int { kJetX1 = 0, kJetX2, kJetTheta, kJetT, kJetInputs };
 /// The rate direction with its gradient over (x1, x2, θ, t).
 using DualJet = DualT<Jet<kJetInputs>>;
+/// The same over the pose (x1, x2, θ) alone: for a law whose command does
+/// not depend on time (TrackingLaw::time_dependent() false), where DualJet's
+/// t lane would only carry zeros through every operation. Its lanes are
+/// DualJet's first three, computed by the same operations: the same numbers.
+using PoseJet = DualT<Jet<kJetT>>;
 
 template <class S>
 SLIPBENCH_AD DualT<S> operator-(const DualT<S>& a) {
@@ -403,7 +466,7 @@ inline double value(double x) {
 }
 template <int K>
 SLIPBENCH_AD double value(const Jet<K>& x) {
-  return x.v;
+  return x.val();
 }
 template <class S>
 SLIPBENCH_AD double value(const DualT<S>& x) {

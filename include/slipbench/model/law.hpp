@@ -10,7 +10,7 @@
 //   template <class T>
 //   static Command<T> command(const ControllerParams&, const LawInput<T>&);
 // over any scalar T (double; Dual, whose tangent is d/dt along the motion,
-// docs/MODEL.md 6; DualJet, the same with gradients for the exact Jacobian: write
+// docs/MODEL.md 6; DualJet and PoseJet, the same with gradients for the exact Jacobian: write
 // the law with the overloaded operators and sin, cos, tan, tanh, exp, sqrt,
 // atan2, hypot, and branch only on value(x)), and is registered once: built-in laws by one line in
 // src/model/laws/registry.cpp, others (a test's own law) with
@@ -126,6 +126,9 @@ class TrackingLaw {
   /// rate: the closed loop's exact Jacobian (ClosedLoop::jacobian).
   virtual Command<DualJet> command(const ControllerParams& p,
                                    const LawInput<DualJet>& in) const = 0;
+  /// The same over (x1, x2, θ) only, for a law that is not time_dependent().
+  virtual Command<PoseJet> command(const ControllerParams& p,
+                                   const LawInput<PoseJet>& in) const = 0;
 };
 
 /// Wraps a law struct (see the top of this file) as a TrackingLaw.
@@ -143,6 +146,9 @@ class LawAdapter final : public TrackingLaw {
   }
   Command<DualJet> command(const ControllerParams& p, const LawInput<DualJet>& in) const override {
     return Law::template command<DualJet>(p, in);
+  }
+  Command<PoseJet> command(const ControllerParams& p, const LawInput<PoseJet>& in) const override {
+    return Law::template command<PoseJet>(p, in);
   }
 };
 
