@@ -121,12 +121,11 @@ Command<T> Controller::command_at(const T& x1, const T& x2, const T& theta, cons
   return law_->command(p_, in);
 }
 
-ControlOutput Controller::evaluate(const State& y, const EvalPoint& at, const SatMode* frozen,
-                                   bool metrics, const Vec5* rate) const {
+ControlOutput Controller::evaluate(const State& y, const Trig& tr, const EvalPoint& at,
+                                   const SatMode* frozen, bool metrics, const Vec5* rate) const {
   ControlOutput out;
   const RobotParams& rb = plant_->robot();
   const double th = y[kTheta];
-  const Trig tr(th);
   const Eigen::Vector2d v = y.segment<2>(kVn);
   // The direction along which d/dt v_c is taken (32); time's own tangent is 1.
   const Mat52 S = matrix_S(tr, rb);
@@ -199,14 +198,12 @@ Command<DualT<Jet<K>>> Controller::command_jets(const State& y, const EvalPoint&
   return command_at<DJ>(x1, x2, theta, t, at, nullptr, nullptr);
 }
 
-ControlJacobian Controller::jacobian(const State& y, const EvalPoint& at,
+ControlJacobian Controller::jacobian(const State& y, const Trig& tr, const EvalPoint& at,
                                      const SatMode& frozen) const {
   ControlJacobian out;
   const RobotParams& rb = plant_->robot();
-  const double th = y[kTheta];
   const Eigen::Vector2d v = y.segment<2>(kVn);
   const bool with_slip = p_.rho_uses_slip && plant_->eps() != 0.0;
-  const Trig tr(th);
   const Mat52 S = matrix_S(tr, rb);
   const Mat52 dS = matrix_dS(tr);
   const Mat53 A = matrix_A(tr, rb);

@@ -189,6 +189,8 @@ Path Path::rhombus(double diag1, double diag2, double fillet) {
     seg.px = V[k][0] + tlen[k] * c;
     seg.py = V[k][1] + tlen[k] * sn;
     seg.gamma = side_gamma[k];
+    seg.cos_gamma = c;
+    seg.sin_gamma = sn;
     seg.s0 = s;
     seg.len = straight[k];
     p.pieces_.push_back(seg);
@@ -375,7 +377,7 @@ PathPoint Path::at(double s) const {
   const double ds = sl - pc->s0;
   switch (pc->kind) {
     case Piece::Kind::kSegment:
-      return {pc->px + ds * std::cos(pc->gamma), pc->py + ds * std::sin(pc->gamma), pc->gamma, 0.0};
+      return {pc->px + ds * pc->cos_gamma, pc->py + ds * pc->sin_gamma, pc->gamma, 0.0};
     case Piece::Kind::kArc: {
       const double phi = pc->phi0 + (pc->radius > 0 ? ds / pc->radius : 0.0);
       return {pc->cx + pc->radius * std::cos(phi), pc->cy + pc->radius * std::sin(phi),

@@ -123,8 +123,7 @@ Vec3 Plant::slip_velocity(const State& y) const {
   return contact_.eps * (AtA_ * y.segment<3>(kMu1));
 }
 
-void Plant::rhs(const State& y, const Vec2& u, State& f) const {
-  const Trig th(y[kTheta]);
+void Plant::rhs(const State& y, const Trig& th, const Vec2& u, State& f) const {
   const double eps = contact_.eps;
   const Mat52 S = matrix_S(th, robot_);
   const Mat53 A = matrix_A(th, robot_);
@@ -155,11 +154,10 @@ void Plant::rhs(const State& y, const Vec2& u, State& f) const {
   f.segment<3>(kMu1) = AtA_inv_ * (A.transpose() * acc);
 }
 
-void Plant::jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
-                     Eigen::Matrix<double, 10, 2>& Ju) const {
+void Plant::jacobian(const State& y, const Trig& th, const Vec2& u,
+                     Eigen::Matrix<double, 10, 10>& Jy, Eigen::Matrix<double, 10, 2>& Ju) const {
   // f depends on y only through z = (θ, vn, ω, μ1, μ2, μ3): the partials are
   // taken over z (6 columns) and scattered into Jy at the end.
-  const Trig th(y[kTheta]);
   const double eps = contact_.eps;
   const Mat52 S = matrix_S(th, robot_);
   const Mat53 A = matrix_A(th, robot_);

@@ -74,8 +74,10 @@ struct Piece {
   Kind kind = Kind::kSegment;
   double s0 = 0;   ///< arc length at the start of the piece (first lap)
   double len = 0;  ///< arc length of the piece (∞ for the line; 0 for a vertex)
-  // Segment: start point and tangent angle.
-  double px = 0, py = 0, gamma = 0;
+  // Segment: start point and tangent angle, with cos γ and sin γ: the foot
+  // point needs them at every evaluation of the law, and computing them
+  // there was one of four sincos calls per closed-loop right-hand side.
+  double px = 0, py = 0, gamma = 0, cos_gamma = 1, sin_gamma = 0;
   // Arc: centre, radius, polar angle of the start point, swept angle (∞ for
   // a full circle, which then has no ends).
   double cx = 0, cy = 0, radius = 0, phi0 = 0, sweep = 0;
@@ -277,7 +279,7 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
   Foot<T> f;
   switch (pc.kind) {
     case Piece::Kind::kSegment: {
-      const double c = std::cos(pc.gamma), sn = std::sin(pc.gamma);
+      const double c = pc.cos_gamma, sn = pc.sin_gamma;
       const T rx = x - pc.px, ry = y - pc.py;
       const T along = rx * c + ry * sn;
       f.s = pc.s0 + along;
@@ -388,7 +390,7 @@ PathPointT<T> Path::point_on(int branch, const T& s) const {
   const T ds = s - (lap_offset(branch) + pc.s0);
   switch (pc.kind) {
     case Piece::Kind::kSegment: {
-      const double c = std::cos(pc.gamma), sn = std::sin(pc.gamma);
+      const double c = pc.cos_gamma, sn = pc.sin_gamma;
       return {pc.px + ds * c, pc.py + ds * sn, T(pc.gamma), T(0.0)};
     }
     case Piece::Kind::kArc: {

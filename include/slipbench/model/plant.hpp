@@ -79,7 +79,10 @@ class Plant {
   Vec3 slip_velocity(const State& y) const;
 
   /// The right-hand side f of E ẏ = f(y, u) (docs/MODEL.md section 3).
-  void rhs(const State& y, const Vec2& u, State& f) const;
+  void rhs(const State& y, const Vec2& u, State& f) const { rhs(y, Trig(y[kTheta]), u, f); }
+  /// The same with sin θ and cos θ given: `th` must be Trig(y[kTheta]). The
+  /// closed loop computes them once for the controller and the plant.
+  void rhs(const State& y, const Trig& th, const Vec2& u, State& f) const;
 
   /// The exact partial derivatives of rhs: Jy = ∂f/∂y at fixed u, Ju =
   /// ∂f/∂u (docs/MODEL.md section 3 differentiated by hand; tests/sim/jacobian_test
@@ -87,6 +90,11 @@ class Plant {
   /// differentiable, the one-sided derivative along V_w's zero gradient is
   /// taken (the contact force's speed dependence is then dropped).
   void jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
+                Eigen::Matrix<double, 10, 2>& Ju) const {
+    jacobian(y, Trig(y[kTheta]), u, Jy, Ju);
+  }
+  /// The same with `th` = Trig(y[kTheta]) given (as rhs).
+  void jacobian(const State& y, const Trig& th, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
                 Eigen::Matrix<double, 10, 2>& Ju) const;
 
   /// The quasi-steady slip μ̄(q, v, u) of the linear law: the root of the
