@@ -46,7 +46,12 @@ inline constexpr double kPi = 3.14159265358979323846;
 
 /// Maps an angle to [−π, π).
 inline double wrap_angle(double a) {
-  a = std::fmod(a + kPi, 2.0 * kPi);
+  // The controller wraps α at every evaluation, nearly always already in
+  // range: there fmod(b, 2π) is b exactly (fmod is exact), so skipping the
+  // libm call gives the same result.
+  const double b = a + kPi;
+  if (b >= 0.0 && b < 2.0 * kPi) return b - kPi;
+  a = std::fmod(b, 2.0 * kPi);
   if (a < 0) a += 2.0 * kPi;
   return a - kPi;
 }
