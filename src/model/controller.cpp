@@ -7,13 +7,11 @@ Dual apply_sat(const Dual& raw, double lim, signed char mode) {
   return mode == 0 ? raw : Dual(mode * lim, 0.0);
 }
 
-/// The rate direction of (32): q̇ = S v, plus ε A μ if the rate is taken
-/// along the actual motion.
-Vec5 rate_direction(const State& y, const Trig& tr, const Mat52& S, const Plant& plant,
-                    bool with_slip) {
-  Vec5 qd = S * y.segment<2>(kVn);
-  if (with_slip) qd += plant.eps() * (matrix_A(tr, plant.robot()) * y.segment<3>(kMu1));
-  return qd;
+/// The rate direction of (32): q̇ = S v, or the actual S v + ε A μ if the
+/// rate is taken along the actual motion (the plant's own q̇, in `k`).
+Vec5 rate_direction(const State& y, const Kinematics& k, bool with_slip) {
+  if (with_slip) return k.qd;
+  return k.S * y.segment<2>(kVn);
 }
 
 // Controller::jacobian's terms, by concern: the commands and their rates
@@ -121,16 +119,15 @@ Command<T> Controller::command_at(const T& x1, const T& x2, const T& theta, cons
   return law_->command(p_, in);
 }
 
-ControlOutput Controller::evaluate(const State& y, const Trig& tr, const EvalPoint& at,
+ControlOutput Controller::evaluate(const State& y, const Kinematics& kin, const EvalPoint& at,
                                    const SatMode* frozen, bool metrics, const Vec5* rate) const {
   ControlOutput out;
-  const RobotParams& rb = plant_->robot();
+  const Trig& tr = kin.tr;
   const double th = y[kTheta];
   const Eigen::Vector2d v = y.segment<2>(kVn);
   // The direction along which d/dt v_c is taken (32); time's own tangent is 1.
-  const Mat52 S = matrix_S(tr, rb);
-  const Vec5 qd =
-      rate ? *rate : rate_direction(y, tr, S, *plant_, p_.rho_uses_slip && plant_->eps() != 0.0);
+  const Mat52& S = kin.S;
+  const Vec5 qd = rate ? *rate : rate_direction(y, kin, p_.rho_uses_slip && plant_->eps() != 0.0);
 
   const Dual x1(y[kX1], qd[0]), x2(y[kX2], qd[1]), theta(th, qd[2]), t(at.t, 1.0);
   Foot<Dual> f;
@@ -198,16 +195,16 @@ Command<DualT<Jet<K>>> Controller::command_jets(const State& y, const EvalPoint&
   return command_at<DJ>(x1, x2, theta, t, at, nullptr, nullptr);
 }
 
-ControlJacobian Controller::jacobian(const State& y, const Trig& tr, const EvalPoint& at,
+ControlJacobian Controller::jacobian(const State& y, const Kinematics& kin, const EvalPoint& at,
                                      const SatMode& frozen) const {
   ControlJacobian out;
-  const RobotParams& rb = plant_->robot();
+  const Trig& tr = kin.tr;
   const Eigen::Vector2d v = y.segment<2>(kVn);
   const bool with_slip = p_.rho_uses_slip && plant_->eps() != 0.0;
-  const Mat52 S = matrix_S(tr, rb);
+  const Mat52& S = kin.S;
   const Mat52 dS = matrix_dS(tr);
-  const Mat53 A = matrix_A(tr, rb);
-  const Vec5 qd = rate_direction(y, tr, S, *plant_, with_slip);
+  const Mat53& A = kin.A;
+  const Vec5 qd = rate_direction(y, kin, with_slip);
   // ∂q̇/∂θ at fixed v, μ: the rate direction's own θ-dependence, seeded into
   // the tangents' gradients so that the jets' ∂(rate)/∂θ includes it.
   Vec5 dqd_dth = dS * v;

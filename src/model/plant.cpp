@@ -96,6 +96,14 @@ Plant::Plant(const RobotParams& robot, const ContactParams& contact)
   StB_inv_ = (S.transpose() * B).inverse();
 }
 
+Kinematics Plant::kinematics(const State& y) const {
+  Kinematics k{Trig(y[kTheta]), {}, {}, {}};
+  k.S = matrix_S(k.tr, robot_);
+  k.A = matrix_A(k.tr, robot_);
+  k.qd = k.S * y.segment<2>(kVn) + contact_.eps * (k.A * y.segment<3>(kMu1));
+  return k;
+}
+
 Vec5 Plant::qdot(const State& y) const {
   const double th = y[kTheta];
   return matrix_S(th, robot_) * y.segment<2>(kVn) +
@@ -123,14 +131,15 @@ Vec3 Plant::slip_velocity(const State& y) const {
   return contact_.eps * (AtA_ * y.segment<3>(kMu1));
 }
 
-void Plant::rhs(const State& y, const Trig& th, const Vec2& u, State& f) const {
+void Plant::rhs(const State& y, const Kinematics& k, const Vec2& u, State& f) const {
+  const Trig& th = k.tr;
   const double eps = contact_.eps;
-  const Mat52 S = matrix_S(th, robot_);
-  const Mat53 A = matrix_A(th, robot_);
+  const Mat52& S = k.S;
+  const Mat53& A = k.A;
   const Eigen::Vector2d v = y.segment<2>(kVn);
   const Eigen::Vector3d mu = y.segment<3>(kMu1);
 
-  const Vec5 qd = S * v + eps * (A * mu);
+  const Vec5& qd = k.qd;  // S v + ε A μ
   const double thdot = qd[2];
   const double Vw = std::sqrt(qd[0] * qd[0] + qd[1] * qd[1] + thdot * thdot);
   Vec3 F;
@@ -154,13 +163,14 @@ void Plant::rhs(const State& y, const Trig& th, const Vec2& u, State& f) const {
   f.segment<3>(kMu1) = AtA_inv_ * (A.transpose() * acc);
 }
 
-void Plant::jacobian(const State& y, const Trig& th, const Vec2& u,
+void Plant::jacobian(const State& y, const Kinematics& k, const Vec2& u,
                      Eigen::Matrix<double, 10, 10>& Jy, Eigen::Matrix<double, 10, 2>& Ju) const {
   // f depends on y only through z = (θ, vn, ω, μ1, μ2, μ3): the partials are
   // taken over z (6 columns) and scattered into Jy at the end.
+  const Trig& th = k.tr;
   const double eps = contact_.eps;
-  const Mat52 S = matrix_S(th, robot_);
-  const Mat53 A = matrix_A(th, robot_);
+  const Mat52& S = k.S;
+  const Mat53& A = k.A;
   const Mat52 dS = matrix_dS(th);
   const Mat53 dA = matrix_dA(th);
   const Mat52 ddS = matrix_ddS(th);
@@ -169,7 +179,7 @@ void Plant::jacobian(const State& y, const Trig& th, const Vec2& u,
   const Eigen::Vector3d mu = y.segment<3>(kMu1);
 
   // q̇ = S v + ε A μ and its derivative Dq.
-  const Vec5 qd = S * v + eps * (A * mu);
+  const Vec5& qd = k.qd;
   const Vec5 qth = dS * v + eps * (dA * mu);  // ∂q̇/∂θ
   Mat5z Dq;
   Dq.col(zTh) = qth;

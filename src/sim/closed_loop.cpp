@@ -20,14 +20,15 @@ void ClosedLoop::rhs(double t, const State& y, State& f) {
     if (fault_) fault_(y, f);
     return;
   }
-  // sin θ, cos θ once for the controller and the plant (each took its own).
-  const Trig tr(y[kTheta]);
-  const ControlOutput c = controller_->evaluate(y, tr, at(t), &sat_, false);
+  // sin θ, cos θ, S, A and q̇ once for the controller and the plant (each
+  // built its own).
+  const Kinematics k = plant_->kinematics(y);
+  const ControlOutput c = controller_->evaluate(y, k, at(t), &sat_, false);
   // A NaN command at a finite state is a singularity of the law; at a
   // non-finite stage state (the integrator trying a step on which the
   // solution blew up) it is only that non-finiteness passed on.
   if (c.singular && y.allFinite()) singular_ = true;
-  plant_->rhs(y, tr, Vec2(c.u1, c.u2), f);
+  plant_->rhs(y, k, Vec2(c.u1, c.u2), f);
   if (fault_) fault_(y, f);
 }
 
@@ -41,11 +42,11 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
     return;
   }
   // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (docs/MODEL.md 3 and 6 on the frozen modes).
-  const Trig tr(y[kTheta]);
-  const ControlJacobian c = controller_->jacobian(y, tr, at(t), sat_);
+  const Kinematics k = plant_->kinematics(y);
+  const ControlJacobian c = controller_->jacobian(y, k, at(t), sat_);
   if (c.singular && y.allFinite()) singular_ = true;
   Eigen::Matrix<double, 10, 2> Ju;
-  plant_->jacobian(y, tr, Vec2(c.u1, c.u2), J, Ju);
+  plant_->jacobian(y, k, Vec2(c.u1, c.u2), J, Ju);
   J += Ju.lazyProduct(c.du_dy);  // coefficient-based: no GEMM kernel for 10×2×10
   ft_cached_ = time_dependent_;
   if (ft_cached_) {

@@ -161,12 +161,13 @@ class Controller {
   /// rate is the true q̇ or S(θ̃) ṽ).
   ControlOutput evaluate(const State& y, const EvalPoint& at, const SatMode* frozen = nullptr,
                          bool metrics = true, const Vec5* rate = nullptr) const {
-    return evaluate(y, Trig(y[kTheta]), at, frozen, metrics, rate);
+    return evaluate(y, plant_->kinematics(y), at, frozen, metrics, rate);
   }
-  /// The same with sin θ and cos θ given: `tr` must be Trig(y[kTheta]) (the
-  /// closed loop computes them once for the controller and the plant).
-  ControlOutput evaluate(const State& y, const Trig& tr, const EvalPoint& at, const SatMode* frozen,
-                         bool metrics, const Vec5* rate = nullptr) const;
+  /// The same with y's kinematic terms given: `k` must be the plant's
+  /// kinematics(y) (the closed loop computes them once for the controller
+  /// and the plant).
+  ControlOutput evaluate(const State& y, const Kinematics& k, const EvalPoint& at,
+                         const SatMode* frozen, bool metrics, const Vec5* rate = nullptr) const;
   /// u and its exact derivatives ∂u/∂y, ∂u/∂t at (y, at) with the commands
   /// clamped as `frozen` says (required: the Jacobian is taken on the frozen
   /// modes the integrator steps on). The law is evaluated once in DualJet
@@ -176,10 +177,10 @@ class Controller {
   /// μ) through q̇ is linear and added by the chain rule. Equals evaluate()'s
   /// u to rounding.
   ControlJacobian jacobian(const State& y, const EvalPoint& at, const SatMode& frozen) const {
-    return jacobian(y, Trig(y[kTheta]), at, frozen);
+    return jacobian(y, plant_->kinematics(y), at, frozen);
   }
-  /// The same with `tr` = Trig(y[kTheta]) given (as evaluate).
-  ControlJacobian jacobian(const State& y, const Trig& tr, const EvalPoint& at,
+  /// The same with `k` = the plant's kinematics(y) given (as evaluate).
+  ControlJacobian jacobian(const State& y, const Kinematics& k, const EvalPoint& at,
                            const SatMode& frozen) const;
   /// At t = 0 on `branch` (the reference on its start interval).
   ControlOutput evaluate(const State& y, int branch, double s_hint,

@@ -42,6 +42,19 @@ using Vec3 = Eigen::Vector3d;
 /// Index names into State.
 enum StateIndex : int { kX1 = 0, kX2, kTheta, kPhi1, kPhi2, kVn, kOmega, kMu1, kMu2, kMu3 };
 
+/// What the controller and the plant both take from one state (docs/MODEL.md
+/// 2): sin θ and cos θ, S(θ), A(θ) and the actual q̇ = S v + ε A μ (2).
+/// Plant::kinematics computes them; the closed loop passes the same terms to
+/// Controller::evaluate and Plant::rhs (and to both Jacobians), which each
+/// built their own before: a sincos call, two matrices and q̇ per
+/// right-hand side.
+struct Kinematics {
+  Trig tr;
+  Mat52 S;
+  Mat53 A;
+  Vec5 qd;
+};
+
 /// The plant E(ε) ẏ = f(y, u) of docs/MODEL.md 3.1 for one robot and contact
 /// (u: wheel torques [N·m]).
 class Plant {
@@ -56,6 +69,9 @@ class Plant {
   const RobotParams& robot() const { return robot_; }
   const ContactParams& contact() const { return contact_; }
   double eps() const { return contact_.eps; }
+
+  /// The kinematic terms of y (Kinematics).
+  Kinematics kinematics(const State& y) const;
 
   /// Actual generalized velocity q̇ = S(θ) v + ε A(θ) μ (2).
   Vec5 qdot(const State& y) const;
@@ -79,10 +95,9 @@ class Plant {
   Vec3 slip_velocity(const State& y) const;
 
   /// The right-hand side f of E ẏ = f(y, u) (docs/MODEL.md section 3).
-  void rhs(const State& y, const Vec2& u, State& f) const { rhs(y, Trig(y[kTheta]), u, f); }
-  /// The same with sin θ and cos θ given: `th` must be Trig(y[kTheta]). The
-  /// closed loop computes them once for the controller and the plant.
-  void rhs(const State& y, const Trig& th, const Vec2& u, State& f) const;
+  void rhs(const State& y, const Vec2& u, State& f) const { rhs(y, kinematics(y), u, f); }
+  /// The same with y's kinematic terms given: `k` must be kinematics(y).
+  void rhs(const State& y, const Kinematics& k, const Vec2& u, State& f) const;
 
   /// The exact partial derivatives of rhs: Jy = ∂f/∂y at fixed u, Ju =
   /// ∂f/∂u (docs/MODEL.md section 3 differentiated by hand; tests/sim/jacobian_test
@@ -91,11 +106,11 @@ class Plant {
   /// taken (the contact force's speed dependence is then dropped).
   void jacobian(const State& y, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
                 Eigen::Matrix<double, 10, 2>& Ju) const {
-    jacobian(y, Trig(y[kTheta]), u, Jy, Ju);
+    jacobian(y, kinematics(y), u, Jy, Ju);
   }
-  /// The same with `th` = Trig(y[kTheta]) given (as rhs).
-  void jacobian(const State& y, const Trig& th, const Vec2& u, Eigen::Matrix<double, 10, 10>& Jy,
-                Eigen::Matrix<double, 10, 2>& Ju) const;
+  /// The same with `k` = kinematics(y) given (as rhs).
+  void jacobian(const State& y, const Kinematics& k, const Vec2& u,
+                Eigen::Matrix<double, 10, 10>& Jy, Eigen::Matrix<double, 10, 2>& Ju) const;
 
   /// The quasi-steady slip μ̄(q, v, u) of the linear law: the root of the
   /// last three rows of f with V_w taken from the nominal q̇ = S v (the rigid
