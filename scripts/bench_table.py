@@ -36,13 +36,18 @@ tt = [rows.get(f"BM_LapTight/{i}/min_time:0.200") for i in range(3)]
 if all(tt):
     print(f"- rtol 1e-9 lap (eps 1e-6): IDA / rosenbrock-fd {unit_ns(tt[1]) / unit_ns(tt[0]):.2f}, "
           f"IDA / rosenbrock-exact {unit_ns(tt[1]) / unit_ns(tt[2]):.2f} (target >= 1: not slower than IDA)")
-sl = {(r, e): rows.get(f"BM_LapSampled/{r}/{e}/min_time:0.200") for r in range(3) for e in range(2)}
+# BM_LapSampled/RATE/EPS/METHOD: METHOD 0 = rosenbrock (RODAS4P), 1 = ros34pw2;
+# the ratio is against the default integrator's continuous lap.
+sl = {(r, e, m): rows.get(f"BM_LapSampled/{r}/{e}/{m}/min_time:0.200")
+      for r in range(3) for e in range(2) for m in range(2)}
 for e, name in ((0, "rigid"), (1, "eps 1e-3")):
-    if sl[(0, e)] and sl[(2, e)]:
-        r = unit_ns(sl[(2, e)]) / unit_ns(sl[(0, e)])
-        r20 = unit_ns(sl[(1, e)]) / unit_ns(sl[(0, e)]) if sl[(1, e)] else float("nan")
-        print(f"- sampled-data lap ({name}): 100 Hz / continuous {r:.2f} (20 Hz: {r20:.2f}; "
-              f"target <= 3): {'holds' if r <= 3 else 'MISSED'}")
+    for m, method in ((0, "rosenbrock"), (1, "ros34pw2")):
+        if sl[(0, e, 0)] and sl[(2, e, m)]:
+            r = unit_ns(sl[(2, e, m)]) / unit_ns(sl[(0, e, 0)])
+            r20 = (unit_ns(sl[(1, e, m)]) / unit_ns(sl[(0, e, 0)]) if sl[(1, e, m)]
+                   else float("nan"))
+            print(f"- sampled-data lap ({name}, {method}): 100 Hz / continuous {r:.2f} "
+                  f"(20 Hz: {r20:.2f}; target <= 3): {'holds' if r <= 3 else 'MISSED'}")
 def lap(i, e):
     return rows.get(f"BM_Lap/{i}/{e}/min_time:0.200")
 ok = True
