@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-project(slipbench VERSION 0.7.0 LANGUAGES C CXX)
+project(slipbench VERSION 0.8.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -77,6 +77,7 @@ add_library(slipbench_core
   src/study/make_study.cpp
   src/sim/closed_loop.cpp
   src/sim/stepper.cpp
+  src/sim/rigid_hold.cpp
   src/sim/ida_stepper.cpp
   src/sim/simulation.cpp
   src/sim/sampled.cpp
@@ -234,6 +235,7 @@ slipbench_test(lemma1_test tests/sim/lemma1_test.cpp)
 slipbench_test(alloc_test tests/sim/alloc_test.cpp)
 slipbench_test(jacobian_test tests/sim/jacobian_test.cpp)
 slipbench_test(realism_test tests/sim/realism_test.cpp)
+slipbench_test(rigid_hold_test tests/sim/rigid_hold_test.cpp)
 slipbench_test(sampling_test tests/study/sampling_test.cpp)
 slipbench_test(scenario_map_test tests/io/scenario_map_test.cpp)
 slipbench_test(runner_test tests/run/runner_test.cpp)

@@ -336,8 +336,11 @@ BENCHMARK(BM_LapTight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->MinTime
 const double kRates[] = {0, 20, 100};
 void BM_LapSampled(benchmark::State& st) {
   const double eps = st.range(1) == 0 ? 0.0 : 1e-3;
-  const char* integ = st.range(2) == 0 ? "rosenbrock" : "ros34pw2";
+  // METHOD 2: RODAS4P on the hold intervals too (sim.rigid_hold =
+  // integrate; 0 and 1 take the exact flow at ε = 0, docs/MODEL.md 6a.4).
+  const char* integ = st.range(2) == 1 ? "ros34pw2" : "rosenbrock";
   Scenario sc = lap_scenario(eps, integ);
+  if (st.range(2) == 2) apply_key(sc, "sim.rigid_hold", "integrate");
   const double f = kRates[st.range(0)];
   if (f > 0) sc.controller.rate = f;
   RunRecord r;
@@ -349,14 +352,16 @@ void BM_LapSampled(benchmark::State& st) {
   st.counters["rejected"] = static_cast<double>(r.rejected_steps);
   st.counters["failed"] = r.outcome == Outcome::kOk ? 0 : 1;
   char label[64];
-  std::snprintf(label, sizeof label, "%s eps=%g %s",
+  std::snprintf(label, sizeof label, "%s eps=%g %s%s",
                 f > 0 ? (std::to_string(static_cast<int>(f)) + " Hz").c_str() : "continuous", eps,
-                integ);
+                integ, st.range(2) == 2 ? " integrate" : "");
   st.counters["jac"] = static_cast<double>(r.jac_evals);
   st.SetLabel(label);
 }
 BENCHMARK(BM_LapSampled)
     ->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 1}})
+    ->Args({1, 0, 2})
+    ->Args({2, 0, 2})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.2);
 

@@ -36,12 +36,16 @@ tt = [rows.get(f"BM_LapTight/{i}/min_time:0.200") for i in range(3)]
 if all(tt):
     print(f"- rtol 1e-9 lap (eps 1e-6): IDA / rosenbrock-fd {unit_ns(tt[1]) / unit_ns(tt[0]):.2f}, "
           f"IDA / rosenbrock-exact {unit_ns(tt[1]) / unit_ns(tt[2]):.2f} (target >= 1: not slower than IDA)")
-# BM_LapSampled/RATE/EPS/METHOD: METHOD 0 = rosenbrock (RODAS4P), 1 = ros34pw2;
-# the ratio is against the default integrator's continuous lap.
+# BM_LapSampled/RATE/EPS/METHOD: METHOD 0 = rosenbrock (RODAS4P), 1 = ros34pw2,
+# both with the rigid hold's exact flow at eps 0 (docs/MODEL.md 6a.4); 2 =
+# rosenbrock with sim.rigid_hold = integrate (eps 0 only). The ratio is
+# against the default integrator's continuous lap.
 sl = {(r, e, m): rows.get(f"BM_LapSampled/{r}/{e}/{m}/min_time:0.200")
-      for r in range(3) for e in range(2) for m in range(2)}
+      for r in range(3) for e in range(2) for m in range(3)}
 for e, name in ((0, "rigid"), (1, "eps 1e-3")):
-    for m, method in ((0, "rosenbrock"), (1, "ros34pw2")):
+    for m, method in ((0, "rosenbrock"), (1, "ros34pw2"), (2, "rosenbrock, integrate")):
+        if e == 1 and m == 2:
+            continue
         if sl[(0, e, 0)] and sl[(2, e, m)]:
             r = unit_ns(sl[(2, e, m)]) / unit_ns(sl[(0, e, 0)])
             r20 = (unit_ns(sl[(1, e, m)]) / unit_ns(sl[(0, e, 0)]) if sl[(1, e, m)]

@@ -81,6 +81,8 @@ RowSchema RowSchema::standard() {
         f.name == "controller.rate" || f.name == "controller.delay" ||
         f.name.rfind("sensor.", 0) == 0 || f.name == "friction_use_max" ||
         f.name == "beyond_peak_fraction" ||
+        // 0.8: the rigid hold's exact flow (docs/MODEL.md 6a.4).
+        f.name == "sim.rigid_hold" ||
         (f.name.rfind("path.w", 0) == 0 && f.name.size() > 6 && std::isdigit(f.name[6])))
       f.optional = true;
   return RowSchema(std::move(v));

@@ -94,6 +94,10 @@ Plant::Plant(const RobotParams& robot, const ContactParams& contact)
   B(3, 0) = 1.0;
   B(4, 1) = 1.0;
   StB_inv_ = (S.transpose() * B).inverse();
+  // The quasi-steady slip's matrix (AᵀM⁻¹A) K0 AᵀA does not depend on θ
+  // either: M's first two entries are equal, so the rotation in A's first
+  // two rows cancels in AᵀM⁻¹A.
+  qss_inv_ = ((A.transpose() * Minv_.asDiagonal() * A) * K0_ * AtA_).inverse();
 }
 
 Kinematics Plant::kinematics(const State& y) const {
@@ -224,19 +228,18 @@ void Plant::jacobian(const State& y, const Kinematics& k, const Vec2& u,
 
 Vec3 Plant::quasi_steady_slip(const State& y, const Vec2& u) const {
   // Aᵀ[M⁻¹(B u + A F) − Ṡ v] = 0 with F = −K0 AᵀA μ/(δ+V_w), V_w from S v:
-  // (AᵀM⁻¹A) K0 AᵀA μ = (δ+V_w) Aᵀ(M⁻¹B u − Ṡ v).
-  const double th = y[kTheta];
-  const Mat52 S = matrix_S(th, robot_);
-  const Mat53 A = matrix_A(th, robot_);
-  const Eigen::Vector2d v = y.segment<2>(kVn);
-  const Vec5 qd = S * v;
-  const double Vw = std::sqrt(qd[0] * qd[0] + qd[1] * qd[1] + qd[2] * qd[2]);
-  Vec5 rhs5 = -qd[2] * (matrix_dS(th) * v);
-  rhs5[3] += Minv_[3] * u[0];
-  rhs5[4] += Minv_[4] * u[1];
-  const Eigen::Matrix3d AtMinvA = A.transpose() * Minv_.asDiagonal() * A;
-  const Eigen::Matrix3d lhs = AtMinvA * K0_ * AtA_;
-  return lhs.partialPivLu().solve((contact_.delta + Vw) * (A.transpose() * rhs5));
+  // (AᵀM⁻¹A) K0 AᵀA μ = (δ+V_w) Aᵀ(M⁻¹B u − θ̇ ∂S/∂θ v). Neither side's
+  // matrix depends on θ: the left one is qss_inv_'s inverse, and with
+  // θ̇ = ω (q̇ = S v) and ∂S/∂θ v = −vn (cos θ, sin θ, 0, 0, 0),
+  // Aᵀ(M⁻¹B u − θ̇ ∂S/∂θ v) = (ω vn, r u1/Iw, r u2/Iw), since the columns of
+  // A start with (cos θ, sin θ), (−sin θ, cos θ), (sin θ, −cos θ) and
+  // carry r at rows 4 and 5 (robot.hpp). No trigonometry, no
+  // factorization: this runs twice per sample of sampled-data control
+  // (docs/MODEL.md 6a.4).
+  const double vn = y[kVn], w = y[kOmega];
+  const double Vw = std::sqrt(vn * vn + w * w);  // |S v| over (x1, x2, θ)
+  const Vec3 b(w * vn, robot_.r * Minv_[3] * u[0], robot_.r * Minv_[4] * u[1]);
+  return qss_inv_ * ((contact_.delta + Vw) * b);
 }
 
 State Plant::mass_diagonal() const {

@@ -20,6 +20,10 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
   // only method): replay them so.
   if (!f.find("sim.jacobian") && computed_with_fd_before_0_4(r))
     f.set("sim.jacobian", "fd", path + ": written before slipbench 0.4");
+  // Before 0.8 a rigid hold interval was integrated (docs/MODEL.md 6a.4):
+  // replay such files so.
+  if (!f.find("sim.rigid_hold") && version_number(r.meta().version) < version_number("0.8.0"))
+    f.set("sim.rigid_hold", "integrate", path + ": written before slipbench 0.8");
   Study s = make_study(f);
   // Grid runs of results format 3 and older drew by run index (sampling.hpp).
   s.paired_grid = r.meta().format_version >= 4;

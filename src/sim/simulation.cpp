@@ -14,6 +14,7 @@
 
 #include "sim/simulation_internal.hpp"
 #include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/rigid_hold.hpp"
 #include "slipbench/sim/stepper.hpp"
 
 namespace slipbench {
@@ -489,9 +490,15 @@ RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fa
     return rec;
   }
 
+  // At ε = 0 a hold interval has an exact flow (docs/MODEL.md 6a.4); IDA,
+  // the cross-check, integrates it all the same.
+  const bool rigid_hold = cp.sampled() && sc.contact.eps == 0.0 &&
+                          sc.sim.rigid_hold == RigidHold::kExact &&
+                          sc.sim.integrator != Integrator::kSundials;
   std::unique_ptr<Stepper> stepper =
-      factory ? (*factory)(m.sys, stepper_options(sc))
-              : make_stepper(sc.sim.integrator, m.sys, stepper_options(sc));
+      factory      ? (*factory)(m.sys, stepper_options(sc))
+      : rigid_hold ? make_rigid_hold_stepper(m.sys, stepper_options(sc))
+                   : make_stepper(sc.sim.integrator, m.sys, stepper_options(sc));
   stepper->restart(0.0, y);
   double t = 0.0;
   const Verdict verdict =

@@ -288,6 +288,15 @@ const std::vector<KeyDef>& defs() {
            s.sim.jacobian = t == "exact" ? JacobianKind::kExact : JacobianKind::kFiniteDifference;
          },
          [](const Scenario& s) { return std::string(jacobian_kind_name(s.sim.jacobian)); }});
+    v.push_back({{"sim.rigid_hold", KeyType::kWord, {}, "one of: exact, integrate"},
+                 Check::kAny,
+                 {"exact", "integrate"},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) {
+                   s.sim.rigid_hold = t == "exact" ? RigidHold::kExact : RigidHold::kIntegrate;
+                 },
+                 [](const Scenario& s) { return std::string(rigid_hold_name(s.sim.rigid_hold)); }});
     v.push_back(NUM("sim.rtol", Check::kPositive, sim.rtol));
     v.push_back(NUM("sim.atol", Check::kPositive, sim.atol));
     v.push_back(NUM("sim.output_dt", Check::kPositive, sim.output_dt));
@@ -322,6 +331,10 @@ const KeyDef* find_def(const std::string& name) {
 }
 
 }  // namespace
+
+const char* rigid_hold_name(RigidHold k) {
+  return k == RigidHold::kExact ? "exact" : "integrate";
+}
 
 const char* integrator_name(Integrator i) {
   switch (i) {

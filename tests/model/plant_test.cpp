@@ -113,23 +113,33 @@ TEST(Plant, ContactForcesDissipateEnergyPointwise) {
   }
 }
 
+// quasi_steady_slip's closed form (no θ in it) against the plant's own rows,
+// for the paper's robot and one with every parameter changed (b ≠ 1, r, the
+// inertias): a term that held only for the paper's numbers fails here.
 TEST(Plant, QuasiSteadySlipSolvesAlgebraicCondition) {
   std::mt19937 g(3);
   ContactParams cp;  // ε = 0
   cp.D0 = 0.6;
   cp.G0 = 1.0;
-  Plant plant(RobotParams{}, cp);
-  for (int i = 0; i < 20; ++i) {
-    State y = random_state(g);
-    const Vec2 u(5.0 * i - 40.0, 17.0 - i);
-    y.segment<3>(kMu1) = plant.quasi_steady_slip(y, u);
-    State f;
-    plant.rhs(y, u, f);
-    EXPECT_LT(f.segment<3>(kMu1).cwiseAbs().maxCoeff(), 1e-12);
-    // The constraint force then keeps the rigid model's v̇ = (SᵀMS)⁻¹(SᵀBu − SᵀMṠv).
-    const Eigen::Vector2d vdot = plant.StMS().inverse() * (plant.StB_inv().inverse() * u);
-    EXPECT_LT((f.segment<2>(kVn) - vdot).cwiseAbs().maxCoeff(), 1e-12);
-  }
+  RobotParams other;
+  other.m = 30;
+  other.Ic = 3;
+  other.Iw = 0.05;
+  other.b = 0.7;
+  other.r = 0.2;
+  for (const RobotParams& rb : {RobotParams{}, other})
+    for (int i = 0; i < 20; ++i) {
+      Plant plant(rb, cp);
+      State y = random_state(g);
+      const Vec2 u(5.0 * i - 40.0, 17.0 - i);
+      y.segment<3>(kMu1) = plant.quasi_steady_slip(y, u);
+      State f;
+      plant.rhs(y, u, f);
+      EXPECT_LT(f.segment<3>(kMu1).cwiseAbs().maxCoeff(), 1e-12);
+      // The constraint force then keeps the rigid model's v̇ = (SᵀMS)⁻¹(SᵀBu − SᵀMṠv).
+      const Eigen::Vector2d vdot = plant.StMS().inverse() * (plant.StB_inv().inverse() * u);
+      EXPECT_LT((f.segment<2>(kVn) - vdot).cwiseAbs().maxCoeff(), 1e-12);
+    }
 }
 
 TEST(Plant, RigidModelHasNoSlipAndUnitMassOnSlowRows) {

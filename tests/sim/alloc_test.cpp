@@ -8,6 +8,7 @@
 #include <new>
 
 #include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/rigid_hold.hpp"
 #include "slipbench/sim/stepper.hpp"
 
 namespace {
@@ -67,6 +68,40 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
             << integrator_name(integ) << " " << path_kind_name(path.kind()) << " eps=" << eps;
       }
     }
+}
+
+// The rigid hold's exact flow (docs/MODEL.md 6a.4): restart at each sample
+// (resume), one step per interval, dense output inside it.
+TEST(Allocation, RigidHoldStepAllocatesNothing) {
+  const Path path = Path::rhombus(6.28, 6.28, 0.5);
+  ContactParams cp;
+  cp.eps = 0.0;
+  const Plant plant(RobotParams{}, cp);
+  ControllerParams ctl;
+  ctl.v_star = 0.05;
+  ctl.R = 0.5;
+  const Controller controller(ctl, plant, path);
+  ClosedLoop sys(plant, controller, path);
+  State y = State::Zero();
+  y[kVn] = 0.05;
+  sys.hold_torque(Vec2(10.0, -5.0));
+  y = sys.restart_state(0.0, y);
+  StepperOptions so;
+  so.h_max = 0.004;  // two steps per 5 ms interval
+  auto st = make_rigid_hold_stepper(sys, so);
+  st->restart(0.0, y);
+  State out;
+  const long before = g_allocs.load();
+  for (int k = 1; k <= 50; ++k) {
+    sys.hold_torque(Vec2(10.0 + k, -5.0));
+    st->resume(st->t1(), st->y1());
+    while (st->t1() < 0.005 * k) {
+      ASSERT_EQ(st->step(0.005 * k), StepStatus::kAccepted);
+      st->dense(st->t1() - 1e-4, out);
+    }
+  }
+  EXPECT_EQ(g_allocs.load() - before, 0);
+  EXPECT_EQ(st->stats().steps, 100);
 }
 
 TEST(Allocation, CounterWorks) {

@@ -97,7 +97,11 @@ std::vector<std::pair<std::string, std::string>> with(
 // hashes were re-recorded when the stages' LU became StructuredLU (issue
 // 26), which rounds differently: against the build before it the default
 // and kanayama trajectories differ by at most 2e-13 in any column (u1, u2)
-// and 6e-15 in the state, outcomes equal; IDA's hash is c612ce4's.
+// and 6e-15 in the state, outcomes equal; IDA's hash is c612ce4's. The
+// default's was re-recorded in 0.8, when the quasi-steady slip became a
+// closed form (docs/MODEL.md 3.3): one bit differs, μ2 at t = 0 is −0.0
+// where it was +0.0; every other value of the 601 rows is the same bit for
+// bit (compared with the trajectory file of 446c276's `slipbench simulate`).
 TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -109,7 +113,7 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
     std::uint64_t hash;
   };
   const std::vector<Golden> golden = {
-      {"default", {}, 601, 0xc49a734fefb1d4ffULL},
+      {"default", {}, 601, 0x80ede3b82de9c07fULL},
       {"kanayama_fillet_soft",
        {"controller.law=kanayama", "path.fillet=0.5", "contact.eps=1e-4", "sim.t_end=30"},
        301,

@@ -141,8 +141,9 @@ class Plant {
   Eigen::Matrix3d AtA_, AtA_inv_;
   Eigen::Matrix3d K0_;
   Eigen::Matrix2d StMS_, StB_inv_;
-  const ContactLaw* law_;  // the registry's (program lifetime)
-  bool saturating_;        // law_->saturates(): the linear law keeps (10)'s code bit for bit
+  Eigen::Matrix3d qss_inv_;  // ((AᵀM⁻¹A) K0 AᵀA)⁻¹ (quasi_steady_slip)
+  const ContactLaw* law_;    // the registry's (program lifetime)
+  bool saturating_;          // law_->saturates(): the linear law keeps (10)'s code bit for bit
   std::array<ContactLimit, 3> limit_;
 };
 

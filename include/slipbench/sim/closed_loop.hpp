@@ -76,6 +76,9 @@ class ClosedLoop {
     held_ = true;
     u_held_ = u;
   }
+  /// Whether hold_torque() was called, and the torque it holds.
+  bool held() const { return held_; }
+  const Vec2& held_torque() const { return u_held_; }
 
   /// f(t, y) of E ẏ = f(t, y) with u = controller(t, y) on the frozen modes.
   void rhs(double t, const State& y, State& f);

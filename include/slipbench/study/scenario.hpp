@@ -79,6 +79,20 @@ enum class JacobianKind {
 /// "fd", "exact".
 const char* jacobian_kind_name(JacobianKind k);
 
+/// sim.rigid_hold: how a hold interval of sampled-data control is integrated
+/// at ε = 0 (docs/MODEL.md 6a.4). Ignored for ε > 0, under continuous
+/// control and with sim.integrator = sundials (IDA always integrates: it is
+/// the cross-check).
+enum class RigidHold {
+  /// The rigid plant's exact flow under the held torque (RigidHoldFlow,
+  /// include/slipbench/sim/rigid_hold.hpp): one step per interval.
+  kExact,
+  /// sim.integrator's method, as for ε > 0.
+  kIntegrate,
+};
+/// "exact", "integrate".
+const char* rigid_hold_name(RigidHold k);
+
 /// The [sim] keys: integration, output grid, budgets and monitors
 /// (docs/INTERFACE.md 3.2; docs/MODEL.md 6a, 8, 9).
 struct SimSpec {
@@ -91,6 +105,7 @@ struct SimSpec {
   double laps = 0.0;                                ///< > 0: t_end = laps·length/v_star
   Integrator integrator = Integrator::kRosenbrock;  ///< sim.integrator
   JacobianKind jacobian = JacobianKind::kExact;     ///< sim.jacobian
+  RigidHold rigid_hold = RigidHold::kExact;         ///< sim.rigid_hold
   double rtol = defaults::kRtol, atol = defaults::kAtol;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
   long max_steps = defaults::kMaxSteps;
