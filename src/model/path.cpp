@@ -472,7 +472,15 @@ Projection Path::project(double x, double y, double s_prev, int branch_prev, dou
   return make(best, best_foot, true);
 }
 
+double Path::keep_max_abs_kappa(int n) {
+  kept_kappa_n_ = 0;
+  kept_kappa_ = max_abs_kappa(n);
+  kept_kappa_n_ = n;
+  return kept_kappa_;
+}
+
 double Path::max_abs_kappa(int n) const {
+  if (n == kept_kappa_n_) return kept_kappa_;
   if (kind_ == PathKind::kLine) return 0.0;
   double m = 0;
   for (int i = 0; i < n; ++i) m = std::max(m, std::abs(at(length_ * i / n).kappa));
@@ -557,7 +565,7 @@ std::optional<Path> build_path(const PathSpec& p, std::uint64_t stream_seed, std
           wp[k] = {rad * std::cos(ang), rad * std::sin(ang)};
         }
         Path path = Path::spline(wp);
-        if (path.max_abs_kappa(10000) <= p.kappa_max && !path.self_intersects()) return path;
+        if (path.keep_max_abs_kappa(10000) <= p.kappa_max && !path.self_intersects()) return path;
         if (!any_drawn) {
           why = "the spline of path.w1..w" + std::to_string(p.spline_points) +
                 " has max |kappa| > path.kappa_max or crosses itself";

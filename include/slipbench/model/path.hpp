@@ -197,8 +197,14 @@ class Path {
     return pc.kind == Piece::Kind::kArc && pc.radius == 0;
   }
 
-  /// Largest |κ| on ≥ n sample points (for random-spline acceptance).
+  /// Largest |κ| on ≥ n sample points (for random-spline acceptance). If
+  /// keep_max_abs_kappa(n) was called with the same n, the value it kept.
   double max_abs_kappa(int n = 10000) const;
+  /// Computes max_abs_kappa(n) and keeps it for later calls with that n:
+  /// the random spline's acceptance test computes it and simulate records
+  /// it (path_kappa_max), 10000 arc-length inversions each time. The same
+  /// number either way.
+  double keep_max_abs_kappa(int n = 10000);
   /// True if the curve (sampled at n points) crosses itself.
   bool self_intersects(int n = 2000) const;
 
@@ -223,6 +229,8 @@ class Path {
   bool closed_ = true;
   double length_ = 0;
   double first_corner_s_ = std::numeric_limits<double>::quiet_NaN();
+  int kept_kappa_n_ = 0;  // keep_max_abs_kappa's n (0: none kept)
+  double kept_kappa_ = 0;
   std::vector<Piece> pieces_;
 };
 
