@@ -125,6 +125,49 @@ struct IntegratorStats {
   long decompositions = 0;  ///< LU decompositions
 };
 
+// What Rosenbrock and RosenbrockW (rosenbrock_w.hpp) share: the system
+// interface's two rhs forms and the starting-step heuristic. One copy, so
+// that both methods start from the same h for the same system.
+namespace detail {
+
+/// f = f(t, y) for a non-autonomous system (rhs(t, y, f)), else f(y).
+template <class Sys, class Vec>
+void eval_rhs(Sys& sys, double t, const Vec& y, Vec& f) {
+  if constexpr (requires { sys.rhs(t, y, f); })
+    sys.rhs(t, y, f);
+  else
+    sys.rhs(y, f);
+}
+
+/// A starting step size for (t, y) and f(t, y) (Hairer & Wanner's
+/// heuristic, with algebraic rows — zero mass — left out), clamped to
+/// [opt.h_min, min(opt.h_max, span)]. Counts its f evaluation in `stats`.
+/// Opts: any integrator Options with rtol, atol, h_min and h_max.
+template <class Sys, class Vec, class Opts>
+double initial_step(Sys& sys, const Vec& y, double span, double t, const Opts& opt,
+                    IntegratorStats& stats) {
+  constexpr int N = Vec::RowsAtCompileTime;
+  Vec f;
+  eval_rhs(sys, t, y, f);
+  ++stats.rhs_evals;
+  double d0 = 0, d1 = 0;
+  int n = 0;
+  for (int i = 0; i < N; ++i) {
+    if (sys.mass()[i] == 0) continue;
+    const double sc = opt.atol + opt.rtol * std::abs(y[i]);
+    d0 += (y[i] / sc) * (y[i] / sc);
+    d1 += (f[i] / sc) * (f[i] / sc);
+    ++n;
+  }
+  d0 = std::sqrt(d0 / std::max(n, 1));
+  d1 = std::sqrt(d1 / std::max(n, 1));
+  double h = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+  if (!std::isfinite(h)) h = 1e-6;
+  return std::clamp(h, opt.h_min, std::min(opt.h_max, span));
+}
+
+}  // namespace detail
+
 /// The integrator. Not thread-safe (its work arrays are members): one per
 /// run. It keeps no reference to the system, which every call takes, but
 /// keeps a reference to its tableau (Options::tableau), which must outlive
@@ -153,23 +196,7 @@ class Rosenbrock {
   /// algebraic rows — zero mass — left out).
   template <class Sys>
   double initial_step(Sys& sys, const Vec& y, double span, double t = 0.0) {
-    Vec f;
-    eval_rhs(sys, t, y, f);
-    ++stats_.rhs_evals;
-    double d0 = 0, d1 = 0;
-    int n = 0;
-    for (int i = 0; i < N; ++i) {
-      if (sys.mass()[i] == 0) continue;
-      const double sc = opt_.atol + opt_.rtol * std::abs(y[i]);
-      d0 += (y[i] / sc) * (y[i] / sc);
-      d1 += (f[i] / sc) * (f[i] / sc);
-      ++n;
-    }
-    d0 = std::sqrt(d0 / std::max(n, 1));
-    d1 = std::sqrt(d1 / std::max(n, 1));
-    double h = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
-    if (!std::isfinite(h)) h = 1e-6;
-    return std::clamp(h, opt_.h_min, std::min(opt_.h_max, span));
+    return detail::initial_step(sys, y, span, t, opt_, stats_);
   }
 
   /// Tries steps from (t, y), first with size h, never past t_limit, until
@@ -184,7 +211,7 @@ class Rosenbrock {
   template <class Sys>
   StepStatus step_to(Sys& sys, double t, const Vec& y, double h, double t_limit) {
     const RodasTableau& tb = tab_;
-    eval_rhs(sys, t, y, f0_);
+    detail::eval_rhs(sys, t, y, f0_);
     ++stats_.rhs_evals;
     if constexpr (requires { sys.jacobian(t, y, f0_, J_); })
       sys.jacobian(t, y, f0_, J_);
@@ -225,7 +252,7 @@ class Rosenbrock {
           ytmp_ += tb.a[i][j] * u_[j];
           ctmp_ += (tb.c[i][j] / h) * u_[j];
         }
-        eval_rhs(sys, t + tb.alpha[i] * h, ytmp_, ftmp_);
+        detail::eval_rhs(sys, t + tb.alpha[i] * h, ytmp_, ftmp_);
         ++stats_.rhs_evals;
         ftmp_ += E.cwiseProduct(ctmp_);
         if (has_ft && tb.gam[i] != 0.0) ftmp_ += (h * tb.gam[i]) * ft_;
@@ -293,14 +320,6 @@ class Rosenbrock {
   }
 
  private:
-  template <class Sys>
-  static void eval_rhs(Sys& sys, double t, const Vec& y, Vec& f) {
-    if constexpr (requires { sys.rhs(t, y, f); })
-      sys.rhs(t, y, f);
-    else
-      sys.rhs(y, f);
-  }
-
   Options opt_;
   const RodasTableau& tab_;
   IntegratorStats stats_;

@@ -117,23 +117,7 @@ class RosenbrockW {
   /// The starting-step heuristic of Rosenbrock::initial_step.
   template <class Sys>
   double initial_step(Sys& sys, const Vec& y, double span, double t = 0.0) {
-    Vec f;
-    eval_rhs(sys, t, y, f);
-    ++stats_.rhs_evals;
-    double d0 = 0, d1 = 0;
-    int n = 0;
-    for (int i = 0; i < N; ++i) {
-      if (sys.mass()[i] == 0) continue;
-      const double sc = opt_.atol + opt_.rtol * std::abs(y[i]);
-      d0 += (y[i] / sc) * (y[i] / sc);
-      d1 += (f[i] / sc) * (f[i] / sc);
-      ++n;
-    }
-    d0 = std::sqrt(d0 / std::max(n, 1));
-    d1 = std::sqrt(d1 / std::max(n, 1));
-    double h = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
-    if (!std::isfinite(h)) h = 1e-6;
-    return std::clamp(h, opt_.h_min, std::min(opt_.h_max, span));
+    return detail::initial_step(sys, y, span, t, opt_, stats_);
   }
 
   /// As Rosenbrock::step_to: tries steps from (t, y), first of size h,
@@ -142,7 +126,7 @@ class RosenbrockW {
   StepStatus step_to(Sys& sys, double t, const Vec& y, double h, double t_limit) {
     const Vec& E = sys.mass();
     dae_ = (E.array() == 0.0).any();
-    eval_rhs(sys, t, y, f0_);
+    detail::eval_rhs(sys, t, y, f0_);
     ++stats_.rhs_evals;
     bool last_rejected = false;
     h = std::min(h, opt_.h_max);
@@ -191,7 +175,7 @@ class RosenbrockW {
           ytmp_ += T::a[i][j] * u_[j];
           ctmp_ += (T::c[i][j] / h) * u_[j];
         }
-        eval_rhs(sys, t + T::alpha[i] * h, ytmp_, ftmp_);
+        detail::eval_rhs(sys, t + T::alpha[i] * h, ytmp_, ftmp_);
         ++stats_.rhs_evals;
         ftmp_ += E.cwiseProduct(ctmp_);
         if (has_ft_ && T::gam[i] != 0.0) ftmp_ += (h * T::gam[i]) * ft_;
@@ -257,14 +241,6 @@ class RosenbrockW {
   }
 
  private:
-  template <class Sys>
-  static void eval_rhs(Sys& sys, double t, const Vec& y, Vec& f) {
-    if constexpr (requires { sys.rhs(t, y, f); })
-      sys.rhs(t, y, f);
-    else
-      sys.rhs(y, f);
-  }
-
   template <class Sys>
   void evaluate_jacobian(Sys& sys, double t, const Vec& y) {
     if constexpr (requires { sys.jacobian(t, y, f0_, J_); })
