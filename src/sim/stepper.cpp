@@ -7,24 +7,66 @@ namespace slipbench {
 
 namespace {
 
-/// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp).
-class RosenbrockStepper final : public Stepper {
+/// What the steppers of our two Rosenbrock-type integrators share: the
+/// committed point, the integrator's own options from StepperOptions, the
+/// restart step-size rule, and the accessors. Each derived stepper keeps its
+/// own policy (how it resumes, what it does to an accepted point).
+/// Method: Rosenbrock<10> or RosenbrockW<10>.
+template <class Method>
+class RosenbrockFamilyStepper : public Stepper {
  public:
-  RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o)
+  double t1() const override { return t_; }
+  const State& y1() const override { return y_; }
+  void dense(double t, State& out) const override { rb_.dense(t, out); }
+  IntegratorStats stats() const override { return rb_.stats(); }
+
+ protected:
+  RosenbrockFamilyStepper(ClosedLoop& sys, const StepperOptions& o)
       : sys_(sys), rb_(options(o)), h_max_(o.h_max) {}
 
-  void restart(double t, const State& y) override {
+  /// Starts at (t, y). A restart follows a jump of the right-hand side. The
+  /// jump is bounded (torques, curvature), and the L-stable method damps the
+  /// slip's boundary layer in one step, so the step size reached so far is
+  /// kept (capped by the heuristic's estimate from the new right-hand side):
+  /// restarting from a tiny step at every switch makes sliding along a
+  /// corner's switching surface cost tens of thousands of steps.
+  void start_at(double t, const State& y) {
     t_ = t;
     y_ = y;
-    // A restart follows a jump of the right-hand side. The jump is bounded
-    // (torques, curvature), and the L-stable method damps the slip's boundary
-    // layer in one step, so keep the step size reached so far (capped by the
-    // heuristic's estimate from the new right-hand side): restarting from a
-    // tiny step at every switch makes sliding along a corner's switching
-    // surface cost tens of thousands of steps.
     const double h0 = rb_.initial_step(sys_, y_, h_max_, t_);
     h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
   }
+
+  /// Commits the step rb_ just accepted and takes its proposed next size.
+  void commit() {
+    t_ = rb_.t1();
+    y_ = rb_.y1();
+    h_ = rb_.h_next();
+  }
+
+  ClosedLoop& sys_;
+  Method rb_;
+  double t_ = 0, h_ = 0;
+  State y_;
+
+ private:
+  static typename Method::Options options(const StepperOptions& o) {
+    typename Method::Options r;
+    r.rtol = o.rtol;
+    r.atol = o.atol;
+    r.h_max = o.h_max;
+    r.max_steps = o.max_steps;
+    return r;
+  }
+  double h_max_;
+};
+
+/// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp).
+class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
+ public:
+  RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o) : RosenbrockFamilyStepper(sys, o) {}
+
+  void restart(double t, const State& y) override { start_at(t, y); }
 
   void resume(double t, const State& y) override {
     if (!(h_ > 0)) return restart(t, y);
@@ -50,51 +92,29 @@ class RosenbrockStepper final : public Stepper {
         h_resume_ = rb_.stats().rejected == rejected ? std::max(h_acc, h_try) * 1.5 : h_acc;
         first_after_resume_ = false;
       }
-      t_ = rb_.t1();
-      y_ = rb_.y1();
-      h_ = rb_.h_next();
+      commit();
     }
     return st;
   }
 
-  double t1() const override { return t_; }
-  const State& y1() const override { return y_; }
-  void dense(double t, State& out) const override { rb_.dense(t, out); }
-  IntegratorStats stats() const override { return rb_.stats(); }
   std::string name() const override { return "rosenbrock"; }
 
  private:
-  static Rosenbrock<10>::Options options(const StepperOptions& o) {
-    Rosenbrock<10>::Options r;
-    r.rtol = o.rtol;
-    r.atol = o.atol;
-    r.h_max = o.h_max;
-    r.max_steps = o.max_steps;
-    return r;
-  }
-  ClosedLoop& sys_;
-  Rosenbrock<10> rb_;
-  double h_max_;
-  double t_ = 0, h_ = 0;
   double h_resume_ = 0;  ///< first step size after the next resume (0: none yet)
   bool first_after_resume_ = false;
-  State y_;
 };
 
 /// ROS34PW2 with Jacobian and LU reuse (include/slipbench/sim/rosenbrock_w.hpp).
-class RosenbrockWStepper final : public Stepper {
+class RosenbrockWStepper final : public RosenbrockFamilyStepper<RosenbrockW<10>> {
  public:
   RosenbrockWStepper(ClosedLoop& sys, const StepperOptions& o)
-      : sys_(sys), rb_(options(o)), h_max_(o.h_max), dae_((sys.mass().array() == 0.0).any()) {}
+      : RosenbrockFamilyStepper(sys, o), dae_((sys.mass().array() == 0.0).any()) {}
 
   void restart(double t, const State& y) override {
-    t_ = t;
-    y_ = y;
     // A state event: the right-hand side jumped, so J is evaluated afresh;
-    // the step size is kept as RosenbrockStepper::restart keeps it.
+    // the step size is kept as RosenbrockStepper's is (start_at).
     rb_.invalidate();
-    const double h0 = rb_.initial_step(sys_, y_, h_max_, t_);
-    h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
+    start_at(t, y);
   }
 
   void resume(double t, const State& y) override {
@@ -109,8 +129,7 @@ class RosenbrockWStepper final : public Stepper {
   StepStatus step(double t_limit) override {
     const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
     if (st == StepStatus::kAccepted) {
-      t_ = rb_.t1();
-      y_ = rb_.y1();
+      commit();
       // At ε = 0 the accepted point is put back on the constraint (μ = μ̄,
       // ClosedLoop::consistent, exact at ε = 0). Without it, on the paper's
       // rigid lap, the residual of the slip's constraint after the first
@@ -120,32 +139,14 @@ class RosenbrockWStepper final : public Stepper {
       // the constraint is the standard remedy for index-1 DAEs (Hairer &
       // Wanner VII.2); the dense output over the step is left as computed.
       if (dae_) y_ = sys_.consistent(t_, y_);
-      h_ = rb_.h_next();
     }
     return st;
   }
 
-  double t1() const override { return t_; }
-  const State& y1() const override { return y_; }
-  void dense(double t, State& out) const override { rb_.dense(t, out); }
-  IntegratorStats stats() const override { return rb_.stats(); }
   std::string name() const override { return "ros34pw2"; }
 
  private:
-  static RosenbrockW<10>::Options options(const StepperOptions& o) {
-    RosenbrockW<10>::Options r;
-    r.rtol = o.rtol;
-    r.atol = o.atol;
-    r.h_max = o.h_max;
-    r.max_steps = o.max_steps;
-    return r;
-  }
-  ClosedLoop& sys_;
-  RosenbrockW<10> rb_;
-  double h_max_;
   bool dae_;  ///< E singular (ε = 0): an index-1 DAE
-  double t_ = 0, h_ = 0;
-  State y_;
 };
 
 }  // namespace
