@@ -146,6 +146,34 @@ TEST(Simulation, VelocityFeedbackRemovesTheTangentPointError) {
   EXPECT_LT(err_kv1_end, 1e-4);
 }
 
+namespace {
+
+// Runs `sc` with `integ` and with IDA, in that order: both must end ok on
+// the same output grid, their poses agree to `tol` (m) at every sampled time
+// and they switch branches as often. `what` names the case in messages.
+// Returns `integ`'s record in `out` (for the caller's own checks). Fatal
+// failures return early: call it inside ASSERT_NO_FATAL_FAILURE.
+void expect_agrees_with_ida(Scenario sc, Integrator integ, double tol, const std::string& what,
+                            RunRecord& out) {
+  Trajectory a, b;
+  sc.sim.integrator = integ;
+  const RunRecord ra = simulate(sc, &a);
+  sc.sim.integrator = Integrator::kSundials;
+  const RunRecord rb = simulate(sc, &b);
+  ASSERT_EQ(ra.outcome, Outcome::kOk) << what << ": " << ra.message;
+  ASSERT_EQ(rb.outcome, Outcome::kOk) << what;
+  ASSERT_EQ(a.rows.size(), b.rows.size()) << what;
+  double pose = 0;
+  for (size_t i = 0; i < a.rows.size(); ++i)
+    pose = std::max(
+        {pose, std::abs(a.rows[i][1] - b.rows[i][1]), std::abs(a.rows[i][2] - b.rows[i][2])});
+  EXPECT_LT(pose, tol) << what;
+  EXPECT_EQ(ra.branch_switches, rb.branch_switches) << what;
+  out = ra;
+}
+
+}  // namespace
+
 // The two integrators agree (pose to 1e-6 m at the sampled times).
 TEST(Simulation, RosenbrockAndIdaAgree) {
   // Under ASan (memory and undefined behaviour, not numerics) one ε per path
@@ -166,20 +194,10 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
       sc.sim.output_dt = 0.5;
       sc.sim.rtol = 1e-10;
       sc.sim.atol = 1e-12;
-      Trajectory a, b;
-      sc.sim.integrator = Integrator::kRosenbrock;
-      const RunRecord ra = simulate(sc, &a);
-      sc.sim.integrator = Integrator::kSundials;
-      const RunRecord rb = simulate(sc, &b);
-      ASSERT_EQ(ra.outcome, Outcome::kOk) << kind << " " << eps;
-      ASSERT_EQ(rb.outcome, Outcome::kOk) << kind << " " << eps;
-      ASSERT_EQ(a.rows.size(), b.rows.size());
-      double pose = 0;
-      for (size_t i = 0; i < a.rows.size(); ++i)
-        pose = std::max(
-            {pose, std::abs(a.rows[i][1] - b.rows[i][1]), std::abs(a.rows[i][2] - b.rows[i][2])});
-      EXPECT_LT(pose, 1e-6) << kind << " eps=" << eps;
-      EXPECT_EQ(ra.branch_switches, rb.branch_switches) << kind << " eps=" << eps;
+      RunRecord ra;
+      ASSERT_NO_FATAL_FAILURE(
+          expect_agrees_with_ida(sc, Integrator::kRosenbrock, 1e-6,
+                                 std::string(kind) + " eps=" + testing::PrintToString(eps), ra));
     }
   }
 }
@@ -201,20 +219,10 @@ TEST(Simulation, RosenbrockWAndIdaAgree) {
       sc.sim.output_dt = 0.5;
       sc.sim.rtol = 1e-9;
       sc.sim.atol = 1e-11;
-      Trajectory a, b;
-      sc.sim.integrator = Integrator::kRos34pw2;
-      const RunRecord ra = simulate(sc, &a);
-      sc.sim.integrator = Integrator::kSundials;
-      const RunRecord rb = simulate(sc, &b);
-      ASSERT_EQ(ra.outcome, Outcome::kOk) << eps << " " << rate << ": " << ra.message;
-      ASSERT_EQ(rb.outcome, Outcome::kOk) << eps << " " << rate;
-      ASSERT_EQ(a.rows.size(), b.rows.size());
-      double pose = 0;
-      for (size_t i = 0; i < a.rows.size(); ++i)
-        pose = std::max(
-            {pose, std::abs(a.rows[i][1] - b.rows[i][1]), std::abs(a.rows[i][2] - b.rows[i][2])});
-      EXPECT_LT(pose, 1e-5) << "eps=" << eps << " rate=" << rate;
-      EXPECT_EQ(ra.branch_switches, rb.branch_switches) << eps << " " << rate;
+      RunRecord ra;
+      ASSERT_NO_FATAL_FAILURE(expect_agrees_with_ida(
+          sc, Integrator::kRos34pw2, 1e-5,
+          "eps=" + testing::PrintToString(eps) + " rate=" + testing::PrintToString(rate), ra));
       if (eps > 0 && rate == 0) {
         EXPECT_LT(ra.jac_evals, ra.steps) << eps;  // J was kept
       }
