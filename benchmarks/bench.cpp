@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <map>
 
+#include "lap_scenario.hpp"
 #include "slipbench/model/controller.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/closed_loop.hpp"
@@ -218,18 +219,7 @@ void BM_RosenbrockStep(benchmark::State& st) {
 }
 BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1);
 
-Scenario lap_scenario(double eps, const char* integrator) {
-  Scenario sc;
-  apply_key(sc, "path.kind", "rhombus");
-  apply_key(sc, "path.fillet", "0.25");
-  apply_key(sc, "controller.v_star", "0.0936");
-  apply_key(sc, "controller.kv", "1");
-  apply_key(sc, "sim.laps", "1");
-  apply_key(sc, "sim.integrator", integrator);
-  sc.contact.eps = eps;
-  finalize_scenario(sc);
-  return sc;
-}
+using bench::lap_scenario;  // benchmarks/lap_scenario.hpp
 
 // Final pose of a tight-tolerance reference lap, per ε (computed once), by
 // IDA: at rtol 1e-11 it is the cheaper of the two (BDF up to order 5).

@@ -2,8 +2,8 @@
 // 26): CPU time of one closed-loop lap against its final-pose error, for
 // rtol = 1e-4, 1e-5, …, 1e-10 (atol = 1e-3·rtol, as BM_LapIdaTol), for our
 // Rosenbrock methods and five peers, on six cases:
-//   paths   the paper rhombus (6.28 m diagonals, 0.25 m fillets: bench.cpp's
-//           lap_scenario) and a closed random spline with its waypoint
+//   paths   the paper rhombus (6.28 m diagonals, 0.25 m fillets: benchmarks/
+//           lap_scenario.hpp) and a closed random spline with its waypoint
 //           offsets fixed (path.w1..w8 below, so the same spline on every
 //           machine and release);
 //   ε       0 (the rigid contact: a DAE, so only IDA and ours), 1e-6, 1e-3;
@@ -41,6 +41,7 @@
 #include <string>
 #include <vector>
 
+#include "lap_scenario.hpp"
 #include "peers/peers.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/sim/stepper.hpp"
@@ -101,21 +102,10 @@ std::vector<Method> methods() {
 
 Scenario lap(const std::string& path, double eps, const std::string& integrator, double rtol,
              double atol) {
-  Scenario sc;
-  apply_key(sc, "path.kind", path);
-  if (path == "rhombus") {
-    apply_key(sc, "path.fillet", "0.25");
-  } else {
+  Scenario sc = bench::lap_keys(path, integrator, eps, rtol, atol);
+  if (path != "rhombus")
     for (int k = 0; k < 8; ++k) apply_key(sc, "path.w" + std::to_string(k + 1), kSplineW[k]);
-  }
-  apply_key(sc, "controller.v_star", "0.0936");
-  apply_key(sc, "controller.kv", "1");
-  apply_key(sc, "sim.laps", "1");
-  apply_key(sc, "sim.integrator", integrator);
   apply_key(sc, "sim.max_cpu_seconds", kLapCpuLimit);
-  sc.contact.eps = eps;
-  sc.sim.rtol = rtol;
-  sc.sim.atol = atol;
   finalize_scenario(sc);
   return sc;
 }

@@ -17,6 +17,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "lap_scenario.hpp"
 #include "slipbench/sim/simulation.hpp"
 
 using namespace slipbench;
@@ -31,21 +32,14 @@ const Peer kPeers[] = {{"cvode", peers::make_cvode_stepper},
                        {"arkode", peers::make_arkode_stepper},
                        {"odeint", peers::make_odeint_stepper}};
 
-// The rhombus of the benchmark (bench.cpp's lap_scenario) for 30 s: from
-// P(0), the middle of a side, the robot reaches the first fillet's tangent
-// point at about 21 s (half a side, 2.22 m, less the fillet's 0.25 m
-// tangent length, at 9.36 cm/s).
+// The benchmark lap (benchmarks/lap_scenario.hpp) cut to its first 30 s:
+// from P(0), the middle of a side, the robot reaches the first fillet's
+// tangent point at about 21 s (half a side, 2.22 m, less the fillet's
+// 0.25 m tangent length, at 9.36 cm/s).
 Scenario rhombus(double eps, double rtol, double atol, const char* integrator = "rosenbrock") {
-  Scenario sc;
-  apply_key(sc, "path.kind", "rhombus");
-  apply_key(sc, "path.fillet", "0.25");
-  apply_key(sc, "controller.v_star", "0.0936");
-  apply_key(sc, "controller.kv", "1");
+  Scenario sc = bench::lap_keys("rhombus", integrator, eps, rtol, atol);
+  apply_key(sc, "sim.laps", "0");  // the horizon is sim.t_end, not the lap
   apply_key(sc, "sim.t_end", "30");
-  apply_key(sc, "sim.integrator", integrator);
-  sc.contact.eps = eps;
-  sc.sim.rtol = rtol;
-  sc.sim.atol = atol;
   finalize_scenario(sc);
   return sc;
 }
