@@ -206,15 +206,20 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
 // Jacobian kept across steps) against IDA, continuous and at 20 Hz sampled
 // control: the rigid case exercises its projection onto the slip's
 // constraint (without it the paper's rigid lap ended in a step-size
-// underflow at t = 23.6 s), the soft ones the Jacobian reuse. Tolerances
-// as in RosenbrockAndIdaAgree; the check fails if the W-method's order or
-// its reuse policy is broken (a stale J at a stiff ε gives no convergence).
+// underflow at t = 23.6 s), the soft ones the Jacobian reuse. At 20 Hz
+// and ε = 0 the hold intervals are integrated (sim.rigid_hold = integrate),
+// not taken by the exact flow, so that the W-method's resume is what is
+// checked. rtol 1e-9 and 1e-5 m of pose (RosenbrockAndIdaAgree: 1e-10 and
+// 1e-6, for the order-4 method); the check fails if the W-method's order
+// or its reuse policy is broken (a stale J at a stiff ε gives no
+// convergence).
 TEST(Simulation, RosenbrockWAndIdaAgree) {
   for (double rate : {0.0, 20.0}) {
     for (double eps : {0.0, 1e-6, 1e-3}) {
       Scenario sc = base_scenario("rhombus");
       sc.contact.eps = eps;
       if (rate > 0) sc.controller.rate = rate;
+      sc.sim.rigid_hold = RigidHold::kIntegrate;
       sc.sim.t_end = 40;
       sc.sim.output_dt = 0.5;
       sc.sim.rtol = 1e-9;

@@ -1,9 +1,11 @@
 // The integrator interface the simulation driver uses: one accepted step at
 // a time, with dense output over it, and a restart after a discontinuity.
-// Two implementations: RosenbrockStepper (the default, sim.integrator =
-// rosenbrock) and IdaStepper (SUNDIALS IDA on the residual E ẏ − f(y),
-// sim.integrator = sundials), the independent cross-check (docs/MODEL.md
-// 6a.3).
+// Four implementations: RosenbrockStepper (the default, sim.integrator =
+// rosenbrock), RosenbrockWStepper (sim.integrator = ros34pw2), IdaStepper
+// (SUNDIALS IDA on the residual E ẏ − f(y), sim.integrator = sundials), the
+// independent cross-check (docs/MODEL.md 6a.3), and the rigid hold
+// interval's exact flow (include/slipbench/sim/rigid_hold.hpp, docs/MODEL.md
+// 6a.4).
 //
 // Thread-safety and lifetimes: a Stepper is not thread-safe, not even its
 // const methods (IdaStepper's dense() writes a scratch vector of IDA's); use
