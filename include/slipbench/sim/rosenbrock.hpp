@@ -139,6 +139,39 @@ void eval_rhs(Sys& sys, double t, const Vec& y, Vec& f) {
     sys.rhs(y, f);
 }
 
+/// J = ∂f/∂y at (t, y), f = f(t, y) (for a non-autonomous system
+/// jacobian(t, y, f, J), else jacobian(y, f, J)), counted in `stats`; and
+/// ft = ∂f/∂t if the system has time_derivative and says it depends on t.
+/// Returns whether ft was set.
+template <class Sys, class Vec, class Mat>
+bool eval_jacobian(Sys& sys, double t, const Vec& y, const Vec& f, Mat& J, Vec& ft,
+                   IntegratorStats& stats) {
+  if constexpr (requires { sys.jacobian(t, y, f, J); })
+    sys.jacobian(t, y, f, J);
+  else
+    sys.jacobian(y, f, J);
+  ++stats.jac_evals;
+  if constexpr (requires { sys.time_derivative(t, y, f, ft); })
+    return sys.time_derivative(t, y, f, ft);
+  return false;
+}
+
+/// The step's error norm: the RMS over all N components of the embedded
+/// error e scaled by atol + rtol·max(|y0_i|, |y1_i|) (docs/MODEL.md 6a.3);
+/// +∞ if y1 or the norm is not finite (the caller then cuts the step).
+template <class Vec, class Opts>
+double error_norm(const Vec& e, const Vec& y0, const Vec& y1, const Opts& opt) {
+  constexpr int N = Vec::RowsAtCompileTime;
+  if (!y1.allFinite()) return std::numeric_limits<double>::infinity();
+  double err = 0;
+  for (int i = 0; i < N; ++i) {
+    const double sc = opt.atol + opt.rtol * std::max(std::abs(y0[i]), std::abs(y1[i]));
+    err += (e[i] / sc) * (e[i] / sc);
+  }
+  err = std::sqrt(err / N);
+  return std::isfinite(err) ? err : std::numeric_limits<double>::infinity();
+}
+
 /// A starting step size for (t, y) and f(t, y) (Hairer & Wanner's
 /// heuristic, with algebraic rows — zero mass — left out), clamped to
 /// [opt.h_min, min(opt.h_max, span)]. Counts its f evaluation in `stats`.
@@ -213,14 +246,7 @@ class Rosenbrock {
     const RodasTableau& tb = tab_;
     detail::eval_rhs(sys, t, y, f0_);
     ++stats_.rhs_evals;
-    if constexpr (requires { sys.jacobian(t, y, f0_, J_); })
-      sys.jacobian(t, y, f0_, J_);
-    else
-      sys.jacobian(y, f0_, J_);
-    ++stats_.jac_evals;
-    bool has_ft = false;
-    if constexpr (requires { sys.time_derivative(t, y, f0_, ft_); })
-      has_ft = sys.time_derivative(t, y, f0_, ft_);
+    const bool has_ft = detail::eval_jacobian(sys, t, y, f0_, J_, ft_, stats_);
     const Vec& E = sys.mass();
     bool last_rejected = false;
     h = std::min(h, opt_.h_max);
@@ -260,17 +286,8 @@ class Rosenbrock {
       }
       // Stage-6 argument (= embedded solution) + u₆ is the solution.
       y1_ = ytmp_ + u_[5];
-      double err = 0;
-      bool finite = y1_.allFinite();
-      if (finite) {
-        for (int i = 0; i < N; ++i) {
-          const double sc = opt_.atol + opt_.rtol * std::max(std::abs(y[i]), std::abs(y1_[i]));
-          err += (u_[5][i] / sc) * (u_[5][i] / sc);
-        }
-        err = std::sqrt(err / N);
-        finite = std::isfinite(err);
-      }
-      if (!finite) {
+      const double err = detail::error_norm(u_[5], y, y1_, opt_);
+      if (!std::isfinite(err)) {
         ++stats_.rejected;
         h *= 0.25;
         if (h < opt_.h_min) return StepStatus::kNonFinite;

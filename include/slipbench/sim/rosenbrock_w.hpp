@@ -182,19 +182,11 @@ class RosenbrockW {
         lu_.solve(ftmp_, u_[i]);
       }
       y1_ = ytmp_ + u_[3];  // stiffly accurate
-      double err = 0;
-      bool finite = y1_.allFinite();
-      if (finite) {
-        for (int i = 0; i < N; ++i) {
-          const double ei =
-              T::e[0] * u_[0][i] + T::e[1] * u_[1][i] + T::e[2] * u_[2][i] + T::e[3] * u_[3][i];
-          const double sc = opt_.atol + opt_.rtol * std::max(std::abs(y[i]), std::abs(y1_[i]));
-          err += (ei / sc) * (ei / sc);
-        }
-        err = std::sqrt(err / N);
-        finite = std::isfinite(err);
-      }
-      if (!finite) {
+      // The embedded error, in the stage-argument buffer (free until the
+      // next attempt).
+      ctmp_ = T::e[0] * u_[0] + T::e[1] * u_[1] + T::e[2] * u_[2] + T::e[3] * u_[3];
+      const double err = detail::error_norm(ctmp_, y, y1_, opt_);
+      if (!std::isfinite(err)) {
         ++stats_.rejected;
         h *= 0.25;
         if (h < opt_.h_min) return StepStatus::kNonFinite;
@@ -243,14 +235,7 @@ class RosenbrockW {
  private:
   template <class Sys>
   void evaluate_jacobian(Sys& sys, double t, const Vec& y) {
-    if constexpr (requires { sys.jacobian(t, y, f0_, J_); })
-      sys.jacobian(t, y, f0_, J_);
-    else
-      sys.jacobian(y, f0_, J_);
-    ++stats_.jac_evals;
-    has_ft_ = false;
-    if constexpr (requires { sys.time_derivative(t, y, f0_, ft_); })
-      has_ft_ = sys.time_derivative(t, y, f0_, ft_);
+    has_ft_ = detail::eval_jacobian(sys, t, y, f0_, J_, ft_, stats_);
     have_jac_ = true;
     have_lu_ = false;
     jac_age_ = 0;
