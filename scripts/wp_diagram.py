@@ -100,6 +100,16 @@ def line(points, case, method):
                   key=lambda p: -p["rtol"])
 
 
+def peer_lines(points, case, methods, default):
+    """(method, its points) for every method but `default` that has points in `case`."""
+    for m in methods:
+        if m == default:
+            continue
+        pts = line(points, case, m)
+        if pts:
+            yield m, pts
+
+
 def time_at(pts, target):
     """(ms, kind) at final-pose error `target` along pts (loose to tight): kind is
     "=" (interpolated), "<=" (the loosest ok point is already as accurate), or
@@ -237,12 +247,7 @@ def main():
             print(f"| {case_name(case)} | {default} failed at rtol {fmt_tol(TABLE_RTOL)} | | | | |")
             continue
         r = ref[0]
-        for m in methods:
-            if m == default:
-                continue
-            pts = line(points, case, m)
-            if not pts:
-                continue
+        for m, pts in peer_lines(points, case, methods, default):
             t, kind = time_at(pts, r["err"])
             at6 = [p for p in pts if p["rtol"] == TABLE_RTOL]
             work = (f"{at6[0]['steps']:.0f}, {at6[0]['rejected']:.0f}, {at6[0]['rhs']:.0f}, "
@@ -263,12 +268,7 @@ def main():
     print("|---|---|" + "---|" * len(AHEAD_RTOLS))
     for case in cases:
         mine = line(points, case, default)
-        for m in methods:
-            if m == default:
-                continue
-            pts = line(points, case, m)
-            if not pts:
-                continue
+        for m, pts in peer_lines(points, case, methods, default):
             cells = []
             for tol in AHEAD_RTOLS:
                 ref = [p for p in mine if p["rtol"] == tol]

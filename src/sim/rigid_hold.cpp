@@ -3,9 +3,7 @@
 #include "slipbench/sim/rigid_hold.hpp"
 
 #include <Eigen/LU>
-#include <algorithm>
 #include <cmath>
-#include <limits>
 
 namespace slipbench {
 

@@ -29,6 +29,31 @@ void operator delete(void* p, std::size_t) noexcept {
 
 using namespace slipbench;
 
+namespace {
+/// The closed loop both tests step: the paper's robot at ε with a light
+/// controller (v* = 5 cm/s, R = 0.5 m) on `path` (which must outlive it).
+struct Loop {
+  Loop(const Path& path, double eps)
+      : plant(RobotParams{}, contact(eps)),
+        controller(params(), plant, path),
+        sys(plant, controller, path) {}
+  static ContactParams contact(double eps) {
+    ContactParams cp;
+    cp.eps = eps;
+    return cp;
+  }
+  static ControllerParams params() {
+    ControllerParams ctl;
+    ctl.v_star = 0.05;
+    ctl.R = 0.5;
+    return ctl;
+  }
+  const Plant plant;
+  const Controller controller;
+  ClosedLoop sys;
+};
+}  // namespace
+
 TEST(Allocation, RosenbrockStepAllocatesNothing) {
   const std::vector<Path> paths = {
       Path::circle(2.5), Path::rhombus(6.28, 6.28, 0.5), Path::rhombus(6.28, 6.28, 0.0),
@@ -36,14 +61,8 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
   for (Integrator integ : {Integrator::kRosenbrock, Integrator::kRos34pw2})
     for (double eps : {0.0, 1e-6}) {
       for (const Path& path : paths) {
-        ContactParams cp;
-        cp.eps = eps;
-        const Plant plant(RobotParams{}, cp);
-        ControllerParams ctl;
-        ctl.v_star = 0.05;
-        ctl.R = 0.5;
-        const Controller controller(ctl, plant, path);
-        ClosedLoop sys(plant, controller, path);
+        Loop loop(path, eps);
+        ClosedLoop& sys = loop.sys;
         const PathPoint a = path.at(0.3);
         State y = State::Zero();
         y[kX1] = a.x - 0.05 * std::sin(a.gamma);
@@ -74,14 +93,8 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
 // (resume), one step per interval, dense output inside it.
 TEST(Allocation, RigidHoldStepAllocatesNothing) {
   const Path path = Path::rhombus(6.28, 6.28, 0.5);
-  ContactParams cp;
-  cp.eps = 0.0;
-  const Plant plant(RobotParams{}, cp);
-  ControllerParams ctl;
-  ctl.v_star = 0.05;
-  ctl.R = 0.5;
-  const Controller controller(ctl, plant, path);
-  ClosedLoop sys(plant, controller, path);
+  Loop loop(path, 0.0);
+  ClosedLoop& sys = loop.sys;
   State y = State::Zero();
   y[kVn] = 0.05;
   sys.hold_torque(Vec2(10.0, -5.0));
