@@ -27,6 +27,7 @@ struct CommandTerms {
   Eigen::Vector2d vc, r;
   Eigen::Vector2d dvc_dt, dr_dt;
   Mat2y dvc, dr;
+  SatMode natural;  ///< from the raw commands, as evaluate() finds it
 };
 
 /// `c` from the law's command `k`, taken in nested dual numbers over
@@ -45,6 +46,7 @@ void command_terms(const Command<DualT<Jet<K>>>& k, const SatMode& frozen, const
   c.dr_dt = Eigen::Vector2d::Zero();
   const DualT<Jet<K>>* cmd[2] = {&k.vn, &k.omega};
   const signed char mode[2] = {frozen.v, frozen.w};
+  c.natural = {saturation_sign(k.vn.v.val(), lim[0]), saturation_sign(k.omega.v.val(), lim[1])};
   for (int i = 0; i < 2; ++i) {
     const DualT<Jet<K>>& q = *cmd[i];
     if (mode[i] != 0) {
@@ -78,7 +80,10 @@ void command_terms(const Command<DualT<Jet<K>>>& k, const SatMode& frozen, const
 void velocity_term(const Trig& tr, const Mat52& S, const Mat52& dS, const Vec5& Md,
                    const Eigen::Vector2d& v, Eigen::Vector2d& g, Mat2y& dg) {
   const Vec5 a = dS * v;
-  const Vec5 Sdot_v = v[1] * a;
+  // Written as evaluate() writes it (Eigen folds the scalar into the
+  // product), so that g is evaluate()'s bit for bit: rhs_and_jacobian's f
+  // is rhs()'s (closed_loop.hpp).
+  const Vec5 Sdot_v = v[1] * (dS * v);
   g = S.transpose() * Md.cwiseProduct(Sdot_v);
   const Mat52 ddS = matrix_ddS(tr);
   dg = Mat2y::Zero();
@@ -222,8 +227,9 @@ ControlJacobian Controller::jacobian(const State& y, const Kinematics& kin, cons
   else
     command_terms(command_jets<kJetT>(y, at, qd, dqd_dth), frozen, lim, S, A, plant_->eps(),
                   with_slip, c);
-  out.singular =
-      std::isnan(c.vc[0]) || std::isnan(c.vc[1]) || std::isnan(c.r[0]) || std::isnan(c.r[1]);
+  out.natural = c.natural;
+  out.value_singular = std::isnan(c.vc[0]) || std::isnan(c.vc[1]);
+  out.singular = out.value_singular || std::isnan(c.r[0]) || std::isnan(c.r[1]);
 
   // ρ = r − k_v (v − v_c) (31).
   const Eigen::Vector2d rho = c.r - p_.kv * (v - c.vc);

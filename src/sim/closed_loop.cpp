@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstring>
 
 namespace slipbench {
 
@@ -48,6 +49,73 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
   Eigen::Matrix<double, 10, 2> Ju;
   plant_->jacobian(y, k, Vec2(c.u1, c.u2), J, Ju);
   J += Ju.lazyProduct(c.du_dy);  // coefficient-based: no GEMM kernel for 10×2×10
+  ft_cached_ = time_dependent_;
+  if (ft_cached_) {
+    jac_t_ = t;
+    jac_y_ = y;
+    ft_cache_ = Ju * c.du_dt;
+  }
+}
+
+void ClosedLoop::rhs_and_jacobian(double t, const State& y, State& f, Mat& J) {
+  if (jac_method_ == JacobianKind::kFiniteDifference || held_) {
+    rhs(t, y, f);
+    jacobian(t, y, f, J);
+    return;
+  }
+  if (prep_.valid) {
+    prep_.valid = false;
+    // Bitwise: −0.0 and +0.0 can round differently downstream (atan2).
+    if (t == prep_.t && std::memcmp(y.data(), prep_.y.data(), sizeof(double) * N) == 0 &&
+        branch_ == prep_.branch && s_hint_ == prep_.s_hint && ref_branch_ == prep_.ref_branch &&
+        sat_ == prep_.sat) {
+      f = prep_.f;
+      J = prep_.J;
+      if (prep_.singular && y.allFinite()) singular_ = true;
+      return;
+    }
+  }
+  ControlJacobian c;
+  evaluate_both(t, y, f, J, c);
+  if (c.singular && y.allFinite()) singular_ = true;
+}
+
+ClosedLoop::Prepared ClosedLoop::prepare_step(double t, const State& y, double s_hint) {
+  if (jac_method_ == JacobianKind::kFiniteDifference || held_) {
+    prep_.valid = false;
+    const ControlOutput c =
+        controller_->evaluate(y, EvalPoint{t, branch_, s_hint, ref_branch_}, &sat_, false);
+    return {c.natural, c.singular};
+  }
+  const double hint = s_hint_;
+  s_hint_ = s_hint;
+  ControlJacobian c;
+  evaluate_both(t, y, prep_.f, prep_.J, c);
+  s_hint_ = hint;
+  prep_.valid = true;
+  prep_.t = t;
+  prep_.y = y;
+  prep_.branch = branch_;
+  prep_.s_hint = s_hint;
+  prep_.ref_branch = ref_branch_;
+  prep_.sat = sat_;
+  prep_.singular = c.singular;
+  return {c.natural, c.value_singular};
+}
+
+void ClosedLoop::evaluate_both(double t, const State& y, State& f, Mat& J, ControlJacobian& c) {
+  // jacobian() with rhs() folded in: the ControlJacobian's u is evaluate()'s
+  // u (the value parts of the same operations), so f is the plant's rhs at
+  // it, and the command is not evaluated a second time.
+  ++rhs_evals_;
+  const Kinematics k = plant_->kinematics(y);
+  c = controller_->jacobian(y, k, at(t), sat_);
+  const Vec2 u(c.u1, c.u2);
+  Eigen::Matrix<double, 10, 2> Ju;
+  plant_->jacobian(y, k, u, J, Ju);
+  J += Ju.lazyProduct(c.du_dy);
+  plant_->rhs(y, k, u, f);
+  if (fault_) fault_(y, f);
   ft_cached_ = time_dependent_;
   if (ft_cached_) {
     jac_t_ = t;

@@ -293,7 +293,9 @@ class ContinuousLoop {
         vn_lim_(cp_.vn_limit()),
         om_lim_(cp_.omega_max),
         zeno_(cp_.v_star),
-        monitors_(cpu0, sc.sim.max_cpu_seconds, t_end) {}
+        monitors_(cpu0, sc.sim.max_cpu_seconds, t_end),
+        prepare_next_(sc.sim.integrator == Integrator::kRosenbrock &&
+                      sc.sim.jacobian == JacobianKind::kExact) {}
 
   /// Leaves t at the time reached; returns the verdict.
   Verdict run(double& t, RunRecord& rec);
@@ -305,6 +307,9 @@ class ContinuousLoop {
     State y1;
     Projection p1{};
     bool switched = false, left = false;
+    /// ClosedLoop::prepare_step ran at (t1, y1) with hint p1.s: the NaN
+    /// check it found (the step was not cut after it).
+    bool prepared = false, prepared_singular = false;
   };
   Verdict advance(double t);
   void locate(double t, End& e);
@@ -328,6 +333,9 @@ class ContinuousLoop {
   const double t_end_, W_, vn_lim_, om_lim_;
   ZenoMonitor zeno_;
   StepMonitors monitors_;
+  // RODAS4P takes f and J at every step's start: accept() prepares them
+  // (ClosedLoop::prepare_step). Only a waste for the other methods.
+  bool prepare_next_;
 };
 
 Verdict ContinuousLoop::run(double& t, RunRecord& rec) {
@@ -374,7 +382,22 @@ void ContinuousLoop::locate(double t, End& e) {
     return pp.branch != sys_.branch() ||
            sys_.natural_mode(tt, yy, sys_.branch(), sys_.s_hint()) != sys_.sat_mode();
   };
-  if (mode_changed(e.t1, e.y1, e.p1)) {
+  // At the step's end on the same branch, the natural mode comes with the
+  // next step's f and Jacobian (ClosedLoop::prepare_step), taken with the
+  // end point's own projection as the warm start, which the step then
+  // starts from if nothing switches (not at the horizon or a scheduled
+  // time: no step, or a restart, follows).
+  bool changed;
+  if (prepare_next_ && e.p1.branch == sys_.branch() && e.t1 < t_end_ && e.t1 != scheduled_.next()) {
+    const ClosedLoop::Prepared pp = sys_.prepare_step(e.t1, e.y1, e.p1.s);
+    changed = pp.natural != sys_.sat_mode();
+    e.prepared = true;
+    e.prepared_singular = pp.singular;
+  } else {
+    changed = mode_changed(e.t1, e.y1, e.p1);
+  }
+  if (changed) {
+    e.prepared = false;
     cut_at_first(t, e, mode_changed);
     e.switched = mode_changed(e.t1, e.y1, e.p1);
   }
@@ -386,7 +409,10 @@ void ContinuousLoop::locate(double t, End& e) {
     return std::abs(pp.d) >= cp_.R || std::abs(pp.d) >= sc_.sim.d_limit;
   };
   e.left = outside(e.t1, e.y1, e.p1);
-  if (e.left && cut_at_first(t, e, outside)) e.switched = false;  // the exit comes first
+  if (e.left && cut_at_first(t, e, outside)) {
+    e.switched = false;  // the exit comes first
+    e.prepared = false;
+  }
 }
 
 /// The first time in (t, e.t1] at which `event` holds, by bisection on the
@@ -424,8 +450,13 @@ Verdict ContinuousLoop::accept(End& e, bool scheduled_event, RunRecord& rec) {
   } else {
     sys_.set_branch(e.p1.branch, e.p1.s);
   }
-  // Only the command's NaN matters here: no metrics at every step.
-  if (sys_.control(e.t1, e.y1, false).singular) return {Outcome::kSingularCommand, ""};
+  // Only the command's NaN matters here: no metrics at every step. Where
+  // the next step starts here on the same modes (no restart: the restart
+  // state and its first step differ), locate() has it from prepare_step.
+  const bool singular = e.prepared && !e.switched && !scheduled_event
+                            ? e.prepared_singular
+                            : sys_.control(e.t1, e.y1, false).singular;
+  if (singular) return {Outcome::kSingularCommand, ""};
   return {};
 }
 

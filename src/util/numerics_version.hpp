@@ -13,7 +13,10 @@
 // field), 0.7.0 changed the integrator's linear algebra and the law's
 // automatic differentiation (issue 26: rounding only, outcomes unchanged on
 // the default study), 0.8.0 took the exact flow for a rigid hold interval
-// of sampled-data control (sim.rigid_hold, docs/MODEL.md 6a.4).
+// of sampled-data control (sim.rigid_hold, docs/MODEL.md 6a.4), 0.9.0
+// rounds the law's tan α, the Jacobian's jets and the velocity term
+// differently (issue 26: rounding only, outcomes unchanged on the default
+// study).
 #pragma once
 
 #include <array>
@@ -22,7 +25,8 @@
 
 namespace slipbench {
 
-inline constexpr std::array<const char*, 3> kNumericsEpochStarts = {"0.4.0", "0.7.0", "0.8.0"};
+inline constexpr std::array<const char*, 4> kNumericsEpochStarts = {"0.4.0", "0.7.0", "0.8.0",
+                                                                    "0.9.0"};
 
 /// "major.minor.patch" as one comparable number; -1 if unreadable (a file
 /// without a version attribute: older than any epoch start).

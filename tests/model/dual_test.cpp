@@ -57,9 +57,11 @@ LaneJet<K> mul(const LaneJet<K>& a, const LaneJet<K>& b) {
 }
 template <int K>
 LaneJet<K> div(const LaneJet<K>& a, const LaneJet<K>& b) {
+  // The value a true division (a double's, bit for bit), the partials with
+  // the reciprocal.
   const double inv = 1.0 / b.v;
   LaneJet<K> r;
-  r.v = a.v * inv;
+  r.v = a.v / b.v;
   for (int i = 0; i < K; ++i) r.g[i] = (a.g[i] - r.v * b.g[i]) * inv;
   return r;
 }
@@ -150,10 +152,13 @@ void check_operations(unsigned seed) {
           a = c * a;
           ra = scale(ra, c);
           break;
-        case 8:
+        case 8: {
           a = a / c;
+          const double q = ra.v / c;  // the value divided, the partials scaled
           ra = scale(ra, 1.0 / c);
+          ra.v = q;
           break;
+        }
         case 9: {
           const double q = c / ra.v;
           a = c / a;

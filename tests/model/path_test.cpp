@@ -47,7 +47,8 @@ double brute_nearest_s(const Path& p, double x, double y, double s_lo, double s_
 }  // namespace
 
 // wrap_angle skips fmod where the angle is in range already: the result is
-// fmod's formula bit for bit, in range, at its ends, far outside and for NaN.
+// fmod's formula bit for bit, in range, at its ends, one turn out (exact
+// subtraction instead of fmod), far outside and for NaN.
 TEST(Path, WrapAngleEqualsItsFmodFormula) {
   auto by_fmod = [](double a) {
     a = std::fmod(a + kPi, 2.0 * kPi);
@@ -56,16 +57,22 @@ TEST(Path, WrapAngleEqualsItsFmodFormula) {
   };
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<double> xs = {0.0,          -0.0,    kPi,      -kPi,  std::nextafter(kPi, 0.0),
-                            -kPi + 1e-16, 3 * kPi, -3 * kPi, 1e300, -1e300};
+  std::vector<double> xs = {0.0, -0.0, kPi, -kPi, std::nextafter(kPi, 0.0), -kPi + 1e-16, 3 * kPi,
+                            -3 * kPi, 1e300, -1e300,
+                            // the one-turn branches' ends
+                            std::nextafter(3 * kPi, 0.0), std::nextafter(-3 * kPi, 0.0),
+                            std::nextafter(kPi, 10.0), std::nextafter(-kPi, -10.0)};
   for (int i = 0; i < 20000; ++i) xs.push_back((i % 2 ? 4.0 : 40.0) * u(rng));
-  int in_range = 0;
+  for (int i = 0; i < 20000; ++i) xs.push_back(3 * kPi * u(rng));  // one turn out
+  int in_range = 0, one_turn = 0;
   for (double a : xs) {
     const double w = wrap_angle(a), f = by_fmod(a);
     EXPECT_EQ(std::memcmp(&w, &f, sizeof w), 0) << a << ": " << w << " vs " << f;
     in_range += std::abs(a) < 3.0;
+    one_turn += std::abs(a) > 3.5 && std::abs(a) < 9.0;
   }
-  EXPECT_GT(in_range, 5000);  // both branches are taken
+  EXPECT_GT(in_range, 5000);  // every branch is taken
+  EXPECT_GT(one_turn, 5000);
   EXPECT_TRUE(std::isnan(wrap_angle(NAN)));
 }
 

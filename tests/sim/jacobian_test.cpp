@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <string>
 #include <vector>
@@ -159,6 +160,23 @@ TEST(Jacobian, ClosedLoopJacobianMatchesFiniteDifferences) {
             if (!f.allFinite()) continue;  // a law's singularity (e.g. cos α = 0)
             Mat J;
             sys.jacobian(t, y, f, J);
+            {
+              // The Rosenbrock step's one-call form: the same f and J, bit for
+              // bit (its f comes from the Jacobian's jets, not from rhs()).
+              State f1;
+              Mat J1;
+              sys.rhs_and_jacobian(t, y, f1, J1);
+              EXPECT_EQ(0, std::memcmp(f1.data(), f.data(), sizeof(double) * 10))
+                  << pname << " " << lname << " eps=" << eps << " trial " << trial << "\n"
+                  << f1.transpose() << "\n"
+                  << f.transpose();
+              EXPECT_EQ(0, std::memcmp(J1.data(), J.data(), sizeof(double) * 100))
+                  << pname << " " << lname << " eps=" << eps << " trial " << trial;
+              sys.set_jacobian_method(JacobianKind::kFiniteDifference);
+              sys.rhs_and_jacobian(t, y, f1, J1);
+              EXPECT_EQ(0, std::memcmp(f1.data(), f.data(), sizeof(double) * 10));
+              sys.set_jacobian_method(JacobianKind::kExact);
+            }
             Mat Jfd;
             for (int j = 0; j < 10; ++j)
               Jfd.col(j) = central([&](const State& x, State& fx) { sys.rhs(t, x, fx); }, y, j,

@@ -102,6 +102,12 @@ std::vector<std::pair<std::string, std::string>> with(
 // closed form (docs/MODEL.md 3.3): one bit differs, μ2 at t = 0 is −0.0
 // where it was +0.0; every other value of the 601 rows is the same bit for
 // bit (compared with the trajectory file of 446c276's `slipbench simulate`).
+// In 0.9 the law takes tan α as sin α / cos α (controller.hpp) and a Jet's
+// divisions round their values as a double's (dual.hpp): against 4000298's
+// `slipbench simulate`, the default and kanayama trajectories are the same
+// bit for bit, samson's differs in e3 (2.6e-23) and V only (the paper's
+// errors, which kinematic_law gives for every law), IDA's circle by at most
+// 1.5e-14 (u1) and 1.8e-15 in the state; both hashes re-recorded.
 TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -123,12 +129,12 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
         "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6",
         "contact.eps=1e-6", "sim.jacobian=fd", "sim.t_end=30"},
        301,
-       0x82df679a28f8bb9dULL},
+       0x686e3c54b0609835ULL},
       {"pena_circle_ida",
        {"path.kind=circle", "sim.integrator=sundials", "contact.eps=1e-5", "initial.d0=0.2",
         "sim.t_end=30"},
        301,
-       0xfb4570f2b2579c55ULL},
+       0xad6f52dee778f559ULL},
   };
   // Keys that must change nothing: the linear law ignores the friction
   // keys, and hats equal to the robot's values are the exact model.

@@ -49,8 +49,8 @@ KinematicTerms<T> kinematic_law(const ControllerParams& p, const T& d, const T& 
   const double a = kPi / (2.0 * p.R);
   const double vs = p.v_star;
   const T c = 1.0 - kappa * d;
-  const T t = tan(alpha);
   const T sa = sin(alpha), ca = cos(alpha);
+  const T t = sa / ca;  // tan α from the sincos the law needs anyway: no tan call
   const T e2 = tan(a * d) / a;
   const T e2p = 1.0 + (a * e2) * (a * e2);
   const T e2pp = 2.0 * a * a * e2 * e2p;
@@ -125,7 +125,13 @@ struct ControlJacobian {
   double u1 = 0, u2 = 0;               ///< wheel torques [N·m], as evaluate() gives them
   Eigen::Matrix<double, 2, 10> du_dy;  ///< ∂u/∂y
   Eigen::Vector2d du_dt;               ///< ∂u/∂t (0 unless the law is time-dependent)
-  bool singular = false;               ///< a command is NaN
+  bool singular = false;               ///< a command or its rate is NaN
+  /// A (saturated) command is NaN: ControlOutput::singular at the same point
+  /// (the same values, dual.hpp).
+  bool value_singular = false;
+  /// The saturation the raw commands call for: ControlOutput::natural at
+  /// the same point.
+  SatMode natural;
 };
 
 /// The computed-torque law (30)–(32) on top of the scenario's kinematic law.

@@ -84,6 +84,7 @@ struct Jet {
     x[(i + 1) / 2][(i + 1) % 2] = gi;
   }
   __attribute__((always_inline)) static Pair splat(double a) { return Pair{a, a}; }
+  __attribute__((always_inline)) void set_val(double v) { x[0][0] = v; }
 
   __attribute__((always_inline)) Jet& operator+=(const Jet& o) {
     for (int k = 0; k < kPairs; ++k) x[k] += o.x[k];
@@ -104,10 +105,12 @@ struct Jet {
     x[0][0] = a * b;
     return *this;
   }
-  /// v ← a/b, g ← (g − v·g_b)/b (with the reciprocal, as before).
+  /// v ← a/b, g ← (g − v·g_b)/b (the gradient with the reciprocal). The
+  /// value is a true division, as a double's: a Jet's value is then the
+  /// double computation's bit for bit (ClosedLoop::rhs_and_jacobian).
   __attribute__((always_inline)) Jet& operator/=(const Jet& o) {
     const double inv = 1.0 / o.val();
-    const double q = val() * inv;
+    const double q = val() / o.val();
     const Pair Q = splat(q), I = splat(inv);
     for (int k = 0; k < kPairs; ++k) x[k] = (x[k] - Q * o.x[k]) * I;
     if constexpr (kTail) tail = (tail - q * o.tail) * inv;
@@ -120,7 +123,13 @@ struct Jet {
     if constexpr (kTail) tail *= b;
     return *this;
   }
-  __attribute__((always_inline)) Jet& operator/=(double b) { return *this *= (1.0 / b); }
+  /// v ← a/b (a true division, as above), g ← g·(1/b).
+  __attribute__((always_inline)) Jet& operator/=(double b) {
+    const double q = val() / b;
+    *this *= (1.0 / b);
+    x[0][0] = q;
+    return *this;
+  }
   // ∂ + (−0) and ∂ − (+0) are ∂ exactly, signed zeros included.
   __attribute__((always_inline)) Jet& operator+=(double b) {
     x[0] += Pair{b, -0.0};
@@ -479,6 +488,24 @@ inline double tangent(double) {
 template <class S>
 SLIPBENCH_AD double tangent(const DualT<S>& x) {
   return value(x.d);
+}
+
+/// A correction whose value and rate are zero in exact arithmetic (a Newton
+/// step at a root the value part already holds: docs/MODEL.md 4.3) keeps
+/// only its gradients, so that the corrected number's value and rate are
+/// the Dual computation's bit for bit (ClosedLoop::rhs_and_jacobian takes f
+/// from the Jacobian's jets). A no-op for the other scalars.
+template <class T>
+SLIPBENCH_AD void drop_value_and_rate(T& c) {
+  if constexpr (requires { c.v.set_val(0.0); }) {
+    c.v.set_val(0.0);
+    c.d.set_val(0.0);
+  }
+}
+/// The same for the value alone.
+template <class T>
+SLIPBENCH_AD void drop_value(T& c) {
+  if constexpr (requires { c.v.set_val(0.0); }) c.v.set_val(0.0);
 }
 
 /// True for the scalars that carry no derivative.

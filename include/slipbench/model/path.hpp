@@ -51,6 +51,11 @@ inline double wrap_angle(double a) {
   // libm call gives the same result.
   const double b = a + kPi;
   if (b >= 0.0 && b < 2.0 * kPi) return b - kPi;
+  // One turn out (a heading that has gone once round): fmod(b, 2π) is
+  // b − 2π, exact by Sterbenz's lemma (2π ≤ b < 4π), and for −2π ≤ b < 0
+  // it is b, which the branch below then shifts by the same + 2π.
+  if (b >= 2.0 * kPi && b < 4.0 * kPi) return (b - 2.0 * kPi) - kPi;
+  if (b >= -2.0 * kPi && b < 0.0) return (b + 2.0 * kPi) - kPi;
   a = std::fmod(b, 2.0 * kPi);
   if (a < 0) a += 2.0 * kPi;
   return a - kPi;
@@ -356,7 +361,11 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
           detail::cubic_eval<T>(pc, t, qx, qy, ex, ey, eex, eey, e3x, e3y);
           const T g2 = (qx - x) * ex + (qy - y) * ey;
           const T gp2 = ex * ex + ey * ey + (qx - x) * eex + (qy - y) * eey;
-          t = t - g2 / gp2;
+          // Its value and rate are the first step's residuals (rounding):
+          // dropped, t's value and rate are a Dual's.
+          T corr = g2 / gp2;
+          drop_value_and_rate(corr);
+          t = t - corr;
         }
       }
       T px, py, dx, dy, ddx, ddy, d3x, d3y;
@@ -383,7 +392,10 @@ Foot<T> Path::piece_foot(const Piece& pc, const T& x, const T& y, double s_hint)
         // s' = |P'|, s'' = (P'·P'')/|P'|.
         const double sp0 = value(sp);
         const double sp1 = value(dot) / sp0;
-        const T delta = t - ts;
+        // δ's value is the first Newton step's (rounding) and is dropped:
+        // f.s's value is then sv and its rate |P'|·ṫ, as a Dual's.
+        T delta = t - ts;
+        drop_value(delta);
         f.s = sv + delta * (sp0 + (0.5 * sp1) * delta);
       }
       f.interior = ts >= -1e-12 * pc.h && ts <= pc.h * (1.0 + 1e-12);
@@ -429,7 +441,9 @@ PathPointT<T> Path::point_on(int branch, const T& s) const {
           const T resid = delta * (sp0 + (0.5 * sp1) * delta) - (ds - value(ds));
           T qx, qy, ex, ey, eex, eey, e3x, e3y;
           detail::cubic_eval<T>(pc, t, qx, qy, ex, ey, eex, eey, e3x, e3y);
-          t = t - resid / sqrt(ex * ex + ey * ey);
+          T corr = resid / sqrt(ex * ex + ey * ey);
+          drop_value_and_rate(corr);  // as in piece_foot: t's value and rate are a Dual's
+          t = t - corr;
         }
       }
       T px, py, dx, dy, ddx, ddy, d3x, d3y;

@@ -91,6 +91,28 @@ class ClosedLoop {
   /// ∂f/∂y at (t, y) on the frozen modes; f = f(t, y) (used by the
   /// finite-difference method only).
   void jacobian(double t, const State& y, const State& f, Mat& J);
+  /// f = f(t, y) and J = ∂f/∂y together, as rhs() then jacobian() would give
+  /// them, bit for bit (tests/sim/closed_loop_test.cpp). With the exact
+  /// method under continuous control, one evaluation: the law's jets carry
+  /// the commands' values and rates, so f costs the plant's rhs only; it is
+  /// counted in rhs_evals() all the same (f is evaluated). The Rosenbrock
+  /// methods call it at the start of each step.
+  void rhs_and_jacobian(double t, const State& y, State& f, Mat& J);
+  /// What prepare_step() tells of its point: the saturation the raw
+  /// commands call for (natural_mode's) and whether a command is NaN
+  /// (control(t, y, false).singular's), from the same values: the
+  /// Jacobian's jets carry them bit for bit (dual.hpp).
+  struct Prepared {
+    SatMode natural;
+    bool singular = false;
+  };
+  /// rhs_and_jacobian at (t, y) with the warm-start arc length `s_hint` on
+  /// the current branch and modes, ahead of the step that will start there:
+  /// kept for that call, which then costs two copies if it comes next with
+  /// the same point, s_hint and modes, bit for bit (else it evaluates). The
+  /// simulator's accepted point needs the natural mode and the NaN check,
+  /// and RODAS4P's next step f and J: one law evaluation for the three.
+  Prepared prepare_step(double t, const State& y, double s_hint);
   /// ∂f/∂t at (t, y) for a time-dependent law; false (ft untouched)
   /// otherwise. The Rosenbrock stages need it. After jacobian() at the same
   /// (t, y) the exact method reuses that evaluation.
@@ -168,6 +190,18 @@ class ClosedLoop {
   double jac_t_ = 0;
   State jac_y_, ft_cache_;
   State ytmp_, ftmp_;
+  // prepare_step()'s evaluation and the point and modes it is for.
+  struct PreparedStep {
+    bool valid = false;
+    double t = 0, s_hint = 0;
+    int branch = 0, ref_branch = 0;
+    SatMode sat;
+    bool singular = false;  // c.singular, for singular_ on use
+    State y, f;
+    Mat J;
+  } prep_;
+  /// f and J at (t, y) (rhs_and_jacobian), with the ControlJacobian's flags.
+  void evaluate_both(double t, const State& y, State& f, Mat& J, ControlJacobian& c);
 };
 
 }  // namespace slipbench

@@ -156,6 +156,27 @@ bool eval_jacobian(Sys& sys, double t, const Vec& y, const Vec& f, Mat& J, Vec& 
   return false;
 }
 
+/// f = f(t, y), J and (if the system has it and depends on t) ft, as
+/// eval_rhs then eval_jacobian give them; in one call where the system has
+/// rhs_and_jacobian (ClosedLoop: the exact Jacobian's jets carry f), so that
+/// a step does not evaluate the law twice at its first point. Returns
+/// whether ft was set.
+template <class Sys, class Vec, class Mat>
+bool eval_rhs_and_jacobian(Sys& sys, double t, const Vec& y, Vec& f, Mat& J, Vec& ft,
+                           IntegratorStats& stats) {
+  ++stats.rhs_evals;
+  if constexpr (requires { sys.rhs_and_jacobian(t, y, f, J); }) {
+    sys.rhs_and_jacobian(t, y, f, J);
+    ++stats.jac_evals;
+    if constexpr (requires { sys.time_derivative(t, y, f, ft); })
+      return sys.time_derivative(t, y, f, ft);
+    return false;
+  } else {
+    eval_rhs(sys, t, y, f);
+    return eval_jacobian(sys, t, y, f, J, ft, stats);
+  }
+}
+
 /// The step's error norm: the RMS over all N components of the embedded
 /// error e scaled by atol + rtol·max(|y0_i|, |y1_i|) (docs/MODEL.md 6a.3);
 /// +∞ if y1 or the norm is not finite (the caller then cuts the step).
@@ -244,9 +265,7 @@ class Rosenbrock {
   template <class Sys>
   StepStatus step_to(Sys& sys, double t, const Vec& y, double h, double t_limit) {
     const RodasTableau& tb = tab_;
-    detail::eval_rhs(sys, t, y, f0_);
-    ++stats_.rhs_evals;
-    const bool has_ft = detail::eval_jacobian(sys, t, y, f0_, J_, ft_, stats_);
+    const bool has_ft = detail::eval_rhs_and_jacobian(sys, t, y, f0_, J_, ft_, stats_);
     const Vec& E = sys.mass();
     bool last_rejected = false;
     h = std::min(h, opt_.h_max);
