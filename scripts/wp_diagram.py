@@ -63,7 +63,12 @@ def load(path):
         if b.get("run_type") == "aggregate":
             agg.setdefault(b["run_name"], {})[b["aggregate_name"]] = b
     points, seen = [], set()
-    for b in d["benchmarks"]:
+    # In registration order (family_index), not the order of the runs:
+    # --benchmark_enable_random_interleaving shuffles those, and the method
+    # first registered among ours is the default the ratios are against.
+    runs = sorted(d["benchmarks"], key=lambda b: (b.get("family_index", 0),
+                                                  b.get("per_family_instance_index", 0)))
+    for b in runs:
         if b.get("run_type", "iteration") != "iteration" or not b["name"].startswith("wp/"):
             continue
         run = b.get("run_name", b["name"])
