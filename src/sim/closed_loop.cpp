@@ -51,8 +51,7 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
   J += Ju.lazyProduct(c.du_dy);  // coefficient-based: no GEMM kernel for 10×2×10
   ft_cached_ = time_dependent_;
   if (ft_cached_) {
-    jac_t_ = t;
-    jac_y_ = y;
+    key_ft_cache(t, y);
     ft_cache_ = Ju * c.du_dt;
   }
 }
@@ -69,12 +68,14 @@ void ClosedLoop::rhs_and_jacobian(double t, const State& y, State& f, Mat& J) {
     if (t == prep_.t && std::memcmp(y.data(), prep_.y.data(), sizeof(double) * N) == 0 &&
         branch_ == prep_.branch && s_hint_ == prep_.s_hint && ref_branch_ == prep_.ref_branch &&
         sat_ == prep_.sat) {
+      ++rhs_evals_;  // counted where used (prepare_step's header)
       f = prep_.f;
       J = prep_.J;
       if (prep_.singular && y.allFinite()) singular_ = true;
       return;
     }
   }
+  ++rhs_evals_;
   ControlJacobian c;
   evaluate_both(t, y, f, J, c);
   if (c.singular && y.allFinite()) singular_ = true;
@@ -106,8 +107,8 @@ ClosedLoop::Prepared ClosedLoop::prepare_step(double t, const State& y, double s
 void ClosedLoop::evaluate_both(double t, const State& y, State& f, Mat& J, ControlJacobian& c) {
   // jacobian() with rhs() folded in: the ControlJacobian's u is evaluate()'s
   // u (the value parts of the same operations), so f is the plant's rhs at
-  // it, and the command is not evaluated a second time.
-  ++rhs_evals_;
+  // it, and the command is not evaluated a second time. Not counted here:
+  // the callers count (rhs_and_jacobian, also on prepare_step's behalf).
   const Kinematics k = plant_->kinematics(y);
   c = controller_->jacobian(y, k, at(t), sat_);
   const Vec2 u(c.u1, c.u2);
@@ -118,8 +119,7 @@ void ClosedLoop::evaluate_both(double t, const State& y, State& f, Mat& J, Contr
   if (fault_) fault_(y, f);
   ft_cached_ = time_dependent_;
   if (ft_cached_) {
-    jac_t_ = t;
-    jac_y_ = y;
+    key_ft_cache(t, y);
     ft_cache_ = Ju * c.du_dt;
   }
 }
@@ -127,7 +127,7 @@ void ClosedLoop::evaluate_both(double t, const State& y, State& f, Mat& J, Contr
 bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {
   if (!time_dependent()) return false;
   if (jac_method_ == JacobianKind::kFiniteDifference) return time_derivative_fd(t, y, f, ft);
-  if (!(ft_cached_ && t == jac_t_ && y == jac_y_)) {
+  if (!ft_cache_is(t, y)) {
     Mat J;  // the same evaluation fills the cache
     jacobian(t, y, f, J);
   }

@@ -294,8 +294,7 @@ class ContinuousLoop {
         om_lim_(cp_.omega_max),
         zeno_(cp_.v_star),
         monitors_(cpu0, sc.sim.max_cpu_seconds, t_end),
-        prepare_next_(sc.sim.integrator == Integrator::kRosenbrock &&
-                      sc.sim.jacobian == JacobianKind::kExact) {}
+        prepare_next_(stepper.starts_from_prepared()) {}
 
   /// Leaves t at the time reached; returns the verdict.
   Verdict run(double& t, RunRecord& rec);
@@ -333,8 +332,9 @@ class ContinuousLoop {
   const double t_end_, W_, vn_lim_, om_lim_;
   ZenoMonitor zeno_;
   StepMonitors monitors_;
-  // RODAS4P takes f and J at every step's start: accept() prepares them
-  // (ClosedLoop::prepare_step). Only a waste for the other methods.
+  // The stepper takes f and J at every step's start (RODAS4P with the exact
+  // Jacobian): locate() prepares them (ClosedLoop::prepare_step). For any
+  // other stepper, a factory's included, only a waste.
   bool prepare_next_;
 };
 
@@ -378,15 +378,17 @@ Verdict ContinuousLoop::advance(double t) {
 void ContinuousLoop::locate(double t, End& e) {
   // State events: the projection branch or the saturation of a command
   // changes (both jump the right-hand side, docs/MODEL.md 6a).
+  // The law is evaluated with the point's own projection as the foot's
+  // warm start (pp.s), as the step that starts there will be (accept(),
+  // restart_at()).
   auto mode_changed = [&](double tt, const State& yy, const Projection& pp) {
     return pp.branch != sys_.branch() ||
-           sys_.natural_mode(tt, yy, sys_.branch(), sys_.s_hint()) != sys_.sat_mode();
+           sys_.natural_mode(tt, yy, sys_.branch(), pp.s) != sys_.sat_mode();
   };
   // At the step's end on the same branch, the natural mode comes with the
-  // next step's f and Jacobian (ClosedLoop::prepare_step), taken with the
-  // end point's own projection as the warm start, which the step then
-  // starts from if nothing switches (not at the horizon or a scheduled
-  // time: no step, or a restart, follows).
+  // next step's f and Jacobian (ClosedLoop::prepare_step), the same values,
+  // which that step then starts from if nothing switches (not at the
+  // horizon or a scheduled time: no step, or a restart, follows).
   bool changed;
   if (prepare_next_ && e.p1.branch == sys_.branch() && e.t1 < t_end_ && e.t1 != scheduled_.next()) {
     const ClosedLoop::Prepared pp = sys_.prepare_step(e.t1, e.y1, e.p1.s);

@@ -65,6 +65,9 @@ class RosenbrockFamilyStepper : public Stepper {
 class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
  public:
   RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o) : RosenbrockFamilyStepper(sys, o) {}
+  bool starts_from_prepared() const override {
+    return sys_.jacobian_method() == JacobianKind::kExact;
+  }
 
   void restart(double t, const State& y) override { start_at(t, y); }
 

@@ -303,3 +303,161 @@ TEST(Jacobian, StepCountsFollowTheOrderDownToRtol1e11) {
   std::printf("[ fd, eps=1e-6: %ld steps at rtol 1e-10, %ld at 1e-11 ]\n", a.steps, b.steps);
   EXPECT_GT(static_cast<double>(b.steps) / a.steps, 1.05 * std::cbrt(10.0));
 }
+
+// ClosedLoop::prepare_step is the evaluation it saves: its natural mode and
+// NaN flag are natural_mode()'s and control()'s at the same point and warm
+// start; rhs_and_jacobian then returns a fresh evaluation's f and J bit for
+// bit, counted once; and a change of any part of the key (t, a bit of y,
+// the warm start, the saturation mode, the reference's branch) is a miss
+// that evaluates afresh (against a second closed loop that never prepared).
+TEST(Jacobian, PrepareStepIsTheEvaluationItSaves) {
+  std::mt19937 rng(23);
+  int cases = 0, clamped = 0;
+  for (const auto& [pname, path] : test_paths()) {
+    for (const std::string& lname : law_names()) {
+      for (double eps : {0.0, 1e-3}) {
+        ContactParams cp;
+        cp.eps = eps;
+        const Plant plant(RobotParams{}, cp);
+        ControllerParams ctl;
+        ctl.law = find_law(lname);
+        ctl.v_star = 0.05;
+        ctl.R = 0.5;
+        ctl.omega_max = 0.01;  // low enough that some states call for a clamp
+        const Controller controller(ctl, plant, path);
+        ClosedLoop sys(plant, controller, path), fresh(plant, controller, path);
+        for (int trial = 0; trial < 5; ++trial) {
+          const double s = path.closed() ? path.length() * (trial + 0.29) / 5.0 : 0.9 * trial;
+          const State y = near_path(path, s, rng, eps);
+          const Projection pr = path.project(y[kX1], y[kX2], s, path.branch_at(s), 1.0);
+          const double t = s / ctl.v_star, hint = pr.s + 1e-3;  // not the current hint
+          const int ref = path.branch_at(controller.ref_s(t));
+          for (ClosedLoop* c : {&sys, &fresh}) {
+            c->set_branch(pr.branch, pr.s);
+            c->set_ref_branch(ref);
+            c->set_sat_mode(SatMode{});
+          }
+          const ClosedLoop::Prepared pp = sys.prepare_step(t, y, hint);
+          EXPECT_EQ(pp.natural, sys.natural_mode(t, y, pr.branch, hint)) << pname << " " << lname;
+          clamped += pp.natural != SatMode{};
+          // The step starts with the accepted point's hint (ContinuousLoop).
+          for (ClosedLoop* c : {&sys, &fresh}) c->set_branch(pr.branch, hint);
+          EXPECT_EQ(pp.singular, sys.control(t, y, false).singular);
+          State f, f1;
+          Mat J, J1;
+          fresh.rhs(t, y, f);
+          fresh.jacobian(t, y, f, J);
+          const long n0 = sys.rhs_evals();
+          sys.rhs_and_jacobian(t, y, f1, J1);
+          EXPECT_EQ(sys.rhs_evals(), n0 + 1);
+          EXPECT_EQ(0, std::memcmp(f1.data(), f.data(), sizeof(double) * 10)) << pname << lname;
+          EXPECT_EQ(0, std::memcmp(J1.data(), J.data(), sizeof(double) * 100)) << pname << lname;
+          // Misses: prepare, change one part of the key, take the step start.
+          for (int change = 0; change < 5; ++change) {
+            sys.prepare_step(t, y, hint);
+            double t2 = t;
+            State y2 = y;
+            ClosedLoop* both[] = {&sys, &fresh};
+            if (change == 0) t2 = std::nextafter(t, 1e9);
+            if (change == 1) y2[kTheta] = std::nextafter(y[kTheta], 10.0);
+            for (ClosedLoop* c : both) {
+              if (change == 2) c->set_branch(pr.branch, hint + 1e-3);
+              if (change == 3) c->set_sat_mode(SatMode{1, 0});
+              if (change == 4) c->set_ref_branch(ref + 1);
+            }
+            State g, g1;
+            Mat K, K1;
+            fresh.rhs(t2, y2, g);
+            fresh.jacobian(t2, y2, g, K);
+            sys.rhs_and_jacobian(t2, y2, g1, K1);
+            EXPECT_EQ(0, std::memcmp(g1.data(), g.data(), sizeof(double) * 10))
+                << pname << " " << lname << " change " << change;
+            EXPECT_EQ(0, std::memcmp(K1.data(), K.data(), sizeof(double) * 100))
+                << pname << " " << lname << " change " << change;
+            for (ClosedLoop* c : both) {
+              c->set_branch(pr.branch, hint);
+              c->set_sat_mode(SatMode{});
+              c->set_ref_branch(ref);
+            }
+          }
+          ++cases;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(cases, static_cast<int>(test_paths().size() * law_names().size()) * 2 * 5);
+  EXPECT_GT(clamped, 0);  // the natural mode is not always "free"
+}
+
+namespace {
+/// RODAS4P as make_stepper makes it, but telling the driver not to prepare
+/// its step starts: the run without ClosedLoop::prepare_step.
+class Unprepared final : public Stepper {
+ public:
+  explicit Unprepared(std::unique_ptr<Stepper> s) : s_(std::move(s)) {}
+  void restart(double t, const State& y) override { s_->restart(t, y); }
+  void resume(double t, const State& y) override { s_->resume(t, y); }
+  StepStatus step(double t_limit) override { return s_->step(t_limit); }
+  double t1() const override { return s_->t1(); }
+  const State& y1() const override { return s_->y1(); }
+  void dense(double t, State& out) const override { s_->dense(t, out); }
+  IntegratorStats stats() const override { return s_->stats(); }
+  std::string name() const override { return s_->name(); }
+
+ private:
+  std::unique_ptr<Stepper> s_;
+};
+}  // namespace
+
+// The prepared step starts change no bit of a run: the same trajectories,
+// events and counts with and without them, on laps with branch switches
+// (fillet tangent points), saturation switches, a spline's cubic feet and a
+// moving reference.
+TEST(Jacobian, PreparedStepStartsChangeNoBitOfARun) {
+  const StepperFactory unprepared = [](ClosedLoop& sys, const StepperOptions& o) {
+    return std::unique_ptr<Stepper>(new Unprepared(make_stepper(Integrator::kRosenbrock, sys, o)));
+  };
+  const std::vector<std::vector<std::pair<std::string, std::string>>> runs = {
+      {{"path.kind", "rhombus"},
+       {"path.fillet", "0.25"},
+       {"controller.v_star", "0.0936"},
+       {"controller.kv", "1"},
+       {"sim.t_end", "60"}},
+      {{"path.kind", "rhombus"},
+       {"path.fillet", "0.25"},
+       {"controller.v_star", "0.0936"},
+       {"controller.kv", "1"},
+       {"contact.eps", "1e-3"},
+       {"controller.omega_max", "0.05"},
+       {"sim.t_end", "60"}},
+      {{"path.kind", "spline"},
+       {"path.waypoints", "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6"},
+       {"contact.eps", "1e-6"},
+       {"sim.t_end", "40"}},
+      {{"controller.law", "kanayama"},
+       {"path.kind", "circle"},
+       {"contact.eps", "1e-4"},
+       {"initial.d0", "0.2"},
+       {"sim.t_end", "30"}},
+  };
+  for (const auto& keys : runs) {
+    Scenario sc;
+    for (const auto& [k, v] : keys) apply_key(sc, k, v);
+    finalize_scenario(sc);
+    Trajectory a, b;
+    const RunRecord ra = simulate(sc, &a);
+    const RunRecord rb = simulate(sc, &b, unprepared);
+    const std::string name = keys[0].second + " " + keys[1].second;
+    ASSERT_EQ(ra.outcome, rb.outcome) << name;
+    EXPECT_EQ(ra.steps, rb.steps) << name;
+    EXPECT_EQ(ra.rhs_evals, rb.rhs_evals) << name;
+    EXPECT_EQ(ra.branch_switches, rb.branch_switches) << name;
+    ASSERT_EQ(a.rows.size(), b.rows.size()) << name;
+    bool same = true;
+    for (std::size_t i = 0; i < a.rows.size(); ++i)
+      same = same && std::memcmp(a.rows[i].data(), b.rows[i].data(), sizeof a.rows[i]) == 0;
+    EXPECT_TRUE(same) << name;
+    std::printf("[ %s: %ld steps, %ld branch switches, sat_fraction %.3f ]\n", name.c_str(),
+                ra.steps, ra.branch_switches, ra.sat_fraction);
+  }
+}

@@ -52,8 +52,9 @@ inline double wrap_angle(double a) {
   const double b = a + kPi;
   if (b >= 0.0 && b < 2.0 * kPi) return b - kPi;
   // One turn out (a heading that has gone once round): fmod(b, 2π) is
-  // b − 2π, exact by Sterbenz's lemma (2π ≤ b < 4π), and for −2π ≤ b < 0
-  // it is b, which the branch below then shifts by the same + 2π.
+  // b − 2π, exact by Sterbenz's lemma (2π ≤ b < 4π), and for −2π < b < 0
+  // it is b, which the branch below then shifts by the same + 2π (at
+  // b = −2π fmod gives −0 and no shift: −π all the same).
   if (b >= 2.0 * kPi && b < 4.0 * kPi) return (b - 2.0 * kPi) - kPi;
   if (b >= -2.0 * kPi && b < 0.0) return (b + 2.0 * kPi) - kPi;
   a = std::fmod(b, 2.0 * kPi);

@@ -75,6 +75,7 @@ class ClosedLoop {
   void hold_torque(const Vec2& u) {
     held_ = true;
     u_held_ = u;
+    prep_.valid = false;
   }
   /// Whether hold_torque() was called, and the torque it holds.
   bool held() const { return held_; }
@@ -83,16 +84,22 @@ class ClosedLoop {
   /// f(t, y) of E ẏ = f(t, y) with u = controller(t, y) on the frozen modes.
   void rhs(double t, const State& y, State& f);
   /// Installs the test seam (empty: none, the default).
-  void set_rhs_fault(RhsFault fault) { fault_ = std::move(fault); }
+  void set_rhs_fault(RhsFault fault) {
+    fault_ = std::move(fault);
+    prep_.valid = false;
+  }
   /// How jacobian() and time_derivative() are computed (sim.jacobian).
-  void set_jacobian_method(JacobianKind m) { jac_method_ = m; }
+  void set_jacobian_method(JacobianKind m) {
+    jac_method_ = m;
+    prep_.valid = false;
+  }
   JacobianKind jacobian_method() const { return jac_method_; }
 
   /// ∂f/∂y at (t, y) on the frozen modes; f = f(t, y) (used by the
   /// finite-difference method only).
   void jacobian(double t, const State& y, const State& f, Mat& J);
   /// f = f(t, y) and J = ∂f/∂y together, as rhs() then jacobian() would give
-  /// them, bit for bit (tests/sim/closed_loop_test.cpp). With the exact
+  /// them, bit for bit (tests/sim/jacobian_test.cpp). With the exact
   /// method under continuous control, one evaluation: the law's jets carry
   /// the commands' values and rates, so f costs the plant's rhs only; it is
   /// counted in rhs_evals() all the same (f is evaluated). The Rosenbrock
@@ -112,6 +119,8 @@ class ClosedLoop {
   /// the same point, s_hint and modes, bit for bit (else it evaluates). The
   /// simulator's accepted point needs the natural mode and the NaN check,
   /// and RODAS4P's next step f and J: one law evaluation for the three.
+  /// rhs_evals() counts the evaluation where rhs_and_jacobian uses it, not
+  /// here: one per step start, as without it.
   Prepared prepare_step(double t, const State& y, double s_hint);
   /// ∂f/∂t at (t, y) for a time-dependent law; false (ft untouched)
   /// otherwise. The Rosenbrock stages need it. After jacobian() at the same
@@ -185,9 +194,25 @@ class ClosedLoop {
   bool singular_ = false;
   RhsFault fault_;
   JacobianKind jac_method_ = JacobianKind::kExact;  // sim.jacobian's default
-  // The exact method's ∂f/∂t from the last jacobian() call, at (jac_t_, jac_y_).
+  // The exact method's ∂f/∂t from the last jacobian() call, at (jac_t_, jac_y_)
+  // on the modes (jac_branch_, jac_s_hint_, jac_ref_branch_, jac_sat_).
   bool ft_cached_ = false;
-  double jac_t_ = 0;
+  double jac_t_ = 0, jac_s_hint_ = 0;
+  int jac_branch_ = 0, jac_ref_branch_ = 0;
+  SatMode jac_sat_;
+  /// Whether ft_cache_ is for (t, y) on the current modes.
+  bool ft_cache_is(double t, const State& y) const {
+    return ft_cached_ && t == jac_t_ && y == jac_y_ && branch_ == jac_branch_ &&
+           s_hint_ == jac_s_hint_ && ref_branch_ == jac_ref_branch_ && sat_ == jac_sat_;
+  }
+  void key_ft_cache(double t, const State& y) {
+    jac_t_ = t;
+    jac_y_ = y;
+    jac_branch_ = branch_;
+    jac_s_hint_ = s_hint_;
+    jac_ref_branch_ = ref_branch_;
+    jac_sat_ = sat_;
+  }
   State jac_y_, ft_cache_;
   State ytmp_, ftmp_;
   // prepare_step()'s evaluation and the point and modes it is for.

@@ -86,6 +86,12 @@ class Stepper {
   virtual void dense(double t, State& out) const = 0;
   /// Accepted steps, rejected steps, Jacobian evaluations.
   virtual IntegratorStats stats() const = 0;
+  /// True if every step() begins with ClosedLoop::rhs_and_jacobian at its
+  /// start point (RosenbrockStepper with the exact Jacobian): the driver
+  /// then takes that evaluation ahead at an accepted point, where it needs
+  /// the same law values (ClosedLoop::prepare_step). False for the others,
+  /// for which it would be a wasted evaluation.
+  virtual bool starts_from_prepared() const { return false; }
   virtual std::string name() const = 0;
 };
 
