@@ -86,6 +86,22 @@ State near_path(const Path& path, double s, std::mt19937& rng, double eps) {
   return y;
 }
 
+/// The linear contact at ε = `eps`, the rest its defaults.
+ContactParams contact_at(double eps) {
+  ContactParams cp;
+  cp.eps = eps;
+  return cp;
+}
+
+/// The tests' controller: law `lname`, v* = 0.05 m/s, R = 0.5 m.
+ControllerParams test_controller(const std::string& lname) {
+  ControllerParams ctl;
+  ctl.law = find_law(lname);
+  ctl.v_star = 0.05;
+  ctl.R = 0.5;
+  return ctl;
+}
+
 }  // namespace
 
 TEST(Jacobian, PlantPartialsMatchFiniteDifferences) {
@@ -135,13 +151,8 @@ TEST(Jacobian, ClosedLoopJacobianMatchesFiniteDifferences) {
     for (const std::string& lname : law_names()) {
       for (double eps : {0.0, 1e-6, 1e-3}) {
         for (bool slip_rate : {true, false}) {
-          ContactParams cp;
-          cp.eps = eps;
-          const Plant plant(RobotParams{}, cp);
-          ControllerParams ctl;
-          ctl.law = find_law(lname);
-          ctl.v_star = 0.05;
-          ctl.R = 0.5;
+          const Plant plant(RobotParams{}, contact_at(eps));
+          ControllerParams ctl = test_controller(lname);
           ctl.rho_uses_slip = slip_rate;
           const Controller controller(ctl, plant, path);
           ClosedLoop sys(plant, controller, path);
@@ -316,13 +327,8 @@ TEST(Jacobian, PrepareStepIsTheEvaluationItSaves) {
   for (const auto& [pname, path] : test_paths()) {
     for (const std::string& lname : law_names()) {
       for (double eps : {0.0, 1e-3}) {
-        ContactParams cp;
-        cp.eps = eps;
-        const Plant plant(RobotParams{}, cp);
-        ControllerParams ctl;
-        ctl.law = find_law(lname);
-        ctl.v_star = 0.05;
-        ctl.R = 0.5;
+        const Plant plant(RobotParams{}, contact_at(eps));
+        ControllerParams ctl = test_controller(lname);
         ctl.omega_max = 0.01;  // low enough that some states call for a clamp
         const Controller controller(ctl, plant, path);
         ClosedLoop sys(plant, controller, path), fresh(plant, controller, path);
