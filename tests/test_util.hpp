@@ -15,6 +15,13 @@
 
 namespace slipbench::test {
 
+/// The linear contact at ε = `eps`, the rest its defaults.
+inline ContactParams contact_at(double eps) {
+  ContactParams cp;
+  cp.eps = eps;
+  return cp;
+}
+
 inline std::string data_path(const std::string& name) {
   return std::string(SLIPBENCH_TEST_DATA) + "/" + name;
 }

@@ -42,18 +42,26 @@ void ClosedLoop::jacobian(double t, const State& y, const State& f, Mat& J) {
     ft_cached_ = false;
     return;
   }
+  ControlJacobian c;
+  exact_jacobian(t, y, J, c);
+  if (c.singular && y.allFinite()) singular_ = true;
+}
+
+Kinematics ClosedLoop::exact_jacobian(double t, const State& y, Mat& J, ControlJacobian& c) {
   // J = ∂f/∂y|_u + ∂f/∂u ∂u/∂y (docs/MODEL.md 3 and 6 on the frozen modes).
   const Kinematics k = plant_->kinematics(y);
-  const ControlJacobian c = controller_->jacobian(y, k, at(t), sat_);
-  if (c.singular && y.allFinite()) singular_ = true;
+  c = controller_->jacobian(y, k, at(t), sat_);
   Eigen::Matrix<double, 10, 2> Ju;
   plant_->jacobian(y, k, Vec2(c.u1, c.u2), J, Ju);
   J += Ju.lazyProduct(c.du_dy);  // coefficient-based: no GEMM kernel for 10×2×10
   ft_cached_ = time_dependent_;
   if (ft_cached_) {
-    key_ft_cache(t, y);
+    jac_t_ = t;
+    jac_y_ = y;
+    jac_modes_ = modes();
     ft_cache_ = Ju * c.du_dt;
   }
+  return k;
 }
 
 void ClosedLoop::rhs_and_jacobian(double t, const State& y, State& f, Mat& J) {
@@ -66,8 +74,7 @@ void ClosedLoop::rhs_and_jacobian(double t, const State& y, State& f, Mat& J) {
     prep_.valid = false;
     // Bitwise: −0.0 and +0.0 can round differently downstream (atan2).
     if (t == prep_.t && std::memcmp(y.data(), prep_.y.data(), sizeof(double) * N) == 0 &&
-        branch_ == prep_.branch && s_hint_ == prep_.s_hint && ref_branch_ == prep_.ref_branch &&
-        sat_ == prep_.sat) {
+        modes() == prep_.modes) {
       ++rhs_evals_;  // counted where used (prepare_step's header)
       f = prep_.f;
       J = prep_.J;
@@ -92,14 +99,11 @@ ClosedLoop::Prepared ClosedLoop::prepare_step(double t, const State& y, double s
   s_hint_ = s_hint;
   ControlJacobian c;
   evaluate_both(t, y, prep_.f, prep_.J, c);
+  prep_.modes = modes();  // with s_hint as the warm start
   s_hint_ = hint;
   prep_.valid = true;
   prep_.t = t;
   prep_.y = y;
-  prep_.branch = branch_;
-  prep_.s_hint = s_hint;
-  prep_.ref_branch = ref_branch_;
-  prep_.sat = sat_;
   prep_.singular = c.singular;
   return {c.natural, c.value_singular};
 }
@@ -109,19 +113,9 @@ void ClosedLoop::evaluate_both(double t, const State& y, State& f, Mat& J, Contr
   // u (the value parts of the same operations), so f is the plant's rhs at
   // it, and the command is not evaluated a second time. Not counted here:
   // the callers count (rhs_and_jacobian, also on prepare_step's behalf).
-  const Kinematics k = plant_->kinematics(y);
-  c = controller_->jacobian(y, k, at(t), sat_);
-  const Vec2 u(c.u1, c.u2);
-  Eigen::Matrix<double, 10, 2> Ju;
-  plant_->jacobian(y, k, u, J, Ju);
-  J += Ju.lazyProduct(c.du_dy);
-  plant_->rhs(y, k, u, f);
+  const Kinematics k = exact_jacobian(t, y, J, c);
+  plant_->rhs(y, k, Vec2(c.u1, c.u2), f);
   if (fault_) fault_(y, f);
-  ft_cached_ = time_dependent_;
-  if (ft_cached_) {
-    key_ft_cache(t, y);
-    ft_cache_ = Ju * c.du_dt;
-  }
 }
 
 bool ClosedLoop::time_derivative(double t, const State& y, const State& f, State& ft) {

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <new>
 
+#include "../test_util.hpp"
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/rigid_hold.hpp"
 #include "slipbench/sim/stepper.hpp"
@@ -34,14 +35,9 @@ namespace {
 /// controller (v* = 5 cm/s, R = 0.5 m) on `path` (which must outlive it).
 struct Loop {
   Loop(const Path& path, double eps)
-      : plant(RobotParams{}, contact(eps)),
+      : plant(RobotParams{}, test::contact_at(eps)),
         controller(params(), plant, path),
         sys(plant, controller, path) {}
-  static ContactParams contact(double eps) {
-    ContactParams cp;
-    cp.eps = eps;
-    return cp;
-  }
   static ControllerParams params() {
     ControllerParams ctl;
     ctl.v_star = 0.05;

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "../test_util.hpp"
 #include "slipbench/sim/stepper.hpp"
 
 using namespace slipbench;
@@ -30,7 +31,7 @@ struct CircleLoop {
   ClosedLoop sys;
 
   explicit CircleLoop(double eps, const ControllerParams& p = params())
-      : contact(contact_with(eps)),
+      : contact(test::contact_at(eps)),
         plant(robot, contact),
         path(Path::circle(2.5)),
         cp(p),
@@ -39,11 +40,6 @@ struct CircleLoop {
     sys.set_branch(0, 0.0);  // a full circle is one branch: no events
   }
 
-  static ContactParams contact_with(double eps) {
-    ContactParams c;
-    c.eps = eps;
-    return c;
-  }
   static ControllerParams params() {
     ControllerParams p;
     p.v_star = 0.06;

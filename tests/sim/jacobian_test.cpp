@@ -15,11 +15,13 @@
 #include <string>
 #include <vector>
 
+#include "../test_util.hpp"
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/study/scenario.hpp"
 
 using namespace slipbench;
+using slipbench::test::contact_at;
 
 namespace {
 
@@ -84,13 +86,6 @@ State near_path(const Path& path, double s, std::mt19937& rng, double eps) {
   y[kOmega] = 0.05 * u(rng);
   for (int k = kMu1; k <= kMu3; ++k) y[k] = (eps > 0 ? 1e-3 : 1e-4) * u(rng);
   return y;
-}
-
-/// The linear contact at ε = `eps`, the rest its defaults.
-ContactParams contact_at(double eps) {
-  ContactParams cp;
-  cp.eps = eps;
-  return cp;
 }
 
 /// The tests' controller: law `lname`, v* = 0.05 m/s, R = 0.5 m.

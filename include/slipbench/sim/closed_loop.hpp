@@ -194,37 +194,40 @@ class ClosedLoop {
   bool singular_ = false;
   RhsFault fault_;
   JacobianKind jac_method_ = JacobianKind::kExact;  // sim.jacobian's default
-  // The exact method's ∂f/∂t from the last jacobian() call, at (jac_t_, jac_y_)
-  // on the modes (jac_branch_, jac_s_hint_, jac_ref_branch_, jac_sat_).
+  // What an evaluation depends on besides (t, y): the frozen modes and the
+  // foot's warm start. The key of both caches below.
+  struct Modes {
+    int branch = 0;
+    double s_hint = 0;
+    int ref_branch = 0;
+    SatMode sat;
+    bool operator==(const Modes&) const = default;
+  };
+  Modes modes() const { return {branch_, s_hint_, ref_branch_, sat_}; }
+  // The exact method's ∂f/∂t from the last exact Jacobian, at (jac_t_, jac_y_)
+  // on jac_modes_.
   bool ft_cached_ = false;
-  double jac_t_ = 0, jac_s_hint_ = 0;
-  int jac_branch_ = 0, jac_ref_branch_ = 0;
-  SatMode jac_sat_;
+  double jac_t_ = 0;
+  Modes jac_modes_;
+  State jac_y_, ft_cache_;
   /// Whether ft_cache_ is for (t, y) on the current modes.
   bool ft_cache_is(double t, const State& y) const {
-    return ft_cached_ && t == jac_t_ && y == jac_y_ && branch_ == jac_branch_ &&
-           s_hint_ == jac_s_hint_ && ref_branch_ == jac_ref_branch_ && sat_ == jac_sat_;
+    return ft_cached_ && t == jac_t_ && y == jac_y_ && modes() == jac_modes_;
   }
-  void key_ft_cache(double t, const State& y) {
-    jac_t_ = t;
-    jac_y_ = y;
-    jac_branch_ = branch_;
-    jac_s_hint_ = s_hint_;
-    jac_ref_branch_ = ref_branch_;
-    jac_sat_ = sat_;
-  }
-  State jac_y_, ft_cache_;
   State ytmp_, ftmp_;
   // prepare_step()'s evaluation and the point and modes it is for.
   struct PreparedStep {
     bool valid = false;
-    double t = 0, s_hint = 0;
-    int branch = 0, ref_branch = 0;
-    SatMode sat;
+    double t = 0;
+    Modes modes;
     bool singular = false;  // c.singular, for singular_ on use
     State y, f;
     Mat J;
   } prep_;
+  /// The exact J at (t, y) on the current modes, with the ControlJacobian
+  /// `c` it came from, and the ∂f/∂t cache; returns the kinematics it took,
+  /// for the plant's rhs at the same point (evaluate_both).
+  Kinematics exact_jacobian(double t, const State& y, Mat& J, ControlJacobian& c);
   /// f and J at (t, y) (rhs_and_jacobian), with the ControlJacobian's flags.
   void evaluate_both(double t, const State& y, State& f, Mat& J, ControlJacobian& c);
 };
