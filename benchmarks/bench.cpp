@@ -219,6 +219,45 @@ void BM_RosenbrockStep(benchmark::State& st) {
 }
 BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1);
 
+// One RODAS4P step of the plant alone under a held torque (sampled-data
+// control, docs/MODEL.md 6c) at ε = 1e-3, over a whole 100 Hz interval
+// (h = 10 ms) from the slow manifold, where it is accepted at once: the
+// least work one control interval can cost when the hold has no closed form
+// (the soft contact). 30,000 of them are the floor of a 300 s lap at 100 Hz
+// (benchmarks/README.md, "Speed 2").
+void BM_HeldStep(benchmark::State& st) {
+  Fixture f(2, 1e-3);
+  ClosedLoop sys(f.plant, f.ctl, f.path);
+  sys.set_branch(f.pr.branch, f.pr.s);
+  const ControlOutput c = sys.control(0.0, f.y, false);
+  sys.hold_torque(Vec2(c.u1, c.u2));
+  Rosenbrock<10>::Options o;
+  o.max_steps = std::numeric_limits<long>::max();  // the timing loop's own count
+  Rosenbrock<10> rb(o);
+  // Half a second under the held torque first: the layer it excites has
+  // decayed, so the interval's step is accepted at once.
+  double t = 0, hs = 1e-4;
+  State y0 = f.y;
+  while (t < 0.5) {
+    rb.step_to(sys, t, y0, hs, 0.5);
+    t = rb.t1();
+    y0 = rb.y1();
+    hs = rb.h_next();
+  }
+  const double h = 0.01;
+  long attempts = 0;
+  for (auto _ : st) {
+    const long before = rb.stats().steps + rb.stats().rejected;
+    StepStatus s = rb.step_to(sys, t, y0, h, t + h);
+    benchmark::DoNotOptimize(s);
+    attempts += rb.stats().steps + rb.stats().rejected - before;
+  }
+  st.counters["attempts_per_step"] =
+      static_cast<double>(attempts) / static_cast<double>(std::max<long>(1, st.iterations()));
+  st.counters["h"] = h;
+}
+BENCHMARK(BM_HeldStep);
+
 using bench::lap_scenario;  // benchmarks/lap_scenario.hpp
 
 // Final pose of a tight-tolerance reference lap, per ε (computed once), by
