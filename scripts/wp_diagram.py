@@ -37,6 +37,7 @@ TABLE_RTOL = 1e-6
 AHEAD_RTOLS = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
 STYLE = {  # method: (colour, marker, line style)
     "rosenbrock": ("tab:red", "o", "-"),
+    "rodas5p": ("tab:pink", "*", "-"),
     "ros34pw2": ("tab:orange", "s", "-"),
     "ida": ("tab:blue", "^", "--"),
     "cvode": ("tab:green", "v", "--"),
@@ -45,6 +46,7 @@ STYLE = {  # method: (colour, marker, line style)
 }
 NAMES = {
     "rosenbrock": "ours: RODAS4P (rosenbrock)",
+    "rodas5p": "ours: Rodas5P (rodas5p)",
     "ros34pw2": "ours: ROS34PW2 (ros34pw2)",
     "ida": "SUNDIALS IDA (sundials, DAE)",
     "cvode": "SUNDIALS CVODE BDF (ODE form)",

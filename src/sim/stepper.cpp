@@ -21,8 +21,9 @@ class RosenbrockFamilyStepper : public Stepper {
   IntegratorStats stats() const override { return rb_.stats(); }
 
  protected:
-  RosenbrockFamilyStepper(ClosedLoop& sys, const StepperOptions& o)
-      : sys_(sys), rb_(options(o)), h_max_(o.h_max) {}
+  RosenbrockFamilyStepper(ClosedLoop& sys, const StepperOptions& o,
+                          typename Method::Options mo = typename Method::Options())
+      : sys_(sys), rb_(options(o, mo)), h_max_(o.h_max) {}
 
   /// Starts at (t, y). A restart follows a jump of the right-hand side. The
   /// jump is bounded (torques, curvature), and the L-stable method damps the
@@ -50,8 +51,9 @@ class RosenbrockFamilyStepper : public Stepper {
   State y_;
 
  private:
-  static typename Method::Options options(const StepperOptions& o) {
-    typename Method::Options r;
+  /// `r` with the tolerances and limits of `o` (its other fields, such as
+  /// RODAS's tableau, as the caller set them).
+  static typename Method::Options options(const StepperOptions& o, typename Method::Options r) {
     r.rtol = o.rtol;
     r.atol = o.atol;
     r.h_max = o.h_max;
@@ -61,10 +63,13 @@ class RosenbrockFamilyStepper : public Stepper {
   double h_max_;
 };
 
-/// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp).
+/// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp); with
+/// `tableau` = Rodas5P, sim.integrator = rodas5p (the same policies).
 class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
  public:
-  RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o) : RosenbrockFamilyStepper(sys, o) {}
+  RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o,
+                    const RodasTableau& tableau = rodas4p_tableau())
+      : RosenbrockFamilyStepper(sys, o, with_tableau(tableau)), name_(tableau.name) {}
   bool starts_from_prepared() const override {
     return sys_.jacobian_method() == JacobianKind::kExact;
   }
@@ -100,9 +105,16 @@ class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
     return st;
   }
 
-  std::string name() const override { return "rosenbrock"; }
+  /// "rosenbrock" for the default RODAS4P, else the tableau's name.
+  std::string name() const override { return name_ == "rodas4p" ? "rosenbrock" : name_; }
 
  private:
+  static Rosenbrock<10>::Options with_tableau(const RodasTableau& t) {
+    Rosenbrock<10>::Options r;
+    r.tableau = &t;
+    return r;
+  }
+  std::string name_;
   double h_resume_ = 0;  ///< first step size after the next resume (0: none yet)
   bool first_after_resume_ = false;
 };
@@ -157,6 +169,8 @@ class RosenbrockWStepper final : public RosenbrockFamilyStepper<RosenbrockW<10>>
 std::unique_ptr<Stepper> make_stepper(Integrator kind, ClosedLoop& sys, const StepperOptions& opt) {
   if (kind == Integrator::kSundials) return make_ida_stepper(sys, opt);
   if (kind == Integrator::kRos34pw2) return std::make_unique<RosenbrockWStepper>(sys, opt);
+  if (kind == Integrator::kRodas5p)
+    return std::make_unique<RosenbrockStepper>(sys, opt, rodas5p_tableau());
   return std::make_unique<RosenbrockStepper>(sys, opt);
 }
 

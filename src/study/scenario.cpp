@@ -267,17 +267,19 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("sensor.heading_sigma", Check::kNonNegative, sensor.heading_sigma));
     v.push_back(NUM("sim.t_end", Check::kPositive, sim.t_end));
     v.push_back(NUM("sim.laps", Check::kNonNegative, sim.laps));
-    v.push_back({{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, ros34pw2, sundials"},
-                 Check::kAny,
-                 {"rosenbrock", "ros34pw2", "sundials"},
-                 nullptr,
-                 nullptr,
-                 [](Scenario& s, const std::string& t) {
-                   s.sim.integrator = t == "sundials"   ? Integrator::kSundials
-                                      : t == "ros34pw2" ? Integrator::kRos34pw2
-                                                        : Integrator::kRosenbrock;
-                 },
-                 [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
+    v.push_back(
+        {{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, rodas5p, ros34pw2, sundials"},
+         Check::kAny,
+         {"rosenbrock", "rodas5p", "ros34pw2", "sundials"},
+         nullptr,
+         nullptr,
+         [](Scenario& s, const std::string& t) {
+           s.sim.integrator = t == "sundials"   ? Integrator::kSundials
+                              : t == "ros34pw2" ? Integrator::kRos34pw2
+                              : t == "rodas5p"  ? Integrator::kRodas5p
+                                                : Integrator::kRosenbrock;
+         },
+         [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(
         {{"sim.jacobian", KeyType::kWord, {}, "one of: exact, fd"},
          Check::kAny,
@@ -342,6 +344,8 @@ const char* integrator_name(Integrator i) {
       return "sundials";
     case Integrator::kRos34pw2:
       return "ros34pw2";
+    case Integrator::kRodas5p:
+      return "rodas5p";
     case Integrator::kRosenbrock:
       break;
   }

@@ -54,7 +54,7 @@ TEST(Allocation, RosenbrockStepAllocatesNothing) {
   const std::vector<Path> paths = {
       Path::circle(2.5), Path::rhombus(6.28, 6.28, 0.5), Path::rhombus(6.28, 6.28, 0.0),
       Path::spline({{2.5, 0}, {0.8, 2.1}, {-1.9, 1.7}, {-2.4, -0.6}, {-0.5, -2.3}, {1.9, -1.6}})};
-  for (Integrator integ : {Integrator::kRosenbrock, Integrator::kRos34pw2})
+  for (Integrator integ : {Integrator::kRosenbrock, Integrator::kRodas5p, Integrator::kRos34pw2})
     for (double eps : {0.0, 1e-6}) {
       for (const Path& path : paths) {
         Loop loop(path, eps);

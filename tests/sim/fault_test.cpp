@@ -23,7 +23,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-const char* const kIntegrators[] = {"rosenbrock", "ros34pw2", "sundials"};
+const char* const kIntegrators[] = {"rosenbrock", "rodas5p", "ros34pw2", "sundials"};
 
 // Work (accepted + rejected steps) below which a run counts as ending
 // quickly. Every case here needs well under 5000; an integrator creeping
@@ -293,11 +293,25 @@ TEST(Fault, OneInfiniteRateIsANumericalFailure) {
 // The law's own singularity is still reported as such: heading straight off
 // the circle (α0 = −π/2, cos α0 = 6e-17) the commands are singular at once.
 // IDA used to creep on at 1e-15 s steps for all of sim.max_steps here.
+// Rodas5P is the exception, and not a wrong one: the start is 6e-17 off the
+// singularity, the commands there are finite (vn_c clamped, ω_c ≈ 0.016),
+// and its first stages step off it (ω ≠ 0 turns α away from −π/2), where
+// RODAS4P's and IDA's first steps underflow on the Jacobian's 1e32 entries.
+// It then runs the lap to the end.
 TEST(Fault, SingularStartIsSingularCommand) {
   for (const char* integ : kIntegrators) {
     SCOPED_TRACE(integ);
     const Scenario sc =
         make({{"path.kind", "circle"}, {"initial.alpha0", "-1.5707963267948966"}}, integ);
+    if (std::string(integ) == "rodas5p") {
+      Trajectory tr;
+      const RunRecord r = simulate(sc, &tr);
+      EXPECT_EQ(r.outcome, Outcome::kOk) << r.message;
+      ASSERT_GE(tr.rows.size(), 2u);
+      // α leaves the singularity: |cos α| grows by orders of magnitude in 0.1 s.
+      EXPECT_GT(std::abs(std::cos(tr.rows[1][13])), 1e6 * std::abs(std::cos(tr.rows[0][13])));
+      continue;
+    }
     const RunRecord r = simulate(sc);
     EXPECT_EQ(r.outcome, Outcome::kSingularCommand) << outcome_name(r.outcome) << " " << r.message;
     EXPECT_NE(r.message.find("cos(alpha) -> 0"), std::string::npos) << r.message;

@@ -155,6 +155,23 @@ TEST(Rosenbrock, OrderOfConvergenceIsFour) {
   }
 }
 
+// Rodas5P: order 5 on the same non-stiff problem (its order conditions, which
+// a mistyped coefficient breaks: a wrong digit in any a_ij, c_ij or m_j drops
+// the fitted slope to 4 or below). Smaller steps than above: at 10–20 steps
+// the error ratios are still 2^4.1–2^4.7 (pre-asymptotic); from 40 on
+// 2^4.9–2^5.0.
+TEST(Rosenbrock, Rodas5POrderOfConvergenceIsFive) {
+  SmoothProblem sys;
+  sys.lambda = -1.0;
+  std::vector<double> hs, errs;
+  for (int n : {40, 80, 160, 320}) {
+    const auto y = fixed_steps(sys, SmoothProblem::exact(0), 2.0, n, &rodas5p_tableau());
+    hs.push_back(2.0 / n);
+    errs.push_back((y - SmoothProblem::exact(2.0)).cwiseAbs().maxCoeff());
+  }
+  EXPECT_NEAR(fitted_slope(hs, errs), 5.0, 0.3);
+}
+
 // On the stiff Prothero–Robinson component (hλ from −1e3 to −1e2) RODAS4P
 // keeps order 3 in the stiff limit (Steinebach 1995 built it for that; it is
 // why it is the default), while RODAS4 drops to order 1.
@@ -173,28 +190,46 @@ TEST(Rosenbrock, Rodas4PHasNoOrderReductionOnStiffProblem) {
   EXPECT_LT(fitted_slope(hs, e4), 1.5);
 }
 
-TEST(Rosenbrock, DenseOutputIsThirdOrderAccurate) {
+// The fitted slope of the dense output's largest error inside one step of
+// size 1/n (at θ = 0.2, 0.5, 0.7), for n = 10, 20, 40, from the exact
+// solution; checks on the way that the interpolant starts and ends on the
+// step's end points.
+double dense_output_slope(const RodasTableau* tab) {
   SmoothProblem sys;
   std::vector<double> hs, errs;
-  for (int n : {20, 40, 80}) {
+  for (int n : {10, 20, 40}) {
     Rosenbrock<4>::Options o;
     o.rtol = o.atol = 1e6;
+    o.tableau = tab;
     Rosenbrock<4> rb(o);
     SmoothProblem::Vec y = SmoothProblem::exact(0), out;
     const double h = 1.0 / n;
-    ASSERT_EQ(rb.step_to(sys, 0.0, y, h, h), StepStatus::kAccepted);
+    EXPECT_EQ(rb.step_to(sys, 0.0, y, h, h), StepStatus::kAccepted);
     double e = 0;
     for (double th : {0.2, 0.5, 0.7}) {
       rb.dense(th * h, out);
       e = std::max(e, (out - SmoothProblem::exact(th * h)).cwiseAbs().maxCoeff());
     }
     rb.dense(h, out);
-    EXPECT_EQ(out, rb.y1());  // the interpolant ends on the solution
+    EXPECT_EQ(out, rb.y1()) << tab->name;  // the interpolant ends on the solution
+    rb.dense(0.0, out);
+    EXPECT_EQ(out, y) << tab->name;
     hs.push_back(h);
     errs.push_back(e);
   }
+  return fitted_slope(hs, errs);
+}
+
+TEST(Rosenbrock, DenseOutputIsThirdOrderAccurate) {
   // Local error of a third-order interpolant: O(h⁴).
-  EXPECT_GT(fitted_slope(hs, errs), 3.6);
+  EXPECT_GT(dense_output_slope(&rodas4p_tableau()), 3.6);
+}
+
+// Rodas5P's interpolant is of order 4 (Steinebach 2023): inside one step its
+// error is O(h⁵). A wrong coefficient of its three vectors (h[k][j], or the
+// third vector's place in the formula) leaves it at O(h²) or worse.
+TEST(Rosenbrock, Rodas5PDenseOutputIsFourthOrderAccurate) {
+  EXPECT_GT(dense_output_slope(&rodas5p_tableau()), 4.6);
 }
 
 // Test Set for IVP solvers, problem VDPOL: y(2000) = (1.706167732170469,
@@ -288,18 +323,19 @@ struct SmoothProblemNonAutonomous {
 // α = A·Γ (Hairer & Wanner VI.7, (7.3)); for RODAS4 they are rodas.f's
 // C2..C4, D1..D4.
 TEST(Rosenbrock, StageTimesAndTimeDerivativeWeightsFollowFromTheTableau) {
-  for (const RodasTableau* tab : {&rodas4_tableau(), &rodas4p_tableau()}) {
-    Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero(), Ginv = A;
-    for (int i = 0; i < 6; ++i) {
+  for (const RodasTableau* tab : {&rodas4_tableau(), &rodas4p_tableau(), &rodas5p_tableau()}) {
+    const int s = tab->stages;
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(s, s), Ginv = A;
+    for (int i = 0; i < s; ++i) {
       Ginv(i, i) = 1.0 / tab->gamma;
       for (int j = 0; j < i; ++j) {
         A(i, j) = tab->a[i][j];
         Ginv(i, j) = -tab->c[i][j];
       }
     }
-    const Eigen::Matrix<double, 6, 6> G = Ginv.inverse();
-    const Eigen::Matrix<double, 6, 1> alpha = (A * G).rowwise().sum(), gam = G.rowwise().sum();
-    for (int i = 0; i < 6; ++i) {
+    const Eigen::MatrixXd G = Ginv.inverse();
+    const Eigen::VectorXd alpha = (A * G).rowwise().sum(), gam = G.rowwise().sum();
+    for (int i = 0; i < s; ++i) {
       EXPECT_NEAR(tab->alpha[i], alpha[i], 1e-12) << tab->name << " alpha " << i;
       EXPECT_NEAR(tab->gam[i], gam[i], 1e-12) << tab->name << " gamma " << i;
     }
@@ -311,7 +347,7 @@ TEST(Rosenbrock, StageTimesAndTimeDerivativeWeightsFollowFromTheTableau) {
 // solution as SmoothProblem with its clock state, to rounding. Without ∂f/∂t
 // it does not (an O(h) error per step in the stiff component).
 TEST(Rosenbrock, NonAutonomousFormEqualsTheAutonomizedSystem) {
-  for (const RodasTableau* tab : {&rodas4_tableau(), &rodas4p_tableau()}) {
+  for (const RodasTableau* tab : {&rodas4_tableau(), &rodas4p_tableau(), &rodas5p_tableau()}) {
     SmoothProblem aut;
     SmoothProblemNonAutonomous non;
     const SmoothProblem::Vec ya = fixed_steps(aut, SmoothProblem::exact(0), 2.0, 40, tab);

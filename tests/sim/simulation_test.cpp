@@ -203,33 +203,39 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
 }
 
 // ROS34PW2 (sim.integrator = ros34pw2, the Rosenbrock–W method with its
-// Jacobian kept across steps) against IDA, continuous and at 20 Hz sampled
-// control: the rigid case exercises its projection onto the slip's
-// constraint (without it the paper's rigid lap ended in a step-size
-// underflow at t = 23.6 s), the soft ones the Jacobian reuse. At 20 Hz
-// and ε = 0 the hold intervals are integrated (sim.rigid_hold = integrate),
-// not taken by the exact flow, so that the W-method's resume is what is
-// checked. rtol 1e-9 and 1e-5 m of pose (RosenbrockAndIdaAgree: 1e-10 and
-// 1e-6, for the order-4 method); the check fails if the W-method's order
-// or its reuse policy is broken (a stale J at a stiff ε gives no
-// convergence).
-TEST(Simulation, RosenbrockWAndIdaAgree) {
-  for (double rate : {0.0, 20.0}) {
-    for (double eps : {0.0, 1e-6, 1e-3}) {
-      Scenario sc = base_scenario("rhombus");
-      sc.contact.eps = eps;
-      if (rate > 0) sc.controller.rate = rate;
-      sc.sim.rigid_hold = RigidHold::kIntegrate;
-      sc.sim.t_end = 40;
-      sc.sim.output_dt = 0.5;
-      sc.sim.rtol = 1e-9;
-      sc.sim.atol = 1e-11;
-      RunRecord ra;
-      ASSERT_NO_FATAL_FAILURE(expect_agrees_with_ida(
-          sc, Integrator::kRos34pw2, 1e-5,
-          "eps=" + testing::PrintToString(eps) + " rate=" + testing::PrintToString(rate), ra));
-      if (eps > 0 && rate == 0) {
-        EXPECT_LT(ra.jac_evals, ra.steps) << eps;  // J was kept
+// Jacobian kept across steps) and Rodas5P (sim.integrator = rodas5p, the
+// order-5 tableau in the RODAS4P integrator) against IDA, continuous and at
+// 20 Hz sampled control. For ROS34PW2 the rigid case exercises its
+// projection onto the slip's constraint (without it the paper's rigid lap
+// ended in a step-size underflow at t = 23.6 s), the soft ones the Jacobian
+// reuse. At 20 Hz and ε = 0 the hold intervals are integrated
+// (sim.rigid_hold = integrate), not taken by the exact flow, so that each
+// method's resume is what is checked. rtol 1e-9 and 1e-5 m of pose
+// (RosenbrockAndIdaAgree: 1e-10 and 1e-6, for the order-4 method); the
+// check fails if a method's order, its interpolant (the output rows,
+// events) or ROS34PW2's reuse policy is broken (a stale J at a stiff ε
+// gives no convergence).
+TEST(Simulation, RosenbrockWAndRodas5PAgreeWithIda) {
+  for (Integrator integ : {Integrator::kRos34pw2, Integrator::kRodas5p}) {
+    for (double rate : {0.0, 20.0}) {
+      for (double eps : {0.0, 1e-6, 1e-3}) {
+        Scenario sc = base_scenario("rhombus");
+        sc.contact.eps = eps;
+        if (rate > 0) sc.controller.rate = rate;
+        sc.sim.rigid_hold = RigidHold::kIntegrate;
+        sc.sim.t_end = 40;
+        sc.sim.output_dt = 0.5;
+        sc.sim.rtol = 1e-9;
+        sc.sim.atol = 1e-11;
+        RunRecord ra;
+        ASSERT_NO_FATAL_FAILURE(expect_agrees_with_ida(sc, integ, 1e-5,
+                                                       std::string(integrator_name(integ)) +
+                                                           " eps=" + testing::PrintToString(eps) +
+                                                           " rate=" + testing::PrintToString(rate),
+                                                       ra));
+        if (integ == Integrator::kRos34pw2 && eps > 0 && rate == 0) {
+          EXPECT_LT(ra.jac_evals, ra.steps) << eps;  // J was kept
+        }
       }
     }
   }

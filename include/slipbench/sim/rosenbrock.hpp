@@ -2,14 +2,16 @@
 // E ẏ = f(y) with a constant diagonal mass matrix E (singular E allowed:
 // index-1 DAEs).
 //
-// Method: the 6-stage, order-4 RODAS family of Hairer & Wanner ("Solving
-// ODEs II", 2nd ed., section VI.4, code RODAS) with an embedded order-3
-// solution and a continuous (dense) output; coefficient tables RODAS4
-// (Hairer & Wanner) and RODAS4P (Steinebach 1995, no order reduction on the
-// Prothero–Robinson problem and index-1 DAEs), in the transformed form
+// Method: the stiffly accurate RODAS family of Hairer & Wanner ("Solving
+// ODEs II", 2nd ed., section VI.4, code RODAS) with an embedded solution and
+// a continuous (dense) output; coefficient tables RODAS4 (Hairer & Wanner)
+// and RODAS4P (Steinebach 1995, no order reduction on the Prothero–Robinson
+// problem and index-1 DAEs), 6 stages of order 4 (embedded 3), and Rodas5P
+// (Steinebach 2023), 8 stages of order 5 (embedded 4), in the transformed
+// form
 //   (E/(hγ) − J) u_i = f(t₀ + α_i h, y + Σ_j a_ij u_j) + E Σ_j (c_ij/h) u_j
 //                      + γ_i h ∂f/∂t,
-//   y₁ = y₀ + Σ_j m_j u_j,  err = u₆,
+//   y₁ = y₀ + Σ_j m_j u_j,  err = u_s (s stages),
 // with J the exact (or finite-difference) Jacobian at (t₀, y₀), and α_i, γ_i
 // the row sums of the original form's α_ij and γ_ij (Hairer & Wanner (7.4'):
 // the non-autonomous form equals the method applied to the system with t
@@ -44,21 +46,38 @@
 
 namespace slipbench {
 
-/// Coefficients of a 6-stage RODAS-type method (transformed form).
+/// The most stages a RODAS-type tableau has here (Rodas5P).
+inline constexpr int kMaxRodasStages = 8;
+
+/// Coefficients of a stiffly accurate RODAS-type method (transformed form)
+/// with s = `stages` stages: the last stage's argument is the embedded
+/// solution and the solution adds its increment (y₁ = Y_s + u_s, err = u_s).
+/// Rows and columns past `stages` are zero and never read.
 struct RodasTableau {
   const char* name;
+  int stages;       ///< s: 6 (RODAS4, RODAS4P) or 8 (Rodas5P)
+  int order;        ///< p: the error estimate u_s is O(h^p), so h scales as err^(−1/p)
+  int dense;        ///< interpolation vectors: 2 (rd1, rd2) or 3 (rd1, rd2, rd3)
+  int dense_terms;  ///< how many u_j the interpolation vectors sum (5 or 8)
   double gamma;
-  double a[6][5];   ///< a_ij for stages 2..6 (row i uses j < i); row 5 (stage 6) = m for u₁..u₅
-  double c[6][5];   ///< c_ij
-  double h[2][5];   ///< dense output: rd1 = Σ h[0][j] u_j, rd2 = Σ h[1][j] u_j
-  double alpha[6];  ///< stage times t₀ + α_i h (row sums of the original α_ij)
-  double gam[6];    ///< γ_i, the row sums of the original γ_ij (γ₁ = γ): the ∂f/∂t terms
+  /// a_ij for stages 2..s (row i uses j < i); row s − 1 holds m for u₁..u_(s−1)
+  double a[kMaxRodasStages][kMaxRodasStages - 1];
+  double c[kMaxRodasStages][kMaxRodasStages - 1];  ///< c_ij
+  /// dense output: rd_k = Σ_j h[k][j] u_j over j < dense_terms
+  double h[3][kMaxRodasStages];
+  double alpha[kMaxRodasStages];  ///< stage times t₀ + α_i h (row sums of the original α_ij)
+  double
+      gam[kMaxRodasStages];  ///< γ_i, the row sums of the original γ_ij (γ₁ = γ): the ∂f/∂t terms
 };
 
 /// RODAS4 (Hairer & Wanner, rodas.f).
 inline const RodasTableau& rodas4_tableau() {
   static const RodasTableau t = {
       "rodas4",
+      6,
+      4,
+      2,
+      5,
       0.25,
       {{0, 0, 0, 0, 0},
        {1.544000000000000, 0, 0, 0, 0},
@@ -86,6 +105,10 @@ inline const RodasTableau& rodas4_tableau() {
 inline const RodasTableau& rodas4p_tableau() {
   static const RodasTableau t = {
       "rodas4p",
+      6,
+      4,
+      2,
+      5,
       0.25,
       {{0, 0, 0, 0, 0},
        {3.0, 0, 0, 0, 0},
@@ -105,6 +128,79 @@ inline const RodasTableau& rodas4p_tableau() {
         -1.882352941176471}},
       {0.0, 0.75, 0.21, 0.63, 1.0, 1.0},
       {0.25, -0.5, -0.023504, -0.0362, 0.0, 0.0}};
+  return t;
+}
+
+/// Rodas5P (Steinebach 2023, "Construction of Rosenbrock–Wanner method
+/// Rodas5P and numerical benchmarks within the Julia Differential Equations
+/// package", BIT 63:27; the coefficients as OrdinaryDiffEq.jl tabulates
+/// them): order 5 with an embedded order-4 solution and a fourth-order
+/// interpolant, 8 stages, stiffly accurate (the last two stages' arguments
+/// are the previous ones plus an increment: a₇ = (a₆, 1), a₈ = (a₆, 1, 1),
+/// evaluated at t₀ + h), built like RODAS4P to avoid order reduction on the
+/// Prothero–Robinson problem and index-1 DAEs.
+inline const RodasTableau& rodas5p_tableau() {
+  static const RodasTableau t = [] {
+    RodasTableau r = {"rodas5p", 8, 5, 3, 8, 0.21193756319429014, {}, {}, {}, {}, {}};
+    const double a[6][5] = {
+        {0, 0, 0, 0, 0},
+        {3.0, 0, 0, 0, 0},
+        {2.849394379747939, 0.45842242204463923, 0, 0, 0},
+        {-6.954028509809101, 2.489845061869568, -10.358996098473584, 0, 0},
+        {2.8029986275628964, 0.5072464736228206, -0.3988312541770524, -0.04721187230404641, 0},
+        {-7.502846399306121, 2.561846144803919, -11.627539656261098, -0.18268767659942256,
+         0.030198172008377946}};
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 5; ++j) r.a[i][j] = a[i][j];
+    for (int i = 6; i < 8; ++i) {
+      for (int j = 0; j < 5; ++j) r.a[i][j] = a[5][j];
+      for (int j = 5; j < i; ++j) r.a[i][j] = 1.0;
+    }
+    const double c[8][7] = {
+        {0, 0, 0, 0, 0, 0, 0},
+        {-14.155112264123755, 0, 0, 0, 0, 0, 0},
+        {-17.97296035885952, -2.859693295451294, 0, 0, 0, 0, 0},
+        {147.12150275711716, -1.41221402718213, 71.68940251302358, 0, 0, 0, 0},
+        {165.43517024871676, -0.4592823456491126, 42.90938336958603, -5.961986721573306, 0, 0, 0},
+        {24.854864614690072, -3.0009227002832186, 47.4931110020768, 5.5814197821558125,
+         -0.6610691825249471, 0, 0},
+        {30.91273214028599, -3.1208243349937974, 77.79954646070892, 34.28646028294783,
+         -19.097331116725623, -28.087943162872662, 0},
+        {37.80277123390563, -3.2571969029072276, 112.26918849496327, 66.9347231244047,
+         -40.06618937091002, -54.66780262877968, -9.48861652309627}};
+    for (int i = 0; i < 8; ++i)
+      for (int j = 0; j < 7; ++j) r.c[i][j] = c[i][j];
+    const double h[3][8] = {
+        {25.948786856663858, -2.5579724845846235, 10.433815404888879, -2.3679251022685204,
+         0.524948541321073, 1.1241088310450404, 0.4272876194431874, -0.17202221070155493},
+        {-9.91568850695171, -0.9689944594115154, 3.0438037242978453, -24.495224566215796,
+         20.176138334709044, 15.98066361424651, -6.789040303419874, -6.710236069923372},
+        {11.419903575922262, 2.8879645146136994, 72.92137995996029, 80.12511834622643,
+         -52.072871366152654, -59.78993625266729, -0.15582684282751913, 4.883087185713722}};
+    for (int k = 0; k < 3; ++k)
+      for (int j = 0; j < 8; ++j) r.h[k][j] = h[k][j];
+    const double alpha[8] = {0,
+                             0.6358126895828704,
+                             0.4095798393397535,
+                             0.9769306725060716,
+                             0.4288403609558664,
+                             1.0,
+                             1.0,
+                             1.0};
+    const double gam[8] = {0.21193756319429014,
+                           -0.42387512638858027,
+                           -0.3384627126235924,
+                           1.8046452872882734,
+                           2.325825639765069,
+                           0,
+                           0,
+                           0};
+    for (int i = 0; i < 8; ++i) {
+      r.alpha[i] = alpha[i];
+      r.gam[i] = gam[i];
+    }
+    return r;
+  }();
   return t;
 }
 
@@ -289,8 +385,9 @@ class Rosenbrock {
       } else {
         lu_.solve(f0_, u_[0]);
       }
-      // Stages 2..6.
-      for (int i = 1; i < 6; ++i) {
+      // Stages 2..s.
+      const int ns = tb.stages;
+      for (int i = 1; i < ns; ++i) {
         ytmp_ = y;
         ctmp_.setZero();
         for (int j = 0; j < i; ++j) {
@@ -303,9 +400,9 @@ class Rosenbrock {
         if (has_ft && tb.gam[i] != 0.0) ftmp_ += (h * tb.gam[i]) * ft_;
         lu_.solve(ftmp_, u_[i]);
       }
-      // Stage-6 argument (= embedded solution) + u₆ is the solution.
-      y1_ = ytmp_ + u_[5];
-      const double err = detail::error_norm(u_[5], y, y1_, opt_);
+      // Stage-s argument (= embedded solution) + u_s is the solution.
+      y1_ = ytmp_ + u_[ns - 1];
+      const double err = detail::error_norm(u_[ns - 1], y, y1_, opt_);
       if (!std::isfinite(err)) {
         ++stats_.rejected;
         h *= 0.25;
@@ -313,8 +410,9 @@ class Rosenbrock {
         last_rejected = true;
         continue;
       }
-      // Step-size factor (Hairer & Wanner, IV.8): h_new = h·clamp(0.9 err^(−1/4)).
-      double fac = 0.9 * std::pow(std::max(err, 1e-10), -0.25);
+      // Step-size factor (Hairer & Wanner, IV.8): h_new = h·clamp(0.9 err^(−1/p))
+      // (−1/4 is −0.25 exactly: RODAS4P's factors are the 6-stage code's).
+      double fac = 0.9 * std::pow(std::max(err, 1e-10), -1.0 / tb.order);
       fac = std::clamp(fac, 0.2, 6.0);
       if (err <= 1.0) {
         ++stats_.steps;
@@ -322,9 +420,9 @@ class Rosenbrock {
         h_ = h;
         t1_ = clipped ? t_limit : t + h;
         y0_ = y;
-        for (int k = 0; k < 2; ++k) {
+        for (int k = 0; k < tb.dense; ++k) {
           rd_[k].setZero();
-          for (int j = 0; j < 5; ++j) rd_[k] += tb.h[k][j] * u_[j];
+          for (int j = 0; j < tb.dense_terms; ++j) rd_[k] += tb.h[k][j] * u_[j];
         }
         if (last_rejected) fac = std::min(fac, 1.0);
         h_next_ = std::min(h * fac, opt_.h_max);
@@ -342,7 +440,8 @@ class Rosenbrock {
   double h_next() const { return h_next_; }
 
   /// Dense output on [t0, t1] of the last accepted step:
-  /// y(t0 + θh) = (1−θ) y₀ + θ (y₁ + (1−θ)(rd1 + θ rd2)).
+  /// y(t0 + θh) = (1−θ) y₀ + θ (y₁ + (1−θ)(rd1 + θ rd2)), and for Rodas5P
+  /// (1−θ) y₀ + θ (y₁ + (1−θ)(rd1 + θ (rd2 + θ rd3))).
   /// Valid for t in [t0, t1] only. Nothing is checked: at any other t the
   /// same polynomial is evaluated (θ outside [0, 1]: extrapolation, with an
   /// error growing with the distance); before the first accepted step the
@@ -352,7 +451,10 @@ class Rosenbrock {
   /// be used until the next accepted step.
   void dense(double t, Vec& out) const {
     const double th = (t - t0_) / h_;
-    out = (1.0 - th) * y0_ + th * (y1_ + (1.0 - th) * (rd_[0] + th * rd_[1]));
+    if (tab_.dense == 3)  // Rodas5P's fourth-order interpolant
+      out = (1.0 - th) * y0_ + th * (y1_ + (1.0 - th) * (rd_[0] + th * (rd_[1] + th * rd_[2])));
+    else
+      out = (1.0 - th) * y0_ + th * (y1_ + (1.0 - th) * (rd_[0] + th * rd_[1]));
   }
 
  private:
@@ -361,8 +463,8 @@ class Rosenbrock {
   IntegratorStats stats_;
   // Work arrays, members so that a step allocates nothing.
   Vec f0_, ft_, ytmp_, ftmp_, ctmp_, y0_, y1_;
-  Vec u_[6];
-  Vec rd_[2];
+  Vec u_[kMaxRodasStages];
+  Vec rd_[3];
   Mat J_, W_;
   StructuredLU<N> lu_;
   double t0_ = 0, t1_ = 0, h_ = 1, h_next_ = 0;

@@ -58,8 +58,10 @@ struct SensorSpec {
 inline constexpr std::uint64_t kSensorSalt = 0x73656e736f72ULL;
 
 /// The integrators (sim.integrator), parsed once.
-enum class Integrator { kRosenbrock, kSundials, kRos34pw2 };
-/// "rosenbrock", "sundials", "ros34pw2".
+/// kRosenbrock is RODAS4P (the default), kRodas5p the same integrator with
+/// Rodas5P's tableau (include/slipbench/sim/rosenbrock.hpp).
+enum class Integrator { kRosenbrock, kSundials, kRos34pw2, kRodas5p };
+/// "rosenbrock", "sundials", "ros34pw2", "rodas5p".
 const char* integrator_name(Integrator i);
 /// sim.jacobian: how the Rosenbrock integrator's Jacobian ∂f/∂y (and ∂f/∂t)
 /// is computed (ClosedLoop::jacobian). IDA always uses its own difference
