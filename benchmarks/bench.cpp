@@ -223,7 +223,8 @@ BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1);
 // control, docs/MODEL.md 6c) at ε = 1e-3, over a whole 100 Hz interval
 // (h = 10 ms) from the slow manifold, where it is accepted at once: the
 // least work one control interval can cost when the hold has no closed form
-// (the soft contact). 30,000 of them are the floor of a 300 s lap at 100 Hz
+// (the soft contact). 18,519 of them (BM_LapSampled's 100 Hz lap of 185 s has as
+// many intervals) are that lap's floor
 // (benchmarks/README.md, "Speed 2").
 void BM_HeldStep(benchmark::State& st) {
   Fixture f(2, 1e-3);
@@ -239,7 +240,10 @@ void BM_HeldStep(benchmark::State& st) {
   double t = 0, hs = 1e-4;
   State y0 = f.y;
   while (t < 0.5) {
-    rb.step_to(sys, t, y0, hs, 0.5);
+    if (rb.step_to(sys, t, y0, hs, 0.5) != StepStatus::kAccepted) {
+      st.SkipWithError("the warm-up under the held torque failed");
+      return;
+    }
     t = rb.t1();
     y0 = rb.y1();
     hs = rb.h_next();

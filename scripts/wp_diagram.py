@@ -2,7 +2,7 @@
 """The work-precision diagram and tables of `make bench-wp` (benchmarks/README.md,
 "Work-precision").
 
-usage: scripts/wp_diagram.py BENCH.json OUTDIR
+usage: scripts/wp_diagram.py BENCH.json OUTDIR [--reference METHOD]
 
 BENCH.json is build/slipbench_wp's Google Benchmark JSON, with or without
 --benchmark_repetitions (then each point's CPU time is the median; names
@@ -15,6 +15,8 @@ prints markdown:
     interpolated log-log along that method's line, and its ratio to ours;
   * the same ratio at our error for each of our rtol 1e-4 ... 1e-9 (the
     issue's "ahead at every tolerance").
+--reference METHOD takes another of our methods (e.g. rodas5p) as the one
+the tables compare against, in place of the first registered.
 Interpolation: along the method's points in tolerance order (loose to
 tight), the first segment between two ok points whose errors bracket the
 target; "<= t" if its loosest point is already as accurate (the time to
@@ -166,7 +168,17 @@ def commit():
 
 
 def main():
-    bench, outdir = sys.argv[1], sys.argv[2]
+    args = sys.argv[1:]
+    reference = None
+    if "--reference" in args:
+        k = args.index("--reference")
+        if k + 1 >= len(args):
+            sys.exit("wp_diagram: --reference needs a method name")
+        reference = args[k + 1]
+        del args[k:k + 2]
+    if len(args) != 2:
+        sys.exit("usage: scripts/wp_diagram.py BENCH.json OUTDIR [--reference METHOD]")
+    bench, outdir = args
     ctx, points = load(bench)
     cases = sorted({p["case"] for p in points}, key=lambda c: (c[0] != "rhombus", c[0], c[1]))
     methods = list(dict.fromkeys(p["method"] for p in points))
@@ -174,6 +186,11 @@ def main():
     if not ours:
         sys.exit("wp_diagram: no method of ours in " + bench)
     default = ours[0]
+    if reference is not None:
+        if reference not in ours:
+            sys.exit(f"wp_diagram: --reference {reference}: not one of ours in {bench} "
+                     f"({', '.join(ours)})")
+        default = reference
     paths = list(dict.fromkeys(c[0] for c in cases))
     epss = sorted({c[1] for c in cases})
 

@@ -297,7 +297,10 @@ TEST(Fault, OneInfiniteRateIsANumericalFailure) {
 // singularity, the commands there are finite (vn_c clamped, ω_c ≈ 0.016),
 // and its first stages step off it (ω ≠ 0 turns α away from −π/2), where
 // RODAS4P's and IDA's first steps underflow on the Jacobian's 1e32 entries.
-// It then runs the lap to the end.
+// It then runs the lap to the end. That it gets through is observed, not
+// derived (the start is a rounding away from the singularity); what is
+// checked is that it then moves well off it and ends ok, not that every
+// method must.
 TEST(Fault, SingularStartIsSingularCommand) {
   for (const char* integ : kIntegrators) {
     SCOPED_TRACE(integ);
@@ -308,8 +311,9 @@ TEST(Fault, SingularStartIsSingularCommand) {
       const RunRecord r = simulate(sc, &tr);
       EXPECT_EQ(r.outcome, Outcome::kOk) << r.message;
       ASSERT_GE(tr.rows.size(), 2u);
-      // α leaves the singularity: |cos α| grows by orders of magnitude in 0.1 s.
-      EXPECT_GT(std::abs(std::cos(tr.rows[1][13])), 1e6 * std::abs(std::cos(tr.rows[0][13])));
+      // α leaves the singularity: 0.1 s later it is more than 1e-4 rad off it
+      // (the yaw rate ω_c ≈ 0.016 rad/s turns it by about 1.6e-3 rad).
+      EXPECT_GT(std::abs(std::cos(tr.rows[1][13])), 1e-4);
       continue;
     }
     const RunRecord r = simulate(sc);

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <initializer_list>
 #include <vector>
 
 using namespace slipbench;
@@ -155,9 +156,11 @@ TEST(Rosenbrock, OrderOfConvergenceIsFour) {
   }
 }
 
-// Rodas5P: order 5 on the same non-stiff problem (its order conditions, which
-// a mistyped coefficient breaks: a wrong digit in any a_ij, c_ij or m_j drops
-// the fitted slope to 4 or below). Smaller steps than above: at 10–20 steps
+// Rodas5P: order 5 on the same non-stiff problem (its order conditions: a
+// misplaced or mistyped leading digit of a coefficient breaks them and drops
+// the fitted slope to 4 or below; a late digit is below what these step sizes
+// resolve, so the transcription itself was checked against the published
+// table digit by digit). Smaller steps than above: at 10–20 steps
 // the error ratios are still 2^4.1–2^4.7 (pre-asymptotic); from 40 on
 // 2^4.9–2^5.0.
 TEST(Rosenbrock, Rodas5POrderOfConvergenceIsFive) {
@@ -191,13 +194,13 @@ TEST(Rosenbrock, Rodas4PHasNoOrderReductionOnStiffProblem) {
 }
 
 // The fitted slope of the dense output's largest error inside one step of
-// size 1/n (at θ = 0.2, 0.5, 0.7), for n = 10, 20, 40, from the exact
-// solution; checks on the way that the interpolant starts and ends on the
-// step's end points.
-double dense_output_slope(const RodasTableau* tab) {
+// size 1/n (at θ = 0.2, 0.5, 0.7), for each n, from the exact solution;
+// checks on the way that the interpolant starts and ends on the step's end
+// points.
+double dense_output_slope(const RodasTableau* tab, std::initializer_list<int> ns) {
   SmoothProblem sys;
   std::vector<double> hs, errs;
-  for (int n : {10, 20, 40}) {
+  for (int n : ns) {
     Rosenbrock<4>::Options o;
     o.rtol = o.atol = 1e6;
     o.tableau = tab;
@@ -222,14 +225,15 @@ double dense_output_slope(const RodasTableau* tab) {
 
 TEST(Rosenbrock, DenseOutputIsThirdOrderAccurate) {
   // Local error of a third-order interpolant: O(h⁴).
-  EXPECT_GT(dense_output_slope(&rodas4p_tableau()), 3.6);
+  EXPECT_GT(dense_output_slope(&rodas4p_tableau(), {20, 40, 80}), 3.6);
 }
 
 // Rodas5P's interpolant is of order 4 (Steinebach 2023): inside one step its
 // error is O(h⁵). A wrong coefficient of its three vectors (h[k][j], or the
 // third vector's place in the formula) leaves it at O(h²) or worse.
 TEST(Rosenbrock, Rodas5PDenseOutputIsFourthOrderAccurate) {
-  EXPECT_GT(dense_output_slope(&rodas5p_tableau()), 4.6);
+  // Larger steps than RODAS4P's: at 80 steps its error nears rounding.
+  EXPECT_GT(dense_output_slope(&rodas5p_tableau(), {10, 20, 40}), 4.6);
 }
 
 // Test Set for IVP solvers, problem VDPOL: y(2000) = (1.706167732170469,

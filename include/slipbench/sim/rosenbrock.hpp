@@ -15,7 +15,7 @@
 // with J the exact (or finite-difference) Jacobian at (t₀, y₀), and α_i, γ_i
 // the row sums of the original form's α_ij and γ_ij (Hairer & Wanner (7.4'):
 // the non-autonomous form equals the method applied to the system with t
-// appended as a state). Both methods are
+// appended as a state). All three methods are
 // L-stable and stiffly accurate, so the fast slip of the plant (eigenvalues
 // ∝ −1/ε) is damped in one step whatever ε ≥ 0, and the cost does not grow
 // as ε → 0.
@@ -321,7 +321,7 @@ double initial_step(Sys& sys, const Vec& y, double span, double t, const Opts& o
 /// The integrator. Not thread-safe (its work arrays are members): one per
 /// run. It keeps no reference to the system, which every call takes, but
 /// keeps a reference to its tableau (Options::tableau), which must outlive
-/// it; rodas4_tableau() and rodas4p_tableau() are static. Times in s.
+/// it; rodas4_tableau(), rodas4p_tableau() and rodas5p_tableau() are static. Times in s.
 template <int N>
 class Rosenbrock {
  public:

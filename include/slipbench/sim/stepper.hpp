@@ -1,7 +1,8 @@
 // The integrator interface the simulation driver uses: one accepted step at
 // a time, with dense output over it, and a restart after a discontinuity.
 // Four implementations: RosenbrockStepper (the default, sim.integrator =
-// rosenbrock), RosenbrockWStepper (sim.integrator = ros34pw2), IdaStepper
+// rosenbrock, RODAS4P; with Rodas5P's tableau sim.integrator = rodas5p),
+// RosenbrockWStepper (sim.integrator = ros34pw2), IdaStepper
 // (SUNDIALS IDA on the residual E ẏ − f(y), sim.integrator = sundials), the
 // independent cross-check (docs/MODEL.md 6a.3), and the rigid hold
 // interval's exact flow (include/slipbench/sim/rigid_hold.hpp, docs/MODEL.md
