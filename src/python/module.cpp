@@ -668,9 +668,7 @@ void bind_tables(py::module_& m) {
   });
   m.def("integrator_names", [] {
     std::vector<std::string> v;
-    for (Integrator k : {Integrator::kRosenbrock, Integrator::kRodas5p, Integrator::kRos34pw2,
-                         Integrator::kSundials})
-      v.push_back(integrator_name(k));
+    for (Integrator k : kIntegrators) v.push_back(integrator_name(k));
     return v;
   });
   m.def("trajectory_columns", [] {

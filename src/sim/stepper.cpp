@@ -64,12 +64,13 @@ class RosenbrockFamilyStepper : public Stepper {
 };
 
 /// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp); with
-/// `tableau` = Rodas5P, sim.integrator = rodas5p (the same policies).
+/// kind = kRodas5p, Rodas5P's tableau (sim.integrator = rodas5p, the same
+/// policies).
 class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
  public:
   RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o,
-                    const RodasTableau& tableau = rodas4p_tableau())
-      : RosenbrockFamilyStepper(sys, o, with_tableau(tableau)), name_(tableau.name) {}
+                    Integrator kind = Integrator::kRosenbrock)
+      : RosenbrockFamilyStepper(sys, o, with_tableau(kind)), kind_(kind) {}
   bool starts_from_prepared() const override {
     return sys_.jacobian_method() == JacobianKind::kExact;
   }
@@ -105,16 +106,15 @@ class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
     return st;
   }
 
-  /// "rosenbrock" for the default RODAS4P, else the tableau's name.
-  std::string name() const override { return name_ == "rodas4p" ? "rosenbrock" : name_; }
+  std::string name() const override { return integrator_name(kind_); }
 
  private:
-  static Rosenbrock<10>::Options with_tableau(const RodasTableau& t) {
+  static Rosenbrock<10>::Options with_tableau(Integrator kind) {
     Rosenbrock<10>::Options r;
-    r.tableau = &t;
+    r.tableau = kind == Integrator::kRodas5p ? &rodas5p_tableau() : &rodas4p_tableau();
     return r;
   }
-  std::string name_;
+  Integrator kind_;
   double h_resume_ = 0;  ///< first step size after the next resume (0: none yet)
   bool first_after_resume_ = false;
 };
@@ -169,9 +169,7 @@ class RosenbrockWStepper final : public RosenbrockFamilyStepper<RosenbrockW<10>>
 std::unique_ptr<Stepper> make_stepper(Integrator kind, ClosedLoop& sys, const StepperOptions& opt) {
   if (kind == Integrator::kSundials) return make_ida_stepper(sys, opt);
   if (kind == Integrator::kRos34pw2) return std::make_unique<RosenbrockWStepper>(sys, opt);
-  if (kind == Integrator::kRodas5p)
-    return std::make_unique<RosenbrockStepper>(sys, opt, rodas5p_tableau());
-  return std::make_unique<RosenbrockStepper>(sys, opt);
+  return std::make_unique<RosenbrockStepper>(sys, opt, kind);
 }
 
 }  // namespace slipbench

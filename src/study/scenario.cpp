@@ -274,10 +274,9 @@ const std::vector<KeyDef>& defs() {
          nullptr,
          nullptr,
          [](Scenario& s, const std::string& t) {
-           s.sim.integrator = t == "sundials"   ? Integrator::kSundials
-                              : t == "ros34pw2" ? Integrator::kRos34pw2
-                              : t == "rodas5p"  ? Integrator::kRodas5p
-                                                : Integrator::kRosenbrock;
+           // t is one of the allowed words (checked before), each an integrator's name.
+           for (Integrator k : kIntegrators)
+             if (t == integrator_name(k)) s.sim.integrator = k;
          },
          [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(

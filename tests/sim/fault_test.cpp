@@ -23,7 +23,13 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-const char* const kIntegrators[] = {"rosenbrock", "rodas5p", "ros34pw2", "sundials"};
+// Every integrator by name (scenario.hpp's kIntegrators): a new one is
+// fault-tested without a line here.
+const std::vector<const char*> kIntegratorNames = [] {
+  std::vector<const char*> v;
+  for (Integrator k : kIntegrators) v.push_back(integrator_name(k));
+  return v;
+}();
 
 // Work (accepted + rejected steps) below which a run counts as ending
 // quickly. Every case here needs well under 5000; an integrator creeping
@@ -84,7 +90,7 @@ RhsFault fault_beyond_x1(void (*corrupt)(State&)) {
 // left_tube at the first accepted step; d_max is the starting offset (the
 // law then steers toward the line).
 TEST(Fault, StartOutsideTheTubeIsLeftTubeAtTheFirstStep) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make(
         {{"path.kind", "line"}, {"initial.d0", "0.6"}, {"sim.d_limit", "0.5"}, {"sim.t_end", "60"}},
@@ -102,7 +108,7 @@ TEST(Fault, StartOutsideTheTubeIsLeftTubeAtTheFirstStep) {
 // then at the vertex α jumps, v_c saturates, nothing corrects v − v_c and the
 // robot drives off until |d| ≥ sim.d_limit = 5 m.
 TEST(Fault, SharpCornerWithoutVelocityFeedbackLeavesTheTube) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make({{"path.kind", "rhombus"},
                               {"controller.kv", "0"},
@@ -129,7 +135,7 @@ TEST(Fault, SharpCornerWithoutVelocityFeedbackLeavesTheTube) {
 // (rigid, v(0) = v_c(0)) in [v*, 5v*] (c ≥ 1 outside the circle, saturation),
 // plus at most one step h_max = 0.25 m / v* past the crossing.
 TEST(Fault, OmegaSaturatedForeverLeavesTheTube) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make({{"path.kind", "circle"},
                               {"controller.v_star", "0.05"},
@@ -156,7 +162,7 @@ TEST(Fault, OmegaSaturatedForeverLeavesTheTube) {
 // 0.25 m / v* = 5 s) overshot the exit and the integrators disagreed by it.
 TEST(Fault, TubeExitIsLocatedWhateverTheSteps) {
   std::vector<double> t_exit;
-  for (const char* integ : kIntegrators)
+  for (const char* integ : kIntegratorNames)
     for (const char* rtol : {"1e-6", "1e-9"}) {
       SCOPED_TRACE(std::string(integ) + " rtol " + rtol);
       const Scenario sc = make({{"path.kind", "circle"},
@@ -180,7 +186,7 @@ TEST(Fault, TubeExitIsLocatedWhateverTheSteps) {
 // still tracking: a user expects ok, with sat_fraction = 1 saying the law
 // never ran unclamped and speed_err_ult = v* − vn_max.
 TEST(Fault, SpeedSaturatedForeverIsOkWithFullSaturation) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make({{"path.kind", "circle"},
                               {"controller.v_star", "0.05"},
@@ -202,7 +208,7 @@ TEST(Fault, SpeedSaturatedForeverIsOkWithFullSaturation) {
 // rejected), IDA accepted steps (one per call). t_reached ≤ 5 h_max = 25 s is
 // before the ultimate window (300 s).
 TEST(Fault, StepLimit) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make({{"path.kind", "circle"},
                               {"controller.v_star", "0.05"},
@@ -228,7 +234,7 @@ TEST(Fault, StepLimit) {
 // agree; the default study has 15 such runs). The robot is still on the path
 // (d_max = d0 = 0.05 m at t = 0) when it diverges.
 TEST(Fault, SoftContactAtASharpVertexDiverges) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make({{"path.kind", "rhombus"},
                               {"contact.eps", "1e-2"},
@@ -255,7 +261,7 @@ TEST(Fault, NonFinitePlantIsNonFinite) {
       [](State& f) { f.setConstant(kNaN); }, [](State& f) { f.setConstant(kInf); },
       [](State& f) { f[kMu1] = kNaN; },  // the slip rows only (algebraic at ε = 0)
   };
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     for (size_t c = 0; c < std::size(corruptions); ++c) {
       SCOPED_TRACE(std::string(integ) + " corruption " + std::to_string(c));
       const Scenario sc = make(kLineKeys, integ);
@@ -276,7 +282,7 @@ TEST(Fault, NonFinitePlantIsNonFinite) {
 // non-finite) or integrator_failure (Rosenbrock: with an infinite Jacobian
 // entry the trial steps stay finite but inaccurate down to h_min).
 TEST(Fault, OneInfiniteRateIsANumericalFailure) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc = make(kLineKeys, integ);
     const RunRecord r = simulate(sc, nullptr, fault_beyond_x1([](State& f) { f[kVn] = kInf; }));
@@ -302,7 +308,7 @@ TEST(Fault, OneInfiniteRateIsANumericalFailure) {
 // checked is that it then moves well off it and ends ok, not that every
 // method must.
 TEST(Fault, SingularStartIsSingularCommand) {
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     SCOPED_TRACE(integ);
     const Scenario sc =
         make({{"path.kind", "circle"}, {"initial.alpha0", "-1.5707963267948966"}}, integ);
@@ -351,7 +357,7 @@ TEST(Fault, EveryFaultEndsQuickly) {
       {{"path.kind", "circle"}, {"initial.alpha0", "-1.5707963267948966"}},
       {{"path.kind", "circle"}, {"initial.alpha0", "1.57"}, {"sim.t_end", "600"}},
   };
-  for (const char* integ : kIntegrators) {
+  for (const char* integ : kIntegratorNames) {
     for (size_t i = 0; i < std::size(cases); ++i) {
       const Scenario sc = make(cases[i], integ);
       const RunRecord r = simulate(sc);

@@ -61,6 +61,9 @@ inline constexpr std::uint64_t kSensorSalt = 0x73656e736f72ULL;
 /// kRosenbrock is RODAS4P (the default), kRodas5p the same integrator with
 /// Rodas5P's tableau (include/slipbench/sim/rosenbrock.hpp).
 enum class Integrator { kRosenbrock, kSundials, kRos34pw2, kRodas5p };
+/// Every integrator, in the order sim.integrator's allowed values list them.
+inline constexpr Integrator kIntegrators[] = {Integrator::kRosenbrock, Integrator::kRodas5p,
+                                              Integrator::kRos34pw2, Integrator::kSundials};
 /// "rosenbrock", "sundials", "ros34pw2", "rodas5p".
 const char* integrator_name(Integrator i);
 /// sim.jacobian: how the Rosenbrock integrator's Jacobian ∂f/∂y (and ∂f/∂t)
