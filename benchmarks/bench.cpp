@@ -191,13 +191,17 @@ void BM_ClosedLoopJacobian(benchmark::State& st) {
 }
 BENCHMARK(BM_ClosedLoopJacobian)->Arg(0)->Arg(1);
 
+// Arg 0: RODAS4P with forward differences, 1: RODAS4P exact, 2: Rodas5P
+// exact (the default since 0.11: 8 stages where RODAS4P has 6, so a step
+// costs more and a lap takes fewer; BM_Lap/3 against BM_Lap/2 is the net).
 void BM_RosenbrockStep(benchmark::State& st) {
   Fixture f(2);
   ClosedLoop sys(f.plant, f.ctl, f.path);
   sys.set_jacobian_method(jac_method(st.range(0)));
-  st.SetLabel(st.range(0) == 0 ? "fd" : "exact");
+  st.SetLabel(st.range(0) == 0 ? "fd" : st.range(0) == 1 ? "exact" : "rodas5p exact");
   sys.set_branch(f.pr.branch, f.pr.s);
   Rosenbrock<10>::Options o;
+  if (st.range(0) == 2) o.tableau = &rodas5p_tableau();
   Rosenbrock<10> rb(o);
   // Start on the slow manifold with the step size the controller settles to.
   State y0 = sys.consistent(0.0, f.y);
@@ -217,7 +221,7 @@ void BM_RosenbrockStep(benchmark::State& st) {
       static_cast<double>(rb.stats().rejected - rej0) / std::max(1L, rb.stats().steps - n0);
   st.counters["h"] = h;
 }
-BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1);
+BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1)->Arg(2);
 
 // One RODAS4P step of the plant alone under a held torque (sampled-data
 // control, docs/MODEL.md 6c) at ε = 1e-3, over a whole 100 Hz interval
@@ -311,15 +315,17 @@ void time_lap(benchmark::State& st, const Scenario& sc, bool show_rtol) {
   st.SetLabel(label);
 }
 
-// Integrator 0: Rosenbrock with sim.jacobian = fd (the default before 0.4),
-// 1: IDA, 2: Rosenbrock with sim.jacobian = exact (the default).
+// Integrator 0: RODAS4P with sim.jacobian = fd (the default before 0.4),
+// 1: IDA, 2: RODAS4P with sim.jacobian = exact (the default before 0.11),
+// 3: Rodas5P with the exact Jacobian (the default since 0.11).
 void BM_Lap(benchmark::State& st) {
-  Scenario sc = lap_scenario(kEps[st.range(1)], st.range(0) == 1 ? "sundials" : "rosenbrock");
-  if (st.range(0) != 1) apply_key(sc, "sim.jacobian", st.range(0) == 2 ? "exact" : "fd");
+  const char* integ = st.range(0) == 1 ? "sundials" : st.range(0) == 3 ? "rodas5p" : "rosenbrock";
+  Scenario sc = lap_scenario(kEps[st.range(1)], integ);
+  if (st.range(0) != 1) apply_key(sc, "sim.jacobian", st.range(0) == 0 ? "fd" : "exact");
   time_lap(st, sc, false);
 }
 BENCHMARK(BM_Lap)
-    ->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4, 5, 6}})
+    ->ArgsProduct({{0, 1, 2, 3}, {0, 1, 2, 3, 4, 5, 6}})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.2);
 
@@ -369,9 +375,10 @@ BENCHMARK(BM_LapTight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->MinTime
 const double kRates[] = {0, 20, 100};
 void BM_LapSampled(benchmark::State& st) {
   const double eps = st.range(1) == 0 ? 0.0 : 1e-3;
-  // METHOD 2: RODAS4P on the hold intervals too (sim.rigid_hold =
-  // integrate; 0 and 1 take the exact flow at ε = 0, docs/MODEL.md 6a.4).
-  const char* integ = st.range(2) == 1 ? "ros34pw2" : "rosenbrock";
+  // METHOD 0: RODAS4P, 1: ROS34PW2, 3: Rodas5P (the default since 0.11),
+  // each with the exact flow on a hold interval at ε = 0 (docs/MODEL.md
+  // 6a.4); 2: RODAS4P on the hold intervals too (sim.rigid_hold = integrate).
+  const char* integ = st.range(2) == 1 ? "ros34pw2" : st.range(2) == 3 ? "rodas5p" : "rosenbrock";
   Scenario sc = lap_scenario(eps, integ);
   if (st.range(2) == 2) apply_key(sc, "sim.rigid_hold", "integrate");
   const double f = kRates[st.range(0)];
@@ -392,7 +399,7 @@ void BM_LapSampled(benchmark::State& st) {
   st.SetLabel(label);
 }
 BENCHMARK(BM_LapSampled)
-    ->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 1}})
+    ->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 1, 3}})
     ->Args({1, 0, 2})
     ->Args({2, 0, 2})
     ->Unit(benchmark::kMillisecond)

@@ -53,9 +53,10 @@ using namespace slipbench;
 namespace {
 
 // Our methods, as sim.integrator values; the first is the default method
-// the table compares against. A value this build does not know is skipped
+// (Rodas5P since 0.11; RODAS4P, "rosenbrock", before) the table compares
+// against. A value this build does not know is skipped
 // (with a note on stderr), so a new method is one line here.
-const char* const kOurs[] = {"rosenbrock", "rodas5p", "ros34pw2"};
+const char* const kOurs[] = {"rodas5p", "rosenbrock", "ros34pw2"};
 
 const double kRtols[] = {1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10};
 const double kEps[] = {0.0, 1e-6, 1e-3};

@@ -29,26 +29,31 @@ if jf and jx:
     print(f"- closed-loop Jacobian: fd {unit_ns(jf):.0f} ns, exact {unit_ns(jx):.0f} ns "
           f"(target <= 600 ns): {'holds' if unit_ns(jx) <= 600 else 'MISSED'}")
 sf, sx = rows.get("BM_RosenbrockStep/0"), rows.get("BM_RosenbrockStep/1")
+s5 = rows.get("BM_RosenbrockStep/2")
 if sf and sx:
-    print(f"- one Rosenbrock step: fd {unit_ns(sf):.0f} ns, exact {unit_ns(sx):.0f} ns "
-          f"(target <= 2500 ns): {'holds' if unit_ns(sx) <= 2500 else 'MISSED'}")
+    print(f"- one Rosenbrock step (RODAS4P): fd {unit_ns(sf):.0f} ns, exact {unit_ns(sx):.0f} ns "
+          f"(target <= 2500 ns): {'holds' if unit_ns(sx) <= 2500 else 'MISSED'}"
+          + (f"; Rodas5P exact {unit_ns(s5):.0f} ns (8 stages against 6)" if s5 else ""))
 tt = [rows.get(f"BM_LapTight/{i}/min_time:0.200") for i in range(3)]
 if all(tt):
     print(f"- rtol 1e-9 lap (eps 1e-6): IDA / rosenbrock-fd {unit_ns(tt[1]) / unit_ns(tt[0]):.2f}, "
           f"IDA / rosenbrock-exact {unit_ns(tt[1]) / unit_ns(tt[2]):.2f} (target >= 1: not slower than IDA)")
 # BM_LapSampled/RATE/EPS/METHOD: METHOD 0 = rosenbrock (RODAS4P), 1 = ros34pw2,
-# both with the rigid hold's exact flow at eps 0 (docs/MODEL.md 6a.4); 2 =
-# rosenbrock with sim.rigid_hold = integrate (eps 0 only). The ratio is
-# against the default integrator's continuous lap.
+# 3 = rodas5p (the default since 0.11), each with the rigid hold's exact flow
+# at eps 0 (docs/MODEL.md 6a.4); 2 = rosenbrock with sim.rigid_hold =
+# integrate (eps 0 only). The ratio is against the continuous lap of the
+# same integrator (RODAS4P's for 1 and 2, as before 0.11).
 sl = {(r, e, m): rows.get(f"BM_LapSampled/{r}/{e}/{m}/min_time:0.200")
-      for r in range(3) for e in range(2) for m in range(3)}
+      for r in range(3) for e in range(2) for m in range(4)}
 for e, name in ((0, "rigid"), (1, "eps 1e-3")):
-    for m, method in ((0, "rosenbrock"), (1, "ros34pw2"), (2, "rosenbrock, integrate")):
+    for m, method in ((3, "rodas5p"), (0, "rosenbrock"), (1, "ros34pw2"),
+                      (2, "rosenbrock, integrate")):
         if e == 1 and m == 2:
             continue
-        if sl[(0, e, 0)] and sl[(2, e, m)]:
-            r = unit_ns(sl[(2, e, m)]) / unit_ns(sl[(0, e, 0)])
-            r20 = (unit_ns(sl[(1, e, m)]) / unit_ns(sl[(0, e, 0)]) if sl[(1, e, m)]
+        base = sl[(0, e, 3 if m == 3 else 0)]
+        if base and sl[(2, e, m)]:
+            r = unit_ns(sl[(2, e, m)]) / unit_ns(base)
+            r20 = (unit_ns(sl[(1, e, m)]) / unit_ns(base) if sl[(1, e, m)]
                    else float("nan"))
             print(f"- sampled-data lap ({name}, {method}): 100 Hz / continuous {r:.2f} "
                   f"(20 Hz: {r20:.2f}; target <= 3): {'holds' if r <= 3 else 'MISSED'}")
@@ -70,7 +75,7 @@ if rig:
     for e, name in ((6, "1e-2"), (1, "1e-16")):
         r = unit_ns(lap(0, e)) / unit_ns(rig)
         print(f"- lap at eps={name} / rigid lap (rosenbrock fd): {r:.2f} (target <= 3): {'holds' if r <= 3 else 'MISSED'}")
-    fails = sum(lap(i, e)["failed"] for i in (0, 1, 2) for e in range(7) if lap(i, e))
+    fails = sum(lap(i, e)["failed"] for i in (0, 1, 2, 3) for e in range(7) if lap(i, e))
     print(f"- failed laps over eps in [0, 1e-2], all integrators: {int(fails)} (target 0)")
     if lap(2, 0):
         ex = [unit_ns(lap(1, e)) / unit_ns(lap(2, e)) for e in range(7)]
@@ -88,7 +93,7 @@ if rig:
 # Equal accuracy: IDA's time interpolated (log-log in error) at Rosenbrock's
 # default-tolerance final-pose error, from the BM_LapIdaTol sweep.
 import math
-for e, (li, tag) in [(e, m) for m in ((0, "fd"), (2, "exact")) for e in (0, 4, 5)]:
+for e, (li, tag) in [(e, m) for m in ((0, "fd"), (2, "exact"), (3, "rodas5p")) for e in (0, 4, 5)]:
     rb = lap(li, e)
     pts = sorted((b["pose_err"], unit_ns(b)) for n, b in rows.items()
                  if n.startswith("BM_LapIdaTol/") and n.split("/")[2] == str(e))

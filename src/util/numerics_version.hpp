@@ -16,7 +16,9 @@
 // of sampled-data control (sim.rigid_hold, docs/MODEL.md 6a.4), 0.9.0
 // rounds the law's tan α, the Jacobian's jets and the velocity term
 // differently (issue 26: rounding only, outcomes unchanged on the default
-// study).
+// study), 0.11.0 made Rodas5P the default integrator (sim.integrator =
+// rodas5p; docs/MODEL.md 6a.3; issue 26: outcomes unchanged on the default
+// study, metrics within the tolerance but for one ill-conditioned run).
 #pragma once
 
 #include <array>
@@ -25,8 +27,8 @@
 
 namespace slipbench {
 
-inline constexpr std::array<const char*, 4> kNumericsEpochStarts = {"0.4.0", "0.7.0", "0.8.0",
-                                                                    "0.9.0"};
+inline constexpr std::array<const char*, 5> kNumericsEpochStarts = {"0.4.0", "0.7.0", "0.8.0",
+                                                                    "0.9.0", "0.11.0"};
 
 /// "major.minor.patch" as one comparable number; -1 if unreadable (a file
 /// without a version attribute: older than any epoch start).

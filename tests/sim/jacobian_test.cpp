@@ -257,7 +257,8 @@ TEST(Jacobian, ForwardDifferencesAreOnlyApproximate) {
 namespace {
 // One lap of the paper rhombus with 0.25 m fillets (studies/paper_rhombus.ini
 // with the speed issue's case), at tolerance rtol, atol = rtol/100.
-RunRecord rhombus_lap(double eps, double rtol, const char* jacobian) {
+RunRecord rhombus_lap(double eps, double rtol, const char* jacobian,
+                      const char* integrator = "rosenbrock") {
   Scenario sc;
   for (const auto& [k, v] :
        std::vector<std::pair<std::string, std::string>>{{"path.kind", "rhombus"},
@@ -269,7 +270,8 @@ RunRecord rhombus_lap(double eps, double rtol, const char* jacobian) {
                                                         {"controller.v_star", "0.0702"},
                                                         {"sim.laps", "1"},
                                                         {"sim.output_dt", "0.5"},
-                                                        {"sim.jacobian", jacobian}})
+                                                        {"sim.jacobian", jacobian},
+                                                        {"sim.integrator", integrator}})
     apply_key(sc, k, v);
   sc.contact.eps = eps;
   sc.sim.rtol = rtol;
@@ -287,21 +289,33 @@ RunRecord rhombus_lap(double eps, double rtol, const char* jacobian) {
 // With forward differences the count grows 5-9 times per decade below
 // rtol 1e-9 (the Jacobian's 1e-8 relative error), which the last check
 // shows, so the bounds can fail.
+// Rodas5P (the default since 0.11) is held to the same order-4 bound at
+// ε = 0 (an index-1 DAE, for which it satisfies the order conditions at
+// least to RODAS4P's order; measured 1.71-1.73 per decade, order 4.2). For
+// ε > 0 its stiff order reduction is stronger than RODAS4P's (measured
+// 1.89-2.28 per decade, order 2.8-3.6), so it is held only to order 2
+// (10^(1/2) with 5 % slack), still below the 5-9 times of the
+// finite-difference breakdown.
 TEST(Jacobian, StepCountsFollowTheOrderDownToRtol1e11) {
-  for (double eps : {0.0, 1e-6, 1e-3}) {
-    long prev = 0;
-    for (double rtol : {1e-8, 1e-9, 1e-10, 1e-11}) {
-      const RunRecord r = rhombus_lap(eps, rtol, "exact");
-      ASSERT_EQ(r.outcome, Outcome::kOk) << "eps=" << eps << " rtol=" << rtol;
-      EXPECT_LT(r.rejected_steps, 0.03 * r.steps) << "eps=" << eps << " rtol=" << rtol;
-      if (prev > 0) {
-        const double ratio = static_cast<double>(r.steps) / prev;
-        std::printf("[ eps=%g rtol=%g: %ld steps, %.3f x the previous decade ]\n", eps, rtol,
-                    r.steps, ratio);
-        const double bound = eps == 0.0 ? 1.05 * std::pow(10.0, 0.25) : 1.05 * std::cbrt(10.0);
-        EXPECT_LT(ratio, bound) << "eps=" << eps << " rtol=" << rtol;
+  for (const char* integ : {"rosenbrock", "rodas5p"}) {
+    const bool rodas5p = std::string(integ) == "rodas5p";
+    for (double eps : {0.0, 1e-6, 1e-3}) {
+      long prev = 0;
+      for (double rtol : {1e-8, 1e-9, 1e-10, 1e-11}) {
+        const RunRecord r = rhombus_lap(eps, rtol, "exact", integ);
+        ASSERT_EQ(r.outcome, Outcome::kOk) << integ << " eps=" << eps << " rtol=" << rtol;
+        EXPECT_LT(r.rejected_steps, 0.03 * r.steps) << integ << " eps=" << eps << " rtol=" << rtol;
+        if (prev > 0) {
+          const double ratio = static_cast<double>(r.steps) / prev;
+          std::printf("[ %s eps=%g rtol=%g: %ld steps, %.3f x the previous decade ]\n", integ, eps,
+                      rtol, r.steps, ratio);
+          const double bound = eps == 0.0 ? 1.05 * std::pow(10.0, 0.25)
+                               : rodas5p  ? 1.05 * std::sqrt(10.0)
+                                          : 1.05 * std::cbrt(10.0);
+          EXPECT_LT(ratio, bound) << integ << " eps=" << eps << " rtol=" << rtol;
+        }
+        prev = r.steps;
       }
-      prev = r.steps;
     }
   }
   const RunRecord a = rhombus_lap(1e-6, 1e-10, "fd");
@@ -415,50 +429,54 @@ class Unprepared final : public Stepper {
 // (fillet tangent points), saturation switches, a spline's cubic feet and a
 // moving reference.
 TEST(Jacobian, PreparedStepStartsChangeNoBitOfARun) {
-  const StepperFactory unprepared = [](ClosedLoop& sys, const StepperOptions& o) {
-    return std::unique_ptr<Stepper>(new Unprepared(make_stepper(Integrator::kRosenbrock, sys, o)));
-  };
-  const std::vector<std::vector<std::pair<std::string, std::string>>> runs = {
-      {{"path.kind", "rhombus"},
-       {"path.fillet", "0.25"},
-       {"controller.v_star", "0.0936"},
-       {"controller.kv", "1"},
-       {"sim.t_end", "60"}},
-      {{"path.kind", "rhombus"},
-       {"path.fillet", "0.25"},
-       {"controller.v_star", "0.0936"},
-       {"controller.kv", "1"},
-       {"contact.eps", "1e-3"},
-       {"controller.omega_max", "0.05"},
-       {"sim.t_end", "60"}},
-      {{"path.kind", "spline"},
-       {"path.waypoints", "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6"},
-       {"contact.eps", "1e-6"},
-       {"sim.t_end", "40"}},
-      {{"controller.law", "kanayama"},
-       {"path.kind", "circle"},
-       {"contact.eps", "1e-4"},
-       {"initial.d0", "0.2"},
-       {"sim.t_end", "30"}},
-  };
-  for (const auto& keys : runs) {
-    Scenario sc;
-    for (const auto& [k, v] : keys) apply_key(sc, k, v);
-    finalize_scenario(sc);
-    Trajectory a, b;
-    const RunRecord ra = simulate(sc, &a);
-    const RunRecord rb = simulate(sc, &b, unprepared);
-    const std::string name = keys[0].second + " " + keys[1].second;
-    ASSERT_EQ(ra.outcome, rb.outcome) << name;
-    EXPECT_EQ(ra.steps, rb.steps) << name;
-    EXPECT_EQ(ra.rhs_evals, rb.rhs_evals) << name;
-    EXPECT_EQ(ra.branch_switches, rb.branch_switches) << name;
-    ASSERT_EQ(a.rows.size(), b.rows.size()) << name;
-    bool same = true;
-    for (std::size_t i = 0; i < a.rows.size(); ++i)
-      same = same && std::memcmp(a.rows[i].data(), b.rows[i].data(), sizeof a.rows[i]) == 0;
-    EXPECT_TRUE(same) << name;
-    std::printf("[ %s: %ld steps, %ld branch switches, sat_fraction %.3f ]\n", name.c_str(),
-                ra.steps, ra.branch_switches, ra.sat_fraction);
+  for (Integrator integ : {Integrator::kRosenbrock, Integrator::kRodas5p}) {
+    const StepperFactory unprepared = [integ](ClosedLoop& sys, const StepperOptions& o) {
+      return std::unique_ptr<Stepper>(new Unprepared(make_stepper(integ, sys, o)));
+    };
+    const std::vector<std::vector<std::pair<std::string, std::string>>> runs = {
+        {{"path.kind", "rhombus"},
+         {"path.fillet", "0.25"},
+         {"controller.v_star", "0.0936"},
+         {"controller.kv", "1"},
+         {"sim.t_end", "60"}},
+        {{"path.kind", "rhombus"},
+         {"path.fillet", "0.25"},
+         {"controller.v_star", "0.0936"},
+         {"controller.kv", "1"},
+         {"contact.eps", "1e-3"},
+         {"controller.omega_max", "0.05"},
+         {"sim.t_end", "60"}},
+        {{"path.kind", "spline"},
+         {"path.waypoints", "2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6"},
+         {"contact.eps", "1e-6"},
+         {"sim.t_end", "40"}},
+        {{"controller.law", "kanayama"},
+         {"path.kind", "circle"},
+         {"contact.eps", "1e-4"},
+         {"initial.d0", "0.2"},
+         {"sim.t_end", "30"}},
+    };
+    for (const auto& keys : runs) {
+      Scenario sc;
+      for (const auto& [k, v] : keys) apply_key(sc, k, v);
+      sc.sim.integrator = integ;
+      finalize_scenario(sc);
+      Trajectory a, b;
+      const RunRecord ra = simulate(sc, &a);
+      const RunRecord rb = simulate(sc, &b, unprepared);
+      const std::string name =
+          std::string(integrator_name(integ)) + " " + keys[0].second + " " + keys[1].second;
+      ASSERT_EQ(ra.outcome, rb.outcome) << name;
+      EXPECT_EQ(ra.steps, rb.steps) << name;
+      EXPECT_EQ(ra.rhs_evals, rb.rhs_evals) << name;
+      EXPECT_EQ(ra.branch_switches, rb.branch_switches) << name;
+      ASSERT_EQ(a.rows.size(), b.rows.size()) << name;
+      bool same = true;
+      for (std::size_t i = 0; i < a.rows.size(); ++i)
+        same = same && std::memcmp(a.rows[i].data(), b.rows[i].data(), sizeof a.rows[i]) == 0;
+      EXPECT_TRUE(same) << name;
+      std::printf("[ %s: %ld steps, %ld branch switches, sat_fraction %.3f ]\n", name.c_str(),
+                  ra.steps, ra.branch_switches, ra.sat_fraction);
+    }
   }
 }

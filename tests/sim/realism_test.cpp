@@ -108,6 +108,10 @@ std::vector<std::pair<std::string, std::string>> with(
 // bit for bit, samson's differs in e3 (2.6e-23) and V only (the paper's
 // errors, which kinematic_law gives for every law), IDA's circle by at most
 // 1.5e-14 (u1) and 1.8e-15 in the state; both hashes re-recorded.
+// In 0.11 Rodas5P became the default: the three RODAS4P hashes are kept
+// (their cases now name sim.integrator = rosenbrock) and "default" is
+// Rodas5P's, recorded then: against RODAS4P's default trajectory it differs
+// by at most 3.9e-14 (φ2) and 9.8e-15 in the pose, outcomes equal.
 TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -119,15 +123,17 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
     std::uint64_t hash;
   };
   const std::vector<Golden> golden = {
-      {"default", {}, 601, 0x80ede3b82de9c07fULL},
+      {"default_rodas4p", {"sim.integrator=rosenbrock"}, 601, 0x80ede3b82de9c07fULL},
+      {"default", {}, 601, 0x4a099dd5d770e3ddULL},
       {"kanayama_fillet_soft",
-       {"controller.law=kanayama", "path.fillet=0.5", "contact.eps=1e-4", "sim.t_end=30"},
+       {"controller.law=kanayama", "path.fillet=0.5", "contact.eps=1e-4", "sim.t_end=30",
+        "sim.integrator=rosenbrock"},
        301,
        0x18e2575177d8ca48ULL},
       {"samson_spline_fd",
        {"controller.law=samson", "path.kind=spline",
         "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3; 1.9 -1.6",
-        "contact.eps=1e-6", "sim.jacobian=fd", "sim.t_end=30"},
+        "contact.eps=1e-6", "sim.jacobian=fd", "sim.t_end=30", "sim.integrator=rosenbrock"},
        301,
        0x686e3c54b0609835ULL},
       {"pena_circle_ida",

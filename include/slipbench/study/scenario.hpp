@@ -58,8 +58,9 @@ struct SensorSpec {
 inline constexpr std::uint64_t kSensorSalt = 0x73656e736f72ULL;
 
 /// The integrators (sim.integrator), parsed once.
-/// kRosenbrock is RODAS4P (the default), kRodas5p the same integrator with
-/// Rodas5P's tableau (include/slipbench/sim/rosenbrock.hpp).
+/// kRodas5p (the default since 0.11) is the RODAS4P integrator with Rodas5P's
+/// tableau, kRosenbrock RODAS4P itself (the default before 0.11; its name
+/// is the specification's), include/slipbench/sim/rosenbrock.hpp.
 enum class Integrator { kRosenbrock, kSundials, kRos34pw2, kRodas5p };
 /// Every integrator, in the order sim.integrator's allowed values list them.
 inline constexpr Integrator kIntegrators[] = {Integrator::kRosenbrock, Integrator::kRodas5p,
@@ -106,11 +107,11 @@ struct SimSpec {
   /// loop; t_end / output_dt beyond it is refused (InputError, or the
   /// outcome invalid_scenario when laps set t_end).
   static constexpr double kMaxSamples = 1e6;
-  double t_end = 60.0;                              ///< [s]
-  double laps = 0.0;                                ///< > 0: t_end = laps·length/v_star
-  Integrator integrator = Integrator::kRosenbrock;  ///< sim.integrator
-  JacobianKind jacobian = JacobianKind::kExact;     ///< sim.jacobian
-  RigidHold rigid_hold = RigidHold::kExact;         ///< sim.rigid_hold
+  double t_end = 60.0;                           ///< [s]
+  double laps = 0.0;                             ///< > 0: t_end = laps·length/v_star
+  Integrator integrator = Integrator::kRodas5p;  ///< sim.integrator
+  JacobianKind jacobian = JacobianKind::kExact;  ///< sim.jacobian
+  RigidHold rigid_hold = RigidHold::kExact;      ///< sim.rigid_hold
   double rtol = defaults::kRtol, atol = defaults::kAtol;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
   long max_steps = defaults::kMaxSteps;
