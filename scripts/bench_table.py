@@ -60,12 +60,16 @@ for e, name in ((0, "rigid"), (1, "eps 1e-3")):
 # The soft 100 Hz lap's floor: one held step (BM_HeldStep, accepted at once
 # over a whole interval) per control interval; the rigid 100 Hz lap takes
 # exactly one flow step per interval, so its step count is the count.
+# BM_HeldStep is a RODAS4P step (the cheaper of the two RODAS methods); the
+# floor is against the default's (Rodas5P's) continuous soft lap if measured.
 hs = rows.get("BM_HeldStep")
-if hs and sl[(2, 0, 0)] and sl[(0, 1, 0)]:
+soft = sl[(0, 1, 3)] or sl[(0, 1, 0)]
+if hs and sl[(2, 0, 0)] and soft:
     n = sl[(2, 0, 0)]["steps"]
     floor = n * unit_ns(hs)
-    print(f"- soft 100 Hz floor: {n:.0f} intervals x one held step {unit_ns(hs):.0f} ns = "
-          f"{floor/1e6:.1f} ms, {floor / unit_ns(sl[(0, 1, 0)]):.1f} x the continuous soft lap "
+    print(f"- soft 100 Hz floor: {n:.0f} intervals x one held RODAS4P step {unit_ns(hs):.0f} ns = "
+          f"{floor/1e6:.1f} ms, {floor / unit_ns(soft):.1f} x the continuous soft lap "
+          f"({'rodas5p' if sl[(0, 1, 3)] else 'rosenbrock'}) "
           "before any control evaluation (benchmarks/README.md, Speed 2)")
 def lap(i, e):
     return rows.get(f"BM_Lap/{i}/{e}/min_time:0.200")

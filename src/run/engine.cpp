@@ -217,7 +217,7 @@ std::unique_ptr<ResultsReader> Engine::Impl::open_earlier(bool have_journal) {
     std::string why = opt.out;
     why.append(": --resume: written by slipbench ")
         .append(r.meta().version.empty() ? "(unknown version)" : r.meta().version)
-        .append(", whose runs are computed with other rounding than this ")
+        .append(", whose runs are computed with other numerics (rounding or method) than this ")
         .append(SLIPBENCH_VERSION)
         .append("'s (the integrator changed in ")
         .append(current_epoch_start())

@@ -24,6 +24,11 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
   // replay such files so.
   if (!f.find("sim.rigid_hold") && version_number(r.meta().version) < version_number("0.8.0"))
     f.set("sim.rigid_hold", "integrate", path + ": written before slipbench 0.8");
+  // Before 0.11 the default integrator was RODAS4P (sim.integrator =
+  // rosenbrock, unchanged since), Rodas5P after (docs/MODEL.md 6a.3):
+  // replay such files with the method that computed them.
+  if (!f.find("sim.integrator") && version_number(r.meta().version) < version_number("0.11.0"))
+    f.set("sim.integrator", "rosenbrock", path + ": written before slipbench 0.11");
   Study s = make_study(f);
   // Grid runs of results format 3 and older drew by run index (sampling.hpp).
   s.paired_grid = r.meta().format_version >= 4;
@@ -135,7 +140,7 @@ Study study_of_shards(const std::vector<std::unique_ptr<ResultsReader>>& in,
           .append(shards[0])
           .append(" by ")
           .append(m0.version)
-          .append(", which compute runs with different rounding; run the shards with one version");
+          .append(", which compute runs with different numerics; run the shards with one version");
       throw InputError(why);
     }
   Study study = study_from_results(*in[0], shards[0]);
@@ -196,6 +201,12 @@ long merge_results(const std::string& out, const std::vector<std::string>& shard
   meta.study_text = computed_with_fd_before_0_4(*in[0]) ? study.text : m0.study_text;
   meta.seed = m0.seed;
   meta.runs_planned = m0.runs_planned;
+  // The merged rows were computed by the shards' slipbench: a merged file
+  // keeps its version when that is of another numerics epoch than this
+  // build, so that `run --resume` refuses to add this build's rows to them
+  // (a shard without the attribute is older than every epoch: "0.0.0").
+  if (numerics_epoch(m0.version) != numerics_epoch(SLIPBENCH_VERSION))
+    meta.version = m0.version.empty() ? "0.0.0" : m0.version;
   std::vector<unsigned char> block;
   std::vector<RunRef> refs;
   // Count first so that `complete` is right in the header.

@@ -332,8 +332,8 @@ class ContinuousLoop {
   const double t_end_, W_, vn_lim_, om_lim_;
   ZenoMonitor zeno_;
   StepMonitors monitors_;
-  // The stepper takes f and J at every step's start (RODAS4P with the exact
-  // Jacobian): locate() prepares them (ClosedLoop::prepare_step). For any
+  // The stepper takes f and J at every step's start (RODAS4P or Rodas5P with
+  // the exact Jacobian): locate() prepares them (ClosedLoop::prepare_step). For any
   // other stepper, a factory's included, only a waste.
   bool prepare_next_;
 };

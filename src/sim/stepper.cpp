@@ -63,9 +63,10 @@ class RosenbrockFamilyStepper : public Stepper {
   double h_max_;
 };
 
-/// The default integrator: RODAS4P (include/slipbench/sim/rosenbrock.hpp); with
-/// kind = kRodas5p, Rodas5P's tableau (sim.integrator = rodas5p, the same
-/// policies).
+/// The RODAS-type integrator (include/slipbench/sim/rosenbrock.hpp): RODAS4P
+/// for kind = kRosenbrock (sim.integrator = rosenbrock, the default before
+/// 0.11), Rodas5P's tableau for kind = kRodas5p (sim.integrator = rodas5p,
+/// the default since; the same policies).
 class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
  public:
   RosenbrockStepper(ClosedLoop& sys, const StepperOptions& o,

@@ -598,7 +598,8 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
   const RowSchema& s = r.schema();
   // Each stored row is the run this slipbench computes for the same study
   // (runs are pure functions of study, seed and index; a file without the
-  // sim.jacobian field is recomputed with sim.jacobian = fd, as 0.1.0 did):
+  // sim.jacobian field is recomputed with sim.jacobian = fd, as 0.1.0 did,
+  // and one written before 0.11 with sim.integrator = rosenbrock, RODAS4P):
   // keys and outcome exactly, the metric to rounding (the stages' LU has
   // rounded differently since issue 26: bound_ratio here is 1e-11 … 2e-6,
   // e_ult at the integration's noise floor, so the tolerance is absolute at
@@ -622,7 +623,8 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
   EXPECT_TRUE(run_child({"report", old}, d, &out, &err).is(0)) << err;
   EXPECT_NE(out.find("6 runs"), std::string::npos) << out;
   // Its runs are of another numerics epoch (util/numerics_version.hpp):
-  // the replay differs at rounding level, and says why.
+  // the replay, with the methods it was computed with, differs at rounding
+  // level, and says why.
   EXPECT_TRUE(run_child({"replay", old, "--run", "3", "--out", d + "/t.h5"}, d, &out, &err).is(5))
       << err;
   EXPECT_NE(out.find("run 3 of"), std::string::npos) << out;
@@ -656,5 +658,8 @@ TEST(ByName, ResultsFileOfTheEarlierFormatStillOpens) {
   EXPECT_TRUE(run_child({"merge", d + "/m.h5", old}, d, &out, &err).is(0)) << err;
   const ResultsReader m(d + "/m.h5");
   EXPECT_TRUE(m.has_field("sim.max_cpu_seconds"));
+  // Its rows are 0.1.0's: the merged file says so, so that --resume refuses
+  // to add this build's rows to it.
+  EXPECT_EQ(m.meta().version, r.meta().version);
   EXPECT_EQ(rows_without_timing(d + "/m.h5"), rows_without_timing(old));
 }

@@ -405,8 +405,9 @@ TEST(Jacobian, PrepareStepIsTheEvaluationItSaves) {
 }
 
 namespace {
-/// RODAS4P as make_stepper makes it, but telling the driver not to prepare
-/// its step starts: the run without ClosedLoop::prepare_step.
+/// A RODAS-type stepper (RODAS4P or Rodas5P) as make_stepper makes it, but
+/// telling the driver not to prepare its step starts: the run without
+/// ClosedLoop::prepare_step.
 class Unprepared final : public Stepper {
  public:
   explicit Unprepared(std::unique_ptr<Stepper> s) : s_(std::move(s)) {}

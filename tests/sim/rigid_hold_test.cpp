@@ -248,6 +248,8 @@ TEST(RigidHold, FilesBefore08ReplayWithIntegration) {
       "[contact]\neps = 0\n[sim]\nt_end = 6\n";
   StudyFile integ = parse_study_text(text, "<test>");
   integ.set("sim.rigid_hold", "integrate", "<test>");
+  // Both versions are before 0.11, so both replay with RODAS4P too.
+  integ.set("sim.integrator", "rosenbrock", "<test>");
   const Study computed = make_study(integ);
   const RowSchema schema = RowSchema::standard();
   std::vector<unsigned char> rows(2 * schema.row_size());
@@ -285,6 +287,64 @@ TEST(RigidHold, FilesBefore08ReplayWithIntegration) {
                     ? schema.number(stored, schema.find("steps"))
                     : schema.number(again.data(), schema.find("time_events")))
           << version;
+    }
+  }
+}
+
+// A results file written before 0.11 holds runs computed by RODAS4P, then
+// the default integrator (its study text has no sim.integrator):
+// study_from_results replays it with `rosenbrock`, so its rows reproduce
+// bit for bit (but for cpu_seconds); a 0.11 file with the same text is
+// replayed with Rodas5P, the default since, whose rows differ (fewer
+// steps, and the row's sim.integrator says rodas5p). A study that names its integrator is replayed as it says.
+TEST(Replay, FilesBefore011ReplayWithRodas4p) {
+  const std::string text =
+      "[study]\nruns = 2\n[controller]\nv_star = uniform(0.05, 0.1)\n"
+      "[contact]\neps = 1e-4\n[initial]\nd0 = 0.2\n[sim]\nt_end = 30\n";
+  StudyFile named = parse_study_text(text, "<test>");
+  named.set("sim.integrator", "rosenbrock", "<test>");
+  const Study computed = make_study(named);
+  const RowSchema schema = RowSchema::standard();
+  std::vector<unsigned char> rows(2 * schema.row_size());
+  for (long i = 0; i < 2; ++i)
+    compute_row(computed, i, schema, rows.data() + i * schema.row_size());
+  for (const char* version : {"0.10.0", "0.11.0"}) {
+    const std::string path = testing::TempDir() + "/integrator_" + version + ".h5";
+    ResultsMeta meta;
+    meta.study_text = text;
+    meta.seed = computed.seed;
+    meta.runs_planned = 2;
+    meta.complete = true;
+    meta.version = version;
+    {
+      ResultsWriter w(path, meta, schema, true);
+      w.append(rows.data(), 2);
+      w.commit();
+    }
+    const ResultsReader r(path);
+    const Study replayed = study_from_results(r, path);
+    const bool before = std::string(version) == "0.10.0";
+    EXPECT_EQ(replayed.base.sim.integrator, before ? Integrator::kRosenbrock : Integrator::kRodas5p)
+        << version;
+    std::vector<unsigned char> again(schema.row_size());
+    for (long i = 0; i < 2; ++i) {
+      compute_row(replayed, i, schema, again.data());
+      const unsigned char* stored = rows.data() + i * schema.row_size();
+      bool same = true;
+      for (std::size_t f = 0; f < schema.fields().size(); ++f) {
+        const RowField& fd = schema.fields()[f];
+        if (RowSchema::is_timing(fd.name)) continue;
+        same = same && std::memcmp(stored + fd.offset, again.data() + fd.offset, fd.size) == 0;
+      }
+      EXPECT_EQ(same, before) << version << " run " << i;
+      EXPECT_EQ(schema.text(again.data(), schema.find("sim.integrator")),
+                before ? "rosenbrock" : "rodas5p")
+          << version << " run " << i;
+      if (!before) {
+        EXPECT_LT(schema.number(again.data(), schema.find("steps")),
+                  schema.number(stored, schema.find("steps")))
+            << version << " run " << i;
+      }
     }
   }
 }

@@ -177,7 +177,7 @@ TEST(Rosenbrock, Rodas5POrderOfConvergenceIsFive) {
 
 // On the stiff Prothero–Robinson component (hλ from −1e3 to −1e2) RODAS4P
 // keeps order 3 in the stiff limit (Steinebach 1995 built it for that; it is
-// why it is the default), while RODAS4 drops to order 1.
+// why it was the default before Rodas5P), while RODAS4 drops to order 1.
 TEST(Rosenbrock, Rodas4PHasNoOrderReductionOnStiffProblem) {
   std::vector<double> hs, e4, e4p;
   for (int n : {20, 40, 80, 160}) {

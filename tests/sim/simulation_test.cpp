@@ -246,7 +246,7 @@ TEST(Simulation, RosenbrockWAndRodas5PAgreeWithIda) {
 // leave the tube: at the vertex α jumps to −π/2 and the commands saturate
 // (docs/MODEL.md 7); that is the model's outcome, not a numerical failure.
 TEST(Simulation, SharpRhombusAtTinyEpsDoesNotBreakEitherIntegrator) {
-  for (const char* integ : {"rosenbrock", "sundials"}) {
+  for (const char* integ : {"rodas5p", "rosenbrock", "sundials"}) {
     for (double kv : {0.0, 1.0}) {
       Scenario sc;
       apply_key(sc, "path.kind", "rhombus");

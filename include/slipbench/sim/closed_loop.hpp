@@ -118,7 +118,7 @@ class ClosedLoop {
   /// kept for that call, which then costs two copies if it comes next with
   /// the same point, s_hint and modes, bit for bit (else it evaluates). The
   /// simulator's accepted point needs the natural mode and the NaN check,
-  /// and RODAS4P's next step f and J: one law evaluation for the three.
+  /// and the next RODAS-type step's f and J: one law evaluation for the three.
   /// rhs_evals() counts the evaluation where rhs_and_jacobian uses it, not
   /// here: one per step start, as without it.
   Prepared prepare_step(double t, const State& y, double s_hint);

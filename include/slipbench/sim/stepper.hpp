@@ -1,7 +1,8 @@
 // The integrator interface the simulation driver uses: one accepted step at
 // a time, with dense output over it, and a restart after a discontinuity.
-// Four implementations: RosenbrockStepper (the default, sim.integrator =
-// rosenbrock, RODAS4P; with Rodas5P's tableau sim.integrator = rodas5p),
+// Four implementations: RosenbrockStepper (Rodas5P, sim.integrator =
+// rodas5p, the default since 0.11; with RODAS4P's tableau sim.integrator =
+// rosenbrock, the default before),
 // RosenbrockWStepper (sim.integrator = ros34pw2), IdaStepper
 // (SUNDIALS IDA on the residual E ẏ − f(y), sim.integrator = sundials), the
 // independent cross-check (docs/MODEL.md 6a.3), and the rigid hold
