@@ -236,6 +236,52 @@ TEST(RigidHold, KeyTakesExactOrIntegrate) {
   }
 }
 
+namespace {
+// Two runs of study `text` computed as `computed` says, written as a
+// results file with the version attribute `version`, then replayed by
+// study_from_results: the replayed study, the stored rows and the rows
+// computed again from it.
+struct ReplayedFile {
+  Study replayed;
+  std::vector<unsigned char> stored, again;
+};
+ReplayedFile write_and_replay(const std::string& text, const Study& computed,
+                              const std::string& version, const std::string& name) {
+  const RowSchema schema = RowSchema::standard();
+  const std::size_t rs = schema.row_size();
+  ReplayedFile out{computed, std::vector<unsigned char>(2 * rs),
+                   std::vector<unsigned char>(2 * rs)};
+  for (long i = 0; i < 2; ++i) compute_row(computed, i, schema, out.stored.data() + i * rs);
+  const std::string path = testing::TempDir() + "/" + name + "_" + version + ".h5";
+  ResultsMeta meta;
+  meta.study_text = text;
+  meta.seed = computed.seed;
+  meta.runs_planned = 2;
+  meta.complete = true;
+  meta.version = version;
+  {
+    ResultsWriter w(path, meta, schema, true);
+    w.append(out.stored.data(), 2);
+    w.commit();
+  }
+  const ResultsReader r(path);
+  EXPECT_EQ(r.meta().version, version);
+  out.replayed = study_from_results(r, path);
+  for (long i = 0; i < 2; ++i) compute_row(out.replayed, i, schema, out.again.data() + i * rs);
+  return out;
+}
+// Whether row i of a and b agree bit for bit in every field but the timings.
+bool same_row(const std::vector<unsigned char>& a, const std::vector<unsigned char>& b, long i) {
+  const RowSchema schema = RowSchema::standard();
+  const std::size_t o = i * schema.row_size();
+  bool same = true;
+  for (const RowField& fd : schema.fields())
+    if (!RowSchema::is_timing(fd.name))
+      same = same && std::memcmp(a.data() + o + fd.offset, b.data() + o + fd.offset, fd.size) == 0;
+  return same;
+}
+}  // namespace
+
 // A results file written before 0.8 holds sampled rigid runs computed by
 // integration (its study text has no sim.rigid_hold): study_from_results
 // replays it with `integrate`, so its rows reproduce bit for bit (but for
@@ -252,40 +298,16 @@ TEST(RigidHold, FilesBefore08ReplayWithIntegration) {
   integ.set("sim.integrator", "rosenbrock", "<test>");
   const Study computed = make_study(integ);
   const RowSchema schema = RowSchema::standard();
-  std::vector<unsigned char> rows(2 * schema.row_size());
-  for (long i = 0; i < 2; ++i)
-    compute_row(computed, i, schema, rows.data() + i * schema.row_size());
   for (const char* version : {"0.7.0", "0.8.0"}) {
-    const std::string path = testing::TempDir() + "/rigid_hold_" + version + ".h5";
-    ResultsMeta meta;
-    meta.study_text = text;
-    meta.seed = computed.seed;
-    meta.runs_planned = 2;
-    meta.complete = true;
-    meta.version = version;
-    {
-      ResultsWriter w(path, meta, schema, true);
-      w.append(rows.data(), 2);
-      w.commit();
-    }
-    const ResultsReader r(path);
-    EXPECT_EQ(r.meta().version, version);
-    const Study replayed = study_from_results(r, path);
-    std::vector<unsigned char> again(schema.row_size());
+    const ReplayedFile f = write_and_replay(text, computed, version, "rigid_hold");
+    const bool before = std::string(version) == "0.7.0";
     for (long i = 0; i < 2; ++i) {
-      compute_row(replayed, i, schema, again.data());
-      const unsigned char* stored = rows.data() + i * schema.row_size();
-      bool same = true;
-      for (std::size_t f = 0; f < schema.fields().size(); ++f) {
-        const RowField& fd = schema.fields()[f];
-        if (RowSchema::is_timing(fd.name)) continue;
-        same = same && std::memcmp(stored + fd.offset, again.data() + fd.offset, fd.size) == 0;
-      }
-      EXPECT_EQ(same, std::string(version) == "0.7.0") << version << " run " << i;
-      EXPECT_EQ(schema.number(again.data(), schema.find("steps")),
-                std::string(version) == "0.7.0"
-                    ? schema.number(stored, schema.find("steps"))
-                    : schema.number(again.data(), schema.find("time_events")))
+      const unsigned char* stored = f.stored.data() + i * schema.row_size();
+      const unsigned char* again = f.again.data() + i * schema.row_size();
+      EXPECT_EQ(same_row(f.stored, f.again, i), before) << version << " run " << i;
+      EXPECT_EQ(schema.number(again, schema.find("steps")),
+                before ? schema.number(stored, schema.find("steps"))
+                       : schema.number(again, schema.find("time_events")))
           << version;
     }
   }
@@ -296,7 +318,7 @@ TEST(RigidHold, FilesBefore08ReplayWithIntegration) {
 // study_from_results replays it with `rosenbrock`, so its rows reproduce
 // bit for bit (but for cpu_seconds); a 0.11 file with the same text is
 // replayed with Rodas5P, the default since, whose rows differ (fewer
-// steps, and the row's sim.integrator says rodas5p). A study that names its integrator is replayed as it says.
+// steps, and the row's sim.integrator says rodas5p).
 TEST(Replay, FilesBefore011ReplayWithRodas4p) {
   const std::string text =
       "[study]\nruns = 2\n[controller]\nv_star = uniform(0.05, 0.1)\n"
@@ -305,43 +327,21 @@ TEST(Replay, FilesBefore011ReplayWithRodas4p) {
   named.set("sim.integrator", "rosenbrock", "<test>");
   const Study computed = make_study(named);
   const RowSchema schema = RowSchema::standard();
-  std::vector<unsigned char> rows(2 * schema.row_size());
-  for (long i = 0; i < 2; ++i)
-    compute_row(computed, i, schema, rows.data() + i * schema.row_size());
   for (const char* version : {"0.10.0", "0.11.0"}) {
-    const std::string path = testing::TempDir() + "/integrator_" + version + ".h5";
-    ResultsMeta meta;
-    meta.study_text = text;
-    meta.seed = computed.seed;
-    meta.runs_planned = 2;
-    meta.complete = true;
-    meta.version = version;
-    {
-      ResultsWriter w(path, meta, schema, true);
-      w.append(rows.data(), 2);
-      w.commit();
-    }
-    const ResultsReader r(path);
-    const Study replayed = study_from_results(r, path);
+    const ReplayedFile f = write_and_replay(text, computed, version, "integrator");
     const bool before = std::string(version) == "0.10.0";
-    EXPECT_EQ(replayed.base.sim.integrator, before ? Integrator::kRosenbrock : Integrator::kRodas5p)
+    EXPECT_EQ(f.replayed.base.sim.integrator,
+              before ? Integrator::kRosenbrock : Integrator::kRodas5p)
         << version;
-    std::vector<unsigned char> again(schema.row_size());
     for (long i = 0; i < 2; ++i) {
-      compute_row(replayed, i, schema, again.data());
-      const unsigned char* stored = rows.data() + i * schema.row_size();
-      bool same = true;
-      for (std::size_t f = 0; f < schema.fields().size(); ++f) {
-        const RowField& fd = schema.fields()[f];
-        if (RowSchema::is_timing(fd.name)) continue;
-        same = same && std::memcmp(stored + fd.offset, again.data() + fd.offset, fd.size) == 0;
-      }
-      EXPECT_EQ(same, before) << version << " run " << i;
-      EXPECT_EQ(schema.text(again.data(), schema.find("sim.integrator")),
+      const unsigned char* stored = f.stored.data() + i * schema.row_size();
+      const unsigned char* again = f.again.data() + i * schema.row_size();
+      EXPECT_EQ(same_row(f.stored, f.again, i), before) << version << " run " << i;
+      EXPECT_EQ(schema.text(again, schema.find("sim.integrator")),
                 before ? "rosenbrock" : "rodas5p")
           << version << " run " << i;
       if (!before) {
-        EXPECT_LT(schema.number(again.data(), schema.find("steps")),
+        EXPECT_LT(schema.number(again, schema.find("steps")),
                   schema.number(stored, schema.find("steps")))
             << version << " run " << i;
       }
