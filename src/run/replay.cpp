@@ -20,15 +20,21 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
   // only method): replay them so.
   if (!f.find("sim.jacobian") && computed_with_fd_before_0_4(r))
     f.set("sim.jacobian", "fd", path + ": written before slipbench 0.4");
-  // Before 0.8 a rigid hold interval was integrated (docs/MODEL.md 6a.4):
-  // replay such files so.
-  if (!f.find("sim.rigid_hold") && version_number(r.meta().version) < version_number("0.8.0"))
-    f.set("sim.rigid_hold", "integrate", path + ": written before slipbench 0.8");
-  // Before 0.11 the default integrator was RODAS4P (sim.integrator =
-  // rosenbrock, unchanged since), Rodas5P after (docs/MODEL.md 6a.3):
-  // replay such files with the method that computed them.
-  if (!f.find("sim.integrator") && version_number(r.meta().version) < version_number("0.11.0"))
-    f.set("sim.integrator", "rosenbrock", path + ": written before slipbench 0.11");
+  // Defaults that changed: a file written before `since` whose study does
+  // not name `key` was computed with `was`; replay it so.
+  struct ChangedDefault {
+    const char *key, *was, *since;
+  };
+  static constexpr ChangedDefault kChanged[] = {
+      // Before 0.8 a rigid hold interval was integrated (docs/MODEL.md 6a.4).
+      {"sim.rigid_hold", "integrate", "0.8"},
+      // Before 0.11 the default integrator was RODAS4P (still `rosenbrock`),
+      // Rodas5P since (docs/MODEL.md 6a.3).
+      {"sim.integrator", "rosenbrock", "0.11"},
+  };
+  for (const ChangedDefault& c : kChanged)
+    if (!f.find(c.key) && version_number(r.meta().version) < version_number(c.since))
+      f.set(c.key, c.was, path + ": written before slipbench " + c.since);
   Study s = make_study(f);
   // Grid runs of results format 3 and older drew by run index (sampling.hpp).
   s.paired_grid = r.meta().format_version >= 4;

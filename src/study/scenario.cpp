@@ -96,6 +96,21 @@ std::string default_text(const KeyDef& d, const Scenario& s0);
         [](const Scenario& s) { return static_cast<double>(s.field); }, nullptr, nullptr \
   }
 
+/// sim.integrator's allowed words: every integrator's name, in kIntegrators'
+/// order (scenario.hpp), so that a new integrator is a value of the key.
+std::vector<std::string> integrator_words() {
+  std::vector<std::string> w;
+  for (Integrator k : kIntegrators) w.push_back(integrator_name(k));
+  return w;
+}
+
+/// "one of: a, b, c" for a word key's message.
+std::string one_of(const std::vector<std::string>& words) {
+  std::string s = "one of: ";
+  for (std::size_t i = 0; i < words.size(); ++i) s += (i ? ", " : "") + words[i];
+  return s;
+}
+
 const std::vector<KeyDef>& defs() {
   static const std::vector<KeyDef> d = [] {
     std::vector<KeyDef> v;
@@ -267,18 +282,17 @@ const std::vector<KeyDef>& defs() {
     v.push_back(NUM("sensor.heading_sigma", Check::kNonNegative, sensor.heading_sigma));
     v.push_back(NUM("sim.t_end", Check::kPositive, sim.t_end));
     v.push_back(NUM("sim.laps", Check::kNonNegative, sim.laps));
-    v.push_back(
-        {{"sim.integrator", KeyType::kWord, {}, "one of: rosenbrock, rodas5p, ros34pw2, sundials"},
-         Check::kAny,
-         {"rosenbrock", "rodas5p", "ros34pw2", "sundials"},
-         nullptr,
-         nullptr,
-         [](Scenario& s, const std::string& t) {
-           // t is one of the allowed words (checked before), each an integrator's name.
-           for (Integrator k : kIntegrators)
-             if (t == integrator_name(k)) s.sim.integrator = k;
-         },
-         [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
+    v.push_back({{"sim.integrator", KeyType::kWord, {}, one_of(integrator_words())},
+                 Check::kAny,
+                 integrator_words(),
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) {
+                   // t is one of the allowed words (checked before), each an integrator's name.
+                   for (Integrator k : kIntegrators)
+                     if (t == integrator_name(k)) s.sim.integrator = k;
+                 },
+                 [](const Scenario& s) { return std::string(integrator_name(s.sim.integrator)); }});
     v.push_back(
         {{"sim.jacobian", KeyType::kWord, {}, "one of: exact, fd"},
          Check::kAny,

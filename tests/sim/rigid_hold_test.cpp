@@ -244,6 +244,17 @@ namespace {
 struct ReplayedFile {
   Study replayed;
   std::vector<unsigned char> stored, again;
+  RowSchema schema = RowSchema::standard();
+  const unsigned char* stored_row(long i) const { return stored.data() + i * schema.row_size(); }
+  const unsigned char* again_row(long i) const { return again.data() + i * schema.row_size(); }
+  /// Whether run i replays bit for bit in every field but the timings.
+  bool same(long i) const {
+    bool s = true;
+    for (const RowField& fd : schema.fields())
+      if (!RowSchema::is_timing(fd.name))
+        s = s && std::memcmp(stored_row(i) + fd.offset, again_row(i) + fd.offset, fd.size) == 0;
+    return s;
+  }
 };
 ReplayedFile write_and_replay(const std::string& text, const Study& computed,
                               const std::string& version, const std::string& name) {
@@ -270,16 +281,6 @@ ReplayedFile write_and_replay(const std::string& text, const Study& computed,
   for (long i = 0; i < 2; ++i) compute_row(out.replayed, i, schema, out.again.data() + i * rs);
   return out;
 }
-// Whether row i of a and b agree bit for bit in every field but the timings.
-bool same_row(const std::vector<unsigned char>& a, const std::vector<unsigned char>& b, long i) {
-  const RowSchema schema = RowSchema::standard();
-  const std::size_t o = i * schema.row_size();
-  bool same = true;
-  for (const RowField& fd : schema.fields())
-    if (!RowSchema::is_timing(fd.name))
-      same = same && std::memcmp(a.data() + o + fd.offset, b.data() + o + fd.offset, fd.size) == 0;
-  return same;
-}
 }  // namespace
 
 // A results file written before 0.8 holds sampled rigid runs computed by
@@ -302,9 +303,8 @@ TEST(RigidHold, FilesBefore08ReplayWithIntegration) {
     const ReplayedFile f = write_and_replay(text, computed, version, "rigid_hold");
     const bool before = std::string(version) == "0.7.0";
     for (long i = 0; i < 2; ++i) {
-      const unsigned char* stored = f.stored.data() + i * schema.row_size();
-      const unsigned char* again = f.again.data() + i * schema.row_size();
-      EXPECT_EQ(same_row(f.stored, f.again, i), before) << version << " run " << i;
+      const unsigned char *stored = f.stored_row(i), *again = f.again_row(i);
+      EXPECT_EQ(f.same(i), before) << version << " run " << i;
       EXPECT_EQ(schema.number(again, schema.find("steps")),
                 before ? schema.number(stored, schema.find("steps"))
                        : schema.number(again, schema.find("time_events")))
@@ -334,9 +334,8 @@ TEST(Replay, FilesBefore011ReplayWithRodas4p) {
               before ? Integrator::kRosenbrock : Integrator::kRodas5p)
         << version;
     for (long i = 0; i < 2; ++i) {
-      const unsigned char* stored = f.stored.data() + i * schema.row_size();
-      const unsigned char* again = f.again.data() + i * schema.row_size();
-      EXPECT_EQ(same_row(f.stored, f.again, i), before) << version << " run " << i;
+      const unsigned char *stored = f.stored_row(i), *again = f.again_row(i);
+      EXPECT_EQ(f.same(i), before) << version << " run " << i;
       EXPECT_EQ(schema.text(again, schema.find("sim.integrator")),
                 before ? "rosenbrock" : "rodas5p")
           << version << " run " << i;
