@@ -181,7 +181,11 @@ bool Engine::Impl::check_files() {
   if (have_journal && journal_locked(journal))
     throw InputError(journal + ": another slipbench run is writing " + opt.out + " right now");
   if (opt.force && !opt.resume && have_journal) {
-    if (!fs::is_regular_file(fs::symlink_status(journal, ec)))
+    // A journal gone since the first look (the run that held it finished
+    // and removed it) is no longer there to refuse: only one still there
+    // and not a regular file is.
+    const fs::file_status st = fs::symlink_status(journal, ec);
+    if (fs::exists(st) && !fs::is_regular_file(st))
       throw InputError(journal +
                        ": not a regular file; a journal must be a regular file (remove it)");
     fs::remove(journal, ec);

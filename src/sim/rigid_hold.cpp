@@ -112,6 +112,7 @@ class RigidHoldStepper final : public Stepper {
   const State& y1() const override { return y_; }
   void dense(double t, State& out) const override { flow_.at(t - t_start_, out); }
   IntegratorStats stats() const override { return stats_; }
+  bool makes_start_consistent() const override { return true; }  // flow_.start ignores μ
   std::string name() const override { return "rigid_hold"; }
 
  private:

@@ -54,9 +54,10 @@ class SampledLoop {
         // per run).
         history_(static_cast<std::size_t>(n_) + 1, Vec2::Zero()),
         noise_(sc.sensor_seed),
+        project_(path, W_),
         // Warm starts: the measured pose's projection (the controller's) and
         // the true state's (the tube monitor's).
-        pm_(path.project(y[kX1], y[kX2], sys.s_hint(), sys.branch(), W_)),
+        pm_(project_(y[kX1], y[kX2], sys.s_hint(), sys.branch())),
         mon_branch_(pm_.branch),
         mon_s_(pm_.s),
         vn_lim_(cp_.vn_limit()),
@@ -95,6 +96,9 @@ class SampledLoop {
   const bool noisy_, moving_;
   std::vector<Vec2> history_;
   Stream noise_;
+  // The controller's and the tube monitor's projections (memoized: without
+  // noise the command's is the monitor's last, LastProjection).
+  LastProjection project_;
   Projection pm_;
   int mon_branch_;
   double mon_s_;
@@ -133,7 +137,9 @@ Verdict SampledLoop::run(State y, double& t, RunRecord& rec) {
     const bool ends_at_sample = t_sample <= t_end_ + 1e-12 * std::max(1.0, t_sample);
     const double t_next = std::min(t_sample, t_end_);
     const Interval iv{t_next, 1e-12 * std::max(1.0, t_next), ends_at_sample};
-    y = sys_.restart_state(tk, y);
+    // μ is the stepper's own start (the exact hold's) or restart_state's;
+    // nothing else reads this y before the step replaces it.
+    if (!stepper_.makes_start_consistent()) y = sys_.restart_state(tk, y);
     if (k == 0)
       stepper_.restart(tk, y);
     else
@@ -162,13 +168,16 @@ State SampledLoop::measure(const State& y) {
 /// pose, the law, d/dt v_c along the true q̇ (rho_uses_slip) or S(θ̃) ṽ;
 /// stored at k mod (n + 1). A NaN command ends the run at t_k.
 Verdict SampledLoop::command(long k, double tk, double tol, const State& y, const State& ym) {
-  pm_ = path_.project(ym[kX1], ym[kX2], pm_.s, pm_.branch, W_);
+  pm_ = project_(ym[kX1], ym[kX2], pm_.s, pm_.branch);
   const int ref = moving_ ? path_.branch_at(controller_.ref_s(tk)) : 0;
-  const Vec5 rate = cp_.rho_uses_slip
-                        ? plant_.qdot(y)
-                        : Vec5(matrix_S(ym[kTheta], plant_.robot()) * ym.segment<2>(kVn));
+  // The measured pose's kinematic terms, once for the rate and the law;
+  // without noise ym is y, and the true q̇ is kinematics(y)'s.
+  const Kinematics km = plant_.kinematics(ym);
+  const Vec5 rate = !cp_.rho_uses_slip ? Vec5(km.S * ym.segment<2>(kVn))
+                    : noisy_           ? plant_.qdot(y)
+                                       : km.qd;
   const ControlOutput c =
-      controller_.evaluate(ym, EvalPoint{tk, pm_.branch, pm_.s, ref}, nullptr, false, &rate);
+      controller_.evaluate(ym, km, EvalPoint{tk, pm_.branch, pm_.s, ref}, nullptr, false, &rate);
   if (c.singular) {
     grid_.sample_near(tk, tol, y);
     return {Outcome::kSingularCommand, "NaN command at control sample " + std::to_string(k)};
@@ -199,7 +208,7 @@ Verdict SampledLoop::step(const Interval& iv, double& t, State& y) {
   double t1 = stepper_.t1();
   State y1 = stepper_.y1();
   if (!y1.allFinite()) return {Outcome::kNonFinite, ""};
-  Projection p1 = path_.project(y1[kX1], y1[kX2], mon_s_, mon_branch_, W_);
+  Projection p1 = project_(y1[kX1], y1[kX2], mon_s_, mon_branch_);
   // Leaving the tube (docs/MODEL.md 9), located on the dense output as
   // in continuous control.
   const bool left = outside(p1);

@@ -72,6 +72,12 @@ double thread_cpu_seconds() {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+double wall_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper,
                     const ControllerParams& cp, double t) {
   const ControlOutput cl = sys.control(t, stepper.y1());

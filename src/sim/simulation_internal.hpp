@@ -14,7 +14,9 @@
 #pragma once
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 #include "slipbench/model/controller.hpp"
@@ -29,6 +31,9 @@ namespace slipbench::sim_detail {
 
 /// This thread's CPU time [s] (simulation.cpp).
 double thread_cpu_seconds();
+/// A monotonic wall clock [s] (simulation.cpp): read without a system call,
+/// where thread_cpu_seconds makes one (about 1 µs on a virtual machine).
+double wall_seconds();
 
 /// The driver's tuning (simulation.hpp says what each value does).
 inline constexpr DriverTuning kTune{};
@@ -48,8 +53,12 @@ Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper
                     const ControllerParams& cp, double t);
 
 /// The monitors both driver loops run after every accepted step (DriverTuning):
-///  * sim.max_cpu_seconds: this thread's CPU time, read every 32 accepted
-///    steps (a clock read costs about a tenth of a step);
+///  * sim.max_cpu_seconds: checked every 32 accepted steps. A thread's CPU
+///    time grows no faster than the wall clock, so the CPU clock (a system
+///    call, a tenth of a Rosenbrock step but three exact hold steps,
+///    rigid_hold.hpp) is read only once the wall time since its last read
+///    could have spent the budget left; the monotonic clock gates it at
+///    about 30 ns;
 ///  * stall: a run whose integrator advances by less than stall_progress ·
 ///    t_end in stall_window step attempts (accepted + rejected) has stopped
 ///    progressing: an exact-Jacobian Rosenbrock method approaching a
@@ -60,10 +69,19 @@ Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper
 class StepMonitors {
  public:
   StepMonitors(double cpu0, double max_cpu, double t_end)
-      : cpu0_(cpu0), max_cpu_(max_cpu), t_end_(t_end) {}
+      : cpu0_(cpu0),
+        max_cpu_(max_cpu),
+        t_end_(t_end),
+        cpu_read_(cpu0),
+        wall_read_(wall_seconds()) {}
   /// Before a step: true once the CPU budget is spent.
   bool out_of_time() {
-    return (++cpu_checks_ & 31) == 0 && thread_cpu_seconds() - cpu0_ > max_cpu_;
+    if ((++cpu_checks_ & 31) != 0) return false;
+    const double wall = wall_seconds();
+    if (wall - wall_read_ < max_cpu_ - (cpu_read_ - cpu0_)) return false;
+    cpu_read_ = thread_cpu_seconds();
+    wall_read_ = wall;
+    return cpu_read_ - cpu0_ > max_cpu_;
   }
   /// After an accepted step: true if the run has stalled.
   bool stalled(const Stepper& st) {
@@ -77,6 +95,7 @@ class StepMonitors {
 
  private:
   double cpu0_, max_cpu_, t_end_;
+  double cpu_read_, wall_read_;  // the CPU clock's last read, and the wall clock's then
   long cpu_checks_ = 0, mark_ = 0;
   double t_ = 0.0;
 };
@@ -98,6 +117,43 @@ double first_time(const Stepper& st, double lo, double hi, const Holds& holds) {
   }
   return hi;
 }
+
+/// Path::project over one window with its last call remembered. project is
+/// a pure function of (x, y, s_prev, branch_prev, window), so a call whose
+/// arguments equal the last call's bit for bit returns the remembered
+/// Projection, which is bit for bit what project would compute again: the
+/// memo changes no result, only the work. Under noise-free sampled-data
+/// control it hits at every sample: the tube monitor has just projected the
+/// sample's pose from the same warm start the controller's projection has
+/// (both follow the true pose from one start), so the command does not
+/// project it a second time (issue 26, cheap restarts).
+class LastProjection {
+ public:
+  LastProjection(const Path& path, double window) : path_(path), window_(window) {}
+  Projection operator()(double x, double y, double s_prev, int branch_prev) {
+    if (!(valid_ && same(x, x_) && same(y, y_) && same(s_prev, s_) && branch_prev == b_)) {
+      p_ = path_.project(x, y, s_prev, branch_prev, window_);
+      x_ = x;
+      y_ = y;
+      s_ = s_prev;
+      b_ = branch_prev;
+      valid_ = true;
+    }
+    return p_;
+  }
+
+ private:
+  // Bitwise: −0.0 and +0.0 are different arguments (and a NaN the same one).
+  static bool same(double a, double b) {
+    return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+  }
+  const Path& path_;
+  double window_;
+  bool valid_ = false;
+  double x_ = 0, y_ = 0, s_ = 0;
+  int b_ = 0;
+  Projection p_;
+};
 
 /// Running metrics over the output grid (record.cpp).
 class Metrics {

@@ -19,6 +19,8 @@
 // study), 0.11.0 made Rodas5P the default integrator (sim.integrator =
 // rodas5p; docs/MODEL.md 6a.3; issue 26: outcomes unchanged on the default
 // study, metrics within the tolerance but for one ill-conditioned run).
+// 0.11.1 is of 0.11.0's epoch: it only made sampled runs cheaper, bit for
+// bit (tests/sim/realism_test.cpp, SampledRunsAreTheRuns...).
 #pragma once
 
 #include <array>

@@ -80,6 +80,15 @@ const std::vector<std::pair<std::string, std::string>> kLight = {{"robot.m", "20
                                                                  {"sim.t_end", "5"},
                                                                  {"sim.output_dt", "0.05"}};
 
+// A run by its --set lines, with the number of its trajectory rows and
+// their hash (fnv_rows) as an earlier build wrote them.
+struct Golden {
+  const char* name;
+  std::vector<std::string> sets;
+  std::size_t rows;
+  std::uint64_t hash;
+};
+
 std::vector<std::pair<std::string, std::string>> with(
     std::vector<std::pair<std::string, std::string>> keys,
     const std::vector<std::pair<std::string, std::string>>& more) {
@@ -116,12 +125,6 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
 #endif
-  struct Golden {
-    const char* name;
-    std::vector<std::string> sets;
-    std::size_t rows;
-    std::uint64_t hash;
-  };
   const std::vector<Golden> golden = {
       {"default_rodas4p", {"sim.integrator=rosenbrock"}, 601, 0x80ede3b82de9c07fULL},
       {"default", {}, 601, 0x4a099dd5d770e3ddULL},
@@ -167,6 +170,59 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
         ASSERT_EQ(row[col("theta_meas")], row[col("theta")]);
       }
     }
+}
+
+// Sampled-data control's work per sample was cut in 0.11 (issue 26, cheap
+// restarts) without a change of a bit: the controller reuses the tube
+// monitor's projection when its arguments are the same (LastProjection in
+// sim/simulation_internal.hpp), and its pose's kinematic terms for the rate;
+// the exact hold skips restart_state's μ̄; the CPU clock is read only when
+// the wall clock says the budget may be spent. The hashes (every trajectory
+// column) were written by bf45bb1's code, before these changes: rigid and
+// soft, with and without noise, delay, rho_uses_slip, sim.rigid_hold =
+// integrate, a spline and every law. Not under the sanitizers.
+TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "golden bits are of the release build";
+#endif
+  const std::string fillet = "path.fillet=0.25";
+  const std::vector<Golden> golden = {
+      {"rigid_100hz", {fillet, "controller.rate=100", "sim.t_end=60"}, 601, 0xf9641fc124033f26ULL},
+      {"soft_50hz_rate_along_sv",
+       {fillet, "contact.eps=1e-4", "controller.rate=50", "controller.rho_uses_slip=false",
+        "sim.t_end=30"},
+       301,
+       0x8b752cd99c36b24cULL},
+      {"rigid_100hz_integrate",
+       {fillet, "controller.rate=100", "sim.rigid_hold=integrate", "sim.t_end=30"},
+       301,
+       0xa3a11988a0fe0327ULL},
+      {"rigid_50hz_noise_delay_spline",
+       {"path.kind=spline", "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3",
+        "controller.rate=50", "controller.delay=1", "sensor.position_sigma=0.002",
+        "sensor.heading_sigma=0.003", "sim.t_end=40"},
+       401,
+       0x18e3ae73f5f9807cULL},
+      {"soft_20hz_kanayama",
+       {fillet, "controller.law=kanayama", "contact.eps=1e-3", "controller.rate=20",
+        "sim.t_end=40"},
+       401,
+       0x463c7526c53f23c5ULL},
+      {"soft_100hz_samson_noise",
+       {"path.kind=circle", "controller.law=samson", "contact.eps=1e-4", "controller.rate=100",
+        "controller.delay=2", "sensor.position_sigma=0.001", "sim.t_end=20"},
+       201,
+       0x7869d046ee76d1b0ULL},
+  };
+  for (const Golden& g : golden) {
+    StudyFile f = parse_study_text("", "<test>");
+    for (const auto& s : g.sets) apply_override(f, s);
+    Trajectory tr;
+    const RunRecord r = simulate(fixed_scenario(f), &tr);
+    EXPECT_EQ(r.outcome, Outcome::kOk) << g.name;
+    ASSERT_EQ(tr.rows.size(), g.rows) << g.name;
+    EXPECT_EQ(fnv_rows(tr, tr.rows[0].size()), g.hash) << g.name;
+  }
 }
 
 // MODEL 3b, 6b, 6c against the oracle: 11 noise-free runs (light and heavy

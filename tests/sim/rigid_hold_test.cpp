@@ -219,6 +219,25 @@ TEST(RigidHold, RunsAgreeWithIdaAndTheRosenbrockIntegration) {
   }
 }
 
+// sim.max_cpu_seconds holds under the exact hold, whose steps are so cheap
+// (about 0.4 µs) that the CPU clock, read every 32 of them, would cost more
+// than they do: it is read only when the wall clock since its last read
+// could have spent the budget (StepMonitors). A run of 1e7 hold intervals
+// (1 kHz for 1e4 s, the most samples a run may have; about 4 s) must stop
+// at the budget, not at its end.
+TEST(RigidHold, CpuBudgetEndsAnExactHoldRun) {
+  const RunRecord r = simulate(lap({{"controller.rate", "1000"},
+                                    {"sim.t_end", "10000"},
+                                    {"sim.output_dt", "1"},
+                                    {"sim.max_steps", "1000000000"},
+                                    {"sim.max_cpu_seconds", "0.3"}}));
+  ASSERT_EQ(r.outcome, Outcome::kTimeLimit) << r.message;
+  EXPECT_GE(r.cpu_seconds, 0.3);
+  EXPECT_LT(r.cpu_seconds, 1.5);
+  EXPECT_GT(r.t_reached, 10.0);  // it ran
+  EXPECT_LT(r.t_reached, 1e4);
+}
+
 // The key's two words, and nothing else: refused with the allowed values.
 TEST(RigidHold, KeyTakesExactOrIntegrate) {
   Scenario sc;

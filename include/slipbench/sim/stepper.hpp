@@ -94,6 +94,12 @@ class Stepper {
   /// the same law values (ClosedLoop::prepare_step). False for the others,
   /// for which it would be a wasted evaluation.
   virtual bool starts_from_prepared() const { return false; }
+  /// True if restart() and resume() ignore the start's slip μ and make it
+  /// consistent themselves (the rigid hold's exact flow: μ = μ̄ at every
+  /// point, rigid_hold.hpp): the driver then skips restart_state's μ̄ at
+  /// each control sample, which would be computed for nothing. False for
+  /// the integrators, which step from the μ given.
+  virtual bool makes_start_consistent() const { return false; }
   virtual std::string name() const = 0;
 };
 
