@@ -109,9 +109,9 @@ Kinematics Plant::kinematics(const State& y) const {
 }
 
 Vec5 Plant::qdot(const State& y) const {
-  const double th = y[kTheta];
-  return matrix_S(th, robot_) * y.segment<2>(kVn) +
-         contact_.eps * (matrix_A(th, robot_) * y.segment<3>(kMu1));
+  // kinematics(y)'s q̇ by construction: the sampled loop takes that one for
+  // the true q̇ when the measured pose is the true one (sim/sampled.cpp).
+  return kinematics(y).qd;
 }
 
 double Plant::wheel_speed(const State& y) const {

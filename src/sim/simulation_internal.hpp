@@ -72,15 +72,18 @@ class StepMonitors {
       : cpu0_(cpu0),
         max_cpu_(max_cpu),
         t_end_(t_end),
-        cpu_read_(cpu0),
-        wall_read_(wall_seconds()) {}
+        // Both clocks read now, the wall clock first (the gate then errs
+        // early, never late), so that the CPU spent since cpu0 (the run's
+        // set-up) is in cpu_read_, not hidden from the gate.
+        wall_read_(wall_seconds()),
+        cpu_read_(thread_cpu_seconds()) {}
   /// Before a step: true once the CPU budget is spent.
   bool out_of_time() {
     if ((++cpu_checks_ & 31) != 0) return false;
     const double wall = wall_seconds();
     if (wall - wall_read_ < max_cpu_ - (cpu_read_ - cpu0_)) return false;
+    wall_read_ = wall;  // read before the CPU clock, as in the constructor
     cpu_read_ = thread_cpu_seconds();
-    wall_read_ = wall;
     return cpu_read_ - cpu0_ > max_cpu_;
   }
   /// After an accepted step: true if the run has stalled.
@@ -95,7 +98,7 @@ class StepMonitors {
 
  private:
   double cpu0_, max_cpu_, t_end_;
-  double cpu_read_, wall_read_;  // the CPU clock's last read, and the wall clock's then
+  double wall_read_, cpu_read_;  // the wall clock just before the CPU clock's last read, and it
   long cpu_checks_ = 0, mark_ = 0;
   double t_ = 0.0;
 };
@@ -123,10 +126,15 @@ double first_time(const Stepper& st, double lo, double hi, const Holds& holds) {
 /// arguments equal the last call's bit for bit returns the remembered
 /// Projection, which is bit for bit what project would compute again: the
 /// memo changes no result, only the work. Under noise-free sampled-data
-/// control it hits at every sample: the tube monitor has just projected the
-/// sample's pose from the same warm start the controller's projection has
-/// (both follow the true pose from one start), so the command does not
-/// project it a second time (issue 26, cheap restarts).
+/// control with one step per hold interval (the rigid hold's exact flow,
+/// sim.rigid_hold = exact) it hits at every sample but the first: the tube
+/// monitor has just projected the sample's pose from the warm start the
+/// controller's projection has too (both are the last sample's foot), so
+/// the command does not project it a second time (issue 26, cheap
+/// restarts; 18500 hits in the 18501 samples of the benchmark's 100 Hz
+/// lap, also on a spline). Where an interval takes several steps (ε > 0,
+/// sim.rigid_hold = integrate) the monitor's warm start is the interval's
+/// previous step's, and it rarely hits (108 of 18501 at ε = 1e-3).
 class LastProjection {
  public:
   LastProjection(const Path& path, double window) : path_(path), window_(window) {}

@@ -172,7 +172,7 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
     }
 }
 
-// Sampled-data control's work per sample was cut in 0.11 (issue 26, cheap
+// Sampled-data control's work per sample was cut in 0.11.1 (issue 26, cheap
 // restarts) without a change of a bit: the controller reuses the tube
 // monitor's projection when its arguments are the same (LastProjection in
 // sim/simulation_internal.hpp), and its pose's kinematic terms for the rate;
@@ -180,7 +180,7 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 // the wall clock says the budget may be spent. The hashes (every trajectory
 // column) were written by bf45bb1's code, before these changes: rigid and
 // soft, with and without noise, delay, rho_uses_slip, sim.rigid_hold =
-// integrate, a spline and every law. Not under the sanitizers.
+// integrate, splines and every law. Not under the sanitizers.
 TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -203,6 +203,11 @@ TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
         "sensor.heading_sigma=0.003", "sim.t_end=40"},
        401,
        0x18e3ae73f5f9807cULL},
+      {"rigid_100hz_spline",
+       {"path.kind=spline", "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3",
+        "controller.rate=100", "sim.t_end=40"},
+       401,
+       0x76159014e582a297ULL},
       {"soft_20hz_kanayama",
        {fillet, "controller.law=kanayama", "contact.eps=1e-3", "controller.rate=20",
         "sim.t_end=40"},

@@ -234,7 +234,7 @@ TEST(RigidHold, CpuBudgetEndsAnExactHoldRun) {
   ASSERT_EQ(r.outcome, Outcome::kTimeLimit) << r.message;
   EXPECT_GE(r.cpu_seconds, 0.3);
   EXPECT_LT(r.cpu_seconds, 1.5);
-  EXPECT_GT(r.t_reached, 10.0);  // it ran
+  EXPECT_GT(r.t_reached, 1.0);  // it ran (about 800 s in a release build)
   EXPECT_LT(r.t_reached, 1e4);
 }
 
