@@ -66,16 +66,20 @@ double path_max_kappa(const Scenario& sc, const Path& path) {
 
 namespace sim_detail {
 
-double thread_cpu_seconds() {
+namespace {
+double clock_seconds(clockid_t clock) {
   timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  clock_gettime(clock, &ts);
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+}  // namespace
+
+double thread_cpu_seconds() {
+  return clock_seconds(CLOCK_THREAD_CPUTIME_ID);
 }
 
 double wall_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+  return clock_seconds(CLOCK_MONOTONIC);
 }
 
 Verdict failed_step(StepStatus st, const ClosedLoop& sys, const Stepper& stepper,

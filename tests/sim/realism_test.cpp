@@ -89,6 +89,15 @@ struct Golden {
   std::uint64_t hash;
 };
 
+// The run of the default study with the --set lines `sets`, then `more`.
+RunRecord simulate_sets(const std::vector<std::string>& sets, const std::vector<std::string>& more,
+                        Trajectory& tr) {
+  StudyFile f = parse_study_text("", "<test>");
+  for (const auto& s : sets) apply_override(f, s);
+  for (const auto& s : more) apply_override(f, s);
+  return simulate(fixed_scenario(f), &tr);
+}
+
 std::vector<std::pair<std::string, std::string>> with(
     std::vector<std::pair<std::string, std::string>> keys,
     const std::vector<std::pair<std::string, std::string>>& more) {
@@ -153,12 +162,8 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
                                             "controller.Iw_hat=1.6"};
   for (const Golden& g : golden)
     for (bool extra : {false, true}) {
-      StudyFile f = parse_study_text("", "<test>");
-      for (const auto& s : g.sets) apply_override(f, s);
-      if (extra)
-        for (const auto& s : neutral) apply_override(f, s);
       Trajectory tr;
-      const RunRecord r = simulate(fixed_scenario(f), &tr);
+      const RunRecord r = simulate_sets(g.sets, extra ? neutral : std::vector<std::string>{}, tr);
       ASSERT_EQ(tr.rows.size(), g.rows) << g.name;
       EXPECT_EQ(fnv_rows(tr, kTrajectoryColumnsBefore05), g.hash)
           << g.name << (extra ? " +keys" : "");
@@ -220,10 +225,8 @@ TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
        0x7869d046ee76d1b0ULL},
   };
   for (const Golden& g : golden) {
-    StudyFile f = parse_study_text("", "<test>");
-    for (const auto& s : g.sets) apply_override(f, s);
     Trajectory tr;
-    const RunRecord r = simulate(fixed_scenario(f), &tr);
+    const RunRecord r = simulate_sets(g.sets, {}, tr);
     EXPECT_EQ(r.outcome, Outcome::kOk) << g.name;
     ASSERT_EQ(tr.rows.size(), g.rows) << g.name;
     EXPECT_EQ(fnv_rows(tr, tr.rows[0].size()), g.hash) << g.name;
