@@ -19,8 +19,10 @@
 // Truth per case: IDA at rtol 1e-12, atol 1e-13 (computed once per case,
 // untimed; kTruthAtol says why not 1e-14), except where IDA fails (see
 // truth()); truth_by_ida says which. truth_gap is the distance between the
-// truth and our first method at the same tolerances: errors below it are
-// not resolved.
+// truth and our first method at the same tolerances, with every row in its
+// error test (sim.error_test = all): errors below it are not resolved.
+// rodas5p_all (ε = 0 only) is the default method as before 0.12, the
+// algebraic slip rows in its error test (docs/MODEL.md 6a.3).
 //
 // Per point: CPU time per lap (Google Benchmark's cpu_time; the lap records
 // its trajectory, as BM_Lap's does), pose_err = the distance of the final
@@ -80,6 +82,8 @@ struct Method {
   StepperFactory factory;  // empty: sim.integrator's stepper
   bool ode_only;           // needs ε > 0
   bool ours;
+  std::string error_test = "auto";  // sim.error_test
+  bool dae_only = false;            // ε = 0 only (sim.error_test changes nothing for ε > 0)
 };
 
 std::vector<Method> methods() {
@@ -94,6 +98,9 @@ std::vector<Method> methods() {
     }
     m.push_back({v, v, {}, false, true});
   }
+  // The default method as it was before 0.12, with the algebraic slip rows
+  // in its error test (docs/MODEL.md 6a.3).
+  m.push_back({"rodas5p_all", "rodas5p", {}, false, true, "all", true});
   m.push_back({"ida", "sundials", {}, false, false});
   m.push_back({"cvode", "rosenbrock", peers::make_cvode_stepper, true, false});
   m.push_back({"arkode", "rosenbrock", peers::make_arkode_stepper, true, false});
@@ -102,8 +109,9 @@ std::vector<Method> methods() {
 }
 
 Scenario lap(const std::string& path, double eps, const std::string& integrator, double rtol,
-             double atol) {
+             double atol, const std::string& error_test = "auto") {
   Scenario sc = bench::lap_keys(path, integrator, eps, rtol, atol);
+  apply_key(sc, "sim.error_test", error_test);
   if (path != "rhombus")
     for (int k = 0; k < 8; ++k) apply_key(sc, "path.w" + std::to_string(k + 1), kSplineW[k]);
   apply_key(sc, "sim.max_cpu_seconds", kLapCpuLimit);
@@ -155,7 +163,9 @@ const Truth& truth(const std::string& path, double eps, const std::string& ours)
               << "\n";
   };
   const Run ida = run_with_pose(lap(path, eps, "sundials", kTruthRtol, kTruthAtol), {});
-  const Run mine = run_with_pose(lap(path, eps, ours, kTruthRtol, kTruthAtol), {});
+  // Ours with every row in the error test (the truth of 0.11 and before):
+  // the stricter control, and not the method under test at ε = 0.
+  const Run mine = run_with_pose(lap(path, eps, ours, kTruthRtol, kTruthAtol, "all"), {});
   if (mine.rec.outcome != Outcome::kOk) fail(ours.c_str(), mine);
   if (ida.rec.outcome == Outcome::kOk) {
     const double gap = mine.rec.outcome == Outcome::kOk
@@ -165,7 +175,7 @@ const Truth& truth(const std::string& path, double eps, const std::string& ours)
   }
   fail("IDA", ida);
   if (mine.rec.outcome != Outcome::kOk) std::exit(2);
-  const Run looser = run_with_pose(lap(path, eps, ours, 10 * kTruthRtol, kTruthAtol), {});
+  const Run looser = run_with_pose(lap(path, eps, ours, 10 * kTruthRtol, kTruthAtol, "all"), {});
   std::cerr << "slipbench_wp: " << path << " eps=" << eps << ": the truth is " << ours
             << " at rtol 1e-12 instead\n";
   return cache[key] =
@@ -175,7 +185,7 @@ const Truth& truth(const std::string& path, double eps, const std::string& ours)
 void run_point(benchmark::State& st, const std::string& path, double eps, const Method& m,
                const std::string& ours, double rtol) {
   const Truth& tr = truth(path, eps, ours);
-  const Scenario sc = lap(path, eps, m.integrator, rtol, 1e-3 * rtol);
+  const Scenario sc = lap(path, eps, m.integrator, rtol, 1e-3 * rtol, m.error_test);
   Run r;
   Trajectory traj;
   for (auto _ : st) {
@@ -219,6 +229,7 @@ void register_all() {
     for (double eps : kEps) {
       for (const Method& m : ms) {
         if (m.ode_only && !(eps > 0)) continue;
+        if (m.dae_only && eps > 0) continue;
         for (double rtol : kRtols) {
           char name[128];
           std::snprintf(name, sizeof name, "wp/%s/eps=%g/%s/rtol=%g", path, eps, m.name.c_str(),

@@ -40,6 +40,7 @@ AHEAD_RTOLS = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
 STYLE = {  # method: (colour, marker, line style)
     "rosenbrock": ("tab:red", "o", "-"),
     "rodas5p": ("tab:pink", "*", "-"),
+    "rodas5p_all": ("tab:pink", "*", ":"),
     "ros34pw2": ("tab:orange", "s", "-"),
     "ida": ("tab:blue", "^", "--"),
     "cvode": ("tab:green", "v", "--"),
@@ -49,6 +50,7 @@ STYLE = {  # method: (colour, marker, line style)
 NAMES = {
     "rosenbrock": "ours: RODAS4P (rosenbrock)",
     "rodas5p": "ours: Rodas5P (rodas5p)",
+    "rodas5p_all": "ours: Rodas5P, slip rows in the error test (0.11)",
     "ros34pw2": "ours: ROS34PW2 (ros34pw2)",
     "ida": "SUNDIALS IDA (sundials, DAE)",
     "cvode": "SUNDIALS CVODE BDF (ODE form)",

@@ -83,6 +83,8 @@ RowSchema RowSchema::standard() {
         f.name == "beyond_peak_fraction" ||
         // 0.8: the rigid hold's exact flow (docs/MODEL.md 6a.4).
         f.name == "sim.rigid_hold" ||
+        // 0.12: the algebraic rows out of the error test (docs/MODEL.md 6a.3).
+        f.name == "sim.error_test" ||
         (f.name.rfind("path.w", 0) == 0 && f.name.size() > 6 && std::isdigit(f.name[6])))
       f.optional = true;
   return RowSchema(std::move(v));

@@ -31,6 +31,9 @@ Study study_from_results(const ResultsReader& r, const std::string& path) {
       // Before 0.11 the default integrator was RODAS4P (still `rosenbrock`),
       // Rodas5P since (docs/MODEL.md 6a.3).
       {"sim.integrator", "rosenbrock", "0.11"},
+      // Before 0.12 the error test covered the algebraic rows at ε = 0
+      // (docs/MODEL.md 6a.3).
+      {"sim.error_test", "all", "0.12"},
   };
   for (const ChangedDefault& c : kChanged)
     if (!f.find(c.key) && version_number(r.meta().version) < version_number(c.since))

@@ -199,6 +199,11 @@ class IdaStepper final : public Stepper {
     double* id = N_VGetArrayPointer(id_);
     for (int i = 0; i < kN; ++i) id[i] = mass_[i] != 0.0 ? 1.0 : 0.0;
     check(IDASetId(mem_, id_), "IDASetId");
+    // sim.error_test = differential (docs/MODEL.md 6a.3). Not IDA's default,
+    // nor ours for IDA: its documentation discourages it for index-1
+    // systems, and on the rhombus lap at ε = 0 its error stops following
+    // rtol (benchmarks/README.md).
+    if (!opt_.test_algebraic) check(IDASetSuppressAlg(mem_, SUNTRUE), "IDASetSuppressAlg");
     // No IDASetJacFn: IDA's difference-quotient Jacobian, independent of
     // ClosedLoop::jacobian.
     check(IDASetLinearSolver(mem_, LS_, A_), "IDASetLinearSolver");

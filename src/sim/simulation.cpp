@@ -275,6 +275,7 @@ StepperOptions stepper_options(const Scenario& sc) {
   so.rtol = sc.sim.rtol;
   so.atol = sc.sim.atol;
   so.max_steps = sc.sim.max_steps;
+  so.test_algebraic = sim_detail::tests_algebraic_rows(sc);
   // A step should not cross more than a fraction of a projection window,
   // so that a branch switch is never stepped over and back.
   so.h_max = std::max(kTune.h_max_window_fraction * sc.sim.projection_window / sc.controller.v_star,
@@ -525,7 +526,16 @@ RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fa
   // through its own view of the controller.
   std::optional<SampledView> view;
   if (cp.sampled()) view.emplace(path, m.controller, sc.sim.projection_window, pr);
+  // At ε = 0 a hold interval has an exact flow (docs/MODEL.md 6a.4); IDA,
+  // the cross-check, integrates it all the same.
+  const bool rigid_hold = cp.sampled() && sc.contact.eps == 0.0 &&
+                          sc.sim.rigid_hold == RigidHold::kExact &&
+                          sc.sim.integrator != Integrator::kSundials;
   OutputGrid grid(sc.sim.output_dt, t_end, m.sys, metrics, traj, view ? &*view : nullptr);
+  // The exact hold's μ is μ̄ already; an integrator's is error-controlled
+  // only if its error test covers the algebraic rows.
+  if (sc.contact.eps == 0.0 && !rigid_hold && !sim_detail::tests_algebraic_rows(sc))
+    grid.settle_slip(m.plant);
   if (!cp.sampled() || rec.outcome != Outcome::kOk) grid.sample_until(0.0, nullptr, y, true);
   if (rec.outcome != Outcome::kOk) {
     metrics.finish(rec);
@@ -533,11 +543,6 @@ RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fa
     return rec;
   }
 
-  // At ε = 0 a hold interval has an exact flow (docs/MODEL.md 6a.4); IDA,
-  // the cross-check, integrates it all the same.
-  const bool rigid_hold = cp.sampled() && sc.contact.eps == 0.0 &&
-                          sc.sim.rigid_hold == RigidHold::kExact &&
-                          sc.sim.integrator != Integrator::kSundials;
   std::unique_ptr<Stepper> stepper =
       factory      ? (*factory)(m.sys, stepper_options(sc))
       : rigid_hold ? make_rigid_hold_stepper(m.sys, stepper_options(sc))

@@ -38,6 +38,21 @@ double wall_seconds();
 /// The driver's tuning (simulation.hpp says what each value does).
 inline constexpr DriverTuning kTune{};
 
+/// sim.error_test resolved (docs/MODEL.md 6a.3): whether the step-size
+/// control tests the algebraic rows at ε = 0. `auto` leaves them out for
+/// our one-step methods and keeps them for IDA, the cross-check.
+inline bool tests_algebraic_rows(const Scenario& sc) {
+  switch (sc.sim.error_test) {
+    case ErrorTest::kAll:
+      return true;
+    case ErrorTest::kDifferential:
+      return false;
+    case ErrorTest::kAuto:
+      break;
+  }
+  return sc.sim.integrator == Integrator::kSundials;
+}
+
 /// The monitors' verdict at an accepted point: the run's outcome if it
 /// ends there.
 struct Verdict {
@@ -249,13 +264,16 @@ class OutputGrid {
     while (k_next_ <= k_last_) {
       const double tk = std::min(k_next_ * dt_, t_end_);
       if (tk > t + tol) break;
-      if (view_)
-        metrics_.add(tk, y, view_->control(tk, y), traj_, view_->meas());
-      else
-        metrics_.add(tk, y, sys_.control(tk, y), traj_);
+      add(tk, y);
       ++k_next_;
     }
   }
+  /// From now on each sample's μ is μ̄(y, u) for the sample's torque u, not
+  /// the integrated μ: at ε = 0 with the algebraic rows out of the error
+  /// test (sim.error_test, docs/MODEL.md 6a.3) the integrated μ is not
+  /// error-controlled (on the rhombus lap at rtol 1e-6: 1e-3 relative off),
+  /// while μ̄ at the sample's pose and speeds is the DAE's own value there.
+  void settle_slip(const Plant& plant) { settle_ = &plant; }
   /// The grid points t_k ≤ t_hi (< t_hi unless inclusive), interpolated on
   /// the stepper's last step (the point y_end itself at t_hi).
   void sample_until(double t_hi, const Stepper* st, const State& y_end, bool inclusive) {
@@ -268,21 +286,30 @@ class OutputGrid {
       else
         yk = y_end;
       if (tk == t_hi) yk = y_end;
-      if (view_)
-        metrics_.add(tk, yk, view_->control(tk, yk), traj_, view_->meas());
-      else
-        metrics_.add(tk, yk, sys_.control(tk, yk), traj_);
+      add(tk, yk);
       ++k_next_;
     }
   }
 
  private:
+  void add(double tk, const State& y) {
+    const ControlOutput c = view_ ? view_->control(tk, y) : sys_.control(tk, y);
+    if (!settle_) {
+      metrics_.add(tk, y, c, traj_, view_ ? view_->meas() : nullptr);
+      return;
+    }
+    State z = y;
+    z.segment<3>(kMu1) = settle_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
+    metrics_.add(tk, z, c, traj_, view_ ? view_->meas() : nullptr);
+  }
+
   double dt_, t_end_;
   long k_last_, k_next_ = 0;
   ClosedLoop& sys_;
   Metrics& metrics_;
   Trajectory* traj_;
   SampledView* view_;
+  const Plant* settle_ = nullptr;  ///< settle_slip
 };
 
 /// The closed loop under sampled-data control (docs/MODEL.md 6c), from (0, y)

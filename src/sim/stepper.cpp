@@ -58,6 +58,7 @@ class RosenbrockFamilyStepper : public Stepper {
     r.atol = o.atol;
     r.h_max = o.h_max;
     r.max_steps = o.max_steps;
+    r.test_algebraic = o.test_algebraic;
     return r;
   }
   double h_max_;

@@ -312,6 +312,17 @@ const std::vector<KeyDef>& defs() {
                    s.sim.rigid_hold = t == "exact" ? RigidHold::kExact : RigidHold::kIntegrate;
                  },
                  [](const Scenario& s) { return std::string(rigid_hold_name(s.sim.rigid_hold)); }});
+    v.push_back({{"sim.error_test", KeyType::kWord, {}, "one of: auto, all, differential"},
+                 Check::kAny,
+                 {"auto", "all", "differential"},
+                 nullptr,
+                 nullptr,
+                 [](Scenario& s, const std::string& t) {
+                   s.sim.error_test = t == "all"            ? ErrorTest::kAll
+                                      : t == "differential" ? ErrorTest::kDifferential
+                                                            : ErrorTest::kAuto;
+                 },
+                 [](const Scenario& s) { return std::string(error_test_name(s.sim.error_test)); }});
     v.push_back(NUM("sim.rtol", Check::kPositive, sim.rtol));
     v.push_back(NUM("sim.atol", Check::kPositive, sim.atol));
     v.push_back(NUM("sim.output_dt", Check::kPositive, sim.output_dt));
@@ -349,6 +360,18 @@ const KeyDef* find_def(const std::string& name) {
 
 const char* rigid_hold_name(RigidHold k) {
   return k == RigidHold::kExact ? "exact" : "integrate";
+}
+
+const char* error_test_name(ErrorTest k) {
+  switch (k) {
+    case ErrorTest::kAll:
+      return "all";
+    case ErrorTest::kDifferential:
+      return "differential";
+    case ErrorTest::kAuto:
+      break;
+  }
+  return "auto";
 }
 
 const char* integrator_name(Integrator i) {

@@ -20,7 +20,9 @@
 // rodas5p; docs/MODEL.md 6a.3; issue 26: outcomes unchanged on the default
 // study, metrics within the tolerance but for one ill-conditioned run).
 // 0.11.1 is of 0.11.0's epoch: it only made sampled runs cheaper, bit for
-// bit (tests/sim/realism_test.cpp, SampledRunsAreTheRuns...).
+// bit (tests/sim/realism_test.cpp, SampledRunsAreTheRuns...). 0.12.0 left
+// the algebraic slip rows out of our methods' error test at ε = 0
+// (sim.error_test = auto, docs/MODEL.md 6a.3): ε = 0 runs take other steps.
 #pragma once
 
 #include <array>
@@ -29,8 +31,8 @@
 
 namespace slipbench {
 
-inline constexpr std::array<const char*, 5> kNumericsEpochStarts = {"0.4.0", "0.7.0", "0.8.0",
-                                                                    "0.9.0", "0.11.0"};
+inline constexpr std::array<const char*, 6> kNumericsEpochStarts = {"0.4.0", "0.7.0",  "0.8.0",
+                                                                    "0.9.0", "0.11.0", "0.12.0"};
 
 /// "major.minor.patch" as one comparable number; -1 if unreadable (a file
 /// without a version attribute: older than any epoch start).

@@ -492,7 +492,9 @@ TEST(Plan, MemoryAndSigintDoNotDependOnThePlannedRuns) {
 // A huge gain makes every step tiny: here controller.k3 = 1e6 on a circle
 // takes 8.6 s of CPU to reach sim.max_steps (1.2e6 steps, 0.8e6 rejected)
 // with the finite-difference Jacobian (sim.jacobian = fd; with the exact
-// one, the default since 0.4, this run is no longer a runaway).
+// one, the default since 0.4, this run is no longer a runaway) and the
+// algebraic slip rows in the error test (sim.error_test = all; without them,
+// the default since 0.12, it is not one either: 181 steps, 3 ms).
 // With sim.max_cpu_seconds it ends as time_limit and the study goes on.
 TEST(Runaway, RunEndsAsTimeLimitAfterMaxCpuSeconds) {
   const std::string d = dir_for("runaway");
@@ -513,6 +515,7 @@ alpha0 = 0.1
 t_end = 120
 max_cpu_seconds = 0.5
 jacobian = fd
+error_test = all
 )");
   std::string out, err;
   const Exit e = run_child({"run", study, "--quiet", "--out", d + "/r.h5"}, d, &out, &err, -1, 60);

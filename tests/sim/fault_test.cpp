@@ -306,13 +306,25 @@ TEST(Fault, OneInfiniteRateIsANumericalFailure) {
 // It then runs the lap to the end. That it gets through is observed, not
 // derived (the start is a rounding away from the singularity); what is
 // checked is that it then moves well off it and ends ok, not that every
-// method must.
+// method must. Since 0.12 (sim.error_test = auto: the algebraic slip rows out
+// of our methods' error test, docs/MODEL.md 6a.3) RODAS4P and ROS34PW2 get
+// through the same way: their first steps underflowed on the μ rows' error
+// estimate. With sim.error_test = all they still stop at once, and that
+// case keeps the singular-command check for them.
 TEST(Fault, SingularStartIsSingularCommand) {
+  std::vector<std::pair<const char*, const char*>> cases;
   for (const char* integ : kIntegratorNames) {
-    SCOPED_TRACE(integ);
-    const Scenario sc =
-        make({{"path.kind", "circle"}, {"initial.alpha0", "-1.5707963267948966"}}, integ);
-    if (std::string(integ) == "rodas5p") {
+    cases.push_back({integ, "auto"});
+    if (std::string(integ) == "rosenbrock" || std::string(integ) == "ros34pw2")
+      cases.push_back({integ, "all"});
+  }
+  for (const auto& [integ, test] : cases) {
+    SCOPED_TRACE(std::string(integ) + ", sim.error_test = " + test);
+    const Scenario sc = make({{"path.kind", "circle"},
+                              {"initial.alpha0", "-1.5707963267948966"},
+                              {"sim.error_test", test}},
+                             integ);
+    if (std::string(integ) != "sundials" && std::string(test) == "auto") {
       Trajectory tr;
       const RunRecord r = simulate(sc, &tr);
       EXPECT_EQ(r.outcome, Outcome::kOk) << r.message;

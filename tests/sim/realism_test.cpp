@@ -130,13 +130,22 @@ std::vector<std::pair<std::string, std::string>> with(
 // (their cases now name sim.integrator = rosenbrock) and "default" is
 // Rodas5P's, recorded then: against RODAS4P's default trajectory it differs
 // by at most 3.9e-14 (φ2) and 9.8e-15 in the pose, outcomes equal.
+// In 0.12 our methods left the algebraic rows out of the error test at
+// ε = 0 (sim.error_test = auto): the two ε = 0 cases name sim.error_test =
+// all and keep their hashes; "default_0.12" is the new default's, recorded
+// by 0.12.0 (its accuracy is checked against a tight run in
+// tests/sim/simulation_test.cpp, ErrorTest.*).
 TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
 #endif
   const std::vector<Golden> golden = {
-      {"default_rodas4p", {"sim.integrator=rosenbrock"}, 601, 0x80ede3b82de9c07fULL},
-      {"default", {}, 601, 0x4a099dd5d770e3ddULL},
+      {"default_rodas4p",
+       {"sim.integrator=rosenbrock", "sim.error_test=all"},
+       601,
+       0x80ede3b82de9c07fULL},
+      {"default", {"sim.error_test=all"}, 601, 0x4a099dd5d770e3ddULL},
+      {"default_0.12", {}, 601, 0x3a4f9e0185aac5c7ULL},
       {"kanayama_fillet_soft",
        {"controller.law=kanayama", "path.fillet=0.5", "contact.eps=1e-4", "sim.t_end=30",
         "sim.integrator=rosenbrock"},
@@ -185,7 +194,8 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 // the wall clock says the budget may be spent. The hashes (every trajectory
 // column) were written by bf45bb1's code, before these changes: rigid and
 // soft, with and without noise, delay, rho_uses_slip, sim.rigid_hold =
-// integrate, splines and every law. Not under the sanitizers.
+// integrate (with sim.error_test = all since 0.12, the error test of
+// bf45bb1), splines and every law. Not under the sanitizers.
 TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -199,7 +209,8 @@ TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
        301,
        0x8b752cd99c36b24cULL},
       {"rigid_100hz_integrate",
-       {fillet, "controller.rate=100", "sim.rigid_hold=integrate", "sim.t_end=30"},
+       {fillet, "controller.rate=100", "sim.rigid_hold=integrate", "sim.error_test=all",
+        "sim.t_end=30"},
        301,
        0xa3a11988a0fe0327ULL},
       {"rigid_50hz_noise_delay_spline",

@@ -314,8 +314,10 @@ TEST(RigidHold, FilesBefore08ReplayWithIntegration) {
       "[contact]\neps = 0\n[sim]\nt_end = 6\n";
   StudyFile integ = parse_study_text(text, "<test>");
   integ.set("sim.rigid_hold", "integrate", "<test>");
-  // Both versions are before 0.11, so both replay with RODAS4P too.
+  // Both versions are before 0.11, so both replay with RODAS4P too, and
+  // before 0.12, so with the algebraic rows in the error test.
   integ.set("sim.integrator", "rosenbrock", "<test>");
+  integ.set("sim.error_test", "all", "<test>");
   const Study computed = make_study(integ);
   const RowSchema schema = RowSchema::standard();
   for (const char* version : {"0.7.0", "0.8.0"}) {
@@ -344,6 +346,7 @@ TEST(Replay, FilesBefore011ReplayWithRodas4p) {
       "[contact]\neps = 1e-4\n[initial]\nd0 = 0.2\n[sim]\nt_end = 30\n";
   StudyFile named = parse_study_text(text, "<test>");
   named.set("sim.integrator", "rosenbrock", "<test>");
+  named.set("sim.error_test", "all", "<test>");  // both versions are before 0.12
   const Study computed = make_study(named);
   const RowSchema schema = RowSchema::standard();
   for (const char* version : {"0.10.0", "0.11.0"}) {
@@ -357,6 +360,40 @@ TEST(Replay, FilesBefore011ReplayWithRodas4p) {
       EXPECT_EQ(f.same(i), before) << version << " run " << i;
       EXPECT_EQ(schema.text(again, schema.find("sim.integrator")),
                 before ? "rosenbrock" : "rodas5p")
+          << version << " run " << i;
+      if (!before) {
+        EXPECT_LT(schema.number(again, schema.find("steps")),
+                  schema.number(stored, schema.find("steps")))
+            << version << " run " << i;
+      }
+    }
+  }
+}
+
+// A results file written before 0.12 holds ε = 0 runs whose error test
+// covered the algebraic slip rows (its study text has no sim.error_test):
+// study_from_results replays it with `all`, so its rows reproduce bit for
+// bit (but for cpu_seconds); a 0.12 file with the same text is replayed
+// with `auto`, which leaves the rows out for Rodas5P: other, fewer steps,
+// and the row's sim.error_test says auto.
+TEST(Replay, FilesBefore012ReplayWithTheAlgebraicRowsTested) {
+  const std::string text =
+      "[study]\nruns = 2\n[controller]\nv_star = uniform(0.05, 0.1)\n"
+      "[contact]\neps = 0\n[initial]\nd0 = 0.2\n[path]\nkind = rhombus\nfillet = 0.25\n"
+      "[sim]\nt_end = 40\n";
+  StudyFile named = parse_study_text(text, "<test>");
+  named.set("sim.error_test", "all", "<test>");
+  const Study computed = make_study(named);
+  const RowSchema schema = RowSchema::standard();
+  for (const char* version : {"0.11.1", "0.12.0"}) {
+    const ReplayedFile f = write_and_replay(text, computed, version, "error_test");
+    const bool before = std::string(version) == "0.11.1";
+    EXPECT_EQ(f.replayed.base.sim.error_test, before ? ErrorTest::kAll : ErrorTest::kAuto)
+        << version;
+    for (long i = 0; i < 2; ++i) {
+      const unsigned char *stored = f.stored_row(i), *again = f.again_row(i);
+      EXPECT_EQ(f.same(i), before) << version << " run " << i;
+      EXPECT_EQ(schema.text(again, schema.find("sim.error_test")), before ? "all" : "auto")
           << version << " run " << i;
       if (!before) {
         EXPECT_LT(schema.number(again, schema.find("steps")),

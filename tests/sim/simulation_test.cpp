@@ -336,3 +336,117 @@ TEST(SearchableSpline, OffsetKeysFixTheWaypoints) {
   EXPECT_FALSE(build_path(tight, why));
   EXPECT_NE(why.find("path.w1..w6"), std::string::npos) << why;
 }
+
+// sim.error_test (docs/MODEL.md 6a.3). At ε = 0 our methods leave the three
+// algebraic slip rows out of the error test by default (`auto`). What must
+// hold, each against an independent run: the pose still follows the
+// tolerance (a truth with every row tested, at rtol 1e-12), four decades of
+// rtol give at least three decades of pose error (tolerance
+// proportionality: if μ's untested error fed the pose, the error would stop
+// following rtol), the trajectory's μ is the DAE's own μ̄ at each sample
+// (to the truth's μ), and the lap is cheaper.
+namespace {
+
+Scenario rigid_lap(const std::string& error_test, double rtol) {
+  Scenario sc;
+  apply_key(sc, "path.kind", "rhombus");
+  apply_key(sc, "path.fillet", "0.25");
+  apply_key(sc, "controller.v_star", "0.0936");
+  apply_key(sc, "controller.kv", "1");
+  apply_key(sc, "sim.laps", "1");
+  apply_key(sc, "contact.eps", "0");
+  apply_key(sc, "sim.error_test", error_test);
+  sc.sim.rtol = rtol;
+  sc.sim.atol = 1e-3 * rtol;
+  finalize_scenario(sc);
+  return sc;
+}
+
+double final_pose_gap(const Trajectory& a, const Trajectory& b) {
+  const auto &ra = a.rows.back(), &rb = b.rows.back();
+  return std::hypot(ra[col("x1")] - rb[col("x1")], ra[col("x2")] - rb[col("x2")]);
+}
+
+}  // namespace
+
+TEST(ErrorTest, AlgebraicRowsOutKeepThePoseToTheToleranceAndMuToTheTruth) {
+  Trajectory truth;
+  ASSERT_EQ(simulate(rigid_lap("all", 1e-12), &truth).outcome, Outcome::kOk);
+  std::map<double, double> err;
+  for (double rtol : {1e-5, 1e-7, 1e-9}) {
+    SCOPED_TRACE(rtol);
+    Trajectory tr;
+    const RunRecord r = simulate(rigid_lap("auto", rtol), &tr);
+    ASSERT_EQ(r.outcome, Outcome::kOk) << r.message;
+    ASSERT_EQ(tr.rows.size(), truth.rows.size());
+    err[rtol] = final_pose_gap(tr, truth);
+    // The tolerance's meaning: a pose of metres to rtol (the lap's final
+    // pose error is 0.1–0.13 rtol·m here).
+    EXPECT_LT(err[rtol], rtol * 1.0);
+    // μ at every sample: μ̄ at the sample's state, so as accurate as the
+    // state; the integrated μ, untested, is about 1e-3 relative off at
+    // rtol 1e-6 on this lap.
+    double mu_gap = 0, mu_scale = 0;
+    for (std::size_t i = 0; i < tr.rows.size(); ++i)
+      for (const char* c : {"mu1", "mu2", "mu3"}) {
+        mu_gap = std::max(mu_gap, std::abs(tr.rows[i][col(c)] - truth.rows[i][col(c)]));
+        mu_scale = std::max(mu_scale, std::abs(truth.rows[i][col(c)]));
+      }
+    EXPECT_LT(mu_gap, 100 * rtol * mu_scale);
+  }
+  EXPECT_LT(err[1e-9], 1e-3 * err[1e-5]);
+  // And the point of it: fewer steps than with every row tested.
+  const RunRecord all = simulate(rigid_lap("all", 1e-6));
+  const RunRecord aut = simulate(rigid_lap("auto", 1e-6));
+  EXPECT_LT(aut.steps, all.steps / 2) << aut.steps << " against " << all.steps;
+}
+
+// `auto` is IDA's own default (every row tested) for sim.integrator =
+// sundials, the cross-check: bit for bit `all`; `differential` sets
+// IDASetSuppressAlg, which takes other steps. ε > 0 has no algebraic row:
+// every setting is the same run.
+TEST(ErrorTest, AutoKeepsIdaAsItWasAndNothingChangesForEpsAboveZero) {
+  auto run = [](const std::string& integ, const std::string& test, const std::string& eps) {
+    Scenario sc = rigid_lap(test, 1e-6);
+    apply_key(sc, "sim.integrator", integ);
+    apply_key(sc, "contact.eps", eps);
+    apply_key(sc, "sim.laps", "0");
+    apply_key(sc, "sim.t_end", "40");
+    finalize_scenario(sc);
+    Trajectory tr;
+    const RunRecord r = simulate(sc, &tr);
+    EXPECT_EQ(r.outcome, Outcome::kOk) << integ << " " << test << " " << eps;
+    return std::make_pair(r.steps, tr.rows);
+  };
+  EXPECT_EQ(run("sundials", "auto", "0"), run("sundials", "all", "0"));
+  EXPECT_NE(run("sundials", "differential", "0").first, run("sundials", "all", "0").first);
+  EXPECT_EQ(run("rodas5p", "auto", "0"), run("rodas5p", "differential", "0"));
+  EXPECT_NE(run("rodas5p", "auto", "0").first, run("rodas5p", "all", "0").first);
+  for (const char* integ : {"rodas5p", "ros34pw2", "sundials"})
+    EXPECT_EQ(run(integ, "differential", "1e-4"), run(integ, "all", "1e-4")) << integ;
+}
+
+// The μ rows' estimate made a high-gain run a runaway: controller.k3 = 1e6
+// on a circle with the finite-difference Jacobian took 1.2e6 steps (7.7 s,
+// 0.7e6 rejected) with every row tested (tests/run/hardening2_test.cpp,
+// Runaway.*, keeps that case with sim.error_test = all); without the
+// algebraic rows it is an ordinary run (181 steps).
+TEST(ErrorTest, TheHighGainRunawayIsAnOrdinaryRun) {
+  Scenario sc;
+  for (const auto& [k, v] :
+       std::vector<std::pair<std::string, std::string>>{{"controller.v_star", "0.05"},
+                                                        {"controller.R", "2"},
+                                                        {"controller.k3", "1e6"},
+                                                        {"path.kind", "circle"},
+                                                        {"path.radius", "2.5"},
+                                                        {"initial.d0", "0.05"},
+                                                        {"initial.alpha0", "0.1"},
+                                                        {"sim.t_end", "120"},
+                                                        {"sim.jacobian", "fd"},
+                                                        {"sim.max_steps", "100000"}})
+    apply_key(sc, k, v);
+  finalize_scenario(sc);
+  const RunRecord r = simulate(sc);
+  EXPECT_EQ(r.outcome, Outcome::kOk) << r.message;
+  EXPECT_LT(r.steps, 2000);
+}

@@ -273,19 +273,25 @@ bool eval_rhs_and_jacobian(Sys& sys, double t, const Vec& y, Vec& f, Mat& J, Vec
   }
 }
 
-/// The step's error norm: the RMS over all N components of the embedded
-/// error e scaled by atol + rtol·max(|y0_i|, |y1_i|) (docs/MODEL.md 6a.3);
-/// +∞ if y1 or the norm is not finite (the caller then cuts the step).
+/// The step's error norm: the RMS over the tested components of the
+/// embedded error e scaled by atol + rtol·max(|y0_i|, |y1_i|) (docs/MODEL.md
+/// 6a.3). The tested components are all N, or with opt.test_algebraic =
+/// false those of nonzero mass E_i only (IDA's IDASetSuppressAlg). +∞ if y1
+/// or the norm is not finite (the caller then cuts the step; y1 is checked
+/// in every component, tested or not).
 template <class Vec, class Opts>
-double error_norm(const Vec& e, const Vec& y0, const Vec& y1, const Opts& opt) {
+double error_norm(const Vec& e, const Vec& y0, const Vec& y1, const Vec& E, const Opts& opt) {
   constexpr int N = Vec::RowsAtCompileTime;
   if (!y1.allFinite()) return std::numeric_limits<double>::infinity();
   double err = 0;
+  int n = 0;
   for (int i = 0; i < N; ++i) {
+    if (!opt.test_algebraic && E[i] == 0) continue;
     const double sc = opt.atol + opt.rtol * std::max(std::abs(y0[i]), std::abs(y1[i]));
     err += (e[i] / sc) * (e[i] / sc);
+    ++n;
   }
-  err = std::sqrt(err / N);
+  err = std::sqrt(err / std::max(n, 1));
   return std::isfinite(err) ? err : std::numeric_limits<double>::infinity();
 }
 
@@ -335,6 +341,7 @@ class Rosenbrock {
     double h_min = 1e-14;  ///< absolute floor on the step size [s]
     long max_steps = defaults::kMaxSteps;
     const RodasTableau* tableau = &rodas4p_tableau();
+    bool test_algebraic = true;  ///< false: detail::error_norm skips E_i = 0
   };
 
   explicit Rosenbrock(const Options& o) : opt_(o), tab_(*o.tableau) {}
@@ -402,7 +409,7 @@ class Rosenbrock {
       }
       // Stage-s argument (= embedded solution) + u_s is the solution.
       y1_ = ytmp_ + u_[ns - 1];
-      const double err = detail::error_norm(u_[ns - 1], y, y1_, opt_);
+      const double err = detail::error_norm(u_[ns - 1], y, y1_, E, opt_);
       if (!std::isfinite(err)) {
         ++stats_.rejected;
         h *= 0.25;

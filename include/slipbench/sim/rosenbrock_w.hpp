@@ -101,8 +101,9 @@ class RosenbrockW {
     double h_max = std::numeric_limits<double>::infinity();
     double h_min = 1e-14;  ///< absolute floor on the step size [s]
     long max_steps = defaults::kMaxSteps;
-    int jac_max_age = 20;  ///< accepted steps one Jacobian may serve
-    double w_ratio = 0.0;  ///< |h/h_W − 1| up to which W's LU is kept
+    int jac_max_age = 20;        ///< accepted steps one Jacobian may serve
+    double w_ratio = 0.0;        ///< |h/h_W − 1| up to which W's LU is kept
+    bool test_algebraic = true;  ///< false: detail::error_norm skips E_i = 0
   };
 
   explicit RosenbrockW(const Options& o) : opt_(o) {}
@@ -185,7 +186,7 @@ class RosenbrockW {
       // The embedded error, in the stage-argument buffer (free until the
       // next attempt).
       ctmp_ = T::e[0] * u_[0] + T::e[1] * u_[1] + T::e[2] * u_[2] + T::e[3] * u_[3];
-      const double err = detail::error_norm(ctmp_, y, y1_, opt_);
+      const double err = detail::error_norm(ctmp_, y, y1_, E, opt_);
       if (!std::isfinite(err)) {
         ++stats_.rejected;
         h *= 0.25;

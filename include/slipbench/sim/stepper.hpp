@@ -39,6 +39,10 @@ struct StepperOptions {
   double atol = defaults::kAtol;         ///< absolute, in the state's units
   double h_max = 1e300;                  ///< largest step [s]
   long max_steps = defaults::kMaxSteps;  ///< see StepStatus::kStepLimit
+  /// false: the error test leaves out the algebraic rows (zero mass, ε = 0;
+  /// sim.error_test = differential, docs/MODEL.md 6a.3); IDA's
+  /// IDASetSuppressAlg. No effect when E has no zero entry.
+  bool test_algebraic = true;
 };
 
 /// One accepted step at a time. A step runs from t0 (the t1() before the

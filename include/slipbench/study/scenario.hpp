@@ -99,6 +99,24 @@ enum class RigidHold {
 /// "exact", "integrate".
 const char* rigid_hold_name(RigidHold k);
 
+/// sim.error_test: which rows the step-size control's error norm covers
+/// (docs/MODEL.md 6a.3). Only ε = 0 has rows it can leave out: the three
+/// algebraic slip rows μ (zero mass, section 3.3).
+enum class ErrorTest {
+  /// kDifferential for our one-step methods, kAll for sundials (IDA's own
+  /// default; it is the cross-check).
+  kAuto,
+  /// Every row, the algebraic ones included (slipbench before 0.12).
+  kAll,
+  /// The differential rows only (IDA's IDASetSuppressAlg). The μ rows'
+  /// estimate held the step down without making the pose more accurate
+  /// (benchmarks/README.md); the trajectory's μ columns are then μ̄(y, u)
+  /// at each output sample, not the integrated value.
+  kDifferential,
+};
+/// "auto", "all", "differential".
+const char* error_test_name(ErrorTest k);
+
 /// The [sim] keys: integration, output grid, budgets and monitors
 /// (docs/INTERFACE.md 3.2; docs/MODEL.md 6a, 8, 9).
 struct SimSpec {
@@ -112,6 +130,7 @@ struct SimSpec {
   Integrator integrator = Integrator::kRodas5p;  ///< sim.integrator
   JacobianKind jacobian = JacobianKind::kExact;  ///< sim.jacobian
   RigidHold rigid_hold = RigidHold::kExact;      ///< sim.rigid_hold
+  ErrorTest error_test = ErrorTest::kAuto;       ///< sim.error_test
   double rtol = defaults::kRtol, atol = defaults::kAtol;
   double output_dt = 0.1;  ///< trajectory and metric grid [s]
   long max_steps = defaults::kMaxSteps;
