@@ -532,9 +532,11 @@ RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fa
                           sc.sim.rigid_hold == RigidHold::kExact &&
                           sc.sim.integrator != Integrator::kSundials;
   OutputGrid grid(sc.sim.output_dt, t_end, m.sys, metrics, traj, view ? &*view : nullptr);
-  // The exact hold's μ is μ̄ already; an integrator's is error-controlled
-  // only if its error test covers the algebraic rows.
-  if (sc.contact.eps == 0.0 && !rigid_hold && !sim_detail::tests_algebraic_rows(sc))
+  // The exact hold's μ is μ̄ already; an integrator's (a factory's too: it
+  // gets the same options) is error-controlled only if its error test covers
+  // the algebraic rows.
+  const bool exact_hold = rigid_hold && !factory;
+  if (sc.contact.eps == 0.0 && !exact_hold && !sim_detail::tests_algebraic_rows(sc))
     grid.settle_slip(m.plant);
   if (!cp.sampled() || rec.outcome != Outcome::kOk) grid.sample_until(0.0, nullptr, y, true);
   if (rec.outcome != Outcome::kOk) {
@@ -545,7 +547,7 @@ RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fa
 
   std::unique_ptr<Stepper> stepper =
       factory      ? (*factory)(m.sys, stepper_options(sc))
-      : rigid_hold ? make_rigid_hold_stepper(m.sys, stepper_options(sc))
+      : exact_hold ? make_rigid_hold_stepper(m.sys, stepper_options(sc))
                    : make_stepper(sc.sim.integrator, m.sys, stepper_options(sc));
   stepper->restart(0.0, y);
   double t = 0.0;

@@ -152,8 +152,10 @@ class RosenbrockWStepper final : public RosenbrockFamilyStepper<RosenbrockW<10>>
       // rigid lap, the residual of the slip's constraint after the first
       // corner stayed near 1e-6 step after step (even with J fresh at every
       // step), held the error estimate near 0.7 at any step size, and the run
-      // ended in a step-size underflow at t = 23.6 s. Projecting onto
-      // the constraint is the standard remedy for index-1 DAEs (Hairer &
+      // ended in a step-size underflow at t = 23.6 s (with the slip rows in
+      // the error test, sim.error_test = all; without them the run gets
+      // through, but μ is then free to drift off the constraint). Projecting
+      // onto the constraint is the standard remedy for index-1 DAEs (Hairer &
       // Wanner VII.2); the dense output over the step is left as computed.
       if (dae_) y_ = sys_.consistent(t_, y_);
     }

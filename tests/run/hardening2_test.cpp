@@ -490,7 +490,7 @@ TEST(Plan, MemoryAndSigintDoNotDependOnThePlannedRuns) {
 // 6. A runaway run.
 
 // A huge gain makes every step tiny: here controller.k3 = 1e6 on a circle
-// takes 8.6 s of CPU to reach sim.max_steps (1.2e6 steps, 0.8e6 rejected)
+// takes 7.7-8.6 s of CPU for 1.2e6 steps (0.7e6 rejected)
 // with the finite-difference Jacobian (sim.jacobian = fd; with the exact
 // one, the default since 0.4, this run is no longer a runaway) and the
 // algebraic slip rows in the error test (sim.error_test = all; without them,

@@ -289,9 +289,13 @@ RunRecord rhombus_lap(double eps, double rtol, const char* jacobian,
 // With forward differences the count grows 5-9 times per decade below
 // rtol 1e-9 (the Jacobian's 1e-8 relative error), which the last check
 // shows, so the bounds can fail.
-// Rodas5P (the default since 0.11) is held to the same order-4 bound at
-// ε = 0 (an index-1 DAE, for which it satisfies the order conditions at
-// least to RODAS4P's order; measured 1.71-1.73 per decade, order 4.2). For
+// Rodas5P (the default since 0.11) is held to its own order, 5, at ε = 0
+// (10^(1/5) = 1.585 with 5 % slack; an index-1 DAE, for which it satisfies
+// the order conditions): measured 1.57-1.58 per decade since 0.12, whose
+// error test leaves out the algebraic slip rows (sim.error_test = auto,
+// docs/MODEL.md 6a.3). With them in (`all`, as before 0.12) it was 1.71-1.73,
+// order 4.2, above this bound: their error estimate, not the pose's, set
+// the step. RODAS4P measures 1.77-1.78 either way. For
 // ε > 0 its stiff order reduction is stronger than RODAS4P's (measured
 // 1.89-2.28 per decade, order 2.8-3.6), so it is held only to order 2
 // (10^(1/2) with 5 % slack), still below the 5-9 times of the
@@ -309,7 +313,7 @@ TEST(Jacobian, StepCountsFollowTheOrderDownToRtol1e11) {
           const double ratio = static_cast<double>(r.steps) / prev;
           std::printf("[ %s eps=%g rtol=%g: %ld steps, %.3f x the previous decade ]\n", integ, eps,
                       rtol, r.steps, ratio);
-          const double bound = eps == 0.0 ? 1.05 * std::pow(10.0, 0.25)
+          const double bound = eps == 0.0 ? 1.05 * std::pow(10.0, rodas5p ? 0.2 : 0.25)
                                : rodas5p  ? 1.05 * std::sqrt(10.0)
                                           : 1.05 * std::cbrt(10.0);
           EXPECT_LT(ratio, bound) << integ << " eps=" << eps << " rtol=" << rtol;

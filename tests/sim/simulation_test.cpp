@@ -208,8 +208,10 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
 // 20 Hz sampled control. For ROS34PW2 the rigid case exercises its
 // projection onto the slip's constraint (without it the paper's rigid lap
 // ended in a step-size underflow at t = 23.6 s), the soft ones the Jacobian
-// reuse. At 20 Hz and ε = 0 the hold intervals are integrated
-// (sim.rigid_hold = integrate), not taken by the exact flow, so that each
+// reuse. The rigid cases run with both error tests (sim.error_test, since
+// 0.12): without the projection only `all`, which tests the slip rows, fails
+// (the residual of the constraint held the μ rows' error estimate up). At 20 Hz and ε = 0 the hold
+// intervals are integrated (sim.rigid_hold = integrate), not taken by the exact flow, so that each
 // method's resume is what is checked. rtol 1e-9 and 1e-5 m of pose
 // (RosenbrockAndIdaAgree: 1e-10 and 1e-6, for the order-4 method); the
 // check fails if a method's order, its interpolant (the output rows,
@@ -218,9 +220,12 @@ TEST(Simulation, RosenbrockAndIdaAgree) {
 TEST(Simulation, RosenbrockWAndRodas5PAgreeWithIda) {
   for (Integrator integ : {Integrator::kRos34pw2, Integrator::kRodas5p}) {
     for (double rate : {0.0, 20.0}) {
-      for (double eps : {0.0, 1e-6, 1e-3}) {
+      // (ε, every row in the error test)
+      for (const auto& [eps, all_rows] : std::vector<std::pair<double, bool>>{
+               {0.0, false}, {0.0, true}, {1e-6, false}, {1e-3, false}}) {
         Scenario sc = base_scenario("rhombus");
         sc.contact.eps = eps;
+        if (all_rows) sc.sim.error_test = ErrorTest::kAll;
         if (rate > 0) sc.controller.rate = rate;
         sc.sim.rigid_hold = RigidHold::kIntegrate;
         sc.sim.t_end = 40;
@@ -228,11 +233,11 @@ TEST(Simulation, RosenbrockWAndRodas5PAgreeWithIda) {
         sc.sim.rtol = 1e-9;
         sc.sim.atol = 1e-11;
         RunRecord ra;
-        ASSERT_NO_FATAL_FAILURE(expect_agrees_with_ida(sc, integ, 1e-5,
-                                                       std::string(integrator_name(integ)) +
-                                                           " eps=" + testing::PrintToString(eps) +
-                                                           " rate=" + testing::PrintToString(rate),
-                                                       ra));
+        ASSERT_NO_FATAL_FAILURE(expect_agrees_with_ida(
+            sc, integ, 1e-5,
+            std::string(integrator_name(integ)) + " eps=" + testing::PrintToString(eps) +
+                " rate=" + testing::PrintToString(rate) + (all_rows ? " error_test=all" : ""),
+            ra));
         if (integ == Integrator::kRos34pw2 && eps > 0 && rate == 0) {
           EXPECT_LT(ra.jac_evals, ra.steps) << eps;  // J was kept
         }
@@ -427,8 +432,8 @@ TEST(ErrorTest, AutoKeepsIdaAsItWasAndNothingChangesForEpsAboveZero) {
 }
 
 // The μ rows' estimate made a high-gain run a runaway: controller.k3 = 1e6
-// on a circle with the finite-difference Jacobian took 1.2e6 steps (7.7 s,
-// 0.7e6 rejected) with every row tested (tests/run/hardening2_test.cpp,
+// on a circle with the finite-difference Jacobian took 1.2e6 steps (0.7e6
+// rejected; 7.7 s, 8.6 s on an earlier day) with every row tested (tests/run/hardening2_test.cpp,
 // Runaway.*, keeps that case with sim.error_test = all); without the
 // algebraic rows it is an ordinary run (181 steps).
 TEST(ErrorTest, TheHighGainRunawayIsAnOrdinaryRun) {
