@@ -527,15 +527,15 @@ RunRecord simulate_with(const Scenario& sc, Trajectory* traj, const RhsFault& fa
   std::optional<SampledView> view;
   if (cp.sampled()) view.emplace(path, m.controller, sc.sim.projection_window, pr);
   // At ε = 0 a hold interval has an exact flow (docs/MODEL.md 6a.4); IDA,
-  // the cross-check, integrates it all the same.
-  const bool rigid_hold = cp.sampled() && sc.contact.eps == 0.0 &&
+  // the cross-check, integrates it all the same, and a factory's stepper
+  // replaces it.
+  const bool exact_hold = !factory && cp.sampled() && sc.contact.eps == 0.0 &&
                           sc.sim.rigid_hold == RigidHold::kExact &&
                           sc.sim.integrator != Integrator::kSundials;
   OutputGrid grid(sc.sim.output_dt, t_end, m.sys, metrics, traj, view ? &*view : nullptr);
   // The exact hold's μ is μ̄ already; an integrator's (a factory's too: it
   // gets the same options) is error-controlled only if its error test covers
   // the algebraic rows.
-  const bool exact_hold = rigid_hold && !factory;
   if (sc.contact.eps == 0.0 && !exact_hold && !sim_detail::tests_algebraic_rows(sc))
     grid.settle_slip(m.plant);
   if (!cp.sampled() || rec.outcome != Outcome::kOk) grid.sample_until(0.0, nullptr, y, true);

@@ -294,13 +294,14 @@ class OutputGrid {
  private:
   void add(double tk, const State& y) {
     const ControlOutput c = view_ ? view_->control(tk, y) : sys_.control(tk, y);
+    const double* meas = view_ ? view_->meas() : nullptr;  // after control(): its sample's
     if (!settle_) {
-      metrics_.add(tk, y, c, traj_, view_ ? view_->meas() : nullptr);
+      metrics_.add(tk, y, c, traj_, meas);
       return;
     }
     State z = y;
     z.segment<3>(kMu1) = settle_->quasi_steady_slip(y, Vec2(c.u1, c.u2));
-    metrics_.add(tk, z, c, traj_, view_ ? view_->meas() : nullptr);
+    metrics_.add(tk, z, c, traj_, meas);
   }
 
   double dt_, t_end_;

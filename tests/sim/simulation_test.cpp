@@ -9,6 +9,7 @@
 
 #include <map>
 
+#include "../../benchmarks/lap_scenario.hpp"
 #include "../test_util.hpp"
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/rosenbrock.hpp"
@@ -352,17 +353,11 @@ TEST(SearchableSpline, OffsetKeysFixTheWaypoints) {
 // (to the truth's μ), and the lap is cheaper.
 namespace {
 
+// The benchmark lap (benchmarks/lap_scenario.hpp, the work-precision
+// sweep's rhombus) at ε = 0, with atol = 1e-3·rtol as the sweep's.
 Scenario rigid_lap(const std::string& error_test, double rtol) {
-  Scenario sc;
-  apply_key(sc, "path.kind", "rhombus");
-  apply_key(sc, "path.fillet", "0.25");
-  apply_key(sc, "controller.v_star", "0.0936");
-  apply_key(sc, "controller.kv", "1");
-  apply_key(sc, "sim.laps", "1");
-  apply_key(sc, "contact.eps", "0");
+  Scenario sc = bench::lap_keys("rhombus", "rodas5p", 0.0, rtol, 1e-3 * rtol);
   apply_key(sc, "sim.error_test", error_test);
-  sc.sim.rtol = rtol;
-  sc.sim.atol = 1e-3 * rtol;
   finalize_scenario(sc);
   return sc;
 }
