@@ -230,12 +230,19 @@ TEST(Workers, ALineBufferingForwarderAsSrunsPassesEveryFrame) {
 # stdin passes as it comes; stdout line by line, the partial line held back.
 p = subprocess.Popen(sys.argv[1:], stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
 def feed():
-    while True:
-        b = os.read(0, 65536)
-        if not b:
-            break
-        p.stdin.write(b)
-    p.stdin.close()
+    # The worker's stdin is closed however the coordinator's end goes (EOF,
+    # or ECONNRESET when it closed with bytes unread): left open, worker and
+    # relay would wait on each other for ever.
+    try:
+        while True:
+            b = os.read(0, 65536)
+            if not b:
+                break
+            p.stdin.write(b)
+    except OSError:
+        pass
+    finally:
+        p.stdin.close()
 threading.Thread(target=feed, daemon=True).start()
 held = b""
 while True:
