@@ -22,6 +22,7 @@
 #include "slipbench/model/controller.hpp"
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/closed_loop.hpp"
+#include "slipbench/sim/rigid_hold.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/sim/stepper.hpp"
 #include "slipbench/study/default_study.hpp"
@@ -223,6 +224,25 @@ void BM_RosenbrockStep(benchmark::State& st) {
 }
 BENCHMARK(BM_RosenbrockStep)->Arg(0)->Arg(1)->Arg(2);
 
+// The control intervals of BM_LapSampled's lap at 100 Hz (185 s: 18,519),
+// as the rigid lap's run counts them (time_events, docs/MODEL.md 6c).
+double lap_intervals() {
+  static const double n = [] {
+    Scenario sc = bench::lap_scenario(0.0, "rodas5p");
+    sc.controller.rate = 100.0;
+    return static_cast<double>(simulate(sc).time_events);
+  }();
+  return n;
+}
+
+/// The counter lap_s of the floor benchmarks: the time per iteration times
+/// lap_intervals(), as kInvert of an iteration-invariant rate gives it
+/// (time / (value · iterations)).
+benchmark::Counter lap_seconds() {
+  return benchmark::Counter(1.0 / lap_intervals(), benchmark::Counter::kIsIterationInvariantRate |
+                                                       benchmark::Counter::kInvert);
+}
+
 // One RODAS4P step of the plant alone under a held torque (sampled-data
 // control, docs/MODEL.md 6c) at ε = 1e-3, over a whole 100 Hz interval
 // (h = 10 ms) from the slow manifold, where it is accepted at once: the
@@ -263,8 +283,52 @@ void BM_HeldStep(benchmark::State& st) {
   st.counters["attempts_per_step"] =
       static_cast<double>(attempts) / static_cast<double>(std::max<long>(1, st.iterations()));
   st.counters["h"] = h;
+  st.counters["lap_s"] = lap_seconds();
 }
 BENCHMARK(BM_HeldStep);
+
+// The 100 Hz lap's floor, measured (benchmarks/README.md, "Speed 2"): the
+// work no sampled-data interval can skip, as SampledLoop does it
+// (src/sim/sampled.cpp, docs/MODEL.md 6c). BM_SampleCommand is one sample's
+// command: the projection of the measured pose (warm-started; without noise
+// the tube monitor's projection is the same call, so one per interval), its
+// kinematic terms, and the controller with the rate along S v (ε = 0).
+// BM_RigidHoldInterval is the exact flow over one 10 ms interval (start and
+// end point, docs/MODEL.md 6a.4). The counter lap_s is the time per
+// iteration times the lap's intervals (lap_intervals): command + interval is the
+// rigid lap's floor, command + BM_HeldStep the soft lap's.
+void BM_SampleCommand(benchmark::State& st) {
+  Fixture f(2, 0.0);
+  const Projection warm = f.pr;
+  for (auto _ : st) {
+    State y = f.y;
+    benchmark::DoNotOptimize(y);
+    const Projection p = f.path.project(y[kX1], y[kX2], warm.s, warm.branch, 1.0);
+    const Kinematics km = f.plant.kinematics(y);
+    const Vec5 rate = km.qd;
+    ControlOutput c =
+        f.ctl.evaluate(y, km, EvalPoint{30.0, p.branch, p.s, 0}, nullptr, false, &rate);
+    benchmark::DoNotOptimize(c);
+  }
+  st.counters["lap_s"] = lap_seconds();
+}
+BENCHMARK(BM_SampleCommand);
+
+void BM_RigidHoldInterval(benchmark::State& st) {
+  Fixture f(2, 0.0);
+  RigidHoldFlow flow(f.plant);
+  const Vec2 u(0.02, -0.01);
+  State y1;
+  for (auto _ : st) {
+    State y = f.y;
+    benchmark::DoNotOptimize(y);
+    flow.start(y, u);
+    flow.at(0.01, y1);
+    benchmark::DoNotOptimize(y1);
+  }
+  st.counters["lap_s"] = lap_seconds();
+}
+BENCHMARK(BM_RigidHoldInterval);
 
 using bench::lap_scenario;  // benchmarks/lap_scenario.hpp
 

@@ -57,20 +57,20 @@ for e, name in ((0, "rigid"), (1, "eps 1e-3")):
                    else float("nan"))
             print(f"- sampled-data lap ({name}, {method}): 100 Hz / continuous {r:.2f} "
                   f"(20 Hz: {r20:.2f}; target <= 3): {'holds' if r <= 3 else 'MISSED'}")
-# The soft 100 Hz lap's floor: one held step (BM_HeldStep, accepted at once
-# over a whole interval) per control interval; the rigid 100 Hz lap takes
-# exactly one flow step per interval, so its step count is the count.
-# BM_HeldStep is a RODAS4P step (the cheaper of the two RODAS methods); the
-# floor is against the default's (Rodas5P's) continuous soft lap if measured.
-hs = rows.get("BM_HeldStep")
-soft = sl[(0, 1, 3)] or sl[(0, 1, 0)]
-if hs and sl[(2, 0, 0)] and soft:
-    n = sl[(2, 0, 0)]["steps"]
-    floor = n * unit_ns(hs)
-    print(f"- soft 100 Hz floor: {n:.0f} intervals x one held RODAS4P step {unit_ns(hs):.0f} ns = "
-          f"{floor/1e6:.1f} ms, {floor / unit_ns(soft):.1f} x the continuous soft lap "
-          f"({'rodas5p' if sl[(0, 1, 3)] else 'rosenbrock'}) "
-          "before any control evaluation (benchmarks/README.md, Speed 2)")
+# The 100 Hz laps' floors (benchmarks/README.md, Speed 2 ... 0.12.0): per
+# control interval one command (BM_SampleCommand: projection, kinematic
+# terms, controller) and the hold, the exact flow (BM_RigidHoldInterval) at
+# eps 0 or one held RODAS4P step accepted at once (BM_HeldStep) at eps 1e-3.
+# Their counter lap_s is the time per iteration times the lap's intervals.
+# Against the default's (Rodas5P's) continuous laps.
+cmd, flow, hs = rows.get("BM_SampleCommand"), rows.get("BM_RigidHoldInterval"), rows.get("BM_HeldStep")
+for name, hold, base in (("rigid", flow, sl[(0, 0, 3)]), ("soft", hs, sl[(0, 1, 3)])):
+    if cmd and hold and base and "lap_s" in cmd and "lap_s" in hold:
+        floor = (cmd["lap_s"] + hold["lap_s"]) * 1e9
+        print(f"- {name} 100 Hz floor (command {unit_ns(cmd):.0f} ns + {hold['name']} "
+              f"{unit_ns(hold):.0f} ns per interval): {floor/1e6:.2f} ms a lap, "
+              f"{floor / unit_ns(base):.1f} x the continuous lap (the 3x target is out of reach "
+              f"while this exceeds 3)")
 def lap(i, e):
     return rows.get(f"BM_Lap/{i}/{e}/min_time:0.200")
 ok = True
