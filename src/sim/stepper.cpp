@@ -36,19 +36,45 @@ class RosenbrockFamilyStepper : public Stepper {
     y_ = y;
     const double h0 = rb_.initial_step(sys_, y_, h_max_, t_);
     h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
+    first_step_ = true;  // a sampled run's first interval seeds resume_at too
   }
 
-  /// Commits the step rb_ just accepted and takes its proposed next size.
+  /// A resume at a sample (docs/MODEL.md 6c): each held-torque jump excites
+  /// the same kind of slip transient, so the interval starts from the step
+  /// size the error control proposed after the last interval's first step
+  /// (its h·0.9·err^(−1/p), in [0.2, 6]× that step: taken where the same
+  /// transient began), capped by the step size reached; not from the long
+  /// step reached at the end of the interval, whose rejection would be
+  /// certain. Before 0.13 the start was the last first step ×1.5 when it was
+  /// accepted at once, which overshot: the first step of every second
+  /// interval was rejected (10,347 rejections in Rodas5P's soft 100 Hz lap
+  /// of 18,519 intervals; 31 with this rule, benchmarks/README.md).
+  void resume_at(double t, const State& y) {
+    t_ = t;
+    y_ = y;
+    if (h_resume_ > 0) h_ = std::min(h_, h_resume_);
+    first_step_ = true;
+  }
+
+  /// Commits the step rb_ just accepted and takes its proposed next size
+  /// (after the first step since a start or resume, also the next resume's
+  /// start).
   void commit() {
     t_ = rb_.t1();
     y_ = rb_.y1();
     h_ = rb_.h_next();
+    if (first_step_) {
+      h_resume_ = h_;
+      first_step_ = false;
+    }
   }
 
   ClosedLoop& sys_;
   Method rb_;
   double t_ = 0, h_ = 0;
   State y_;
+  double h_resume_ = 0;      ///< the next resume's first step size (0: none yet)
+  bool first_step_ = false;  ///< the next accepted step is the first since a start
 
  private:
   /// `r` with the tolerances and limits of `o` (its other fields, such as
@@ -81,30 +107,12 @@ class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
 
   void resume(double t, const State& y) override {
     if (!(h_ > 0)) return restart(t, y);
-    t_ = t;
-    y_ = y;
-    // Each held-torque jump excites the same kind of slip layer (docs/MODEL.md
-    // 6c): start from the step the last one allowed, not from the long step
-    // reached at the end of the interval, whose rejection would be certain.
-    if (h_resume_ > 0) h_ = std::min(h_, h_resume_);
-    first_after_resume_ = true;
+    resume_at(t, y);
   }
 
   StepStatus step(double t_limit) override {
-    const long rejected = rb_.stats().rejected;
-    const double h_try = h_;
     const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
-    if (st == StepStatus::kAccepted) {
-      if (first_after_resume_) {
-        // The first step after a resume: its size, grown by 1.5 when it was
-        // accepted at once (so that the start can lengthen again once the
-        // layer allows), is the next resume's start.
-        const double h_acc = rb_.t1() - t_;
-        h_resume_ = rb_.stats().rejected == rejected ? std::max(h_acc, h_try) * 1.5 : h_acc;
-        first_after_resume_ = false;
-      }
-      commit();
-    }
+    if (st == StepStatus::kAccepted) commit();
     return st;
   }
 
@@ -117,8 +125,6 @@ class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
     return r;
   }
   Integrator kind_;
-  double h_resume_ = 0;  ///< first step size after the next resume (0: none yet)
-  bool first_after_resume_ = false;
 };
 
 /// ROS34PW2 with Jacobian and LU reuse (include/slipbench/sim/rosenbrock_w.hpp).
@@ -137,10 +143,12 @@ class RosenbrockWStepper final : public RosenbrockFamilyStepper<RosenbrockW<10>>
   void resume(double t, const State& y) override {
     // A held torque jumped (docs/MODEL.md 6c): J of the plant at the same
     // state is still a good W-matrix (the W-method keeps its order with any),
-    // so J, its LU and the step size are all kept.
+    // so J is kept, and its LU while the step size is the same. The step
+    // size starts as RosenbrockStepper's does (resume_at; before 0.13 it was
+    // the one reached, and the first step of most intervals was rejected:
+    // 41,198 rejections in the soft 100 Hz lap, 61 now).
     if (!(h_ > 0)) return restart(t, y);
-    t_ = t;
-    y_ = y;
+    resume_at(t, y);
   }
 
   StepStatus step(double t_limit) override {

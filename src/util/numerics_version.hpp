@@ -23,6 +23,10 @@
 // bit (tests/sim/realism_test.cpp, SampledRunsAreTheRuns...). 0.12.0 left
 // the algebraic slip rows out of our methods' error test at ε = 0
 // (sim.error_test = auto, docs/MODEL.md 6a.3): ε = 0 runs take other steps.
+// 0.13.0 resumes at a sample from the error control's proposal after the
+// last interval's first step (docs/MODEL.md 6c): sampled runs with an
+// integrated hold take other steps (issue 26: about 1e-13 m on the tests'
+// runs; continuous runs, IDA's and the exact hold's are 0.12's bit for bit).
 #pragma once
 
 #include <array>
@@ -31,8 +35,8 @@
 
 namespace slipbench {
 
-inline constexpr std::array<const char*, 6> kNumericsEpochStarts = {"0.4.0", "0.7.0",  "0.8.0",
-                                                                    "0.9.0", "0.11.0", "0.12.0"};
+inline constexpr std::array<const char*, 7> kNumericsEpochStarts = {
+    "0.4.0", "0.7.0", "0.8.0", "0.9.0", "0.11.0", "0.12.0", "0.13.0"};
 
 /// "major.minor.patch" as one comparable number; -1 if unreadable (a file
 /// without a version attribute: older than any epoch start).

@@ -196,6 +196,14 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 // soft, with and without noise, delay, rho_uses_slip, sim.rigid_hold =
 // integrate (with sim.error_test = all since 0.12, the error test of
 // bf45bb1), splines and every law. Not under the sanitizers.
+// In 0.13 a resume starts from the error control's proposal after the last
+// interval's first step (src/sim/stepper.cpp, resume_at), not from that
+// step ×1.5: the four runs with an integrated hold (soft_*,
+// rigid_100hz_integrate) take other steps and were re-recorded by 0.13.0.
+// Against 0.12.0's `slipbench simulate` (e5f9213) their trajectories differ
+// by at most 8.3e-14 m in the pose, 9.3e-15 rad in θ, 1.8e-13 N·m in the
+// torques and 1.7e-11 in μ (soft_100hz_samson_noise), outcomes equal; the
+// three exact-hold runs keep bf45bb1's hashes.
 TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
   GTEST_SKIP() << "golden bits are of the release build";
@@ -207,12 +215,12 @@ TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
        {fillet, "contact.eps=1e-4", "controller.rate=50", "controller.rho_uses_slip=false",
         "sim.t_end=30"},
        301,
-       0x8b752cd99c36b24cULL},
+       0x9eae26c77e6d3d0cULL},
       {"rigid_100hz_integrate",
        {fillet, "controller.rate=100", "sim.rigid_hold=integrate", "sim.error_test=all",
         "sim.t_end=30"},
        301,
-       0xa3a11988a0fe0327ULL},
+       0xcd27e7746fe00f50ULL},
       {"rigid_50hz_noise_delay_spline",
        {"path.kind=spline", "path.waypoints=2.5 0; 0.8 2.1; -1.9 1.7; -2.4 -0.6; -0.5 -2.3",
         "controller.rate=50", "controller.delay=1", "sensor.position_sigma=0.002",
@@ -228,12 +236,12 @@ TEST(Realism, SampledRunsAreTheRunsBeforeTheirSpeedUpBitForBit) {
        {fillet, "controller.law=kanayama", "contact.eps=1e-3", "controller.rate=20",
         "sim.t_end=40"},
        401,
-       0x463c7526c53f23c5ULL},
+       0x93a1cec0d3a6ba36ULL},
       {"soft_100hz_samson_noise",
        {"path.kind=circle", "controller.law=samson", "contact.eps=1e-4", "controller.rate=100",
         "controller.delay=2", "sensor.position_sigma=0.001", "sim.t_end=20"},
        201,
-       0x7869d046ee76d1b0ULL},
+       0x14bba3ab199bcbefULL},
   };
   for (const Golden& g : golden) {
     Trajectory tr;
@@ -544,28 +552,49 @@ TEST(Realism, NoiseChangesNoOtherDrawAndReplaysBitForBit) {
   }
 }
 
-// MODEL 6c: the plant receives u_(k−n), u_0 while k < n; a run with delay n
-// equals one with delay n' until the first sample at which they differ.
 // A torque step at every sample excites the soft contact's slip layer
-// (docs/MODEL.md 6c). A restart that began each interval with the long step
-// reached at the end of the last one had it rejected at most samples (17 %
-// and 16 % of all steps at 20 and 100 Hz on this 30 s window; 40 % over the
-// whole lap of benchmarks/README.md); starting from the step the last layer
-// allowed (RosenbrockStepper::resume) keeps them rare: 3 % and 5 %.
+// (docs/MODEL.md 6c). A resume that began each interval with the long step
+// reached at the end of the last one had it rejected at most samples; until
+// 0.13 the start was the last interval's first step ×1.5, which overshot
+// every second interval (on this 30 s window, 600 and 3000 intervals at 20
+// and 100 Hz: 89 and 386 rejections with Rodas5P, 88 and 384 with RODAS4P,
+// 578 and 1396 with ROS34PW2). Since 0.13 it is the error control's own
+// proposal after that first step (RosenbrockFamilyStepper::resume_at):
+// 8–43 rejections in all, most of them before the first sample's layer is
+// known. Bound: 60 + 1 % of the intervals (66 and 90), which every old
+// count exceeds. That the steps saved cost no accuracy: each run's final
+// pose is within rtol·1 m of the same method's run at rtol 1e-10 (they
+// are within 2.7e-11 to 6.2e-9 m).
 TEST(Realism, SampledSoftContactRestartsWithoutARejectionStorm) {
   const std::vector<std::pair<std::string, std::string>> base = {
       {"path.kind", "rhombus"}, {"path.fillet", "0.25"}, {"controller.v_star", "0.0936"},
       {"controller.kv", "1"},   {"contact.eps", "1e-3"}, {"sim.t_end", "30"}};
-  for (const char* rate : {"20", "100"}) {
-    auto keys = base;
-    keys.push_back({"controller.rate", rate});
-    const RunRecord r = simulate(scenario(keys));
-    ASSERT_EQ(r.outcome, Outcome::kOk) << rate;
-    EXPECT_LT(static_cast<double>(r.rejected_steps), 0.08 * static_cast<double>(r.steps))
-        << rate << " Hz: " << r.rejected_steps << " of " << r.steps;
-  }
+  for (const char* integ : {"rodas5p", "rosenbrock", "ros34pw2"})
+    for (const char* rate : {"20", "100"}) {
+      auto keys = base;
+      keys.push_back({"controller.rate", rate});
+      keys.push_back({"sim.integrator", integ});
+      const std::string what = std::string(integ) + " " + rate + " Hz";
+      Trajectory tr, tight;
+      const Scenario sc = scenario(keys);
+      const RunRecord r = simulate(sc, &tr);
+      ASSERT_EQ(r.outcome, Outcome::kOk) << what;
+      EXPECT_LE(static_cast<double>(r.rejected_steps),
+                60 + 0.01 * static_cast<double>(r.time_events))
+          << what << ": " << r.rejected_steps << " rejected, " << r.steps << " accepted, "
+          << r.time_events << " samples";
+      keys.push_back({"sim.rtol", "1e-10"});
+      keys.push_back({"sim.atol", "1e-12"});
+      ASSERT_EQ(simulate(scenario(keys), &tight).outcome, Outcome::kOk) << what;
+      const auto& a = tr.rows.back();
+      const auto& b = tight.rows.back();
+      EXPECT_LE(std::hypot(a[col("x1")] - b[col("x1")], a[col("x2")] - b[col("x2")]), sc.sim.rtol)
+          << what;
+    }
 }
 
+// MODEL 6c: the plant receives u_(k−n), u_0 while k < n; a run with delay n
+// equals one with delay n' until the first sample at which they differ.
 TEST(Realism, DelayAppliesTheTorqueOfNSamplesBefore) {
   const auto base =
       with(kLight, {{"controller.rate", "10"}, {"sim.output_dt", "0.1"}, {"sim.t_end", "2"}});

@@ -58,10 +58,10 @@ class Stepper {
   /// A restart after a bounded jump of a held input (a sampled-data
   /// controller's new torque, docs/MODEL.md 6c), tens of thousands of times
   /// a run: the same as restart() but for the start-up work a one-step
-  /// method need not redo: the Rosenbrock stepper skips the starting-step
-  /// heuristic's right-hand side and starts from the first step size the
-  /// previous resume's interval accepted (×1.5 if accepted at once), capped
-  /// by the step size reached (docs/MODEL.md 6.4).
+  /// method need not redo: the Rosenbrock steppers skip the starting-step
+  /// heuristic's right-hand side and start from the step size their error
+  /// control proposed after the previous interval's first step, capped by
+  /// the step size reached (docs/MODEL.md 6c).
   virtual void resume(double t, const State& y) { restart(t, y); }
   /// Advances by one accepted step, never beyond t_limit, which must be
   /// > t1() (else kStepTooSmall). On kAccepted, t1()/y1() are the new point
