@@ -23,6 +23,7 @@
 #include "slipbench/run/runner.hpp"
 #include "slipbench/sim/closed_loop.hpp"
 #include "slipbench/sim/rigid_hold.hpp"
+#include "slipbench/sim/rosenbrock_w.hpp"
 #include "slipbench/sim/simulation.hpp"
 #include "slipbench/sim/stepper.hpp"
 #include "slipbench/study/default_study.hpp"
@@ -243,22 +244,27 @@ benchmark::Counter lap_seconds() {
                                                        benchmark::Counter::kInvert);
 }
 
-// One RODAS4P step of the plant alone under a held torque (sampled-data
-// control, docs/MODEL.md 6c) at ε = 1e-3, over a whole 100 Hz interval
-// (h = 10 ms) from the slow manifold, where it is accepted at once: the
-// least work one control interval can cost when the hold has no closed form
-// (the soft contact). 18,519 of them (BM_LapSampled's 100 Hz lap of 185 s has as
-// many intervals) are that lap's floor
-// (benchmarks/README.md, "Speed 2").
-void BM_HeldStep(benchmark::State& st) {
+// One step of the plant alone under a held torque (sampled-data control,
+// docs/MODEL.md 6c) at ε = 1e-3, over a whole 100 Hz interval (h = 10 ms)
+// from the slow manifold, where it is accepted at once: the least one
+// control interval can cost with that method when the hold has no closed
+// form (the soft contact) and the error control allows one step per
+// interval. BM_HeldStep is RODAS4P's step (J and the LU every step);
+// BM_HeldStepW is ROS34PW2's with J and the LU kept (the same h every
+// iteration: triangular solves only, its cheapest step). 18,519 of them
+// (BM_LapSampled's 100 Hz lap of 185 s has as many intervals), with the
+// command, are that lap's floor for the method (benchmarks/README.md,
+// "Speed 2").
+template <class Method>
+void held_step(benchmark::State& st) {
   Fixture f(2, 1e-3);
   ClosedLoop sys(f.plant, f.ctl, f.path);
   sys.set_branch(f.pr.branch, f.pr.s);
   const ControlOutput c = sys.control(0.0, f.y, false);
   sys.hold_torque(Vec2(c.u1, c.u2));
-  Rosenbrock<10>::Options o;
+  typename Method::Options o;
   o.max_steps = std::numeric_limits<long>::max();  // the timing loop's own count
-  Rosenbrock<10> rb(o);
+  Method rb(o);
   // Half a second under the held torque first: the layer it excites has
   // decayed, so the interval's step is accepted at once.
   double t = 0, hs = 1e-4;
@@ -273,19 +279,28 @@ void BM_HeldStep(benchmark::State& st) {
     hs = rb.h_next();
   }
   const double h = 0.01;
-  long attempts = 0;
+  long attempts = 0, jacs = 0;
   for (auto _ : st) {
-    const long before = rb.stats().steps + rb.stats().rejected;
+    const long before = rb.stats().steps + rb.stats().rejected, j0 = rb.stats().jac_evals;
     StepStatus s = rb.step_to(sys, t, y0, h, t + h);
     benchmark::DoNotOptimize(s);
     attempts += rb.stats().steps + rb.stats().rejected - before;
+    jacs += rb.stats().jac_evals - j0;
   }
-  st.counters["attempts_per_step"] =
-      static_cast<double>(attempts) / static_cast<double>(std::max<long>(1, st.iterations()));
+  const double n = static_cast<double>(std::max<benchmark::IterationCount>(1, st.iterations()));
+  st.counters["attempts_per_step"] = static_cast<double>(attempts) / n;
+  st.counters["jac_per_step"] = static_cast<double>(jacs) / n;
   st.counters["h"] = h;
   st.counters["lap_s"] = lap_seconds();
 }
+void BM_HeldStep(benchmark::State& st) {
+  held_step<Rosenbrock<10>>(st);
+}
 BENCHMARK(BM_HeldStep);
+void BM_HeldStepW(benchmark::State& st) {
+  held_step<RosenbrockW<10>>(st);
+}
+BENCHMARK(BM_HeldStepW);
 
 // The 100 Hz lap's floor, measured (benchmarks/README.md, "Speed 2"): the
 // work no sampled-data interval can skip, as SampledLoop does it

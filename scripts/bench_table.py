@@ -57,19 +57,25 @@ for e, name in ((0, "rigid"), (1, "eps 1e-3")):
                    else float("nan"))
             print(f"- sampled-data lap ({name}, {method}): 100 Hz / continuous {r:.2f} "
                   f"(20 Hz: {r20:.2f}; target <= 3): {'holds' if r <= 3 else 'MISSED'}")
-# The 100 Hz laps' floors (benchmarks/README.md, Speed 2 ... 0.12.0): per
+# The 100 Hz laps' floors (benchmarks/README.md, Speed 2 ... 0.13.0): per
 # control interval one command (BM_SampleCommand: projection, kinematic
-# terms, controller) and the hold, the exact flow (BM_RigidHoldInterval) at
-# eps 0 or one held RODAS4P step accepted at once (BM_HeldStep) at eps 1e-3.
-# Their counter lap_s is the time per iteration times the lap's intervals.
-# Against the default's (Rodas5P's) continuous laps.
-cmd, flow, hs = rows.get("BM_SampleCommand"), rows.get("BM_RigidHoldInterval"), rows.get("BM_HeldStep")
-for name, hold, base in (("rigid", flow, sl[(0, 0, 3)]), ("soft", hs, sl[(0, 1, 3)])):
+# terms, controller) and the hold: the exact flow (BM_RigidHoldInterval) at
+# eps 0, or at eps 1e-3 one held step accepted at once, RODAS4P's
+# (BM_HeldStep) or ROS34PW2's with J and its LU kept (BM_HeldStepW), as if
+# the error control allowed one step per interval. Their counter lap_s is
+# the CPU time per iteration times the lap's intervals; the laps' CPU time
+# is the base (the default's, Rodas5P's, continuous laps).
+def cpu_ns(b):
+    return b["cpu_time"] * {"ns": 1, "us": 1e3, "ms": 1e6, "s": 1e9}[b["time_unit"]]
+cmd = rows.get("BM_SampleCommand")
+for name, hold, base in (("rigid", rows.get("BM_RigidHoldInterval"), sl[(0, 0, 3)]),
+                         ("soft, RODAS4P step", rows.get("BM_HeldStep"), sl[(0, 1, 3)]),
+                         ("soft, ROS34PW2 step", rows.get("BM_HeldStepW"), sl[(0, 1, 3)])):
     if cmd and hold and base and "lap_s" in cmd and "lap_s" in hold:
         floor = (cmd["lap_s"] + hold["lap_s"]) * 1e9
-        print(f"- {name} 100 Hz floor (command {unit_ns(cmd):.0f} ns + {hold['name']} "
-              f"{unit_ns(hold):.0f} ns per interval): {floor/1e6:.2f} ms a lap, "
-              f"{floor / unit_ns(base):.1f} x the continuous lap (the 3x target is out of reach "
+        print(f"- {name} 100 Hz floor (command {cpu_ns(cmd):.0f} ns + {hold['name']} "
+              f"{cpu_ns(hold):.0f} ns per interval): {floor/1e6:.2f} ms a lap, "
+              f"{floor / cpu_ns(base):.1f} x the continuous lap (the 3x target is out of reach "
               f"while this exceeds 3)")
 def lap(i, e):
     return rows.get(f"BM_Lap/{i}/{e}/min_time:0.200")

@@ -9,8 +9,9 @@ namespace {
 
 /// What the steppers of our two Rosenbrock-type integrators share: the
 /// committed point, the integrator's own options from StepperOptions, the
-/// restart step-size rule, and the accessors. Each derived stepper keeps its
-/// own policy (how it resumes, what it does to an accepted point).
+/// restart and resume step-size rules, and the accessors. Each derived
+/// stepper keeps its own policy (what a resume keeps of J, what it does to
+/// an accepted point).
 /// Method: Rosenbrock<10> or RosenbrockW<10>.
 template <class Method>
 class RosenbrockFamilyStepper : public Stepper {
@@ -42,8 +43,9 @@ class RosenbrockFamilyStepper : public Stepper {
   /// A resume at a sample (docs/MODEL.md 6c): each held-torque jump excites
   /// the same kind of slip transient, so the interval starts from the step
   /// size the error control proposed after the last interval's first step
-  /// (its h·0.9·err^(−1/p), in [0.2, 6]× that step: taken where the same
-  /// transient began), capped by the step size reached; not from the long
+  /// (its h·0.9·err^(−1/p), clamped to [0.2, 6]× that step, to at most 1×
+  /// if the step was accepted after a rejection, and to h_max: taken where
+  /// the same transient began), capped by the step size reached; not from the long
   /// step reached at the end of the interval, whose rejection would be
   /// certain. Before 0.13 the start was the last first step ×1.5 when it was
   /// accepted at once, which overshot: the first step of every second

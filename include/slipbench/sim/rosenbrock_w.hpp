@@ -21,9 +21,13 @@
 // exact Jacobian at every step and factors W every step; its 6 stages and
 // the LU are most of a sampled step's cost. ROS34PW2 has 4 stages and,
 // between Jacobian updates, only triangular solves. Measured, it does not
-// pay here (docs/MODEL.md 6a.3, benchmarks/README.md): on the stiff slip a
-// kept J is rejected every few steps, and its order 3 takes more steps than
-// RODAS4P's 4. It is `sim.integrator = ros34pw2`, not the default.
+// pay here (docs/MODEL.md 6a.3, benchmarks/README.md): its order 3 takes
+// more steps than RODAS4P's 4 (on the soft 100 Hz lap, 10.6 per interval
+// against 5.6), and continuous laps at a stiff ε reject a kept J every
+// second or third step. (Its sampled runs' rejections, 41,198 on that lap
+// until 0.13, came from resuming with the step size reached, not from the
+// kept J: 61 with the resume rule of stepper.cpp.) It is
+// `sim.integrator = ros34pw2`, not the default.
 //
 // Reuse policy (documented in docs/MODEL.md 6a.3):
 //  * J (and ∂f/∂t) is evaluated at the start of a step when there is none
