@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """eps scan (issue "Studies" 2, the paper's Fig. 3): cost per simulation and
-outcome against eps for both integrators, per speed and path family. Reads
+outcome against eps for each integrator of the file (the study's: rodas5p,
+the default, rosenbrock and sundials), per speed and path family. Reads
 only the HDF5 file of studies/eps_scan.ini; writes a PNG into FIGDIR and
 Markdown to stdout.
 
@@ -27,23 +28,31 @@ def main():
     out = r["outcome"].astype(str)
     fam = np.where(r["path.fillet"] > 0, "filleted rhombus", "sharp rhombus")
     speeds = sorted(set(r["controller.v_star"]))
+    # The study's integrators, the default first; any other in the file after.
+    order = ["rodas5p", "rosenbrock", "sundials"]
+    integs = [i for i in order if i in set(integ)] + sorted(set(integ) - set(order))
+    markers = dict(zip(integs, "o^sDv"))
     fig, axs = plt.subplots(2, 2, figsize=(12, 8), sharex=True)
     lines = []
+    spread = {}  # per integrator: the largest slowest/median CPU ratio of a series
     for col, fa in enumerate(["sharp rhombus", "filleted rhombus"]):
         for v in speeds:
-            for ig, mk in (("rosenbrock", "o"), ("sundials", "s")):
+            for k, ig in enumerate(integs):
+                mk = markers.get(ig, "x")
                 m = (fam == fa) & np.isclose(r["controller.v_star"], v) & (integ == ig)
+                if not m.any():
+                    continue
                 o = np.argsort(eps[m])
                 axs[0, col].loglog(plot_eps[m][o], 1e3 * r["cpu_seconds"][m][o], mk + "-", ms=3, lw=0.8,
                                    label=f"{ig}, v* = {v*100:.2f} cm/s")
                 ok = out[m][o] == "ok"
-                y = np.where(ok, 1, 0) + (0.05 if ig == "sundials" else 0) + (0.1 if v == speeds[-1] else 0)
+                y = np.where(ok, 1, 0) + 0.05 * k + (0.2 if v == speeds[-1] else 0)
                 axs[1, col].semilogx(plot_eps[m][o], y, mk, ms=3, label=f"{ig}, v* = {v*100:.2f}")
-                fails = m & (out != "ok")
-                first = eps[fails & (eps > 0)].min() if (fails & (eps > 0)).any() else np.nan
+                cpu = r["cpu_seconds"][m]
+                spread[ig] = max(spread.get(ig, 0.0), cpu.max() / np.median(cpu))
                 lines.append(f"| {fa} | {v*100:.2f} | {ig} | {int((m & (out == 'ok')).sum())}/{int(m.sum())} | "
-                             f"{1e3*np.median(r['cpu_seconds'][m]):.1f} | {1e3*r['cpu_seconds'][m].max():.1f} | "
-                             + ", ".join(f"{k} {int((out[m] == k).sum())}" for k in np.unique(out[m])) + " |")
+                             f"{1e3*np.median(cpu):.1f} | {1e3*cpu.max():.1f} | "
+                             + ", ".join(f"{k2} {int((out[m] == k2).sum())}" for k2 in np.unique(out[m])) + " |")
         axs[0, col].set(title=f"{fa}, k_v = 1", ylabel="CPU per run [ms]")
         axs[1, col].set(xlabel="ε (rigid at 1e-17)", ylabel="outcome ok (1) / not (0), offset per series")
         axs[0, col].grid(True, which="both", alpha=0.3)
@@ -57,27 +66,42 @@ def main():
     print("|---|---|---|---|---|---|---|")
     print("\n".join(lines))
     print("\n![eps scan](figures/eps_scan.png)\n")
-    # Do the integrators give the same outcome for the same (path, v*, ε)?
+
+    # Every sentence below is computed from the file.
     def outcomes_of(fa, ig):
         m = (fam == fa) & (integ == ig)
         return sorted(zip(np.round(r["controller.v_star"][m], 12), eps[m], out[m]))
-    agree = {fa: outcomes_of(fa, "rosenbrock") == outcomes_of(fa, "sundials")
+    agree = {fa: all(outcomes_of(fa, ig) == outcomes_of(fa, integs[0]) for ig in integs[1:])
              for fa in ("sharp rhombus", "filleted rhombus")}
-    text = ("The dotted line is the paper's ε* = 9e-11. Cost per run is flat across 15 decades of ε for "
-            "both integrators; no run fails numerically (integrator_failure or step_limit) anywhere in the "
-            "scan. What changes with ε is the physics: the softest contacts (ε ≳ 1e-2) leave the tube. On the "
-            "sharp rhombus (k_v = 1) no run is ok at any ε: at the vertex the law is singular (γ undefined "
-            "at p = V, cos α → 0)")
-    if agree["sharp rhombus"]:
-        text += ("; the run then leaves the tube, and the two integrators agree on the outcome of every run "
-                 "of the scan" + ("." if agree["filleted rhombus"] else ", but not on every filleted one."))
+    numeric = np.isin(out, ["integrator_failure", "step_limit", "nonfinite"])
+    pos = eps > 0
+    decades = np.log10(eps[pos].max() / eps[pos].min()) if pos.any() else 0.0
+    sharp_ok = int(((fam == "sharp rhombus") & (out == "ok")).sum())
+    soft_left = eps[(fam == "filleted rhombus") & (out == "left_tube")]
+    names = ", ".join(integs)
+    all_of = "the two integrators" if len(integs) == 2 else f"the {len(integs)} integrators"
+    text = (f"The dotted line is the paper's ε* = 9e-11. Integrators: {names}. Across the "
+            f"{decades:.0f} decades of ε > 0 the slowest run of a series (path, speed, integrator) "
+            "takes at most " + ", ".join(f"{spread[ig]:.1f}× ({ig})" for ig in integs)
+            + " its median; "
+            + ("no run fails numerically (integrator_failure, step_limit or nonfinite) anywhere in the scan."
+               if not numeric.any() else
+               f"{int(numeric.sum())} runs fail numerically (integrator_failure, step_limit or nonfinite).")
+            + (f" On the filleted rhombus the runs that leave the tube have ε ≥ {soft_left.min():.0e}."
+               if soft_left.size else ""))
+    if sharp_ok == 0:
+        text += (" On the sharp rhombus (k_v = 1) no run is ok at any ε: at the vertex the law is singular "
+                 "(γ undefined at p = V, cos α → 0)")
     else:
-        text += (", and which way the run then ends (left_tube, chattering along the corner's switching "
+        text += f" On the sharp rhombus (k_v = 1) {sharp_ok} runs are ok"
+    if agree["sharp rhombus"]:
+        text += (f"; {all_of} agree on the outcome of every sharp run"
+                 + (" and of every filleted one." if agree["filleted rhombus"] else ", not on every filleted one."))
+    else:
+        text += (f"; which way a sharp run then ends (left_tube, chattering along the corner's switching "
                  "surface, or singular_command at the vertex) depends on how each integrator steps through "
-                 "the singular point (with the finite-difference Jacobian, before 0.4, Rosenbrock ended "
-                 "such runs as chattering or singular_command where IDA said left_tube)"
-                 + ("; the two integrators agree on every filleted run." if agree["filleted rhombus"]
-                    else "."))
+                 "the singular point"
+                 + (f"; {all_of} agree on every filleted run." if agree["filleted rhombus"] else "."))
     print(text)
 
 
