@@ -251,7 +251,8 @@ benchmark::Counter lap_seconds() {
 // form (the soft contact) and the error control allows one step per
 // interval. BM_HeldStep is RODAS4P's step (J and the LU every step);
 // BM_HeldStepW is ROS34PW2's with J and the LU kept (the same h every
-// iteration: triangular solves only, its cheapest step). 18,519 of them
+// iteration: triangular solves only, but for a fresh J and LU every 20th
+// step, its reuse policy; its cheapest step on average). 18,519 of them
 // (BM_LapSampled's 100 Hz lap of 185 s has as many intervals), with the
 // command, are that lap's floor for the method (benchmarks/README.md,
 // "Speed 2").

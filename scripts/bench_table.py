@@ -57,7 +57,8 @@ for e, name in ((0, "rigid"), (1, "eps 1e-3")):
                    else float("nan"))
             print(f"- sampled-data lap ({name}, {method}): 100 Hz / continuous {r:.2f} "
                   f"(20 Hz: {r20:.2f}; target <= 3): {'holds' if r <= 3 else 'MISSED'}")
-# The 100 Hz laps' floors (benchmarks/README.md, Speed 2 ... 0.13.0): per
+# The 100 Hz laps' floors (benchmarks/README.md, Speed 2 ... 0.12.0, the
+# floors table; ... 0.13.0 for the resume rule): per
 # control interval one command (BM_SampleCommand: projection, kinematic
 # terms, controller) and the hold: the exact flow (BM_RigidHoldInterval) at
 # eps 0, or at eps 1e-3 one held step accepted at once, RODAS4P's

@@ -207,7 +207,11 @@ def epoch_start(v):
 build_version = subprocess.run([exe, "--version"], capture_output=True, text=True,
                                check=True).stdout.split()[-1]
 with open(os.path.join(SRC, "docs/RESULTS.md")) as fh:
-    results_version = re.search(r"with slipbench ([0-9]+\.[0-9]+\.[0-9]+)", fh.read())
+    header = "".join(fh.readlines()[:8])  # the generator's lines (scripts/make_studies.sh)
+results_version = re.search(r"with slipbench ([0-9]+\.[0-9]+\.[0-9]+)", header)
+if "make_studies.sh --quick" in header:
+    problem("docs/RESULTS.md: written by `make_studies.sh --quick` (CI's small run counts): run "
+            "`make studies`")
 if not results_version:
     problem("docs/RESULTS.md: its header names no 'with slipbench X.Y.Z' (scripts/make_studies.sh "
             "writes it): run `make studies`")

@@ -49,7 +49,9 @@ def main():
                 y = np.where(ok, 1, 0) + 0.05 * k + (0.2 if v == speeds[-1] else 0)
                 axs[1, col].semilogx(plot_eps[m][o], y, mk, ms=3, label=f"{ig}, v* = {v*100:.2f}")
                 cpu = r["cpu_seconds"][m]
-                spread[ig] = max(spread.get(ig, 0.0), cpu.max() / np.median(cpu))
+                soft = r["cpu_seconds"][m & (eps > 0)]
+                if soft.size:
+                    spread[ig] = max(spread.get(ig, 0.0), soft.max() / np.median(soft))
                 lines.append(f"| {fa} | {v*100:.2f} | {ig} | {int((m & (out == 'ok')).sum())}/{int(m.sum())} | "
                              f"{1e3*np.median(cpu):.1f} | {1e3*cpu.max():.1f} | "
                              + ", ".join(f"{k2} {int((out[m] == k2).sum())}" for k2 in np.unique(out[m])) + " |")
@@ -79,11 +81,12 @@ def main():
     sharp_ok = int(((fam == "sharp rhombus") & (out == "ok")).sum())
     soft_left = eps[(fam == "filleted rhombus") & (out == "left_tube")]
     names = ", ".join(integs)
-    all_of = "the two integrators" if len(integs) == 2 else f"the {len(integs)} integrators"
+    all_of = {1: "the one integrator", 2: "the two integrators",
+              3: "the three integrators"}.get(len(integs), f"the {len(integs)} integrators")
     text = (f"The dotted line is the paper's ε* = 9e-11. Integrators: {names}. Across the "
-            f"{decades:.0f} decades of ε > 0 the slowest run of a series (path, speed, integrator) "
-            "takes at most " + ", ".join(f"{spread[ig]:.1f}× ({ig})" for ig in integs)
-            + " its median; "
+            f"{decades:.1f} decades of ε > 0 the slowest run of a series (path, speed, integrator) "
+            "takes at most " + ", ".join(f"{spread[ig]:.1f}× ({ig})" for ig in integs if ig in spread)
+            + " the series' median; "
             + ("no run fails numerically (integrator_failure, step_limit or nonfinite) anywhere in the scan."
                if not numeric.any() else
                f"{int(numeric.sum())} runs fail numerically (integrator_failure, step_limit or nonfinite).")
@@ -98,10 +101,14 @@ def main():
         text += (f"; {all_of} agree on the outcome of every sharp run"
                  + (" and of every filleted one." if agree["filleted rhombus"] else ", not on every filleted one."))
     else:
-        text += (f"; which way a sharp run then ends (left_tube, chattering along the corner's switching "
-                 "surface, or singular_command at the vertex) depends on how each integrator steps through "
-                 "the singular point"
-                 + (f"; {all_of} agree on every filleted run." if agree["filleted rhombus"] else "."))
+        # Which way the sharp runs end, per integrator, as counted.
+        sharp = fam == "sharp rhombus"
+        ends = "; ".join(f"{ig}: " + ", ".join(f"{o} {int((out[sharp & (integ == ig)] == o).sum())}"
+                                             for o in np.unique(out[sharp & (integ == ig)]))
+                         for ig in integs)
+        text += (f"; {all_of} do not agree on every sharp run's outcome ({ends})"
+                 + ("; they agree on every filleted run." if agree["filleted rhombus"] else
+                    ", nor on every filleted one."))
     print(text)
 
 
