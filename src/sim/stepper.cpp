@@ -10,7 +10,7 @@ namespace {
 /// What the steppers of our two Rosenbrock-type integrators share: the
 /// committed point, the integrator's own options from StepperOptions, the
 /// restart and resume step-size rules, and the accessors. Each derived
-/// stepper keeps its own policy (what a resume keeps of J, what it does to
+/// stepper keeps its own policy (what a restart does to J, what it does to
 /// an accepted point).
 /// Method: Rosenbrock<10> or RosenbrockW<10>.
 template <class Method>
@@ -37,7 +37,7 @@ class RosenbrockFamilyStepper : public Stepper {
     y_ = y;
     const double h0 = rb_.initial_step(sys_, y_, h_max_, t_);
     h_ = h_ > 0 ? std::max(h0, 0.5 * h_) : h0;
-    first_step_ = true;  // a sampled run's first interval seeds resume_at too
+    first_step_ = true;  // a sampled run's first interval seeds resume too
   }
 
   /// A resume at a sample (docs/MODEL.md 6c): each held-torque jump excites
@@ -51,7 +51,13 @@ class RosenbrockFamilyStepper : public Stepper {
   /// accepted at once, which overshot: the first step of every second
   /// interval was rejected (10,347 rejections in Rodas5P's soft 100 Hz lap
   /// of 18,519 intervals; 31 with this rule, benchmarks/README.md).
-  void resume_at(double t, const State& y) {
+  /// Before the first step (no step size yet) a resume is a restart. J is
+  /// kept either way until the method's own policy renews it (RODAS: every
+  /// step; ROS34PW2: the W-method keeps its order with any matrix, so the
+  /// plant's J at the same state still serves after a held-torque jump, and
+  /// W's LU while the step size is the same).
+  void resume(double t, const State& y) override {
+    if (!(h_ > 0)) return restart(t, y);
     t_ = t;
     y_ = y;
     if (h_resume_ > 0) h_ = std::min(h_, h_resume_);
@@ -107,11 +113,6 @@ class RosenbrockStepper final : public RosenbrockFamilyStepper<Rosenbrock<10>> {
 
   void restart(double t, const State& y) override { start_at(t, y); }
 
-  void resume(double t, const State& y) override {
-    if (!(h_ > 0)) return restart(t, y);
-    resume_at(t, y);
-  }
-
   StepStatus step(double t_limit) override {
     const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);
     if (st == StepStatus::kAccepted) commit();
@@ -142,16 +143,9 @@ class RosenbrockWStepper final : public RosenbrockFamilyStepper<RosenbrockW<10>>
     start_at(t, y);
   }
 
-  void resume(double t, const State& y) override {
-    // A held torque jumped (docs/MODEL.md 6c): J of the plant at the same
-    // state is still a good W-matrix (the W-method keeps its order with any),
-    // so J is kept, and its LU while the step size is the same. The step
-    // size starts as RosenbrockStepper's does (resume_at; before 0.13 it was
-    // the one reached, and the first step of most intervals was rejected:
-    // 41,198 rejections in the soft 100 Hz lap, 61 now).
-    if (!(h_ > 0)) return restart(t, y);
-    resume_at(t, y);
-  }
+  // resume(): the family's (J kept; before 0.13 the step size reached was
+  // kept too, and the first step of most intervals was rejected: 41,198
+  // rejections in the soft 100 Hz lap, 61 now).
 
   StepStatus step(double t_limit) override {
     const StepStatus st = rb_.step_to(sys_, t_, y_, h_, t_limit);

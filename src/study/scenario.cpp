@@ -318,9 +318,9 @@ const std::vector<KeyDef>& defs() {
                  nullptr,
                  nullptr,
                  [](Scenario& s, const std::string& t) {
-                   s.sim.error_test = t == "all"            ? ErrorTest::kAll
-                                      : t == "differential" ? ErrorTest::kDifferential
-                                                            : ErrorTest::kAuto;
+                   // t is one of the allowed words (checked before), each a setting's name.
+                   for (ErrorTest k : {ErrorTest::kAuto, ErrorTest::kAll, ErrorTest::kDifferential})
+                     if (t == error_test_name(k)) s.sim.error_test = k;
                  },
                  [](const Scenario& s) { return std::string(error_test_name(s.sim.error_test)); }});
     v.push_back(NUM("sim.rtol", Check::kPositive, sim.rtol));

@@ -197,7 +197,7 @@ TEST(Realism, LinearContactAndExactModelAreTheOldRunsBitForBit) {
 // integrate (with sim.error_test = all since 0.12, the error test of
 // bf45bb1), splines and every law. Not under the sanitizers.
 // In 0.13 a resume starts from the error control's proposal after the last
-// interval's first step (src/sim/stepper.cpp, resume_at), not from that
+// interval's first step (src/sim/stepper.cpp, RosenbrockFamilyStepper::resume), not from that
 // step ×1.5: the four runs with an integrated hold (soft_*,
 // rigid_100hz_integrate) take other steps and were re-recorded by 0.13.0.
 // Against 0.12.0's `slipbench simulate` (e5f9213) their trajectories differ
@@ -559,7 +559,7 @@ TEST(Realism, NoiseChangesNoOtherDrawAndReplaysBitForBit) {
 // every second interval (on this 30 s window, 600 and 3000 intervals at 20
 // and 100 Hz: 89 and 386 rejections with Rodas5P, 88 and 384 with RODAS4P,
 // 578 and 1396 with ROS34PW2). Since 0.13 it is the error control's own
-// proposal after that first step (RosenbrockFamilyStepper::resume_at):
+// proposal after that first step (RosenbrockFamilyStepper::resume):
 // 8–43 rejections in all, most of them before the first sample's layer is
 // known. Bound: 60 + 1 % of the intervals (66 and 90), which every old
 // count exceeds. That the steps saved cost no accuracy: each run's final
